@@ -1,0 +1,149 @@
+"""Generic training wrappers for Brax-API envs: episode bookkeeping, vmap, auto-reset with the true terminal obs.
+
+Training stack (``wrap_for_training``)::
+
+    AutoResetWrapper( VmapWrapper( EpisodeWrapper(raw_env, episode_length) ) )
+
+* ``EpisodeWrapper`` (per env) counts steps, ends an episode at the length cap and keeps termination and truncation
+  apart: ``done = termination or truncation``, ``info['truncation'] = 1`` only when the cap ended an episode that did
+  not terminate. It accumulates ``info['episode_metrics']`` (``return``, ``length`` and the sum of every raw
+  ``state.metrics`` entry); at a step with ``done = 1`` these hold the finished episode's totals, and they are zeroed
+  lazily at the following step (``info['episode_done']``), so a reader sees them exactly at the episode end.
+* ``VmapWrapper`` maps reset/step over a leading env axis ``[B, ...]``.
+* ``AutoResetWrapper`` (batched) replaces every env with ``done = 1`` by a FRESH reset (new randomness, the raw env's
+  whole ``info`` -- e.g. gait-kernel state -- reset too) and keeps the pre-reset observation in
+  ``info['terminal_obs']``: the true s_{t+1} that a truncated transition must bootstrap from (mujoco_playground issue
+  305 is what happens otherwise). ``info['terminal_obs'] == obs`` wherever ``done == 0``. Each env carries its own
+  reset key in ``info['reset_key']`` that advances only when that env resets, so an env's trajectory does not depend
+  on which other envs share its batch (needed for multi-device reproducibility).
+
+The raw env may expose ``mirror_obs`` / ``obs_mirror_perm`` ...; ``brax.envs.base.Wrapper.__getattr__`` forwards them.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from brax.envs.base import Env, State, Wrapper
+
+# info keys owned by EpisodeWrapper that describe the transition that just happened; AutoResetWrapper keeps them
+# from the stepped state instead of taking the reset state's zeros.
+TRANSITION_INFO_KEYS: tuple[str, ...] = ("truncation", "episode_done", "episode_metrics")
+
+
+class EpisodeWrapper(Wrapper):
+    """Step counter, length cap with truncation flag, per-episode return / length / metric sums (one env)."""
+
+    def __init__(self, env: Env, episode_length: int):
+        super().__init__(env)
+        if episode_length < 1:
+            raise ValueError(f"episode_length must be >= 1, got {episode_length}")
+        self.episode_length = int(episode_length)
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        zero = jnp.zeros_like(state.reward)
+        state.info["steps"] = jnp.zeros(zero.shape, jnp.int32)
+        state.info["truncation"] = zero
+        state.info["episode_done"] = zero
+        state.info["episode_metrics"] = {"return": zero, "length": zero, **{k: zero for k in state.metrics}}
+        return state
+
+    def step(self, state: State, action: jax.Array) -> State:
+        fresh = 1.0 - state.info["episode_done"]  # 0 right after an episode end: start new totals
+        nstate = self.env.step(state, action)
+        steps = state.info["steps"] + 1
+        termination = nstate.done
+        at_cap = (steps >= self.episode_length).astype(termination.dtype)
+        truncation = at_cap * (1.0 - termination)
+        done = jnp.maximum(termination, at_cap)
+        totals = state.info["episode_metrics"]
+        new_totals = {
+            "return": totals["return"] * fresh + nstate.reward,
+            "length": totals["length"] * fresh + 1.0,
+            **{k: totals[k] * fresh + nstate.metrics[k] for k in nstate.metrics if k in totals},
+        }
+        info = {**nstate.info, "steps": steps, "truncation": truncation, "episode_done": done,
+                "episode_metrics": new_totals}
+        return nstate.replace(done=done, info=info)
+
+
+class VmapWrapper(Wrapper):
+    """Vectorises an env over a leading batch axis.
+
+    ``reset(rng)`` takes either keys ``[B, 2]`` (one per env) or a single key ``(2,)`` that is split into
+    ``batch_size`` keys.
+    """
+
+    def __init__(self, env: Env, batch_size: int | None = None):
+        super().__init__(env)
+        self.batch_size = batch_size
+
+    def reset(self, rng: jax.Array) -> State:
+        if rng.ndim == 1:
+            if self.batch_size is None:
+                raise ValueError("VmapWrapper.reset got one key but no batch_size")
+            rng = jax.random.split(rng, self.batch_size)
+        return jax.vmap(self.env.reset)(rng)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        return jax.vmap(self.env.step)(state, action)
+
+
+def _select(done: jax.Array, on_done: jax.Array, otherwise: jax.Array) -> jax.Array:
+    """``where(done, on_done, otherwise)`` with ``done`` ``[B]`` broadcast over trailing axes of ``[B, ...]``."""
+    mask = jnp.reshape(done > 0, done.shape + (1,) * (otherwise.ndim - done.ndim))
+    return jnp.where(mask, on_done, otherwise)
+
+
+class AutoResetWrapper(Wrapper):
+    """Resets done envs with a fresh ``reset`` and keeps the true terminal observation (batched state ``[B, ...]``).
+
+    After ``step``: ``state.obs`` is the reset observation where ``done``, ``info['terminal_obs']`` is the
+    observation the step actually reached; ``reward``, ``done``, ``metrics`` and the ``TRANSITION_INFO_KEYS`` describe
+    the transition that was taken. The (batched) reset runs only when some env is done (``lax.cond``); its cost is one
+    batched ``reset`` per step in which any env ended.
+    """
+
+    def reset(self, rng: jax.Array) -> State:
+        if rng.ndim != 2:
+            raise ValueError(f"AutoResetWrapper.reset expects per-env keys [B, 2], got shape {rng.shape}")
+        state = self.env.reset(rng)
+        state.info["terminal_obs"] = state.obs
+        # a reset-key stream separate from whatever the raw env derives from rng
+        state.info["reset_key"] = jax.vmap(lambda k: jax.random.fold_in(k, 0x5E5E7))(rng)
+        return state
+
+    def step(self, state: State, action: jax.Array) -> State:
+        reset_key = state.info["reset_key"]
+        inner = state.replace(info={k: v for k, v in state.info.items() if k not in ("terminal_obs", "reset_key")})
+        nstate = self.env.step(inner, action)
+        done = nstate.done
+
+        def do_reset(_):
+            keys = jax.vmap(jax.random.split)(reset_key)  # [B, 2, 2]
+            carry_key, use_key = keys[:, 0], keys[:, 1]
+            fresh = self.env.reset(use_key)
+            keep = {k: nstate.info[k] for k in TRANSITION_INFO_KEYS if k in nstate.info}
+            fresh = fresh.replace(info={**fresh.info, **keep})
+            merged_ps = jax.tree.map(lambda a, b: _select(done, a, b), fresh.pipeline_state, nstate.pipeline_state)
+            merged_obs = _select(done, fresh.obs, nstate.obs)
+            merged_info = jax.tree.map(lambda a, b: _select(done, a, b), fresh.info, nstate.info)
+            return merged_ps, merged_obs, merged_info, _select(done, carry_key, reset_key)
+
+        def no_reset(_):
+            return nstate.pipeline_state, nstate.obs, nstate.info, reset_key
+
+        pipeline_state, obs, info, new_reset_key = jax.lax.cond(jnp.any(done > 0), do_reset, no_reset, None)
+        info = {**info, "terminal_obs": nstate.obs, "reset_key": new_reset_key}
+        return nstate.replace(pipeline_state=pipeline_state, obs=obs, info=info)
+
+
+def wrap_for_training(env: Env, episode_length: int) -> Env:
+    """``AutoReset(Vmap(Episode(env)))``: reset takes per-env keys ``[B, 2]``, step takes actions ``[B, A]``."""
+    return AutoResetWrapper(VmapWrapper(EpisodeWrapper(env, episode_length)))
+
+
+def wrap_for_eval(env: Env, episode_length: int) -> Env:
+    """``Vmap(Episode(env))`` without auto-reset: each env plays one episode; track ``done`` yourself."""
+    return VmapWrapper(EpisodeWrapper(env, episode_length))

@@ -1,0 +1,132 @@
+"""Actor and critic MLPs (flax linen) and the Gaussian policy distribution.
+
+Policy: a diagonal Gaussian over the raw action u in R^A, with an MLP mean and a STATE-INDEPENDENT learned log-std
+vector (one parameter per action dimension, as in SB3 / rsl_rl PPO). The env receives ``clip(u, -1, 1)``; log-probs and
+the (analytic) entropy are those of the unclipped Gaussian sample u, which is what the rollout stores, so the PPO
+ratio is exact: clipping is part of the env, not of the policy, and needs no Jacobian term (a tanh squash would, and
+its entropy has no closed form). Evaluation uses the deterministic action ``clip(mean, -1, 1)``. Clipping commutes
+with the signed-permutation mirror g, so mirroring raw or clipped actions is the same.
+
+Defaults follow the paper: 2 hidden layers of 64 units (tanh), for the actor and, separately, the critic.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, NamedTuple, Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+LOG_STD_MIN = -5.0  # std >= 6.7e-3
+LOG_STD_MAX = 1.0  # std <= 2.7
+
+ACTIVATIONS: dict[str, Callable[[jax.Array], jax.Array]] = {
+    "tanh": nn.tanh,
+    "relu": nn.relu,
+    "elu": nn.elu,
+    "swish": nn.swish,
+}
+
+
+class MLP(nn.Module):
+    """[..., D] -> [..., out_size]; orthogonal init (gain sqrt 2 hidden, ``out_scale`` last), zero biases."""
+
+    hidden_sizes: Sequence[int]
+    out_size: int
+    activation: str = "tanh"
+    out_scale: float = 1.0
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        act = ACTIVATIONS[self.activation]
+        for i, width in enumerate(self.hidden_sizes):
+            x = nn.Dense(width, kernel_init=nn.initializers.orthogonal(math.sqrt(2.0)), name=f"hidden_{i}")(x)
+            x = act(x)
+        return nn.Dense(self.out_size, kernel_init=nn.initializers.orthogonal(self.out_scale), name="out")(x)
+
+
+class GaussianPolicy(nn.Module):
+    """Normalised obs [..., D] -> (mean [..., A], log_std [..., A]); log_std is a free (A,) parameter."""
+
+    action_size: int
+    hidden_sizes: Sequence[int] = (64, 64)
+    activation: str = "tanh"
+    init_log_std: float = math.log(0.5)
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        mean = MLP(self.hidden_sizes, self.action_size, self.activation, out_scale=0.01, name="mean")(obs)
+        log_std = self.param("log_std", nn.initializers.constant(self.init_log_std), (self.action_size,))
+        log_std = jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
+        return mean, jnp.broadcast_to(log_std, mean.shape)
+
+
+class ValueNetwork(nn.Module):
+    """Normalised obs [..., D] -> value [...]."""
+
+    hidden_sizes: Sequence[int] = (64, 64)
+    activation: str = "tanh"
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> jax.Array:
+        return MLP(self.hidden_sizes, 1, self.activation, out_scale=1.0, name="value")(obs)[..., 0]
+
+
+@struct.dataclass
+class AgentParams:
+    """Actor and critic parameters (flax variable dicts)."""
+
+    policy: dict
+    value: dict
+
+
+class Networks(NamedTuple):
+    """The two modules; ``init`` builds ``AgentParams`` for observations of size ``obs_size``."""
+
+    policy: GaussianPolicy
+    value: ValueNetwork
+
+    def init(self, key_params: jax.Array, obs_size: int) -> AgentParams:
+        key_policy, key_value = jax.random.split(key_params)
+        dummy = jnp.zeros((1, obs_size), jnp.float32)
+        return AgentParams(policy=self.policy.init(key_policy, dummy), value=self.value.init(key_value, dummy))
+
+
+def make_networks(
+    action_size: int,
+    hidden_sizes: Sequence[int] = (64, 64),
+    value_hidden_sizes: Sequence[int] | None = None,
+    activation: str = "tanh",
+    init_std: float = 0.5,
+) -> Networks:
+    """Actor (Gaussian, state-independent log-std initialised to log(init_std)) and critic MLPs."""
+    if activation not in ACTIVATIONS:
+        raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
+    return Networks(
+        policy=GaussianPolicy(action_size, tuple(hidden_sizes), activation, math.log(init_std)),
+        value=ValueNetwork(tuple(value_hidden_sizes or hidden_sizes), activation),
+    )
+
+
+def gaussian_log_prob(action: jax.Array, mean: jax.Array, log_std: jax.Array) -> jax.Array:
+    """log N(action; mean, diag(exp(2 log_std))) summed over the last axis: [..., A] -> [...]."""
+    z = (action - mean) * jnp.exp(-log_std)
+    return jnp.sum(-0.5 * jnp.square(z) - log_std - 0.5 * math.log(2.0 * math.pi), axis=-1)
+
+
+def gaussian_entropy(log_std: jax.Array) -> jax.Array:
+    """Differential entropy of the diagonal Gaussian: [..., A] -> [...]."""
+    return jnp.sum(log_std + 0.5 * math.log(2.0 * math.pi * math.e), axis=-1)
+
+
+def sample_action(key_action: jax.Array, mean: jax.Array, log_std: jax.Array) -> jax.Array:
+    """Raw Gaussian sample u = mean + std * eps, [..., A] (not clipped)."""
+    return mean + jnp.exp(log_std) * jax.random.normal(key_action, mean.shape, mean.dtype)
+
+
+def env_action(raw_action: jax.Array) -> jax.Array:
+    """What the env receives: clip(u, -1, 1)."""
+    return jnp.clip(raw_action, -1.0, 1.0)

@@ -1,0 +1,428 @@
+"""PPO with symmetric partial data augmentation: training state, the pure training step, and ``make_train``.
+
+One training iteration (``training_step``) is
+
+    rollout (T = unroll_length steps of B envs, behaviour params theta_old and normaliser N_old)
+    -> V(s_t), V(s'_t) with theta_old -> GAE advantages and lambda-returns            (ppo.gae)
+    -> advantages normalised over the whole (global) batch
+    -> num_epochs x [shuffle, split into num_minibatches, each minibatch augmented with round(sym_ratio * M) mirrored
+       samples (ppo.symmetry), Adam step on the PPO loss (ppo.losses)]
+    -> observation statistics updated with {s} U {f(s)} of this rollout               (ppo.normalization)
+
+The normaliser is updated AFTER the epochs, so the SGD sees the observations exactly as the behaviour policy did and
+the first PPO ratio of every original sample is 1 (updating before, as Brax does, makes the stored behaviour log-probs
+refer to a different input normalisation than the one being optimised).
+
+Data parallelism: everything runs under one ``jax.shard_map`` over a 1-D mesh ``('data',)`` of all devices (all
+hosts' devices after ``jax.distributed.initialize``). Envs are split across devices (env state sharded on its leading
+axis); params, optimiser state, normaliser and RNG are replicated; gradients, loss metrics, advantage and observation
+statistics are reduced with ``pmean`` / ``psum``, so every device applies the same update. Several iterations run
+per host call (``lax.scan``) inside one jitted function with donated buffers and no host sync.
+
+NaN guard: an update whose (device-averaged) loss or gradient is non-finite is skipped (params and optimiser state
+kept) and counted in ``TrainingState.nan_skips`` and the metrics.
+
+Defaults (``PPOConfig``) for thousands of envs: 4096 envs x 16 steps = 65536 samples per iteration, 8 minibatches of
+8192 samples (the paper's batch of 8192), 4 epochs = 32 Adam steps per iteration, lr 3e-4 decaying linearly to 0 over
+the run (the paper), grad-norm clip 1.0, gamma 0.99, lambda 0.95, clip 0.2 (MuJoCo Playground humanoid settings for
+the rest). 50M steps = 763 iterations = 24416 updates.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from typing import Any, Callable, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from brax.envs.base import Env, State
+from flax import struct
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
+
+from envs.wrappers import wrap_for_training
+from ppo import gae as gae_lib
+from ppo import losses
+from ppo import networks as nets
+from ppo import normalization
+from ppo import rollout as rollout_lib
+from ppo import symmetry as sym_lib
+
+AXIS = "data"  # the mesh axis envs are split over
+Metrics = dict[str, jax.Array]
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """PPO hyper-parameters (static). Sizes are global (all devices together)."""
+
+    num_envs: int = 4096
+    unroll_length: int = 16
+    num_minibatches: int = 8
+    num_epochs: int = 4
+    total_steps: int = 50_000_000
+    learning_rate: float = 3e-4
+    final_learning_rate: float = 0.0
+    adam_eps: float = 1e-5
+    max_grad_norm: float = 1.0
+    discount: float = 0.99
+    gae_lambda: float = 0.95
+    clip_eps: float = 0.2
+    vf_coef: float = 0.5
+    ent_coef: float = 0.0
+    reward_scaling: float = 1.0
+    normalize_advantage: bool = True
+    normalize_observations: bool = True
+    obs_clip: float = 5.0
+    sym_ratio: float = 0.0
+    sym_normalization: bool = True
+    hidden_sizes: tuple[int, ...] = (64, 64)
+    activation: str = "tanh"
+    init_std: float = 0.5
+    episode_length: int = 1000
+
+    @property
+    def steps_per_iteration(self) -> int:
+        return self.num_envs * self.unroll_length
+
+    @property
+    def num_iterations(self) -> int:
+        return max(1, math.ceil(self.total_steps / self.steps_per_iteration))
+
+    @property
+    def minibatch_size(self) -> int:
+        """Original (un-augmented) samples per minibatch, all devices together."""
+        return self.steps_per_iteration // self.num_minibatches
+
+    @property
+    def num_updates(self) -> int:
+        return self.num_iterations * self.num_epochs * self.num_minibatches
+
+
+@struct.dataclass
+class TrainingState:
+    """Everything that evolves during training except the env state (replicated across devices).
+
+    Attributes:
+      params: actor and critic params.
+      opt_state: optax state.
+      normalizer: shared-mirror running observation statistics.
+      rng: (2,) uint32 key that seeds the next iteration (split into key_rollout, key_sgd, next).
+      env_steps: () int32 env steps so far (all devices).
+      iteration: () int32 training iterations so far.
+      num_updates: () int32 Adam steps applied (drives the LR schedule shown in metrics).
+      nan_skips: () int32 updates skipped by the NaN guard so far.
+    """
+
+    params: nets.AgentParams
+    opt_state: optax.OptState
+    normalizer: normalization.RunningStats
+    rng: jax.Array
+    env_steps: jax.Array
+    iteration: jax.Array
+    num_updates: jax.Array
+    nan_skips: jax.Array
+
+
+def learning_rate_schedule(config: PPOConfig) -> optax.Schedule:
+    """Linear from ``learning_rate`` to ``final_learning_rate`` over all updates of the run."""
+    return optax.linear_schedule(config.learning_rate, config.final_learning_rate, config.num_updates)
+
+
+def make_optimizer(config: PPOConfig) -> optax.GradientTransformation:
+    """Global-norm clipping then Adam with the linear schedule."""
+    return optax.chain(
+        optax.clip_by_global_norm(config.max_grad_norm),
+        optax.adam(learning_rate_schedule(config), eps=config.adam_eps),
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class StepContext:
+    """Static pieces of a training step (closed over, never traced)."""
+
+    env: Env  # training-wrapped (batched) env
+    networks: nets.Networks
+    optimizer: optax.GradientTransformation
+    config: PPOConfig
+    symmetry: sym_lib.Symmetry | None
+    num_local_envs: int
+    num_devices: int = 1
+    axis_name: str | None = AXIS
+
+    @property
+    def local_minibatch_size(self) -> int:
+        return self.config.unroll_length * self.num_local_envs // self.config.num_minibatches
+
+    @property
+    def num_mirrored(self) -> int:
+        if self.symmetry is None:
+            return 0
+        return sym_lib.num_mirrored(self.local_minibatch_size, self.config.sym_ratio)
+
+
+def _psum(x: Any, axis_name: str | None) -> Any:
+    return x if axis_name is None else jax.lax.psum(x, axis_name)
+
+
+def _pmean(x: Any, axis_name: str | None) -> Any:
+    return x if axis_name is None else jax.lax.pmean(x, axis_name)
+
+
+def _device_index(axis_name: str | None) -> jax.Array:
+    return jnp.zeros((), jnp.int32) if axis_name is None else jax.lax.axis_index(axis_name)
+
+
+def _all_finite(tree: Any) -> jax.Array:
+    leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree) if jnp.issubdtype(x.dtype, jnp.inexact)]
+    return jnp.all(jnp.stack(leaves)) if leaves else jnp.array(True)
+
+
+def local_env_ids(num_local_envs: int, axis_name: str | None) -> jax.Array:
+    """[B_local] global ids of this device's envs."""
+    return _device_index(axis_name) * num_local_envs + jnp.arange(num_local_envs, dtype=jnp.int32)
+
+
+def behaviour_log_prob_fn(
+    ctx: StepContext, params: nets.AgentParams, normalizer: normalization.RunningStats
+) -> Callable[[jax.Array, jax.Array], jax.Array]:
+    """(raw obs [M, D], raw action [M, A]) -> [M] log pi(action | obs) with fixed (behaviour) params."""
+
+    def log_prob(obs: jax.Array, action: jax.Array) -> jax.Array:
+        mean, log_std = ctx.networks.policy.apply(
+            params.policy, normalization.normalize(normalizer, obs, clip=ctx.config.obs_clip)
+        )
+        return jax.lax.stop_gradient(nets.gaussian_log_prob(action, mean, log_std))
+
+    return log_prob
+
+
+def sgd_minibatch_step(
+    carry: tuple[nets.AgentParams, optax.OptState],
+    minibatch: sym_lib.Minibatch,
+    *,
+    ctx: StepContext,
+    behaviour: nets.AgentParams,
+    normalizer: normalization.RunningStats,
+) -> tuple[tuple[nets.AgentParams, optax.OptState], Metrics]:
+    """Augments one minibatch [M] -> [M + k], takes one guarded Adam step on the device-averaged gradient."""
+    params, opt_state = carry
+    if ctx.num_mirrored > 0:
+        minibatch = sym_lib.augment_minibatch(
+            minibatch, ctx.num_mirrored, ctx.symmetry, behaviour_log_prob_fn(ctx, behaviour, normalizer)
+        )
+    loss_config = losses.LossConfig(ctx.config.clip_eps, ctx.config.vf_coef, ctx.config.ent_coef, ctx.config.obs_clip)
+    grad_fn = jax.value_and_grad(losses.ppo_loss, has_aux=True)
+    (loss, metrics), grads = grad_fn(params, minibatch, ctx.networks, normalizer, loss_config)
+    grads, metrics = _pmean((grads, metrics), ctx.axis_name)
+    ok = jnp.isfinite(metrics["loss"]) & _all_finite(grads)
+    updates, new_opt_state = ctx.optimizer.update(grads, opt_state, params)
+    new_params = optax.apply_updates(params, updates)
+    params = jax.tree.map(lambda new, old: jnp.where(ok, new, old), new_params, params)
+    opt_state = jax.tree.map(lambda new, old: jnp.where(ok, new, old), new_opt_state, opt_state)
+    okf = ok.astype(jnp.float32)
+    metrics = {name: jnp.where(ok, value, 0.0) for name, value in metrics.items()}
+    metrics["grad_norm"] = jnp.where(ok, optax.global_norm(grads), 0.0)
+    metrics["ok"] = okf
+    return (params, opt_state), metrics
+
+
+def sgd_epoch(
+    carry: tuple[nets.AgentParams, optax.OptState],
+    key_shuffle: jax.Array,
+    *,
+    ctx: StepContext,
+    batch: sym_lib.Minibatch,
+    behaviour: nets.AgentParams,
+    normalizer: normalization.RunningStats,
+) -> tuple[tuple[nets.AgentParams, optax.OptState], Metrics]:
+    """One pass over the local batch [N] in ``num_minibatches`` shuffled minibatches [M]."""
+    n = batch.size
+    perm = jax.random.permutation(key_shuffle, n)
+    shuffled = jax.tree.map(
+        lambda x: x[perm].reshape((ctx.config.num_minibatches, n // ctx.config.num_minibatches) + x.shape[1:]), batch
+    )
+    step = functools.partial(sgd_minibatch_step, ctx=ctx, behaviour=behaviour, normalizer=normalizer)
+    return jax.lax.scan(step, carry, shuffled)
+
+
+def training_step(state: TrainingState, env_state: State, *, ctx: StepContext) -> tuple[TrainingState, State, Metrics]:
+    """One PPO iteration (rollout, GAE, all epochs, normaliser update) on this device's envs [B_local].
+
+    Pure; call under ``shard_map`` over ``ctx.axis_name`` (or with ``axis_name=None`` on one device).
+    """
+    config = ctx.config
+    key_rollout, key_sgd, key_next = jax.random.split(state.rng, 3)
+    behaviour = state.params
+    env_ids = local_env_ids(ctx.num_local_envs, ctx.axis_name)
+
+    env_state, traj, episodes = rollout_lib.collect_rollout(
+        ctx.env, ctx.networks, behaviour, state.normalizer, env_state, key_rollout, config.unroll_length, env_ids,
+        config.obs_clip,
+    )
+    # ---- advantages and value targets with the behaviour critic ------------------------------------------------
+    obs_norm = normalization.normalize(state.normalizer, traj.obs, clip=config.obs_clip)
+    next_obs_norm = normalization.normalize(state.normalizer, traj.next_obs, clip=config.obs_clip)
+    values = ctx.networks.value.apply(behaviour.value, obs_norm)  # [T, B]
+    next_values = ctx.networks.value.apply(behaviour.value, next_obs_norm)  # [T, B]
+    advantages, returns = gae_lib.compute_gae(
+        traj.reward * config.reward_scaling, values, next_values, traj.termination, traj.truncation,
+        config.discount, config.gae_lambda,
+    )
+    if config.normalize_advantage:
+        count = float(advantages.size * ctx.num_devices)
+        adv_mean = _psum(jnp.sum(advantages), ctx.axis_name) / count
+        adv_var = _psum(jnp.sum(jnp.square(advantages - adv_mean)), ctx.axis_name) / count
+        advantages = (advantages - adv_mean) / (jnp.sqrt(adv_var) + 1e-8)
+
+    flat = lambda x: x.reshape((-1,) + x.shape[2:])  # [T, B, ...] -> [T * B, ...]
+    batch = sym_lib.Minibatch(
+        obs=flat(traj.obs), action=flat(traj.action), log_prob=flat(traj.log_prob),
+        advantage=flat(advantages), target_value=flat(returns),
+    )
+    # ---- epochs of minibatch SGD --------------------------------------------------------------------------------
+    key_sgd_local = jax.random.fold_in(key_sgd, _device_index(ctx.axis_name))
+    keys_shuffle = jax.random.split(key_sgd_local, config.num_epochs)
+    epoch = functools.partial(sgd_epoch, ctx=ctx, batch=batch, behaviour=behaviour, normalizer=state.normalizer)
+    (params, opt_state), sgd_metrics = jax.lax.scan(epoch, (state.params, state.opt_state), keys_shuffle)
+    # ---- observation statistics, shared between mirrored pairs ---------------------------------------------------
+    normalizer, obs_skipped = state.normalizer, jnp.zeros(())
+    if config.normalize_observations:
+        mirror = ctx.symmetry.obs if (config.sym_normalization and ctx.symmetry is not None) else None
+        normalizer, obs_skipped = normalization.update(state.normalizer, traj.obs, mirror, ctx.axis_name)
+
+    num_ok = jnp.sum(sgd_metrics["ok"])
+    num_total = config.num_epochs * config.num_minibatches
+    skipped = jnp.asarray(num_total, jnp.int32) - num_ok.astype(jnp.int32)
+    new_state = TrainingState(
+        params=params,
+        opt_state=opt_state,
+        normalizer=normalizer,
+        rng=key_next,
+        env_steps=state.env_steps + config.steps_per_iteration,
+        iteration=state.iteration + 1,
+        num_updates=state.num_updates + num_ok.astype(jnp.int32),
+        nan_skips=state.nan_skips + skipped,
+    )
+    denom = jnp.maximum(num_ok, 1.0)
+    metrics = {name: jnp.sum(v) / denom for name, v in sgd_metrics.items() if name != "ok"}
+    metrics["minibatch_samples"] = jnp.asarray((ctx.local_minibatch_size + ctx.num_mirrored) * ctx.num_devices)
+    metrics["nan_skips"] = skipped
+    metrics["obs_nonfinite"] = obs_skipped
+    metrics["learning_rate"] = learning_rate_schedule(config)(new_state.num_updates)
+    metrics["reward"] = _pmean(jnp.mean(traj.reward), ctx.axis_name)
+    metrics["value"] = _pmean(jnp.mean(values), ctx.axis_name)
+    metrics.update({f"episode/{k}": v for k, v in _psum(episodes, ctx.axis_name).items()})
+    metrics["env_steps"] = new_state.env_steps
+    metrics["iteration"] = new_state.iteration
+    return new_state, env_state, metrics
+
+
+class Trainer:
+    """A PPO trainer for one env and config over a set of devices (default: all, all hosts).
+
+    Attributes:
+      raw_env, env: the env and its training wrapping.
+      config, networks, optimizer, symmetry, mesh.
+    """
+
+    def __init__(self, env: Env, config: PPOConfig, devices: Sequence[jax.Device] | None = None):
+        devices = list(devices) if devices is not None else jax.devices()
+        self.raw_env = env
+        self.config = config
+        self.mesh = Mesh(np.array(devices), (AXIS,))
+        num_devices = len(devices)
+        if config.num_envs % num_devices:
+            raise ValueError(f"num_envs={config.num_envs} is not divisible by the {num_devices} devices")
+        num_local_envs = config.num_envs // num_devices
+        if (config.unroll_length * num_local_envs) % config.num_minibatches:
+            raise ValueError(
+                f"unroll_length * num_envs / devices = {config.unroll_length * num_local_envs} samples per device is "
+                f"not divisible by num_minibatches={config.num_minibatches}"
+            )
+        self.symmetry = sym_lib.symmetry_from_env(env)
+        if config.sym_ratio > 0 and self.symmetry is None:
+            raise ValueError("sym_ratio > 0 needs an env with obs_mirror_perm/sign and action_mirror_perm/sign")
+        self.env = wrap_for_training(env, config.episode_length)
+        self.obs_size = int(env.observation_size)
+        self.action_size = int(env.action_size)
+        self.networks = nets.make_networks(self.action_size, config.hidden_sizes, None, config.activation,
+                                           config.init_std)
+        self.optimizer = make_optimizer(config)
+        self.ctx = StepContext(self.env, self.networks, self.optimizer, config, self.symmetry, num_local_envs,
+                               num_devices)
+        self._replicated = NamedSharding(self.mesh, P())
+        self._sharded = NamedSharding(self.mesh, P(AXIS))
+        self._init = jax.jit(jax.shard_map(self._init_local, mesh=self.mesh, in_specs=P(), out_specs=(P(), P(AXIS))))
+        self._chunks: dict[int, Callable] = {}
+
+    # ---- state ------------------------------------------------------------------------------------------------
+    def _init_local(self, key: jax.Array) -> tuple[TrainingState, State]:
+        key_params, key_env, key_train = jax.random.split(key, 3)
+        params = self.networks.init(key_params, self.obs_size)
+        env_ids = local_env_ids(self.ctx.num_local_envs, AXIS)
+        env_state = self.env.reset(jax.vmap(lambda i: jax.random.fold_in(key_env, i))(env_ids))
+        zero = jnp.zeros((), jnp.int32)
+        state = TrainingState(
+            params=params,
+            opt_state=self.optimizer.init(params),
+            normalizer=normalization.init(self.obs_size),
+            rng=key_train,
+            env_steps=zero,
+            iteration=zero,
+            num_updates=zero,
+            nan_skips=zero,
+        )
+        return state, env_state
+
+    def init(self, seed: int) -> tuple[TrainingState, State]:
+        """Fresh training state (replicated) and env state (sharded over envs) from an integer seed."""
+        return self._init(jax.random.PRNGKey(seed))
+
+    def abstract_state(self) -> tuple[TrainingState, State]:
+        """Shapes, dtypes and shardings of ``init``'s output, without running it (restore target)."""
+        shapes = jax.eval_shape(self._init, jax.ShapeDtypeStruct((2,), jnp.uint32))
+        attach = lambda sharding: (lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding))
+        return (jax.tree.map(attach(self._replicated), shapes[0]), jax.tree.map(attach(self._sharded), shapes[1]))
+
+    # ---- training ---------------------------------------------------------------------------------------------
+    def _chunk_fn(self, num_iterations: int) -> Callable:
+        if num_iterations not in self._chunks:
+            ctx = self.ctx
+
+            def chunk(state: TrainingState, env_state: State) -> tuple[TrainingState, State, Metrics]:
+                def body(carry, _):
+                    s, e = carry
+                    s, e, m = training_step(s, e, ctx=ctx)
+                    return (s, e), m
+
+                (state, env_state), metrics = jax.lax.scan(body, (state, env_state), None, length=num_iterations)
+                return state, env_state, metrics
+
+            mapped = jax.shard_map(chunk, mesh=self.mesh, in_specs=(P(), P(AXIS)), out_specs=(P(), P(AXIS), P()))
+            self._chunks[num_iterations] = jax.jit(mapped, donate_argnums=(0, 1))
+        return self._chunks[num_iterations]
+
+    def train(
+        self, state: TrainingState, env_state: State, num_iterations: int
+    ) -> tuple[TrainingState, State, Metrics]:
+        """Runs ``num_iterations`` iterations in one jitted call (inputs donated). Metrics: [num_iterations] each."""
+        return self._chunk_fn(int(num_iterations))(state, env_state)
+
+    def compiled_chunk(self, num_iterations: int) -> Callable:
+        """The jitted chunk function (for ``.lower(...).compile()`` timing)."""
+        return self._chunk_fn(int(num_iterations))
+
+
+def make_train(env: Env, config: PPOConfig, devices: Sequence[jax.Device] | None = None) -> Trainer:
+    """Builds a ``Trainer``: ``state, env_state = t.init(seed)``; ``state, env_state, metrics = t.train(...)``."""
+    return Trainer(env, config, devices)
+
+
+def policy_params(state: TrainingState) -> dict[str, Any]:
+    """Host copy of what a deployed policy needs: ``{'policy': ..., 'normalizer': RunningStats}``."""
+    return jax.device_get({"policy": state.params.policy, "normalizer": state.normalizer})
