@@ -1,0 +1,376 @@
+"""The gait kernel: parameters, state and one control step (paper Section II, Fig. 2; Section III-C parameters).
+
+``step(params, state, sensors) -> (joint_targets, state)`` runs the online planners (footsteps, step timing, swing
+spline, LIP COM plan, DCM plan, eq. 1 step adjustment) and the PD controllers (torso eq. 2, DCM tracker eq. 4), then
+the leg IK, once per control period ``CONTROL_DT``. It is pure and has no Python control flow on traced values, so it
+can be jitted and vmapped over any leading batch of (params, state, sensors).
+
+Frames: world (x forward, y left, z up); the *heading frame* is the world frame turned by the measured torso yaw.
+The kernel commands the pelvis at ``c_cmd = c_d - u_zeta`` (horizontal, minus the COM-pelvis offset), at height
+``com_height - COM_ABOVE_PELVIS`` above the support sole, with orientation ``(roll, pitch) = -u_Phi`` in the heading
+frame; both feet flat and aligned with the heading. The support foot stays where it was measured at touchdown; the
+swing foot follows the cubic spline to the (adjusted) foothold. Joint targets come from the closed-form IK of each
+foot relative to that commanded pelvis.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from kernel import coman, joints
+from kernel.controllers import dcm_tracker, saturate, torso_pd
+from kernel.dcm import StepLimits, adjust_footstep, clamp_footstep, measured_dcm
+from kernel.ik import LEFT, RIGHT, leg_ik
+from kernel.lip import dcm_of, dcm_rate_of, lip_bvp, lip_omega
+from kernel.planners import next_footstep, step_timing, support_switch
+from kernel.rotations import rot_x, rot_y, rot_z, rotate_z_2d
+from kernel.swing import swing_foot_trajectory
+from kernel.types import Sensors
+
+CONTROL_DT = 0.005  # control period of the kernel [s] (200 Hz)
+
+# Hard safety clamps applied inside ``step`` (whatever the policy asks).
+STEP_TIME_BOUNDS = (0.15, 0.6)  # [s]
+COM_HEIGHT_BOUNDS = (0.40, 0.52)  # [m] (pelvis 0.368-0.488 above the sole; leg reach 0.517)
+# Controller output saturations.
+TORSO_U_MAX = np.array([0.1, 0.3])  # (roll, pitch) [rad] (anchors.md: roll 0.1, pitch 0.3)
+DCM_U_MAX = 0.04  # per axis [m]
+# Eq. (1) step adjustment acts on the DCM error beyond this dead band (the tracker's range) [m].
+DCM_STEP_DEADBAND = 0.02
+DCM_RATE_FILTER_TAU = 0.02  # first-order filter on the finite-difference DCM rate [s]
+SWING_FREEZE = 0.8  # after this fraction of the swing the landing foothold is frozen [-]
+STEP_LIMITS = StepLimits()
+
+
+class Params(NamedTuple):
+    """Kernel parameters (every field may carry leading batch dimensions).
+
+    The policy modulates ``step_length``, ``com_height``, ``k_torso``, ``k_dcm`` and ``step_time`` (ranges in
+    ``policy_param_ranges``); ``swing_height``, ``foot_separation`` and ``ds_ratio`` are settings.
+    """
+
+    step_length: jax.Array  # (2,) step length (x, y) per step, heading frame [m]; zero = walking in place
+    com_height: jax.Array  # () COM height above the support sole c_z (sets omega and the pelvis height) [m]
+    k_torso: jax.Array  # (4,) K_Phi of eq. 2: roll [-], roll rate [s], pitch [-], pitch rate [s]
+    k_dcm: jax.Array  # (4,) K_zeta of eq. 4: x position [-], x rate [s], y position [-], y rate [s]
+    step_time: jax.Array  # () step (stride) duration T [s]
+    swing_height: jax.Array  # () swing-foot apex height [m]
+    foot_separation: jax.Array  # () lateral distance between the feet [m]
+    ds_ratio: jax.Array  # () double-support fraction of a step [-]
+
+
+class State(NamedTuple):
+    """Kernel internal state (world frame; leading batch dimensions allowed)."""
+
+    phase_time: jax.Array  # () time since the current step started [s]
+    support: jax.Array  # () int32, 0 = right foot supports (left swings), 1 = left supports
+    step_count: jax.Array  # () int32, completed steps since the kernel was anchored
+    anchored: jax.Array  # () bool, False until the world-frame plan has been anchored on measured feet
+    support_pos: jax.Array  # (3,) support sole position, measured at touchdown [m]
+    swing_start: jax.Array  # (3,) swing sole position at lift-off (measured at the last switch) [m]
+    swing_target: jax.Array  # (2,) current (adjusted, clamped) landing foothold of the swing foot [m]
+    com_start: jax.Array  # (2,) COM boundary value at the start of the step (LIP BVP c_0) [m]
+    dcm_prev: jax.Array  # (2,) measured DCM at the previous control cycle [m]
+    dcm_rate: jax.Array  # (2,) filtered measured DCM rate [m/s]
+    ik_clamped: jax.Array  # (2,) bool [right, left]: the last IK target was outside the workspace/limits
+
+
+def default_params() -> Params:
+    """COMAN defaults that walk in place (anchors.md: T 0.30 s, swing 0.03 m, feet 0.17 m, hip-ankle 0.365 m)."""
+    f32 = jnp.float32
+    return Params(
+        step_length=jnp.zeros(2, f32),
+        com_height=jnp.asarray(coman.HIP_TO_ANKLE_HEIGHT + coman.ANKLE_TO_SOLE + coman.COM_ABOVE_PELVIS, f32),
+        k_torso=jnp.asarray([0.5, 0.05, 1.0, 0.05], f32),
+        k_dcm=jnp.asarray([1.0, 0.0, 1.0, 0.0], f32),
+        step_time=jnp.asarray(0.30, f32),
+        swing_height=jnp.asarray(0.03, f32),
+        foot_separation=jnp.asarray(0.17, f32),
+        ds_ratio=jnp.asarray(0.1, f32),
+    )
+
+
+# Policy-modulated fields, in the order of a flat action vector (see params_from_action).
+MODULATED_FIELDS = ("step_length", "com_height", "k_torso", "k_dcm", "step_time")
+
+
+def policy_param_ranges() -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """(low, high) of every policy-modulated field, around ``default_params()``.
+
+    The env maps a policy action ``a`` in [-1, 1] to ``low + (a + 1) / 2 (high - low)`` (``params_from_action``).
+    Every value in these boxes keeps the legs inside the IK workspace and the joint limits for walking in place
+    (checked in tests/kernel/test_gait.py):
+
+    - ``step_length``: x in [-0.05, 0.05] m, y in [-0.03, 0.03] m per step (the step clamp keeps feet >= 0.12 m apart);
+    - ``com_height``: default +- 0.03 m (hip-to-ankle 0.335-0.395 m against a 0.427 m leg);
+    - ``k_torso``, ``k_dcm``: each gain in [0, 2 x default] (rate gains whose default is 0 or small: [0, 0.1] s);
+    - ``step_time``: [0.2, 0.5] s (the author's COMAN clamp).
+    """
+    d = default_params()
+    ch = float(d.com_height)
+    k_torso_hi = np.maximum(2.0 * np.asarray(d.k_torso), [0.0, 0.1, 0.0, 0.1])
+    k_dcm_hi = np.maximum(2.0 * np.asarray(d.k_dcm), [0.0, 0.1, 0.0, 0.1])
+    return {
+        "step_length": (np.array([-0.05, -0.03], np.float32), np.array([0.05, 0.03], np.float32)),
+        "com_height": (np.array(ch - 0.03, np.float32), np.array(ch + 0.03, np.float32)),
+        "k_torso": (np.zeros(4, np.float32), k_torso_hi.astype(np.float32)),
+        "k_dcm": (np.zeros(4, np.float32), k_dcm_hi.astype(np.float32)),
+        "step_time": (np.array(0.2, np.float32), np.array(0.5, np.float32)),
+    }
+
+
+def num_modulated() -> int:
+    """Length of the flat action vector of ``params_from_action`` (12)."""
+    return int(sum(np.size(v[0]) for v in policy_param_ranges().values()))
+
+
+def params_from_action(action: jax.Array, base: Params | None = None) -> Params:
+    """Map a flat policy action (..., 12) in [-1, 1] to kernel parameters (fields in ``MODULATED_FIELDS`` order).
+
+    Each entry is clipped to [-1, 1] and mapped affinely onto ``policy_param_ranges()``; the other fields come from
+    ``base`` (default ``default_params()``).
+    """
+    base = default_params() if base is None else base
+    a = jnp.clip(action, -1.0, 1.0)
+    batch = a.shape[:-1]
+    fields = base._asdict()
+    i = 0
+    for name, (lo, hi) in policy_param_ranges().items():
+        n = int(np.size(lo))
+        x = a[..., i : i + n]
+        v = jnp.asarray(lo) + (x + 1.0) * 0.5 * jnp.asarray(hi - lo)
+        fields[name] = v.reshape(batch + np.shape(lo))
+        i += n
+    for name in fields:
+        if name not in MODULATED_FIELDS:
+            fields[name] = jnp.broadcast_to(fields[name], batch + jnp.shape(fields[name]))
+    return Params(**fields)
+
+
+def _upper_body_targets(dtype) -> jax.Array:
+    return jnp.asarray(
+        np.concatenate([coman.WAIST_TARGETS, coman.RIGHT_ARM_TARGETS, coman.LEFT_ARM_TARGETS]), dtype
+    )
+
+
+def standing_targets(params: Params | None = None) -> jax.Array:
+    """Joint targets (23,) [rad] of the neutral double-support stance: feet ``foot_separation`` apart under the
+    pelvis, pelvis ``com_height - COM_ABOVE_PELVIS`` above the soles, upright. Useful as the reset posture."""
+    p = default_params() if params is None else params
+    z = -(p.com_height - coman.COM_ABOVE_PELVIS)
+    half = 0.5 * p.foot_separation
+    off = jnp.asarray(coman.COM_OFFSET_XY, jnp.float32)  # feet midpoint under the COM, not under the pelvis
+    eye = jnp.eye(3, dtype=jnp.float32)
+    q_r, _ = leg_ik(jnp.stack([off[0], off[1] - half, z]), eye, RIGHT)
+    q_l, _ = leg_ik(jnp.stack([off[0], off[1] + half, z]), eye, LEFT)
+    return jnp.concatenate([q_r, q_l, _upper_body_targets(jnp.float32)])
+
+
+def _expand(cond: jax.Array, like: jax.Array) -> jax.Array:
+    """Append trailing unit axes to ``cond`` so that it broadcasts against ``like``."""
+    return cond.reshape(cond.shape + (1,) * (like.ndim - cond.ndim))
+
+
+def _anchored(state: State, sensors: Sensors) -> State:
+    """Anchor the world-frame plan on the measured feet and COM (first call after ``init_state`` without sensors)."""
+    right, left = sensors.foot_pos[..., 0, :], sensors.foot_pos[..., 1, :]
+    is_left = (state.support == 1)[..., None]
+    support_pos = jnp.where(is_left, left, right)
+    swing_pos = jnp.where(is_left, right, left)
+    dcm = sensors.com_pos[..., :2]  # at rest; the velocity term is added by the first step's measurement
+    return state._replace(
+        anchored=jnp.ones_like(state.anchored),
+        support_pos=support_pos,
+        swing_start=swing_pos,
+        swing_target=swing_pos[..., :2],
+        com_start=sensors.com_pos[..., :2],
+        dcm_prev=dcm,
+        dcm_rate=jnp.zeros_like(dcm),
+        step_count=jnp.zeros_like(state.step_count),
+    )
+
+
+def init_state(
+    sensors: Sensors | None = None,
+    phase: jax.Array | float = 0.0,
+    first_swing_left: jax.Array | bool = True,
+    params: Params | None = None,
+) -> State:
+    """Initial kernel state.
+
+    Parameters
+    ----------
+    sensors : measured state at reset. If given the plan is anchored now on the measured feet and COM; if ``None``
+        the state is a placeholder anchored by the first ``step`` call.
+    phase : fraction of the first step already elapsed, in [0, 1) (randomisable; may be traced).
+    first_swing_left : True if the left foot swings first (right support) (randomisable; may be traced).
+    params : used for the step time that converts ``phase`` to seconds (default ``default_params()``).
+
+    Returns
+    -------
+    State (unbatched unless the arguments are batched; vmap it for a batch).
+    """
+    p = default_params() if params is None else params
+    f32 = jnp.float32
+    support = jnp.where(jnp.asarray(first_swing_left), 0, 1).astype(jnp.int32)
+    half = 0.5 * p.foot_separation
+    sigma = jnp.where(support == 0, -1.0, 1.0)  # support foot y sign
+    zero3 = jnp.zeros(3, f32)
+    state = State(
+        phase_time=(jnp.clip(jnp.asarray(phase, f32), 0.0, 0.999) * jnp.clip(p.step_time, *STEP_TIME_BOUNDS)),
+        support=support,
+        step_count=jnp.asarray(0, jnp.int32),
+        anchored=jnp.asarray(False),
+        support_pos=zero3.at[1].set(sigma * half),
+        swing_start=zero3.at[1].set(-sigma * half),
+        swing_target=jnp.stack([jnp.asarray(0.0, f32), -sigma * half]),
+        com_start=jnp.zeros(2, f32),
+        dcm_prev=jnp.zeros(2, f32),
+        dcm_rate=jnp.zeros(2, f32),
+        ik_clamped=jnp.zeros(2, bool),
+    )
+    if sensors is not None:
+        state = _anchored(state, sensors)
+    return state
+
+
+def mirror_state(state: State) -> State:
+    """Sagittal (x-z plane) mirror of the kernel state: left/right support swapped, lateral (y) quantities negated.
+
+    A mirrored robot (mirrored sensors) driven by the mirrored state produces mirrored joint targets
+    (``coman.MIRROR_SIGN * q[coman.MIRROR_PERM]``) and evolves into the mirror of the original state.
+    """
+    flip = jnp.asarray([1.0, -1.0, 1.0])
+    return state._replace(
+        support=1 - state.support,
+        support_pos=state.support_pos * flip,
+        swing_start=state.swing_start * flip,
+        swing_target=state.swing_target * flip[:2],
+        com_start=state.com_start * flip[:2],
+        dcm_prev=state.dcm_prev * flip[:2],
+        dcm_rate=state.dcm_rate * flip[:2],
+        ik_clamped=state.ik_clamped[..., ::-1],
+    )
+
+
+def mirror_params(params: Params) -> Params:
+    """Sagittal mirror of the parameters: only the lateral step length changes sign."""
+    return params._replace(step_length=params.step_length * jnp.asarray([1.0, -1.0]))
+
+
+def mirror_joints(q: jax.Array) -> jax.Array:
+    """Sagittal mirror of a joint vector (..., 23) in kernel.joints order."""
+    return q[..., coman.MIRROR_PERM] * jnp.asarray(coman.MIRROR_SIGN, q.dtype)
+
+
+def step(params: Params, state: State, sensors: Sensors) -> tuple[jax.Array, State]:
+    """One control cycle of the gait kernel (paper Section II, Fig. 2).
+
+    1. Support switching and step timing (planners): at the end of a step the landed swing foot becomes support.
+    2. Footstep planner: nominal next foothold from the stride parameters (walking in place for zero step length).
+    3. COM planner: LIP boundary-value problem from ``com_start`` to the midpoint of the support and next foothold;
+       desired DCM ``zeta_d = c_d + c_d'/omega`` and its rate.
+    4. Measured DCM from ``Sensors.com_pos/com_vel``; DCM tracker eq. (4) and torso PD eq. (2), saturated.
+    5. Eq. (1) next-step adjustment on the DCM error beyond ``DCM_STEP_DEADBAND`` (from the second step on),
+       clamped to ``STEP_LIMITS``; frozen after ``SWING_FREEZE`` of the swing.
+    6. Swing-foot cubic spline; commanded pelvis pose; closed-form IK of both legs; constant upper-body targets.
+
+    Parameters
+    ----------
+    params : Params.  state : State.  sensors : Sensors (kernel.types).
+
+    Returns
+    -------
+    joint_targets : (23,) position targets [rad], kernel.joints order (R leg 6, L leg 6, waist 3, R arm 4, L arm 4).
+    state : the updated State.
+    """
+    dtype = sensors.com_pos.dtype
+    state = jax.tree.map(
+        lambda a, b: jnp.where(_expand(state.anchored, a), a, b), state, _anchored(state, sensors)
+    )
+    step_time = jnp.clip(params.step_time, *STEP_TIME_BOUNDS)
+    com_height = jnp.clip(params.com_height, *COM_HEIGHT_BOUNDS)
+    omega = lip_omega(com_height)
+    heading = sensors.torso_rpy[..., 2]
+
+    # 1. support switching (the previous plan's end point is the new plan's start: a continuous COM reference)
+    old_f_sup = state.support_pos[..., :2]
+    old_nominal = next_footstep(old_f_sup, state.support, params.step_length, params.foot_separation, heading)
+    old_nominal = clamp_footstep(old_nominal, old_f_sup, state.support, heading, STEP_LIMITS)
+    old_com_end = 0.5 * (old_f_sup + old_nominal)
+    switch, support, t, sup_meas, swing_meas = support_switch(
+        state.phase_time, step_time, state.support, sensors.foot_pos, CONTROL_DT
+    )
+    sw = switch[..., None]
+    support_pos = jnp.where(sw, sup_meas, state.support_pos)
+    swing_start = jnp.where(sw, swing_meas, state.swing_start)
+    com_start = jnp.where(sw, old_com_end, state.com_start)
+    step_count = state.step_count + switch.astype(jnp.int32)
+
+    # 2. footstep planner
+    f_sup = support_pos[..., :2]
+    f_nom = next_footstep(f_sup, support, params.step_length, params.foot_separation, heading)
+    f_nom = clamp_footstep(f_nom, f_sup, support, heading, STEP_LIMITS)
+
+    # 3. COM planner (LIP BVP) and DCM plan
+    com_end = 0.5 * (f_sup + f_nom)
+    c_d, cd_d, cdd_d = lip_bvp(com_start, com_end, f_sup, omega, t, step_time)
+    dcm_d = dcm_of(c_d, cd_d, omega)
+    dcm_rate_d = dcm_rate_of(cd_d, cdd_d, omega)
+
+    # 4. measurements and PD controllers
+    dcm = measured_dcm(sensors.com_pos, sensors.com_vel, omega)
+    alpha = float(np.exp(-CONTROL_DT / DCM_RATE_FILTER_TAU))
+    dcm_rate = alpha * state.dcm_rate + (1.0 - alpha) * (dcm - state.dcm_prev) / CONTROL_DT
+    u_dcm = saturate(dcm_tracker(params.k_dcm, dcm_d, dcm_rate_d, dcm, dcm_rate), DCM_U_MAX)
+    u_torso = saturate(
+        torso_pd(params.k_torso, sensors.torso_rpy, sensors.torso_gyro), jnp.asarray(TORSO_U_MAX, dtype)
+    )
+
+    # 5. eq. (1) next-step adjustment, clamped; frozen late in the swing
+    t_lift, t_land = step_timing(step_time, params.ds_ratio)
+    adjusted = adjust_footstep(f_nom, f_sup, dcm, dcm_d, omega, step_time, t, DCM_STEP_DEADBAND)
+    adjusted = jnp.where((step_count > 0)[..., None], adjusted, f_nom)
+    adjusted = clamp_footstep(adjusted, f_sup, support, heading, STEP_LIMITS)
+    swing_s = (t - t_lift) / jnp.maximum(t_land - t_lift, 1e-6)
+    frozen = (swing_s > SWING_FREEZE) & ~switch
+    swing_target = jnp.where(frozen[..., None], state.swing_target, adjusted)
+
+    # 6. swing foot, pelvis command, IK
+    landing = jnp.concatenate([swing_target, support_pos[..., 2:]], axis=-1)
+    swing_pos, _ = swing_foot_trajectory(swing_start, landing, params.swing_height, t, t_lift, t_land)
+    com_cmd = c_d - u_dcm
+    pelvis_xy = com_cmd - rotate_z_2d(jnp.asarray(coman.COM_OFFSET_XY, dtype), heading)
+    pelvis_z = support_pos[..., 2] + com_height - coman.COM_ABOVE_PELVIS
+    pelvis_pos = jnp.concatenate([pelvis_xy, pelvis_z[..., None]], axis=-1)
+    # pelvis orientation in the heading frame: (roll, pitch) = Phi_d - u_Phi with Phi_d = 0
+    r_pelvis = rot_y(-u_torso[..., 1]) @ rot_x(-u_torso[..., 0])
+    to_pelvis = jnp.swapaxes(r_pelvis, -1, -2) @ rot_z(-heading)  # world -> commanded pelvis frame
+
+    right_is_support = (support == 0)[..., None]
+    right_world = jnp.where(right_is_support, support_pos, swing_pos)
+    left_world = jnp.where(right_is_support, swing_pos, support_pos)
+    foot_rot = jnp.swapaxes(r_pelvis, -1, -2)  # flat feet aligned with the heading, in the pelvis frame
+    q_right, clamp_r = leg_ik(jnp.einsum("...ij,...j->...i", to_pelvis, right_world - pelvis_pos), foot_rot, RIGHT)
+    q_left, clamp_l = leg_ik(jnp.einsum("...ij,...j->...i", to_pelvis, left_world - pelvis_pos), foot_rot, LEFT)
+    upper = jnp.broadcast_to(_upper_body_targets(dtype), q_right.shape[:-1] + (11,))
+    targets = jnp.concatenate([q_right, q_left, upper], axis=-1)
+
+    new_state = State(
+        phase_time=t + CONTROL_DT,
+        support=support,
+        step_count=step_count,
+        anchored=jnp.ones_like(state.anchored),
+        support_pos=support_pos,
+        swing_start=swing_start,
+        swing_target=swing_target,
+        com_start=com_start,
+        dcm_prev=dcm,
+        dcm_rate=dcm_rate,
+        ik_clamped=jnp.stack([clamp_r, clamp_l], axis=-1),
+    )
+    return targets, new_state
