@@ -1,0 +1,108 @@
+"""Reading the kernel's ``Sensors`` and the paper's foot observations from an ``mjx.Data``.
+
+MJX has no touch or force sensor for a foot sole, so the per-foot normal force and the foot-relative centre
+of pressure (CoP) are computed here from the solver's contact forces: every contact between a sole box and
+the ground contributes its normal force f_n at its point p, and CoP = sum(f_n p) / sum(f_n), expressed in
+the sole frame (x forward, y left, origin under the ankle).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from envs import constants as C
+from kernel.types import Sensors
+
+MIN_FORCE = 1.0  # [N] below this a foot is unloaded and its CoP is reported as 0
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneIds:
+    """Static ids of the named model elements the sensors need (derived from names once, at init)."""
+
+    imu_site: int
+    sole_sites: tuple[int, int]
+    foot_geoms: tuple[int, int]
+    ground_geoms: tuple[int, ...]
+    root_body: int
+    torso_body: int
+    imu_quat_adr: int
+    imu_gyro_adr: int
+    imu_linvel_adr: int
+    com_adr: int
+    com_vel_adr: int
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel) -> "SceneIds":
+        def sensor_adr(name: str) -> int:
+            return int(model.sensor_adr[model.sensor(name).id])
+
+        grounds = tuple(model.geom(g).id for g in C.GROUND_GEOMS if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g) >= 0)
+        return cls(
+            imu_site=model.site(C.IMU_SITE).id,
+            sole_sites=tuple(model.site(s).id for s in C.SOLE_SITES),
+            foot_geoms=tuple(model.geom(g).id for g in C.FOOT_GEOMS),
+            ground_geoms=grounds,
+            root_body=model.body(C.ROOT_BODY).id,
+            torso_body=model.body(C.TORSO_BODY).id,
+            imu_quat_adr=sensor_adr("imu_quat"),
+            imu_gyro_adr=sensor_adr("imu_gyro"),
+            imu_linvel_adr=sensor_adr("imu_linvel"),
+            com_adr=sensor_adr("com"),
+            com_vel_adr=sensor_adr("com_vel"),
+        )
+
+
+def quat_to_rpy(quat: jax.Array) -> jax.Array:
+    """Unit quaternion (w, x, y, z) -> roll, pitch, yaw [rad] (R = Rz(yaw) Ry(pitch) Rx(roll))."""
+    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
+    roll = jnp.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = jnp.arcsin(jnp.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = jnp.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return jnp.stack([roll, pitch, yaw], axis=-1)
+
+
+def foot_contacts(m: mjx.Model, d: mjx.Data, ids: SceneIds) -> tuple[jax.Array, jax.Array]:
+    """Normal ground force on each sole and the sole-relative centre of pressure.
+
+    Returns:
+      force: (2,) [right, left] total normal force from the ground [N].
+      cop: (2, 2) [right, left] x, y of the CoP in the sole frame [m]; 0 for an unloaded foot.
+    """
+    contact = d._impl.contact  # MJX-JAX contact slots (fixed size, inactive slots carry zero force)
+    force6, slots = mjx._src.support.contact_force_dim(m, d, 3)  # every contact here has condim 3
+    fn = jnp.maximum(force6[:, 0], 0.0) * (contact.dist[slots] <= 0)
+    g1, g2, pos = contact.geom1[slots], contact.geom2[slots], contact.pos[slots]
+    ground = jnp.zeros_like(g1, dtype=bool)
+    for g in ids.ground_geoms:
+        ground = ground | (g1 == g) | (g2 == g)
+    forces, cops = [], []
+    for foot, site in zip(ids.foot_geoms, ids.sole_sites):
+        w = fn * (((g1 == foot) | (g2 == foot)) & ground)
+        total = w.sum()
+        p = (w[:, None] * pos).sum(0) / jnp.maximum(total, MIN_FORCE)
+        local = d.site_xmat[site].T @ (p - d.site_xpos[site])
+        forces.append(total)
+        cops.append(jnp.where(total > MIN_FORCE, local[:2], 0.0))
+    return jnp.stack(forces), jnp.stack(cops)
+
+
+def read_sensors(m: mjx.Model, d: mjx.Data, ids: SceneIds) -> Sensors:
+    """Fill the kernel's Sensors from a forwarded ``mjx.Data`` (IMU, exact whole-body COM, soles, joints)."""
+    sd = d.sensordata
+    force, _ = foot_contacts(m, d, ids)
+    return Sensors(
+        torso_rpy=quat_to_rpy(sd[ids.imu_quat_adr : ids.imu_quat_adr + 4]),
+        torso_gyro=sd[ids.imu_gyro_adr : ids.imu_gyro_adr + 3],
+        com_pos=sd[ids.com_adr : ids.com_adr + 3],
+        com_vel=sd[ids.com_vel_adr : ids.com_vel_adr + 3],
+        foot_pos=d.site_xpos[jnp.array(ids.sole_sites)],
+        foot_force=force,
+        joint_pos=d.qpos[7:30],
+    )

@@ -1,0 +1,105 @@
+"""Raw MJX physics throughput of each scene (no controller, no policy).
+
+    python -m experiments.bench_physics                       # all scenes, batch 1024 4096 8192 16384
+    python -m experiments.bench_physics --batches 8 --steps 20  # CPU smoke run
+
+For each scene and batch size: one jitted ``vmap(scan(mjx.step))`` over ``--steps`` physics steps from the
+home pose (small random joint offsets), compile time measured apart, then the median of ``--repeats`` timed
+calls. Prints a table: physics steps/s, realtime factor (simulated seconds per wall second, summed over the
+batch), compile time and the device. ``--json`` also writes the rows to a file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from envs import constants as C
+
+SCENES = tuple(C.SCENE_XML)
+
+
+def home_batch(m: mujoco.MjModel, batch: int, seed: int = 0) -> mjx.Data:
+    """``batch`` copies of the home pose with U(-0.02, 0.02) rad joint offsets, as one batched mjx.Data."""
+    robot = mujoco.MjModel.from_xml_path(str(C.ROBOT_XML))
+    key = robot.key(C.HOME_KEY)
+    q0 = m.qpos0.copy()
+    q0[: robot.nq] = key.qpos
+    ctrl0 = np.zeros(m.nu)
+    ctrl0[: robot.nu] = key.ctrl
+    rng = np.random.default_rng(seed)
+    qpos = np.tile(q0, (batch, 1))
+    qpos[:, 7 : robot.nq] += rng.uniform(-0.02, 0.02, (batch, robot.nq - 7))
+    d = mjx.make_data(m)
+    return jax.vmap(lambda q: d.replace(qpos=q, ctrl=jnp.asarray(ctrl0, jnp.float32)))(jnp.asarray(qpos, jnp.float32))
+
+
+def bench(scene: str, batch: int, steps: int, repeats: int) -> dict:
+    m = mujoco.MjModel.from_xml_path(str(C.SCENE_XML[scene]))
+    mx = mjx.put_model(m)
+
+    def rollout(d):
+        return jax.lax.scan(lambda d, _: (mjx.step(mx, d), None), d, None, length=steps)[0]
+
+    fn = jax.jit(jax.vmap(rollout), donate_argnums=0)
+    d = home_batch(m, batch)
+    t0 = time.perf_counter()
+    compiled = fn.lower(d).compile()
+    compile_s = time.perf_counter() - t0
+    d = jax.block_until_ready(compiled(d))  # warm-up
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        d = jax.block_until_ready(compiled(d))
+        times.append(time.perf_counter() - t0)
+    finite = bool(np.isfinite(np.asarray(d.qpos)).all())
+    t = statistics.median(times)
+    sps = batch * steps / t
+    return {"scene": scene, "batch": batch, "steps": steps, "physics_steps_per_s": sps,
+            "realtime_factor": sps * m.opt.timestep, "compile_s": compile_s, "call_s": t, "finite": finite,
+            "device": jax.devices()[0].device_kind}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description="Raw MJX physics throughput per scene.")
+    p.add_argument("--scenes", default=",".join(SCENES), help=f"comma list of {SCENES}")
+    p.add_argument("--batches", default="1024,4096,8192,16384")
+    p.add_argument("--steps", type=int, default=200, help="physics steps per timed call")
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--json", default=None, help="also write the rows to this file")
+    a = p.parse_args(argv)
+    scenes = a.scenes.split(",")
+    bad = [s for s in scenes if s not in SCENES]
+    if bad:
+        print(f"bench_physics: unknown scene {bad[0]!r}; allowed: {', '.join(SCENES)}", file=sys.stderr)
+        return 2
+    rows = []
+    for scene in scenes:
+        for batch in (int(b) for b in a.batches.split(",")):
+            rows.append(bench(scene, batch, a.steps, a.repeats))
+            r = rows[-1]
+            print(f"  {scene:7s} batch {batch:6d}: {r['physics_steps_per_s']:12,.0f} steps/s "
+                  f"(compile {r['compile_s']:.1f} s)", flush=True)
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(rows, f, indent=1)
+    print(f"\nRaw MJX physics, device: {rows[0]['device']}, jax {jax.__version__}, mujoco {mujoco.__version__}")
+    print(f"| scene | batch | physics steps/s | realtime factor | compile (s) | finite |")
+    print(f"|---|---:|---:|---:|---:|---|")
+    for r in rows:
+        print(f"| {r['scene']} | {r['batch']} | {r['physics_steps_per_s']:,.0f} | {r['realtime_factor']:,.0f} | "
+              f"{r['compile_s']:.1f} | {r['finite']} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
