@@ -10,6 +10,7 @@ SCENE_XML = {
     "flat": XML_DIR / "scene_flat.xml",
     "uneven": XML_DIR / "scene_uneven.xml",
     "tilt": XML_DIR / "scene_tilt.xml",
+    "rotate": XML_DIR / "scene_rotate.xml",
 }
 
 ROOT_BODY = "Waist"  # floating base: pelvis, carries the IMU

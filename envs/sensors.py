@@ -93,11 +93,17 @@ def foot_contacts(m: mjx.Model, d: mjx.Data, ids: SceneIds) -> tuple[jax.Array, 
     return jnp.stack(forces), jnp.stack(cops)
 
 
-def read_sensors(m: mjx.Model, d: mjx.Data, ids: SceneIds) -> Sensors:
-    """Fill the kernel's Sensors from a forwarded ``mjx.Data`` (IMU, exact whole-body COM, soles, joints)."""
+def measure(m: mjx.Model, d: mjx.Data, ids: SceneIds) -> tuple[Sensors, jax.Array, jax.Array]:
+    """Everything the kernel and the observation read, from one forwarded ``mjx.Data``.
+
+    Returns:
+      sensors: the kernel's ``Sensors`` (IMU, MuJoCo's exact whole-body COM and its velocity, soles, joints).
+      cop: (2, 2) [right, left] sole-frame centre of pressure [m].
+      imu_linvel: (3,) linear velocity of the IMU site in its own (pelvis) frame [m/s].
+    """
     sd = d.sensordata
-    force, _ = foot_contacts(m, d, ids)
-    return Sensors(
+    force, cop = foot_contacts(m, d, ids)
+    sensors = Sensors(
         torso_rpy=quat_to_rpy(sd[ids.imu_quat_adr : ids.imu_quat_adr + 4]),
         torso_gyro=sd[ids.imu_gyro_adr : ids.imu_gyro_adr + 3],
         com_pos=sd[ids.com_adr : ids.com_adr + 3],
@@ -106,3 +112,9 @@ def read_sensors(m: mjx.Model, d: mjx.Data, ids: SceneIds) -> Sensors:
         foot_force=force,
         joint_pos=d.qpos[7:30],
     )
+    return sensors, cop, sd[ids.imu_linvel_adr : ids.imu_linvel_adr + 3]
+
+
+def read_sensors(m: mjx.Model, d: mjx.Data, ids: SceneIds) -> Sensors:
+    """The kernel's ``Sensors`` from a forwarded ``mjx.Data`` (see ``measure``)."""
+    return measure(m, d, ids)[0]

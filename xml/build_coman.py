@@ -318,7 +318,7 @@ def scene(kind: str) -> ET.Element:
     else:
         floor = ET.SubElement(world, "geom", name="floor", type="plane", size="0 0 0.05", material="grid",
                               contype="0", conaffinity="0", friction=FRICTION)
-        if kind == "tilt":  # the platform's top face is the z = 0 ground; the floor lies below its reach
+        if kind in ("tilt", "rotate"):  # the platform's top face is the z = 0 ground; the floor lies below its reach
             floor.set("pos", f"0 0 {-TILT_FLOOR_DEPTH}")
     if kind == "tilt":
         ET.SubElement(asset, "mesh", name="platform_prism", vertex=fmt(prism_vertices(), 5))
@@ -337,6 +337,17 @@ def scene(kind: str) -> ET.Element:
         for axis in "xy":
             ET.SubElement(act, "position", name=f"platform_{axis}", joint=f"platform_{axis}",
                           kp=f"{PLATFORM_KP}", kv=f"{PLATFORM_KV}", ctrlrange=fmt(PLATFORM_RANGE))
+    if kind == "rotate":
+        ET.SubElement(asset, "mesh", name="platform_prism", vertex=fmt(prism_vertices(), 5))
+        # One vertical hinge; the env drives its position actuator along yaw(t) = rate x t.
+        bz = ET.SubElement(world, "body", name="platform_z", pos=f"0 0 {-PLATFORM_THICK}")
+        ET.SubElement(bz, "joint", name="platform_z", axis="0 0 1", damping="50", armature="1")
+        ET.SubElement(bz, "geom", name="platform", type="mesh", mesh="platform_prism", rgba="0.45 0.5 0.55 1",
+                      contype="0", conaffinity="0", friction=FRICTION, mass="20")
+        grounds.append("platform")
+        act = ET.SubElement(mj, "actuator")
+        ET.SubElement(act, "position", name="platform_z", joint="platform_z", kp=f"{PLATFORM_KP}",
+                      kv=f"{PLATFORM_KV}", ctrllimited="false")
     contact = ET.SubElement(mj, "contact")
     for g in grounds:
         for side in "rl":
@@ -407,6 +418,7 @@ def main(argv: list[str] | None = None) -> None:
     write(scene("flat"), args.out / "scene_flat.xml", "Scene L1: flat ground.")
     write(scene("uneven"), args.out / "scene_uneven.xml", "Scene L2: uneven heightfield terrain, bumps up to 0.02 m.")
     write(scene("tilt"), args.out / "scene_tilt.xml", "Scene T1: platform tilting about x and y within +-15 deg.")
+    write(scene("rotate"), args.out / "scene_rotate.xml", "Walking in place on a platform rotating about z.")
 
 
 if __name__ == "__main__":

@@ -187,5 +187,5 @@ def test_generator_reproduces_committed_files(tmp_path: pathlib.Path):
     build = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(build)
     build.main(["--out", str(tmp_path)])
-    for name in ("coman.xml", "scene_flat.xml", "scene_uneven.xml", "scene_tilt.xml"):
+    for name in ("coman.xml", "scene_flat.xml", "scene_uneven.xml", "scene_tilt.xml", "scene_rotate.xml"):
         assert (tmp_path / name).read_text() == (C.XML_DIR / name).read_text(), name

@@ -1,0 +1,248 @@
+"""Base of the COMAN scenario envs: the gait kernel inside an MJX scene (paper Sections III and IV).
+
+One control step (200 Hz) of ``ComanEnv.step``:
+
+1. the policy action a in [-1, 1]^35 is split into 23 joint residuals delta = S * a[:23] and the 12 kernel
+   parameters a[23:] (``kernel_params``: a = 0 gives the kernel's defaults);
+2. the gait kernel maps the sensors of the previous step to joint targets; the position actuators get
+   targets + delta (clipped to the joint ranges);
+3. the scene's own actuators (a tilting platform) and the push schedule set ``ctrl`` / ``xfrc_applied``;
+4. MJX runs ``control_dt / timestep`` physics steps;
+5. observation (38, see ``envs/mirror.py`` for the layout), reward R = 1 - NNI (eq. 5), termination.
+
+Residual saturations S_i (rad), ``default_config().residual_limits``: hips 0.30, knees 0.30, ankles 0.20,
+waist 0.20, shoulders 0.50, elbows 0.50: large enough to change a step (hip/knee ~17 deg), to tilt the feet, and to
+swing the arms for balance, small next to the joint ranges. The kernel parameters' ranges are
+``kernel.policy_param_ranges()``; the env maps a[23:] piecewise linearly so that a = -1, 0, +1 give low, default
+(or the scenario's command), high.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from brax.envs.base import Env, State
+from ml_collections import config_dict
+from mujoco import mjx
+
+import kernel
+from envs import constants as C
+from envs import mirror, pushes
+from envs.sensors import SceneIds, measure
+from kernel import joints
+
+GROUPS = {"legs": joints.LEG_IDX, "arms": joints.ARM_IDX, "waist": joints.WAIST_IDX}
+
+
+def default_config() -> config_dict.ConfigDict:
+    """Tunables shared by every scenario (each scenario module copies and edits this)."""
+    return config_dict.ConfigDict({
+        "scene": "flat",
+        "control_dt": C.CONTROL_DT,  # [s]
+        "termination_height": 0.35,  # [m] pelvis height below which an episode terminates
+        "residual_limits": {"hip": 0.30, "knee": 0.30, "ankle": 0.20, "waist": 0.20, "shoulder": 0.50, "elbow": 0.50},
+        "obs_noise": 1.0,  # N of the paper's z ~ U(1, N) multiplicative observation noise (1.0 = off, 1.4 = 40 %)
+        "init_joint_noise": 0.02,  # [rad] U(-x, x) on every joint at reset
+        "init_vel_noise": 0.02,  # [m/s, rad/s] U(-x, x) on the root velocity at reset
+        "step_length_command": (0.0, 0.0),  # [m] per step (x, y); the policy modulates around it
+        "push": pushes.default_push_config(),
+    })
+
+
+def apply_overrides(cfg: config_dict.ConfigDict, overrides: dict[str, Any]) -> config_dict.ConfigDict:
+    """Copy ``cfg`` and set dotted keys (``push.force=(800, 800)``); an unknown key raises ValueError naming it."""
+    cfg = config_dict.ConfigDict(cfg.to_dict())  # a copy: defaults are never mutated
+    flat = _flatten(cfg.to_dict())
+    for key, value in overrides.items():
+        if key not in flat:
+            raise ValueError(f"unknown env option {key!r}; allowed: {', '.join(sorted(flat))}")
+        node = cfg
+        *parents, leaf = key.split(".")
+        for p in parents:
+            node = node[p]
+        node[leaf] = tuple(value) if isinstance(value, list) else value
+    return cfg
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _residual_scale(limits) -> np.ndarray:
+    kinds = {"HipSag": "hip", "HipLat": "hip", "HipYaw": "hip", "KneeSag": "knee", "AnkLat": "ankle",
+             "AnkSag": "ankle", "WaistLat": "waist", "WaistSag": "waist", "WaistYaw": "waist", "ShSag": "shoulder",
+             "ShLat": "shoulder", "ShYaw": "shoulder", "Elbj": "elbow"}
+    return np.array([limits[kinds[n if n.startswith("Waist") else n[1:]]] for n in joints.JOINT_NAMES], np.float32)
+
+
+class ComanEnv(Env):
+    """COMAN + gait kernel in an MJX scene, Brax ``Env`` API; scenarios override the ``_scene_*`` hooks."""
+
+    def __init__(self, config: config_dict.ConfigDict | None = None, **overrides: Any):
+        self.config = apply_overrides(config if config is not None else default_config(), overrides)
+        cfg = self.config
+        self.mj_model = mujoco.MjModel.from_xml_path(str(C.SCENE_XML[cfg.scene]))
+        self.mjx_model = mjx.put_model(self.mj_model)
+        self.ids = SceneIds.from_model(self.mj_model)
+        self.dt = float(cfg.control_dt)
+        self.n_substeps = int(round(self.dt / self.mj_model.opt.timestep))
+        if abs(self.n_substeps * self.mj_model.opt.timestep - self.dt) > 1e-9:
+            raise ValueError(f"control_dt {self.dt} is not a multiple of the timestep {self.mj_model.opt.timestep}")
+        robot = mujoco.MjModel.from_xml_path(str(C.ROBOT_XML))
+        self.home_qpos = self.mj_model.qpos0.copy()
+        self.home_qpos[: robot.nq] = robot.key(C.HOME_KEY).qpos
+        self.ctrl_lo = jnp.asarray(self.mj_model.actuator_ctrlrange[:23, 0])
+        self.ctrl_hi = jnp.asarray(self.mj_model.actuator_ctrlrange[:23, 1])
+        self.residual_scale = jnp.asarray(_residual_scale(cfg.residual_limits))
+        base = kernel.default_params()
+        self.base_params = base._replace(step_length=jnp.asarray(cfg.step_length_command, jnp.float32))
+        ranges = kernel.policy_param_ranges()
+        lo = [np.ravel(ranges[f][0]) for f in kernel.MODULATED_FIELDS]
+        hi = [np.ravel(ranges[f][1]) for f in kernel.MODULATED_FIELDS]
+        mid = [np.ravel(np.asarray(getattr(base, f))) for f in kernel.MODULATED_FIELDS]
+        lo, hi, mid = (np.concatenate(v).astype(np.float32) for v in (lo, hi, mid))
+        # the step-length command shifts its range; the other fields keep their absolute bounds
+        cmd = np.zeros_like(mid)
+        cmd[:2] = np.asarray(cfg.step_length_command)
+        self._param_lo, self._param_mid, self._param_hi = lo + cmd, mid + cmd, hi + cmd
+        self.obs_mirror_perm, self.obs_mirror_sign = mirror.OBS_PERM, mirror.OBS_SIGN
+        self.action_mirror_perm, self.action_mirror_sign = mirror.ACT_PERM, mirror.ACT_SIGN
+
+    # ---- Brax Env API ---------------------------------------------------------------------------------------------
+    @property
+    def observation_size(self) -> int:
+        return mirror.NUM_OBS
+
+    @property
+    def action_size(self) -> int:
+        return mirror.NUM_ACTIONS
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    def mirror_obs(self, obs: jax.Array) -> jax.Array:
+        return mirror.mirror_obs(obs)
+
+    def mirror_action(self, action: jax.Array) -> jax.Array:
+        return mirror.mirror_action(action)
+
+    def reset(self, rng: jax.Array) -> State:
+        k_q, k_v, k_side, k_push, k_scene, k_obs, rng = jax.random.split(rng, 7)
+        cfg = self.config
+        qpos = jnp.asarray(self.home_qpos, jnp.float32)
+        qpos = qpos.at[7:30].add(jax.random.uniform(k_q, (23,), minval=-1.0, maxval=1.0) * cfg.init_joint_noise)
+        qvel = jnp.zeros(self.mj_model.nv).at[0:6].set(
+            jax.random.uniform(k_v, (6,), minval=-1.0, maxval=1.0) * cfg.init_vel_noise)
+        qpos, scene_info = self._scene_reset(k_scene, qpos)
+        first_swing_left = jax.random.bernoulli(k_side)
+        return self.reset_to(qpos, qvel, first_swing_left, scene_info, k_push, k_obs, rng)
+
+    def reset_to(self, qpos, qvel, first_swing_left, scene_info, k_push, k_obs, rng) -> State:
+        """Reset to a given robot state (the mirror test builds a mirrored twin through this)."""
+        ctrl = jnp.zeros(self.mj_model.nu).at[:23].set(qpos[7:30])
+        data = mjx.make_data(self.mjx_model).replace(qpos=qpos, qvel=qvel, ctrl=ctrl)
+        data = mjx.forward(self.mjx_model, data)
+        sensors, cop, linvel = measure(self.mjx_model, data, self.ids)
+        kstate = kernel.init_state(sensors, phase=0.0, first_swing_left=first_swing_left, params=self.base_params)
+        info = {
+            "rng": rng,
+            "step": jnp.zeros((), jnp.int32),
+            "kernel": kstate,
+            "sensors": sensors,
+            "push": pushes.init_push(k_push, self.config.push, self.dt),
+            "scene": scene_info,
+        }
+        obs = self._obs(data, sensors, cop, linvel, k_obs)
+        zero = jnp.zeros(())
+        metrics = {"nni": zero, "nni_legs": zero, "nni_arms": zero, "nni_waist": zero, "push_active": zero,
+                   "pushes": zero, "fell": zero, "nonfinite": zero, "torso_height": data.qpos[2]}
+        return State(pipeline_state=data, obs=obs, reward=zero, done=zero, metrics=metrics, info=info)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        info = dict(state.info)
+        rng, k_push, k_scene, k_obs = jax.random.split(info["rng"], 4)
+        a = jnp.clip(action, -1.0, 1.0)
+        residual = a[:23] * self.residual_scale
+        params = self.kernel_params(a[23:])
+        targets, kstate = kernel.step(params, info["kernel"], info["sensors"])
+        q_des = jnp.clip(targets + residual, self.ctrl_lo, self.ctrl_hi)
+
+        data0 = state.pipeline_state
+        push, force = pushes.update_push(info["push"], info["step"], k_push, self.config.push, self.dt)
+        scene_ctrl, scene_info = self._scene_ctrl(k_scene, info["scene"], data0, info["step"])
+        ctrl = data0.ctrl.at[:23].set(q_des)
+        if scene_ctrl is not None:
+            ctrl = ctrl.at[23:].set(scene_ctrl)
+        xfrc = data0.xfrc_applied.at[self.ids.torso_body, :3].set(force)
+        data = data0.replace(ctrl=ctrl, xfrc_applied=xfrc)
+        for _ in range(self.n_substeps):
+            data = mjx.step(self.mjx_model, data)
+
+        finite = jnp.isfinite(data.qpos).all() & jnp.isfinite(data.qvel).all()
+        # a non-finite physics state never reaches the observation or the learner: keep the last finite one
+        data = jax.tree.map(lambda new, old: jnp.where(finite, new, old), data, data0)
+        sensors, cop, linvel = measure(self.mjx_model, data, self.ids)
+        obs = self._obs(data, sensors, cop, linvel, k_obs)
+
+        nni_joint = jnp.abs(a[:23])  # |delta_i| / S_i
+        nni = nni_joint.mean()
+        reward = jnp.where(finite, 1.0 - nni, 0.0)
+        fell = data.qpos[2] < self.config.termination_height
+        done = (fell | ~finite).astype(jnp.float32)
+        metrics = {
+            "nni": nni,
+            **{f"nni_{g}": nni_joint[jnp.asarray(idx)].mean() for g, idx in GROUPS.items()},
+            "push_active": (jnp.linalg.norm(force) > 0).astype(jnp.float32),
+            "pushes": (push.count - info["push"].count).astype(jnp.float32),
+            "fell": fell.astype(jnp.float32),
+            "nonfinite": (~finite).astype(jnp.float32),
+            "torso_height": data.qpos[2],
+        }
+        info.update(rng=rng, step=info["step"] + 1, kernel=kstate, sensors=sensors, push=push, scene=scene_info)
+        return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)
+
+    # ---- pieces ---------------------------------------------------------------------------------------------------
+    def kernel_params(self, a: jax.Array) -> kernel.Params:
+        """Piecewise-linear map of the 12 parameter actions: -1 -> low, 0 -> default (or command), +1 -> high."""
+        lo, mid, hi = (jnp.asarray(v) for v in (self._param_lo, self._param_mid, self._param_hi))
+        flat = jnp.where(a >= 0, mid + a * (hi - mid), mid + a * (mid - lo))
+        fields, i = {}, 0
+        for name in kernel.MODULATED_FIELDS:
+            shape = jnp.shape(getattr(self.base_params, name))
+            n = int(np.prod(shape))
+            fields[name] = flat[i : i + n].reshape(shape)
+            i += n
+        return self.base_params._replace(**fields)
+
+    def _obs(self, data: mjx.Data, sensors: kernel.Sensors, cop: jax.Array, linvel: jax.Array,
+             rng: jax.Array) -> jax.Array:
+        """The paper's 38 observations (layout in envs/mirror.py), with optional U(1, N) multiplicative noise."""
+        feet = jnp.concatenate([cop, sensors.foot_force[:, None]], axis=1).ravel()  # [r cop x, y, F, l ...]
+        obs = jnp.concatenate([
+            sensors.joint_pos, feet, linvel, sensors.torso_gyro,
+            data.qpos[2:3], sensors.torso_rpy[1:2], sensors.torso_rpy[0:1],
+        ])
+        n = self.config.obs_noise
+        if n > 1.0:
+            obs = obs * jax.random.uniform(rng, obs.shape, minval=1.0, maxval=n)
+        return jnp.where(jnp.isfinite(obs), obs, 0.0)
+
+    # ---- scenario hooks -------------------------------------------------------------------------------------------
+    def _scene_reset(self, rng: jax.Array, qpos: jax.Array) -> tuple[jax.Array, Any]:
+        """Place the robot in the scene; returns (qpos, scene info pytree)."""
+        return qpos, {}
+
+    def _scene_ctrl(self, rng: jax.Array, scene_info: Any, data: mjx.Data, step: jax.Array):
+        """Targets of the scene's own actuators (ctrl[23:]) or None; returns (ctrl or None, scene info)."""
+        return None, scene_info

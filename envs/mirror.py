@@ -1,0 +1,82 @@
+"""Sagittal (x-z plane) mirror maps of the observation (f) and the action (g_s), paper Section III and Fig. 4.
+
+Both are signed permutations, ``f(s) = s[..., OBS_PERM] * OBS_SIGN`` and ``g(a) = a[..., ACT_PERM] * ACT_SIGN``.
+
+Observation (38), by the paper's two categories:
+
+| index | quantity | category | mirror |
+|---|---|---|---|
+| 0-22 | joint positions, ``kernel.joints`` order | A (R/L legs and arms swapped) and B (waist) | R<->L swapped; roll and yaw joints (HipLat, HipYaw, AnkLat, ShLat, ShYaw) negated; pitch joints kept; waist: WaistLat (roll) and WaistYaw inverted, WaistSag unchanged |
+| 23-25 | right foot CoP x, CoP y, normal force | A | swapped with 26-28, CoP y negated |
+| 26-28 | left foot CoP x, CoP y, normal force | A | swapped with 23-25, CoP y negated |
+| 29-31 | torso linear velocity x, y, z (pelvis frame) | B | y inverted |
+| 32-34 | torso angular velocity x, y, z (pelvis frame) | B | x (roll rate) and z (yaw rate) inverted |
+| 35 | torso height | B | unchanged |
+| 36 | torso pitch | B | unchanged |
+| 37 | torso roll | B | inverted |
+
+Action (35): 23 joint residuals (mirrored like the joint positions), then the 12 kernel parameters of
+``kernel.MODULATED_FIELDS``: step length x (unchanged), step length y (inverted), COM height (unchanged), K_Phi
+(roll, roll rate, pitch, pitch rate: unchanged, the gains of a mirrored controller are the same), K_zeta (x, x rate,
+y, y rate: unchanged), step time (unchanged).
+"""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+
+from kernel import coman
+
+NUM_OBS = 38
+NUM_RESIDUALS = 23
+NUM_PARAMS = 12
+NUM_ACTIONS = NUM_RESIDUALS + NUM_PARAMS
+
+
+def _obs_tables() -> tuple[np.ndarray, np.ndarray]:
+    perm = list(coman.MIRROR_PERM)
+    sign = list(coman.MIRROR_SIGN)
+    perm += [26, 27, 28, 23, 24, 25]  # feet swapped
+    sign += [1.0, -1.0, 1.0, 1.0, -1.0, 1.0]  # CoP y inverted
+    perm += list(range(29, 38))
+    sign += [1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, 1.0, -1.0]  # vel y; roll rate, yaw rate; roll
+    return np.asarray(perm), np.asarray(sign, np.float32)
+
+
+def _action_tables() -> tuple[np.ndarray, np.ndarray]:
+    perm = list(coman.MIRROR_PERM) + list(range(23, 35))
+    sign = list(coman.MIRROR_SIGN) + [1.0, -1.0] + [1.0] * 10  # step length y inverted
+    return np.asarray(perm), np.asarray(sign, np.float32)
+
+
+OBS_PERM, OBS_SIGN = _obs_tables()
+ACT_PERM, ACT_SIGN = _action_tables()
+assert OBS_PERM.shape == (NUM_OBS,) and ACT_PERM.shape == (NUM_ACTIONS,)
+assert sorted(OBS_PERM) == list(range(NUM_OBS)) and sorted(ACT_PERM) == list(range(NUM_ACTIONS))
+
+
+def mirror_obs(obs: jax.Array) -> jax.Array:
+    """f: the observation of the mirrored state (..., 38)."""
+    return obs[..., OBS_PERM] * OBS_SIGN
+
+
+def mirror_action(action: jax.Array) -> jax.Array:
+    """g_s: the mirrored action (..., 35)."""
+    return action[..., ACT_PERM] * ACT_SIGN
+
+
+def mirror_qpos(qpos: jax.Array) -> jax.Array:
+    """Mirror of the robot's generalised position (30,): root y negated, quaternion (w, -x, y, -z), joints mirrored."""
+    pos = qpos[..., 0:3] * np.array([1.0, -1.0, 1.0], np.float32)
+    quat = qpos[..., 3:7] * np.array([1.0, -1.0, 1.0, -1.0], np.float32)
+    joints = qpos[..., 7:30][..., coman.MIRROR_PERM] * coman.MIRROR_SIGN.astype(np.float32)
+    return jax.numpy.concatenate([pos, quat, joints, qpos[..., 30:]], axis=-1)
+
+
+def mirror_qvel(qvel: jax.Array) -> jax.Array:
+    """Mirror of the robot's generalised velocity (29,): linear (x, -y, z), angular (-x, y, -z), joints mirrored."""
+    lin = qvel[..., 0:3] * np.array([1.0, -1.0, 1.0], np.float32)
+    ang = qvel[..., 3:6] * np.array([-1.0, 1.0, -1.0], np.float32)
+    joints = qvel[..., 6:29][..., coman.MIRROR_PERM] * coman.MIRROR_SIGN.astype(np.float32)
+    return jax.numpy.concatenate([lin, ang, joints, qvel[..., 29:]], axis=-1)

@@ -1,0 +1,70 @@
+"""External pushes at the torso centre (paper Section IV-A): random intervals, forces and horizontal directions.
+
+All times are counted in control steps, so that a 25 ms push lasts exactly 5 control steps of 5 ms.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from ml_collections import config_dict
+
+
+def default_push_config() -> config_dict.ConfigDict:
+    """Paper L1: every U(2.5, 3.0) s a force of U(500, 850) N for 25 ms, direction uniform in the horizontal plane.
+
+    ``interval`` or ``force`` with equal bounds fix them (the noise test's 3.5 s interval; the radial test's fixed
+    force); ``direction_deg`` None draws the direction, a number fixes it (0 = +x, the robot's front; 90 = +y, left).
+    """
+    return config_dict.ConfigDict({
+        "enabled": True,
+        "interval": (2.5, 3.0),  # [s] time between push onsets (and from reset to the first push)
+        "force": (500.0, 850.0),  # [N]
+        "duration": 0.025,  # [s]
+        "direction_deg": config_dict.placeholder(float),  # None: uniform in [0, 360)
+    })
+
+
+class PushState(NamedTuple):
+    """Push schedule of one env, in control steps."""
+
+    next_onset: jax.Array  # () int32 step index of the next push onset
+    end: jax.Array  # () int32 step index at which the current push stops (exclusive)
+    force: jax.Array  # (3,) force of the current/last push, world frame [N]
+    count: jax.Array  # () int32 pushes started so far
+
+
+def _interval_steps(rng: jax.Array, cfg, dt: float) -> jax.Array:
+    lo, hi = cfg.interval
+    return jnp.round(jax.random.uniform(rng, (), minval=lo, maxval=hi) / dt).astype(jnp.int32)
+
+
+def init_push(rng: jax.Array, cfg, dt: float) -> PushState:
+    """First onset U(interval) after the reset; nothing active."""
+    return PushState(next_onset=_interval_steps(rng, cfg, dt), end=jnp.zeros((), jnp.int32),
+                     force=jnp.zeros(3), count=jnp.zeros((), jnp.int32))
+
+
+def update_push(push: PushState, step: jax.Array, rng: jax.Array, cfg, dt: float) -> tuple[PushState, jax.Array]:
+    """Advance the schedule to control step ``step``; returns the new state and the force to apply now (3,) [N]."""
+    if not cfg.enabled:
+        return push, jnp.zeros(3)
+    k_mag, k_dir, k_next = jax.random.split(rng, 3)
+    onset = step >= push.next_onset
+    magnitude = jax.random.uniform(k_mag, (), minval=cfg.force[0], maxval=cfg.force[1])
+    if cfg.direction_deg is None:
+        angle = jax.random.uniform(k_dir, (), minval=0.0, maxval=2 * jnp.pi)
+    else:
+        angle = jnp.deg2rad(jnp.asarray(cfg.direction_deg, jnp.float32))
+    new_force = magnitude * jnp.stack([jnp.cos(angle), jnp.sin(angle), jnp.zeros(())])
+    duration = int(round(cfg.duration / dt))
+    push = PushState(
+        next_onset=jnp.where(onset, step + _interval_steps(k_next, cfg, dt), push.next_onset),
+        end=jnp.where(onset, step + duration, push.end),
+        force=jnp.where(onset, new_force, push.force),
+        count=push.count + onset.astype(jnp.int32),
+    )
+    active = step < push.end
+    return push, jnp.where(active, push.force, 0.0)
