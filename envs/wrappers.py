@@ -50,7 +50,7 @@ class EpisodeWrapper(Wrapper):
         return state
 
     def step(self, state: State, action: jax.Array) -> State:
-        fresh = 1.0 - state.info["episode_done"]  # 0 right after an episode end: start new totals
+        fresh = state.info["episode_done"] > 0  # right after an episode end: start new totals
         nstate = self.env.step(state, action)
         steps = state.info["steps"] + 1
         termination = nstate.done
@@ -58,10 +58,11 @@ class EpisodeWrapper(Wrapper):
         truncation = at_cap * (1.0 - termination)
         done = jnp.maximum(termination, at_cap)
         totals = state.info["episode_metrics"]
+        restart = lambda total: jnp.where(fresh, 0.0, total)  # where, not a product: a NaN total must not survive
         new_totals = {
-            "return": totals["return"] * fresh + nstate.reward,
-            "length": totals["length"] * fresh + 1.0,
-            **{k: totals[k] * fresh + nstate.metrics[k] for k in nstate.metrics if k in totals},
+            "return": restart(totals["return"]) + nstate.reward,
+            "length": restart(totals["length"]) + 1.0,
+            **{k: restart(totals[k]) + nstate.metrics[k] for k in nstate.metrics if k in totals},
         }
         info = {**nstate.info, "steps": steps, "truncation": truncation, "episode_done": done,
                 "episode_metrics": new_totals}

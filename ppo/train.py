@@ -33,6 +33,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import time
 from typing import Any, Callable, Sequence
 
 import jax
@@ -129,8 +130,10 @@ class TrainingState:
 
 
 def learning_rate_schedule(config: PPOConfig) -> optax.Schedule:
-    """Linear from ``learning_rate`` to ``final_learning_rate`` over all updates of the run."""
-    return optax.linear_schedule(config.learning_rate, config.final_learning_rate, config.num_updates)
+    """Linear from ``learning_rate`` to ``final_learning_rate`` over all updates of the run (then constant)."""
+    linear = optax.linear_schedule(config.learning_rate, config.final_learning_rate, config.num_updates)
+    lo, hi = sorted((config.learning_rate, config.final_learning_rate))
+    return lambda count: jnp.clip(linear(count), lo, hi)  # no float round-off below the final value
 
 
 def make_optimizer(config: PPOConfig) -> optax.GradientTransformation:
@@ -226,7 +229,7 @@ def sgd_minibatch_step(
     opt_state = jax.tree.map(lambda new, old: jnp.where(ok, new, old), new_opt_state, opt_state)
     okf = ok.astype(jnp.float32)
     metrics = {name: jnp.where(ok, value, 0.0) for name, value in metrics.items()}
-    metrics["grad_norm"] = jnp.where(ok, optax.global_norm(grads), 0.0)
+    metrics["grad_norm"] = jnp.where(ok, optax.tree.norm(grads), 0.0)
     metrics["ok"] = okf
     return (params, opt_state), metrics
 
@@ -359,6 +362,7 @@ class Trainer:
         self._sharded = NamedSharding(self.mesh, P(AXIS))
         self._init = jax.jit(jax.shard_map(self._init_local, mesh=self.mesh, in_specs=P(), out_specs=(P(), P(AXIS))))
         self._chunks: dict[int, Callable] = {}
+        self._compiled: dict[int, Any] = {}
 
     # ---- state ------------------------------------------------------------------------------------------------
     def _init_local(self, key: jax.Array) -> tuple[TrainingState, State]:
@@ -407,15 +411,27 @@ class Trainer:
             self._chunks[num_iterations] = jax.jit(mapped, donate_argnums=(0, 1))
         return self._chunks[num_iterations]
 
+    def compile(self, num_iterations: int, state: TrainingState, env_state: State) -> float:
+        """Ahead-of-time compiles the ``num_iterations`` chunk for these inputs; returns the seconds it took.
+
+        Impure (host timing); the compiled executable is cached and used by ``train``.
+        """
+
+        n = int(num_iterations)
+        if n in self._compiled:
+            return 0.0
+        t0 = time.perf_counter()
+        self._compiled[n] = self._chunk_fn(n).lower(state, env_state).compile()
+        return time.perf_counter() - t0
+
     def train(
         self, state: TrainingState, env_state: State, num_iterations: int
     ) -> tuple[TrainingState, State, Metrics]:
         """Runs ``num_iterations`` iterations in one jitted call (inputs donated). Metrics: [num_iterations] each."""
-        return self._chunk_fn(int(num_iterations))(state, env_state)
-
-    def compiled_chunk(self, num_iterations: int) -> Callable:
-        """The jitted chunk function (for ``.lower(...).compile()`` timing)."""
-        return self._chunk_fn(int(num_iterations))
+        n = int(num_iterations)
+        if n not in self._compiled:
+            self.compile(n, state, env_state)
+        return self._compiled[n](state, env_state)
 
 
 def make_train(env: Env, config: PPOConfig, devices: Sequence[jax.Device] | None = None) -> Trainer:

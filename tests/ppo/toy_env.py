@@ -91,7 +91,10 @@ class MirrorPointMass(Env):
         reward = 1.0 - 0.5 * nni
         if self._nan_reward:
             reward = reward * jnp.nan
+        # like the scenario envs: a non-finite state terminates with a finite obs and reward instead of spreading NaN
         obs = jnp.where(nonfinite > 0, 0.0, obs)
+        reward = jnp.where(nonfinite > 0, 0.0, reward) if not self._nan_reward else reward
+        nni = jnp.where(nonfinite > 0, 0.0, nni)
         return state.replace(
             pipeline_state={"pos": pos, "vel": vel},
             obs=obs,

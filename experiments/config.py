@@ -1,0 +1,276 @@
+"""Training configuration: an ``ml_collections.ConfigDict`` of defaults that fit the device, and a small key=value
+override layer with one-line errors.
+
+``default_config()`` gives a CPU smoke configuration (8 envs, ~16k steps, minutes) when ``jax.default_backend()`` is
+``cpu`` and the full-scale one otherwise (4096 envs x 16 steps, 8 minibatches of 8192 samples -- the paper's batch --,
+4 epochs, 50M steps). ``env.<name>=<value>`` keys are passed to ``envs.registry.make_env`` as overrides (values parsed
+as JSON, else kept as strings). Periods (``eval_every``, ``checkpoint_every``) count training iterations.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+from typing import Any, Callable, Sequence
+
+import ml_collections
+
+# keys that may differ from the saved config when resuming (everything else must match, so resume is exact)
+RESUME_MUTABLE: frozenset[str] = frozenset(
+    {"resume", "run_dir", "total_steps", "stop_after_steps", "eval_every", "eval_envs", "checkpoint_every",
+     "keep_checkpoints", "iters_per_call", "progress", "distributed", "coordinator_address", "num_processes",
+     "process_id"}
+)
+ACTIVATIONS = ("tanh", "relu", "elu", "swish")
+MAX_STEPS = 2**31 - 1  # env step counter is int32
+
+
+class ConfigError(ValueError):
+    """A bad override; ``str(err)`` is the one line shown to the user."""
+
+
+def default_config(backend: str | None = None) -> ml_collections.ConfigDict:
+    """Defaults for ``backend`` (default: ``jax.default_backend()``)."""
+    if backend is None:
+        import jax
+
+        backend = jax.default_backend()
+    cpu = backend == "cpu"
+    c = ml_collections.ConfigDict()
+    c.scenario = "l1"
+    c.sym_ratio = 0.5  # the paper's preferred ratio (1/2)
+    c.seed = 0
+    # --- scale ---
+    c.num_envs = 8 if cpu else 4096
+    c.total_steps = 16_384 if cpu else 50_000_000
+    c.unroll_length = 32 if cpu else 16
+    c.minibatches = 4 if cpu else 8
+    c.epochs = 4
+    c.episode_length = 1000  # control steps before truncation
+    # --- PPO ---
+    c.lr = 3e-4
+    c.lr_end = 0.0
+    c.max_grad_norm = 1.0
+    c.discount = 0.99
+    c.gae_lambda = 0.95
+    c.clip_eps = 0.2
+    c.vf_coef = 0.5
+    c.ent_coef = 0.0
+    c.reward_scaling = 1.0
+    c.normalize_advantage = True
+    c.normalize_observations = True
+    c.sym_normalization = True
+    c.obs_clip = 5.0
+    c.hidden_sizes = (64, 64)
+    c.activation = "tanh"
+    c.init_std = 0.5
+    # --- run ---
+    c.iters_per_call = 8 if cpu else 10
+    c.eval_every = 32 if cpu else 50
+    c.eval_envs = 8 if cpu else 128
+    c.checkpoint_every = 32 if cpu else 50
+    c.keep_checkpoints = 3
+    c.run_dir = ""
+    c.resume = False
+    c.stop_after_steps = 0
+    c.progress = True
+    # --- multi-host (jax.distributed.initialize; empty/-1: auto-detect from the cluster environment) ---
+    c.distributed = False
+    c.coordinator_address = ""
+    c.num_processes = -1
+    c.process_id = -1
+    c.env = ml_collections.ConfigDict()
+    return c
+
+
+# ---- validation: key -> (predicate, what is allowed) ------------------------------------------------------------
+def _range(lo: float | None, hi: float | None, lo_open: bool = False) -> Callable[[Any], bool]:
+    def ok(v: Any) -> bool:
+        if lo is not None and (v <= lo if lo_open else v < lo):
+            return False
+        return hi is None or v <= hi
+
+    return ok
+
+
+RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
+    "sym_ratio": (_range(0.0, 1.0), "a float in [0, 1]"),
+    "num_envs": (_range(1, None), "an int >= 1"),
+    "total_steps": (_range(1, MAX_STEPS), f"an int in [1, {MAX_STEPS}]"),
+    "unroll_length": (_range(1, None), "an int >= 1"),
+    "minibatches": (_range(1, None), "an int >= 1"),
+    "epochs": (_range(1, None), "an int >= 1"),
+    "episode_length": (_range(1, None), "an int >= 1"),
+    "lr": (_range(0.0, None, lo_open=True), "a float > 0"),
+    "lr_end": (_range(0.0, None), "a float >= 0"),
+    "max_grad_norm": (_range(0.0, None, lo_open=True), "a float > 0"),
+    "discount": (_range(0.0, 1.0, lo_open=True), "a float in (0, 1]"),
+    "gae_lambda": (_range(0.0, 1.0), "a float in [0, 1]"),
+    "clip_eps": (_range(0.0, None, lo_open=True), "a float > 0"),
+    "vf_coef": (_range(0.0, None), "a float >= 0"),
+    "ent_coef": (_range(0.0, None), "a float >= 0"),
+    "reward_scaling": (_range(0.0, None, lo_open=True), "a float > 0"),
+    "obs_clip": (_range(0.0, None), "a float >= 0 (0: no clipping)"),
+    "hidden_sizes": (lambda v: len(v) >= 1 and all(h >= 1 for h in v), "a comma-separated list of ints >= 1"),
+    "activation": (lambda v: v in ACTIVATIONS, "one of " + ", ".join(ACTIVATIONS)),
+    "init_std": (_range(0.0, None, lo_open=True), "a float > 0"),
+    "iters_per_call": (_range(1, None), "an int >= 1"),
+    "eval_every": (_range(0, None), "an int >= 0 (iterations; 0: off)"),
+    "eval_envs": (_range(1, None), "an int >= 1"),
+    "checkpoint_every": (_range(0, None), "an int >= 0 (iterations; 0: only at the end)"),
+    "keep_checkpoints": (_range(1, None), "an int >= 1"),
+    "stop_after_steps": (_range(0, MAX_STEPS), "an int >= 0 (0: run to total_steps)"),
+    "seed": (_range(0, 2**31 - 1), "an int >= 0"),
+}
+
+
+def _type_name(default: Any) -> str:
+    return {bool: "a bool (true/false)", int: "an int", float: "a float", str: "a string",
+            tuple: "a comma-separated list of ints"}[type(default)]
+
+
+def parse_value(key: str, raw: str, default: Any) -> Any:
+    """Parses ``raw`` to the type of ``default``; raises ``ConfigError`` naming the key."""
+    allowed = RULES.get(key, (None, _type_name(default)))[1]
+    err = ConfigError(f"{key}={raw!r} is not {_type_name(default)}; allowed: {allowed}")
+    text = raw.strip()
+    if isinstance(default, bool):
+        low = text.lower()
+        if low in ("1", "true", "yes", "on"):
+            return True
+        if low in ("0", "false", "no", "off"):
+            return False
+        raise err
+    if isinstance(default, int):
+        try:
+            return int(text)
+        except ValueError:
+            try:
+                f = float(text)  # accept 5e7
+            except ValueError:
+                raise err from None
+            if math.isfinite(f) and f == int(f):
+                return int(f)
+            raise err from None
+    if isinstance(default, float):
+        try:
+            value = float(text)
+        except ValueError:
+            raise err from None
+        if not math.isfinite(value):
+            raise err
+        return value
+    if isinstance(default, tuple):
+        parts = [p for p in text.strip("[]()").replace(" ", "").split(",") if p]
+        try:
+            return tuple(int(p) for p in parts)
+        except ValueError:
+            raise err from None
+    return text
+
+
+def _parse_env_value(raw: str) -> Any:
+    try:
+        return json.loads(raw)
+    except json.JSONDecodeError:
+        return raw
+
+
+def split_args(argv: Sequence[str]) -> list[tuple[str, str]]:
+    """``['a=1', 'b=x']`` -> ``[('a', '1'), ('b', 'x')]``; an argument without '=' is an error."""
+    pairs = []
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"argument {arg!r} is not key=value; run with --help for the keys")
+        pairs.append((key.strip(), value))
+    return pairs
+
+
+def apply_overrides(config: ml_collections.ConfigDict, pairs: Sequence[tuple[str, str]]) -> ml_collections.ConfigDict:
+    """Returns a copy of ``config`` with the overrides parsed and applied (types checked, not ranges)."""
+    config = ml_collections.ConfigDict(config.to_dict())
+    for key, raw in pairs:
+        if key.startswith("env."):
+            name = key[len("env."):]
+            if not name.isidentifier():
+                raise ConfigError(f"{key!r} is not a valid env override; allowed: env.<identifier>=<value>")
+            config.env[name] = _parse_env_value(raw)
+            continue
+        if key not in config or key == "env":
+            allowed = ", ".join(k for k in config.keys() if k != "env")
+            raise ConfigError(f"unknown key {key!r}; allowed keys: {allowed}, env.<name>")
+        config[key] = parse_value(key, raw, config[key])
+    return config
+
+
+def validate(config: ml_collections.ConfigDict, scenarios: Sequence[str] | None) -> None:
+    """Range and choice checks; ``scenarios``: the registry's names (None: not checked)."""
+    if scenarios is not None and config.scenario not in scenarios:
+        raise ConfigError(f"scenario={config.scenario!r} is unknown; allowed: {', '.join(scenarios)}")
+    for key, (ok, allowed) in RULES.items():
+        if not ok(config[key]):
+            raise ConfigError(f"{key}={config[key]!r} is out of range; allowed: {allowed}")
+    samples = config.num_envs * config.unroll_length
+    if samples % config.minibatches:
+        raise ConfigError(
+            f"minibatches={config.minibatches} does not divide num_envs*unroll_length={samples}; allowed: a divisor"
+        )
+
+
+def check_resume(saved: ml_collections.ConfigDict, resolved: ml_collections.ConfigDict) -> None:
+    """On resume only ``RESUME_MUTABLE`` keys may differ from the saved config."""
+    for key in resolved.keys():
+        if key in RESUME_MUTABLE or key not in saved:
+            continue
+        a, b = saved[key], resolved[key]
+        if isinstance(a, ml_collections.ConfigDict):
+            a, b = a.to_dict(), b.to_dict()
+        if a != b:
+            raise ConfigError(f"{key} cannot change on resume (saved {a!r}, given {b!r}); allowed to change: "
+                              + ", ".join(sorted(RESUME_MUTABLE)))
+
+
+def from_saved(saved: dict[str, Any], backend: str | None = None) -> ml_collections.ConfigDict:
+    """Rebuilds a ConfigDict from a saved ``config.json`` (lists back to tuples)."""
+    config = default_config(backend)
+    for key, value in saved.items():
+        if key == "env":
+            config.env = ml_collections.ConfigDict(value)
+        elif key in config:
+            config[key] = tuple(value) if isinstance(config[key], tuple) else value
+    return config
+
+
+def to_json_dict(config: ml_collections.ConfigDict) -> dict[str, Any]:
+    d = config.to_dict()
+    d["hidden_sizes"] = list(d["hidden_sizes"])
+    return d
+
+
+def load_registry() -> Any:
+    """Imports ``envs.registry`` lazily (it is written elsewhere); raises ``ConfigError`` if it is missing."""
+    try:
+        return importlib.import_module("envs.registry")
+    except ModuleNotFoundError as e:
+        if e.name in ("envs.registry", "envs"):
+            raise ConfigError("scenario lookup needs envs/registry.py, which does not exist yet") from None
+        raise
+
+
+def ppo_config(config: ml_collections.ConfigDict):
+    """The ``ppo.train.PPOConfig`` of a resolved config."""
+    from ppo.train import PPOConfig
+
+    return PPOConfig(
+        num_envs=config.num_envs, unroll_length=config.unroll_length, num_minibatches=config.minibatches,
+        num_epochs=config.epochs, total_steps=config.total_steps, learning_rate=config.lr,
+        final_learning_rate=config.lr_end, max_grad_norm=config.max_grad_norm, discount=config.discount,
+        gae_lambda=config.gae_lambda, clip_eps=config.clip_eps, vf_coef=config.vf_coef, ent_coef=config.ent_coef,
+        reward_scaling=config.reward_scaling, normalize_advantage=config.normalize_advantage,
+        normalize_observations=config.normalize_observations, obs_clip=config.obs_clip,
+        sym_ratio=config.sym_ratio, sym_normalization=config.sym_normalization,
+        hidden_sizes=tuple(config.hidden_sizes), activation=config.activation, init_std=config.init_std,
+        episode_length=config.episode_length,
+    )

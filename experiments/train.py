@@ -1,0 +1,125 @@
+"""Train the hybrid-locomotion policy with PPO and symmetric partial data augmentation.
+
+    python -m experiments.train scenario=l1 sym_ratio=0.5 [key=value ...]
+    python -m experiments.train resume=true run_dir=runs/l1_sym0.5_seed0_...   # continue exactly where it stopped
+    python -m experiments.train --help                                          # keys and defaults
+
+Bad input (unknown key, wrong type, out-of-range value, unknown scenario) prints one line and exits with code 2
+before anything is written. The run directory gets ``config.json`` (the resolved config), ``metrics.csv``,
+tensorboard events under ``tb/``, ``learning_curve.png`` and orbax checkpoints under ``checkpoints/``.
+
+Multi-host: start the same command on every host with ``distributed=true``; ``jax.distributed.initialize`` reads the
+coordinator, process count and id from the cluster environment (SLURM, Open MPI, TPU pods) or from
+``coordinator_address=host:port num_processes=N process_id=i``. Envs are split over all devices of all hosts
+(``num_envs`` must be divisible by the global device count); process 0 writes the logs, all write checkpoints.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from experiments import config as cfg_lib
+from experiments.config import ConfigError
+
+
+def _fail(message: str) -> int:
+    print(f"error: {message}", file=sys.stderr)
+    return 2
+
+
+def _maybe_init_distributed(pairs: list[tuple[str, str]]) -> None:
+    """``jax.distributed.initialize`` must run before any backend use, so it is parsed ahead of the rest."""
+    pre = cfg_lib.apply_overrides(cfg_lib.default_config("cpu"),
+                                  [(k, v) for k, v in pairs if k in ("distributed", "coordinator_address",
+                                                                     "num_processes", "process_id")])
+    if pre.distributed:
+        import jax
+
+        jax.distributed.initialize(
+            coordinator_address=pre.coordinator_address or None,
+            num_processes=pre.num_processes if pre.num_processes > 0 else None,
+            process_id=pre.process_id if pre.process_id >= 0 else None,
+        )
+
+
+def resolve(argv: Sequence[str]):
+    """argv -> (resolved ConfigDict, env, run_dir); raises ``ConfigError`` for any bad input. Writes nothing."""
+    pairs = cfg_lib.split_args(argv)
+    cfg_lib.apply_overrides(cfg_lib.default_config("cpu"), pairs)  # unknown keys and types, before touching jax
+    _maybe_init_distributed(pairs)
+    config = cfg_lib.apply_overrides(cfg_lib.default_config(), pairs)
+    if config.resume:
+        if not config.run_dir:
+            raise ConfigError("resume=true needs run_dir=<an existing run directory>")
+        saved_path = Path(config.run_dir) / "config.json"
+        if not saved_path.is_file():
+            raise ConfigError(f"run_dir={config.run_dir!r} has no config.json to resume from")
+        saved = cfg_lib.from_saved(json.loads(saved_path.read_text()))
+        config = cfg_lib.apply_overrides(saved, pairs)
+        cfg_lib.check_resume(saved, config)
+    registry = cfg_lib.load_registry()
+    cfg_lib.validate(config, tuple(registry.SCENARIOS))
+    try:
+        env = registry.make_env(config.scenario, **config.env.to_dict())
+    except (TypeError, ValueError, KeyError) as e:
+        raise ConfigError(f"env overrides {config.env.to_dict()} rejected by make_env({config.scenario!r}): "
+                          f"{str(e).splitlines()[0] if str(e) else type(e).__name__}") from None
+    if config.run_dir:
+        run_dir = Path(config.run_dir)
+    else:
+        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+        run_dir = Path("runs") / f"{config.scenario}_sym{config.sym_ratio:g}_seed{config.seed}_{stamp}"
+        config.run_dir = str(run_dir)
+    if config.resume:
+        if not any((run_dir / "checkpoints").glob("[0-9]*")):
+            raise ConfigError(f"run_dir={str(run_dir)!r} has no checkpoint to resume from")
+    elif (run_dir / "checkpoints").exists() or (run_dir / "config.json").exists():
+        raise ConfigError(f"run_dir={str(run_dir)!r} already holds a run; pass resume=true or another run_dir")
+    return config, env, run_dir
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if any(a in ("-h", "--help") for a in argv):
+        print(__doc__)
+        for key, value in cfg_lib.default_config().items():
+            print(f"  {key}={value}")
+        return 0
+    try:
+        config, env, run_dir = resolve(argv)
+        ppo_config = cfg_lib.ppo_config(config)
+        from ppo.train import make_train
+
+        trainer = make_train(env, ppo_config)
+    except ConfigError as e:
+        return _fail(str(e))
+    except ValueError as e:  # e.g. num_envs not divisible by the device count
+        return _fail(str(e).splitlines()[0])
+
+    import jax
+
+    from ppo.runner import RunOptions, run_training
+
+    if jax.process_index() == 0:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "config.json").write_text(json.dumps(cfg_lib.to_json_dict(config), indent=2) + "\n")
+    print(f"run_dir: {run_dir}  backend: {jax.default_backend()} x{jax.device_count()}  "
+          f"{ppo_config.num_iterations} iterations of {ppo_config.steps_per_iteration} steps", file=sys.stderr)
+    options = RunOptions(
+        run_dir=run_dir, seed=config.seed, resume=config.resume, iters_per_call=config.iters_per_call,
+        eval_every=config.eval_every, eval_envs=config.eval_envs, checkpoint_every=config.checkpoint_every,
+        keep_checkpoints=config.keep_checkpoints, stop_after_steps=config.stop_after_steps, progress=config.progress,
+    )
+    meta = {"config": cfg_lib.to_json_dict(config), "obs_size": trainer.obs_size, "action_size": trainer.action_size}
+    result = run_training(trainer, options, meta, log=lambda m: print(m, file=sys.stderr))
+    summary = {k: v for k, v in result.items() if k != "state" and isinstance(v, (int, float))}
+    print(json.dumps(summary), file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,157 @@
+"""Checkpoints with orbax ``CheckpointManager``: the full training state for exact resume, and a policy for evaluation.
+
+Layout (``<directory>/<iteration>/``), each step written to a temporary directory and renamed when complete (orbax's
+atomic finalisation), so a crash never leaves a half-written step that looks valid:
+
+* ``train_state``: ``TrainingState`` (params, optimiser state, normaliser, rng, counters);
+* ``env_state``: the batched env state (resume continues the very same episodes);
+* ``policy``: ``{'policy': actor params, 'normalizer': {'count', 'mean', 'm2'}}``, restorable without any template;
+* ``meta``: JSON (config, iteration, env steps, network spec).
+
+``save`` refuses (returns False, writes nothing) if any floating-point leaf is non-finite: no checkpoint ever holds
+a NaN. Typed PRNG keys, if an env keeps any, are stored as their raw key data and re-wrapped on restore.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import orbax.checkpoint as ocp
+
+from ppo import normalization
+
+ITEMS = ("train_state", "env_state", "policy", "meta")
+
+
+def _is_typed_key(x: Any) -> bool:
+    return hasattr(x, "dtype") and jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
+
+
+def _keys_to_data(tree: Any) -> Any:
+    return jax.tree.map(lambda x: jax.random.key_data(x) if _is_typed_key(x) else x, tree)
+
+
+def _abstract_keys_to_data(tree: Any) -> Any:
+    def conv(x):
+        if _is_typed_key(x):
+            data = jax.eval_shape(jax.random.key_data, x)
+            return jax.ShapeDtypeStruct(data.shape, data.dtype, sharding=getattr(x, "sharding", None))
+        return x
+
+    return jax.tree.map(conv, tree)
+
+
+def _data_to_keys(tree: Any, template: Any) -> Any:
+    def conv(x, t):
+        if _is_typed_key(t):
+            return jax.random.wrap_key_data(x, impl=jax.random.key_impl(t))
+        return x
+
+    return jax.tree.map(conv, tree, template)
+
+
+@jax.jit
+def _finite(tree: Any) -> jax.Array:
+    leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree) if jnp.issubdtype(x.dtype, jnp.inexact)]
+    return jnp.all(jnp.stack(leaves)) if leaves else jnp.array(True)
+
+
+def all_finite(tree: Any) -> bool:
+    """True if every floating-point leaf of ``tree`` is finite (one device reduction, one host sync)."""
+    return bool(_finite(_keys_to_data(tree)))
+
+
+class Checkpointer:
+    """Periodic, atomic checkpoints of the full training state under ``directory``."""
+
+    def __init__(self, directory: str | os.PathLike, max_to_keep: int | None = 3):
+        self.directory = Path(directory).absolute()
+        options = ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True, enable_async_checkpointing=False)
+        self._manager = ocp.CheckpointManager(self.directory, item_names=ITEMS, options=options)
+
+    def latest_step(self) -> int | None:
+        return self._manager.latest_step()
+
+    def all_steps(self) -> list[int]:
+        return list(self._manager.all_steps())
+
+    def save(self, step: int, train_state: Any, env_state: Any, meta: dict[str, Any]) -> bool:
+        """Saves everything for ``step`` (an iteration count); False (and nothing written) if anything is non-finite."""
+        train_state, env_state = _keys_to_data(train_state), _keys_to_data(env_state)
+        if not all_finite((train_state, env_state)):
+            return False
+        policy = {
+            "policy": train_state.params.policy,
+            "normalizer": {
+                "count": train_state.normalizer.count,
+                "mean": train_state.normalizer.mean,
+                "m2": train_state.normalizer.m2,
+            },
+        }
+        self._manager.save(
+            step,
+            args=ocp.args.Composite(
+                train_state=ocp.args.StandardSave(train_state),
+                env_state=ocp.args.StandardSave(env_state),
+                policy=ocp.args.StandardSave(policy),
+                meta=ocp.args.JsonSave(meta),
+            ),
+            force=True,
+        )
+        self._manager.wait_until_finished()
+        return True
+
+    def restore(self, step: int | None, abstract_train_state: Any, abstract_env_state: Any) -> tuple[Any, Any, dict]:
+        """Restores ``step`` (default: latest) into the given abstract targets (shapes, dtypes, shardings)."""
+        step = self.latest_step() if step is None else step
+        if step is None:
+            raise FileNotFoundError(f"no checkpoint in {self.directory}")
+        restored = self._manager.restore(
+            step,
+            args=ocp.args.Composite(
+                train_state=ocp.args.StandardRestore(_abstract_keys_to_data(abstract_train_state)),
+                env_state=ocp.args.StandardRestore(_abstract_keys_to_data(abstract_env_state)),
+                meta=ocp.args.JsonRestore(),
+            ),
+        )
+        train_state = _data_to_keys(restored["train_state"], abstract_train_state)
+        env_state = _data_to_keys(restored["env_state"], abstract_env_state)
+        return train_state, env_state, dict(restored["meta"])
+
+    def close(self) -> None:
+        self._manager.close()
+
+
+def resolve_checkpoint(path: str | os.PathLike) -> tuple[Path, int]:
+    """Accepts a run dir, its ``checkpoints/`` dir, or one step dir; returns (checkpoints dir, step)."""
+    path = Path(path).absolute()
+    if (path / "checkpoints").is_dir():
+        path = path / "checkpoints"
+    if (path / "policy").is_dir() and path.name.isdigit():
+        return path.parent, int(path.name)
+    steps = sorted(int(p.name) for p in path.glob("*") if p.name.isdigit() and (p / "policy").is_dir())
+    if not steps:
+        raise FileNotFoundError(f"no checkpoint found under {path}")
+    return path, steps[-1]
+
+
+def load_policy(path: str | os.PathLike) -> tuple[dict, normalization.RunningStats, dict[str, Any]]:
+    """Loads (actor params, normaliser, meta) from a run dir, a checkpoints dir or a step dir, no template needed."""
+    directory, step = resolve_checkpoint(path)
+    manager = ocp.CheckpointManager(directory, item_names=ITEMS, options=ocp.CheckpointManagerOptions(create=False))
+    restored = manager.restore(
+        step, args=ocp.args.Composite(policy=ocp.args.StandardRestore(), meta=ocp.args.JsonRestore())
+    )
+    manager.close()
+    policy = restored["policy"]
+    to_np = lambda x: np.asarray(x)
+    norm = policy["normalizer"]
+    normalizer = normalization.RunningStats(
+        count=jnp.asarray(to_np(norm["count"])), mean=jnp.asarray(to_np(norm["mean"])), m2=jnp.asarray(to_np(norm["m2"]))
+    )
+    return jax.tree.map(lambda x: jnp.asarray(to_np(x)), policy["policy"]), normalizer, dict(restored["meta"])

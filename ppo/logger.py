@@ -1,0 +1,155 @@
+"""Host-side training logs: summaries of a chunk of iterations, a CSV, tensorboard events and a learning-curve PNG.
+
+Only the main process (``jax.process_index() == 0``) writes. The CSV has a fixed header (chosen at the first row, or
+read back on resume); on resume, rows past the restored iteration (written after the last checkpoint by a run that
+then died) are dropped so the file describes one continuous run.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+BASE_COLUMNS: tuple[str, ...] = (
+    "iteration", "env_steps", "wall_time_s", "steps_per_s",
+    "episodes", "episode_return", "episode_length", "episode_duration_s", "nni",
+    "loss", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "grad_norm", "learning_rate",
+    "nan_skips", "nan_skips_total", "obs_nonfinite", "reward", "value", "minibatch_samples",
+    "eval_episodes", "eval_episode_duration_s", "eval_episode_length", "eval_return", "eval_nni",
+)
+_MEAN_KEYS = ("loss", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "grad_norm", "reward", "value")
+
+
+def summarize_chunk(metrics: Mapping[str, np.ndarray], wall_s: float, steps: int, dt: float | None) -> dict[str, float]:
+    """One row from the per-iteration metrics ``[n]`` of a host call: episode means over the episodes that ended in
+    the chunk, loss means over its iterations, sums of skip counts."""
+    row: dict[str, float] = {
+        "iteration": int(metrics["iteration"][-1]),
+        "env_steps": int(metrics["env_steps"][-1]),
+        "steps_per_s": steps / wall_s if wall_s > 0 else math.nan,
+        "learning_rate": float(metrics["learning_rate"][-1]),
+        "nan_skips": int(np.sum(metrics["nan_skips"])),
+        "obs_nonfinite": int(np.sum(metrics["obs_nonfinite"])),
+        "minibatch_samples": int(metrics["minibatch_samples"][-1]),
+    }
+    for key in _MEAN_KEYS:
+        row[key] = float(np.mean(metrics[key]))
+    episodes = float(np.sum(metrics["episode/episodes"]))
+    row["episodes"] = int(episodes)
+    if episodes > 0:
+        row["episode_return"] = float(np.sum(metrics["episode/return"]) / episodes)
+        row["episode_length"] = float(np.sum(metrics["episode/length"]) / episodes)
+        if dt is not None:
+            row["episode_duration_s"] = row["episode_length"] * dt
+        for key, value in metrics.items():
+            if key.startswith("episode/metric/"):
+                name = key[len("episode/metric/"):]
+                row["nni" if name == "nni" else f"env/{name}"] = float(np.sum(value) / episodes)
+    return row
+
+
+def summarize_eval(result: Mapping[str, np.ndarray], dt: float | None) -> dict[str, float]:
+    """Eval columns from ``ppo.evaluation.evaluate_episodes`` output."""
+    row = {
+        "eval_episodes": int(result["length"].shape[0]),
+        "eval_episode_length": float(np.mean(result["length"])),
+        "eval_return": float(np.mean(result["return"])),
+    }
+    if dt is not None:
+        row["eval_episode_duration_s"] = row["eval_episode_length"] * dt
+    if "metric/nni" in result:
+        row["eval_nni"] = float(np.mean(result["metric/nni"]))
+    return row
+
+
+class MetricsLogger:
+    """CSV + tensorboardX + PNG under ``run_dir`` (no-op when ``enabled`` is False)."""
+
+    def __init__(self, run_dir: Path, enabled: bool = True, resume_iteration: int | None = None):
+        self.run_dir = Path(run_dir)
+        self.enabled = enabled
+        self.csv_path = self.run_dir / "metrics.csv"
+        self.png_path = self.run_dir / "learning_curve.png"
+        self._columns: list[str] | None = None
+        self._writer = None
+        if not enabled:
+            return
+        if resume_iteration is not None and self.csv_path.exists():
+            with self.csv_path.open(newline="") as f:
+                reader = csv.DictReader(f)
+                self._columns = list(reader.fieldnames or [])
+                kept = [r for r in reader if r.get("iteration") and int(r["iteration"]) <= resume_iteration]
+            with self.csv_path.open("w", newline="") as f:
+                writer = csv.DictWriter(f, fieldnames=self._columns)
+                writer.writeheader()
+                writer.writerows(kept)
+        from tensorboardX import SummaryWriter
+
+        self._writer = SummaryWriter(logdir=str(self.run_dir / "tb"))
+
+    def write(self, row: Mapping[str, Any]) -> None:
+        if not self.enabled:
+            return
+        if self._columns is None:
+            extra = sorted(k for k in row if k not in BASE_COLUMNS)
+            self._columns = list(BASE_COLUMNS) + extra
+            with self.csv_path.open("w", newline="") as f:
+                csv.DictWriter(f, fieldnames=self._columns).writeheader()
+        with self.csv_path.open("a", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=self._columns, extrasaction="ignore")
+            writer.writerow({k: row.get(k, "") for k in self._columns})
+        step = int(row["env_steps"])
+        for key, value in row.items():
+            if key not in ("iteration", "env_steps") and isinstance(value, (int, float)) and math.isfinite(value):
+                self._writer.add_scalar(key, value, global_step=step)
+        self._writer.flush()
+
+    def plot(self) -> None:
+        """Learning curve from the whole CSV: episode duration (or length) and NNI/return against env steps."""
+        if not self.enabled or not self.csv_path.exists():
+            return
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        with self.csv_path.open(newline="") as f:
+            rows = list(csv.DictReader(f))
+        if not rows:
+            return
+
+        def series(key: str) -> tuple[np.ndarray, np.ndarray]:
+            pts = [(float(r["env_steps"]), float(r[key])) for r in rows if r.get(key) not in (None, "")]
+            arr = np.array(pts, dtype=float).reshape(-1, 2)
+            return arr[:, 0] / 1e6, arr[:, 1]
+
+        has_seconds = any(r.get("episode_duration_s") for r in rows)
+        dur_key, eval_key, unit = (("episode_duration_s", "eval_episode_duration_s", "s") if has_seconds
+                                   else ("episode_length", "eval_episode_length", "steps"))
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+        x, y = series(dur_key)
+        axes[0].plot(x, y, label="training (stochastic policy)")
+        x, y = series(eval_key)
+        if len(x):
+            axes[0].plot(x, y, "o-", label="eval (deterministic policy)")
+        axes[0].set_xlabel("million env steps")
+        axes[0].set_ylabel(f"mean episode duration [{unit}]")
+        axes[0].legend()
+        second = "nni" if any(r.get("nni") for r in rows) else "episode_return"
+        x, y = series(second)
+        axes[1].plot(x, y)
+        axes[1].set_xlabel("million env steps")
+        axes[1].set_ylabel("NNI" if second == "nni" else "mean episode return")
+        for ax in axes:
+            ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(self.png_path, dpi=100)
+        plt.close(fig)
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()

@@ -1,0 +1,128 @@
+"""The host loop around ``Trainer``: chunks of jitted iterations, progress bar, logs, evaluation, checkpoints, resume.
+
+Impure by design (files, timing, progress bar); everything numeric happens in ``ppo.train``. One host call runs
+``n <= iters_per_call`` iterations, cut so that evaluations, checkpoints and ``stop_after_steps`` fall on call
+boundaries (with the defaults, where those periods are multiples of ``iters_per_call``, at most two chunk sizes and
+so two compilations occur). Checkpoints are written every ``checkpoint_every`` iterations and always at the end
+(or at the ``stop_after_steps`` stop), so a resumed run continues from exactly the saved state.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import jax
+import numpy as np
+
+from ppo import checkpoint as ckpt_lib
+from ppo import evaluation
+from ppo.logger import MetricsLogger, summarize_chunk, summarize_eval
+from ppo.train import Trainer
+
+
+@dataclasses.dataclass(frozen=True)
+class RunOptions:
+    run_dir: Path
+    seed: int = 0
+    resume: bool = False
+    iters_per_call: int = 10
+    eval_every: int = 0  # iterations; 0: no evaluation
+    eval_envs: int = 128
+    checkpoint_every: int = 50  # iterations; 0: only at the end
+    keep_checkpoints: int = 3
+    stop_after_steps: int = 0  # stop (with a checkpoint) once this many env steps are done; 0: run to total_steps
+    progress: bool = True
+
+
+def _next_multiple(i: int, period: int) -> int:
+    return (i // period + 1) * period if period > 0 else sys.maxsize
+
+
+def run_training(
+    trainer: Trainer, options: RunOptions, meta: dict[str, Any], log: Callable[[str], None] = print
+) -> dict[str, Any]:
+    """Trains (or resumes) to ``total_steps``; returns the last logged row plus ``final_iteration``/``compile_s``."""
+    config = trainer.config
+    is_main = jax.process_index() == 0
+    dt = getattr(trainer.raw_env, "dt", None)
+    dt = float(dt) if dt is not None else None
+    checkpointer = ckpt_lib.Checkpointer(options.run_dir / "checkpoints", options.keep_checkpoints)
+
+    if options.resume:
+        state, env_state, saved_meta = checkpointer.restore(None, *trainer.abstract_state())
+        log(f"resumed from iteration {saved_meta.get('iteration')} ({saved_meta.get('env_steps')} env steps)")
+    else:
+        state, env_state = trainer.init(options.seed)
+    start_iter = int(jax.device_get(state.iteration))
+    total_iters = config.num_iterations
+    stop_iter = total_iters
+    if options.stop_after_steps > 0:
+        stop_iter = min(total_iters, max(start_iter, math.ceil(options.stop_after_steps / config.steps_per_iteration)))
+
+    logger = MetricsLogger(options.run_dir, is_main, start_iter if options.resume else None)
+    evaluator = None
+    if options.eval_every > 0:
+        evaluator = evaluation.make_evaluator(trainer.raw_env, trainer.networks, config.episode_length,
+                                              options.eval_envs, config.obs_clip)
+    bar = None
+    if is_main and options.progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total_iters * config.steps_per_iteration, initial=start_iter * config.steps_per_iteration,
+                   unit="step", unit_scale=True, dynamic_ncols=True, file=sys.stderr, smoothing=0.1)
+
+    def save(iteration: int) -> None:
+        info = {**meta, "iteration": iteration, "env_steps": iteration * config.steps_per_iteration}
+        if not checkpointer.save(iteration, state, env_state, info):
+            log(f"WARNING: state at iteration {iteration} holds non-finite values; checkpoint NOT written")
+
+    it = start_iter
+    row: dict[str, Any] = {}
+    compile_s = 0.0
+    t_start = time.perf_counter()
+    last_saved = start_iter if options.resume else -1
+    while it < stop_iter:
+        n = min(options.iters_per_call, stop_iter - it, _next_multiple(it, options.eval_every) - it,
+                _next_multiple(it, options.checkpoint_every) - it)
+        compile_s += trainer.compile(n, state, env_state)
+        t0 = time.perf_counter()
+        state, env_state, metrics = trainer.train(state, env_state, n)
+        metrics = jax.device_get(metrics)  # the only host sync of the chunk
+        wall = time.perf_counter() - t0
+        it += n
+        row = summarize_chunk(metrics, wall, n * config.steps_per_iteration, dt)
+        row["nan_skips_total"] = int(jax.device_get(state.nan_skips))
+        row["wall_time_s"] = time.perf_counter() - t_start
+        if evaluator is not None and (it % options.eval_every == 0 or it == total_iters):
+            result = evaluation.evaluate_episodes(evaluator, jax.device_get(state.params.policy),
+                                                  jax.device_get(state.normalizer), options.eval_envs,
+                                                  options.eval_envs, seed=it)
+            row.update(summarize_eval(result, dt))
+        logger.write(row)
+        if bar is not None:
+            bar.update(n * config.steps_per_iteration)
+            post = {"sps": f"{row['steps_per_s']:.3g}"}
+            if "episode_duration_s" in row:
+                post["dur_s"] = f"{row['episode_duration_s']:.2f}"
+            elif "episode_length" in row:
+                post["len"] = f"{row['episode_length']:.1f}"
+            if row["nan_skips"]:
+                post["nan_skips"] = row["nan_skips"]
+            bar.set_postfix(post)
+        if options.checkpoint_every > 0 and it % options.checkpoint_every == 0:
+            save(it)
+            last_saved = it
+            logger.plot()
+    if last_saved != it:
+        save(it)
+    logger.plot()
+    logger.close()
+    if bar is not None:
+        bar.close()
+    checkpointer.close()
+    return {**row, "final_iteration": it, "compile_s": compile_s, "state": state}

@@ -1,0 +1,39 @@
+"""The clipped surrogate on a hand-computed case, and the Gaussian log-prob / entropy."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ppo import networks as nets
+from ppo.losses import clipped_surrogate
+
+
+def test_clipped_surrogate_hand_computed():
+    # eps = 0.2, old log-probs 0, ratios r = [1.5, 0.5, 1.1, 0.7], advantages A = [1, 1, -2, -1]
+    #   min(r A, clip(r, 0.8, 1.2) A) = [min(1.5, 1.2), min(0.5, 0.8), min(-2.2, -2.2), min(-0.7, -0.8)]
+    #                                 = [1.2, 0.5, -2.2, -0.8]  -> mean -0.325 -> loss +0.325
+    # clip fraction: |r - 1| > 0.2 for 1.5, 0.5, 0.7 -> 3/4
+    # approx KL mean((r - 1) - log r) = (0.0945349 + 0.1931472 + 0.0046898 + 0.0566749) / 4 = 0.0872617
+    ratios = jnp.array([1.5, 0.5, 1.1, 0.7])
+    adv = jnp.array([1.0, 1.0, -2.0, -1.0])
+    loss, diag = clipped_surrogate(jnp.log(ratios), jnp.zeros(4), adv, 0.2)
+    np.testing.assert_allclose(loss, 0.325, rtol=1e-6)
+    np.testing.assert_allclose(diag["clip_frac"], 0.75)
+    np.testing.assert_allclose(diag["approx_kl"], 0.0872617, rtol=1e-5)
+    # gradient w.r.t. log-probs: zero where the clipped branch is the minimum (samples 0 and 3),
+    # -r A / M where the unclipped one is (sample 1: -0.5 * 1 / 4)
+    grad = jax.grad(lambda lp: clipped_surrogate(lp, jnp.zeros(4), adv, 0.2)[0])(jnp.log(ratios))
+    np.testing.assert_allclose(np.asarray(grad)[[0, 1, 3]], [0.0, -0.125, 0.0], atol=1e-7)
+
+
+def test_gaussian_log_prob_and_entropy():
+    mean = jnp.array([0.1, -0.3])
+    log_std = jnp.log(jnp.array([0.5, 2.0]))
+    x = jnp.array([0.6, 1.7])
+    # N(0.6; 0.1, 0.5) * N(1.7; -0.3, 2): z = (1, 1) -> log p = -1 - log(0.5) - log(2) - log(2 pi)
+    expected = -1.0 - math.log(0.5) - math.log(2.0) - math.log(2 * math.pi)
+    np.testing.assert_allclose(nets.gaussian_log_prob(x, mean, log_std), expected, rtol=1e-6)
+    np.testing.assert_allclose(nets.gaussian_entropy(log_std), math.log(0.5 * 2.0) + math.log(2 * math.pi * math.e),
+                               rtol=1e-6)

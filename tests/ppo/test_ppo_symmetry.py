@@ -1,0 +1,94 @@
+"""Mirror maps, shared-mirror normalisation (normalise(f(s)) == f(normalise(s))) and minibatch augmentation counts."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from toy_env import MirrorPointMass
+
+from ppo import normalization
+from ppo.symmetry import Minibatch, augment_minibatch, make_mirror_map, num_mirrored, symmetry_from_env
+
+SYM = symmetry_from_env(MirrorPointMass())
+
+
+def test_mirror_map_validation():
+    f = make_mirror_map([0, 2, 1], [1, -1, -1])
+    x = jnp.arange(6.0).reshape(2, 3)
+    np.testing.assert_array_equal(f(f(x)), x)
+    np.testing.assert_array_equal(f(x), [[0, -2, -1], [3, -5, -4]])
+    with pytest.raises(ValueError, match="involution"):
+        make_mirror_map([1, 2, 0], [1, 1, 1])  # a 3-cycle
+    with pytest.raises(ValueError, match="involution"):
+        make_mirror_map([1, 0], [1, -1])  # swap with mismatched signs: f(f(x)) = -x
+    with pytest.raises(ValueError, match="permutation"):
+        make_mirror_map([0, 0], [1, 1])
+
+
+def _obs(seed, n):
+    rng = np.random.default_rng(seed)
+    # deliberately asymmetric data (offsets, scales) so that unshared statistics would not commute with f
+    return jnp.asarray(rng.normal(size=(n, 6)) * [1.0, 3.0, 0.5, 2.0, 0.1, 4.0] + [0.5, 1.0, -2.0, 0.3, 1.0, -1.0],
+                       jnp.float32)
+
+
+def test_shared_statistics_commute_with_mirror():
+    stats = normalization.init(6)
+    batches = [_obs(1, 50), _obs(2, 30).reshape(3, 10, 6)]
+    for b in batches:
+        stats, skipped = normalization.update(stats, b, mirror=SYM.obs)
+        assert skipped == 0
+    all_obs = np.concatenate([np.asarray(b).reshape(-1, 6) for b in batches])
+    both = np.concatenate([all_obs, all_obs[:, SYM.obs.perm] * SYM.obs.sign])  # {s} U {f(s)}
+    np.testing.assert_allclose(stats.count, 160)
+    np.testing.assert_allclose(stats.mean, both.mean(0), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(normalization.std(stats, var_eps=0.0), both.std(0), rtol=1e-4)
+    s = _obs(3, 40) * 2.0  # fresh states, some beyond the clip
+    np.testing.assert_array_equal(normalization.normalize(stats, SYM.obs(s)), SYM.obs(normalization.normalize(stats, s)))
+
+
+def test_unshared_statistics_do_not_commute():
+    stats, _ = normalization.update(normalization.init(6), _obs(1, 50), mirror=None)
+    s = _obs(3, 40)
+    diff = normalization.normalize(stats, SYM.obs(s)) - SYM.obs(normalization.normalize(stats, s))
+    assert float(jnp.max(jnp.abs(diff))) > 0.1
+
+
+def test_nonfinite_rows_are_left_out():
+    obs = _obs(1, 10).at[3, 2].set(jnp.nan).at[7, 0].set(jnp.inf)
+    stats, skipped = normalization.update(normalization.init(6), obs, mirror=SYM.obs)
+    assert int(skipped) == 2 and float(stats.count) == 16
+    clean = np.delete(np.asarray(obs), [3, 7], axis=0)
+    both = np.concatenate([clean, clean[:, SYM.obs.perm] * SYM.obs.sign])
+    np.testing.assert_allclose(stats.mean, both.mean(0), rtol=1e-5, atol=1e-6)
+
+
+def _minibatch(m):
+    rng = np.random.default_rng(0)
+    return Minibatch(
+        obs=jnp.asarray(rng.normal(size=(m, 6)), jnp.float32),
+        action=jnp.asarray(rng.normal(size=(m, 4)), jnp.float32),
+        log_prob=jnp.asarray(rng.normal(size=(m,)), jnp.float32),
+        advantage=jnp.asarray(rng.normal(size=(m,)), jnp.float32),
+        target_value=jnp.asarray(rng.normal(size=(m,)), jnp.float32),
+    )
+
+
+@pytest.mark.parametrize("ratio, k", [(0.0, 0), (1 / 8, 8), (1 / 4, 16), (1 / 2, 32), (1.0, 64)])
+def test_augmentation_counts_and_content(ratio, k):
+    mb = _minibatch(64)
+    assert num_mirrored(64, ratio) == k
+    marker = lambda o, a: jnp.full(o.shape[:1], 123.0)  # stands in for the behaviour log-prob
+    out = augment_minibatch(mb, num_mirrored(64, ratio), SYM, marker)
+    assert out.size == 64 + k and out.obs.shape == (64 + k, 6) and out.action.shape == (64 + k, 4)
+    jax.tree.map(lambda a, b: np.testing.assert_array_equal(a[:64], b), out, mb)  # originals untouched
+    np.testing.assert_array_equal(out.obs[64:], SYM.obs(mb.obs[:k]))
+    np.testing.assert_array_equal(out.action[64:], SYM.action(mb.action[:k]))
+    np.testing.assert_array_equal(out.advantage[64:], mb.advantage[:k])
+    np.testing.assert_array_equal(out.target_value[64:], mb.target_value[:k])
+    np.testing.assert_array_equal(out.log_prob[64:], 123.0)  # computed, not copied
+
+
+def test_num_mirrored_rejects_bad_ratio():
+    with pytest.raises(ValueError):
+        num_mirrored(64, 1.5)
