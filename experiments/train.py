@@ -59,8 +59,10 @@ def resolve(argv: Sequence[str]):
         if not saved_path.is_file():
             raise ConfigError(f"run_dir={config.run_dir!r} has no config.json to resume from")
         saved = cfg_lib.from_saved(json.loads(saved_path.read_text()))
+        saved.stop_after_steps = 0  # one-shot: a resumed run goes on to total_steps unless told again
         config = cfg_lib.apply_overrides(saved, pairs)
         cfg_lib.check_resume(saved, config)
+    cfg_lib.validate(config, None)  # ranges first: no env import for a plain typo
     registry = cfg_lib.load_registry()
     cfg_lib.validate(config, tuple(registry.SCENARIOS))
     try:

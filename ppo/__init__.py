@@ -1,0 +1,32 @@
+"""Hand-written PPO with symmetric partial data augmentation (Kasaei et al., Sec. III), in JAX.
+
+Modules (each a set of pure functions joined by ``lax.scan``):
+
+* ``networks``      actor (diagonal Gaussian, state-independent log-std, env-side clip to [-1, 1]) and critic MLPs.
+* ``normalization`` running observation statistics shared between mirrored pairs: normalise(f(s)) == f(normalise(s)).
+* ``symmetry``      mirror maps f, g and minibatch augmentation u(W) = {f(S), g(A), Ad, V} with behaviour log-probs.
+* ``gae``           GAE / lambda-returns, termination and truncation kept apart.
+* ``losses``        clipped surrogate + value loss + entropy bonus.
+* ``rollout``       ``lax.scan`` over ``unroll_length`` steps of vmapped envs, true terminal observations.
+* ``train``         ``PPOConfig``, ``TrainingState``, the pure ``training_step``, ``make_train`` -> ``Trainer``
+                    (shard_map over all devices, several iterations per jitted host call, donated buffers, NaN guard).
+* ``checkpoint``    orbax checkpoints: full state (exact resume) and a template-free policy for evaluation.
+* ``evaluation``    deterministic-policy episodes.
+* ``runner`` / ``logger``  the impure host loop (progress bar, CSV, tensorboard, PNG, checkpoints) used by the CLI.
+
+Minimal use::
+
+    from ppo.train import PPOConfig, make_train
+    trainer = make_train(env, PPOConfig(num_envs=4096, sym_ratio=0.5))
+    state, env_state = trainer.init(seed=0)
+    state, env_state, metrics = trainer.train(state, env_state, num_iterations=10)   # metrics: [10] each
+
+Multi-host: call ``jax.distributed.initialize()`` on every process before building the trainer (the CLI does it with
+``distributed=true``); ``make_train`` then uses ``jax.devices()``, all devices of all hosts, and every process must run
+the same calls. Example with two 8-GPU hosts::
+
+    host0$ python -m experiments.train distributed=true coordinator_address=host0:1234 num_processes=2 process_id=0 ...
+    host1$ python -m experiments.train distributed=true coordinator_address=host0:1234 num_processes=2 process_id=1 ...
+
+(on SLURM / Open MPI the three values are detected and may be left out).
+"""

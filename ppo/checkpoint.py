@@ -3,8 +3,9 @@
 Layout (``<directory>/<iteration>/``), each step written to a temporary directory and renamed when complete (orbax's
 atomic finalisation), so a crash never leaves a half-written step that looks valid:
 
-* ``train_state``: ``TrainingState`` (params, optimiser state, normaliser, rng, counters);
-* ``env_state``: the batched env state (resume continues the very same episodes);
+* ``train_state``: ``TrainingState`` (params, optimiser state, normaliser, rng, counters), as its flattened leaves;
+* ``env_state``: the batched env state (resume continues the very same episodes), as its flattened leaves (restored
+  into the structure of a template, ``Trainer.abstract_state()``);
 * ``policy``: ``{'policy': actor params, 'normalizer': {'count', 'mean', 'm2'}}``, restorable without any template;
 * ``meta``: JSON (config, iteration, env steps, network spec).
 
@@ -55,6 +56,27 @@ def _data_to_keys(tree: Any, template: Any) -> Any:
     return jax.tree.map(conv, tree, template)
 
 
+def _pack(tree: Any) -> dict[str, Any]:
+    """Leaves as ``{'leaf_00000': array, ...}`` in flattening order, zero-size leaves left out (orbax refuses them;
+    MJX data has some, e.g. ``act`` of a model without activations). ``_unpack`` rebuilds them from the template."""
+    leaves = jax.tree.leaves(tree)
+    return {f"leaf_{i:05d}": x for i, x in enumerate(leaves) if np.prod(np.shape(x)) > 0}
+
+
+def _unpack(packed: dict[str, Any], template: Any) -> Any:
+    leaves, treedef = jax.tree.flatten(template)
+    out = []
+    for i, t in enumerate(leaves):
+        key = f"leaf_{i:05d}"
+        if key in packed:
+            out.append(packed[key])
+        else:
+            sharding = getattr(t, "sharding", None)
+            out.append(jax.device_put(jnp.zeros(t.shape, t.dtype), sharding) if sharding is not None
+                       else jnp.zeros(t.shape, t.dtype))
+    return jax.tree.unflatten(treedef, out)
+
+
 @jax.jit
 def _finite(tree: Any) -> jax.Array:
     leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree) if jnp.issubdtype(x.dtype, jnp.inexact)]
@@ -96,8 +118,8 @@ class Checkpointer:
         self._manager.save(
             step,
             args=ocp.args.Composite(
-                train_state=ocp.args.StandardSave(train_state),
-                env_state=ocp.args.StandardSave(env_state),
+                train_state=ocp.args.StandardSave(_pack(train_state)),
+                env_state=ocp.args.StandardSave(_pack(env_state)),
                 policy=ocp.args.StandardSave(policy),
                 meta=ocp.args.JsonSave(meta),
             ),
@@ -114,13 +136,15 @@ class Checkpointer:
         restored = self._manager.restore(
             step,
             args=ocp.args.Composite(
-                train_state=ocp.args.StandardRestore(_abstract_keys_to_data(abstract_train_state)),
-                env_state=ocp.args.StandardRestore(_abstract_keys_to_data(abstract_env_state)),
+                train_state=ocp.args.StandardRestore(_pack(_abstract_keys_to_data(abstract_train_state))),
+                env_state=ocp.args.StandardRestore(_pack(_abstract_keys_to_data(abstract_env_state))),
                 meta=ocp.args.JsonRestore(),
             ),
         )
-        train_state = _data_to_keys(restored["train_state"], abstract_train_state)
-        env_state = _data_to_keys(restored["env_state"], abstract_env_state)
+        train_state = _unpack(restored["train_state"], _abstract_keys_to_data(abstract_train_state))
+        env_state = _unpack(restored["env_state"], _abstract_keys_to_data(abstract_env_state))
+        train_state = _data_to_keys(train_state, abstract_train_state)
+        env_state = _data_to_keys(env_state, abstract_env_state)
         return train_state, env_state, dict(restored["meta"])
 
     def close(self) -> None:

@@ -54,6 +54,10 @@ from ppo import rollout as rollout_lib
 from ppo import symmetry as sym_lib
 
 AXIS = "data"  # the mesh axis envs are split over
+# shard_map's varying-axis type check is off: MJX's solver (lax.cond inside a scan) does not type-check under it.
+# Replication of the P() outputs is by construction (every cross-device quantity goes through pmean / psum) and is
+# tested against a one-device run (tests/ppo/test_ppo_train.py::test_two_devices_match_one_device).
+CHECK_VMA = False
 Metrics = dict[str, jax.Array]
 
 
@@ -360,7 +364,8 @@ class Trainer:
                                num_devices)
         self._replicated = NamedSharding(self.mesh, P())
         self._sharded = NamedSharding(self.mesh, P(AXIS))
-        self._init = jax.jit(jax.shard_map(self._init_local, mesh=self.mesh, in_specs=P(), out_specs=(P(), P(AXIS))))
+        self._init = jax.jit(jax.shard_map(self._init_local, mesh=self.mesh, in_specs=P(), out_specs=(P(), P(AXIS)),
+                                           check_vma=CHECK_VMA))
         self._chunks: dict[int, Callable] = {}
         self._compiled: dict[int, Any] = {}
 
@@ -407,7 +412,8 @@ class Trainer:
                 (state, env_state), metrics = jax.lax.scan(body, (state, env_state), None, length=num_iterations)
                 return state, env_state, metrics
 
-            mapped = jax.shard_map(chunk, mesh=self.mesh, in_specs=(P(), P(AXIS)), out_specs=(P(), P(AXIS), P()))
+            mapped = jax.shard_map(chunk, mesh=self.mesh, in_specs=(P(), P(AXIS)), out_specs=(P(), P(AXIS), P()),
+                                   check_vma=CHECK_VMA)
             self._chunks[num_iterations] = jax.jit(mapped, donate_argnums=(0, 1))
         return self._chunks[num_iterations]
 

@@ -1,0 +1,130 @@
+"""Full-training throughput on one device: this repo's PPO against Brax PPO on the same env, matched settings.
+
+    python -m experiments.bench_train                                  # l1, 1024/4096/8192/16384 envs
+    python -m experiments.bench_train --envs 8 --iters 2 --scenario toy  # CPU smoke check (toy env from tests/ppo)
+
+Throughput counts everything a training iteration does (rollout, GAE, all epochs of minibatch updates, normaliser
+update): env steps per second of wall time after compilation, measured over ``--iters`` iterations in one host call.
+Brax PPO (``brax.training.agents.ppo.train``) gets the same num_envs, unroll_length, minibatch size
+(``batch_size * num_minibatches = num_envs``, so one unroll per env per iteration), num_minibatches, epochs
+(``num_updates_per_batch``), network sizes, observation normalisation; its figure is its own ``training/sps`` of the
+second training epoch (the first includes compilation, whose time is estimated as epoch 1 minus epoch 2). Brax has
+no augmentation, so ``sym_ratio = 0`` is the matched row; ``sym_ratio > 0`` rows show the cost of mirrored samples.
+Brax's auto-reset reuses each env's first state, ours calls ``reset`` for envs that ended (a fresh state each
+episode), so env-side work is not identical.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import importlib.util
+import json
+import sys
+import time
+from pathlib import Path
+
+import jax
+
+
+def load_env(scenario: str, episode_length: int):
+    if scenario == "toy":  # the test fixture, for a smoke run without MJX
+        path = Path(__file__).resolve().parents[1] / "tests" / "ppo" / "toy_env.py"
+        spec = importlib.util.spec_from_file_location("toy_env", path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module.MirrorPointMass()
+    from envs import registry
+
+    return registry.make_env(scenario)
+
+
+def bench_ours(env, num_envs: int, args, sym_ratio: float) -> dict:
+    from ppo.train import PPOConfig, make_train
+
+    config = PPOConfig(num_envs=num_envs, unroll_length=args.unroll, num_minibatches=args.minibatches,
+                       num_epochs=args.epochs, total_steps=10**9, sym_ratio=sym_ratio,
+                       episode_length=args.episode_length)
+    trainer = make_train(env, config, devices=jax.devices()[:1])
+    t0 = time.perf_counter()
+    state, env_state = trainer.init(0)
+    jax.block_until_ready(env_state)
+    init_s = time.perf_counter() - t0
+    compile_s = trainer.compile(args.iters, state, env_state)
+    state, env_state, _ = trainer.train(state, env_state, args.iters)  # warm-up (first execution)
+    jax.block_until_ready(state)
+    t0 = time.perf_counter()
+    state, env_state, metrics = trainer.train(state, env_state, args.iters)
+    jax.block_until_ready((state, metrics))
+    wall = time.perf_counter() - t0
+    steps = args.iters * config.steps_per_iteration
+    return {"impl": "ours", "sym_ratio": sym_ratio, "num_envs": num_envs, "compile_s": compile_s + init_s,
+            "steps_per_s": steps / wall, "ms_per_iter": 1e3 * wall / args.iters,
+            "nan_skips": int(jax.device_get(metrics["nan_skips"]).sum())}
+
+
+def bench_brax(env, num_envs: int, args) -> dict:
+    from brax.training.agents.ppo import networks as brax_networks
+    from brax.training.agents.ppo import train as brax_ppo
+
+    epochs_seen: list[dict] = []
+    steps_per_iter = num_envs * args.unroll
+    factory = functools.partial(brax_networks.make_ppo_networks, policy_hidden_layer_sizes=(64, 64),
+                                value_hidden_layer_sizes=(64, 64))
+    t0 = time.perf_counter()
+    brax_ppo.train(
+        environment=env, num_timesteps=2 * args.iters * steps_per_iter, max_devices_per_host=1,
+        num_envs=num_envs, episode_length=args.episode_length, unroll_length=args.unroll,
+        batch_size=num_envs // args.minibatches, num_minibatches=args.minibatches, num_updates_per_batch=args.epochs,
+        learning_rate=3e-4, entropy_cost=0.0, discounting=0.99, gae_lambda=0.95, clipping_epsilon=0.2,
+        max_grad_norm=1.0, normalize_observations=True, network_factory=factory, num_evals=3, run_evals=False,
+        num_eval_envs=num_envs, seed=0,
+        progress_fn=lambda step, metrics: epochs_seen.append({k: float(v) for k, v in metrics.items()
+                                                              if k.startswith("training/")}),
+    )
+    total = time.perf_counter() - t0
+    first, second = epochs_seen[0], epochs_seen[1]
+    epoch2_s = second["training/walltime"] - first["training/walltime"]
+    return {"impl": "brax", "sym_ratio": 0.0, "num_envs": num_envs,
+            "compile_s": max(first["training/walltime"] - epoch2_s, 0.0), "steps_per_s": second["training/sps"],
+            "ms_per_iter": 1e3 * epoch2_s / args.iters, "total_s": total}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scenario", default="l1")
+    parser.add_argument("--envs", default="1024,4096,8192,16384", help="comma-separated num_envs")
+    parser.add_argument("--iters", type=int, default=5, help="timed iterations per configuration")
+    parser.add_argument("--unroll", type=int, default=16)
+    parser.add_argument("--minibatches", type=int, default=8)
+    parser.add_argument("--epochs", type=int, default=4)
+    parser.add_argument("--episode-length", type=int, default=1000)
+    parser.add_argument("--sym-ratio", type=float, default=0.5, help="also time ours with this ratio (<0: skip)")
+    parser.add_argument("--no-brax", action="store_true")
+    args = parser.parse_args(argv)
+    env_counts = [int(n) for n in args.envs.split(",") if n]
+    env = load_env(args.scenario, args.episode_length)
+    device = jax.devices()[0]
+    print(f"device: {device.device_kind} ({jax.default_backend()}), scenario {args.scenario}, unroll {args.unroll}, "
+          f"{args.minibatches} minibatches, {args.epochs} epochs, {args.iters} timed iterations", file=sys.stderr)
+    rows = []
+    for n in env_counts:
+        runs = [lambda: bench_ours(env, n, args, 0.0)]
+        if args.sym_ratio > 0:
+            runs.append(lambda: bench_ours(env, n, args, args.sym_ratio))
+        if not args.no_brax:
+            runs.append(lambda: bench_brax(env, n, args))
+        for run in runs:
+            rows.append(run())
+            print(json.dumps(rows[-1]), flush=True)
+    header = f"{'impl':<6}{'sym':>6}{'envs':>8}{'compile_s':>11}{'env steps/s':>14}{'ms/iter':>10}"
+    print(header)
+    print("-" * len(header))
+    for r in rows:
+        print(f"{r['impl']:<6}{r['sym_ratio']:>6.3g}{r['num_envs']:>8}{r['compile_s']:>11.1f}"
+              f"{r['steps_per_s']:>14,.0f}{r['ms_per_iter']:>10.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,127 @@
+"""The training CLI end to end on the toy env (monkeypatched ``envs.registry``): outputs, checkpoint, exact resume,
+evaluation from a run dir, and bad input (exit 2, one line, nothing written)."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "ppo"))
+import toy_env  # noqa: E402
+
+from experiments import config as cfg_lib  # noqa: E402
+from experiments import evaluate as evaluate_cli  # noqa: E402
+from experiments import train as train_cli  # noqa: E402
+from ppo.checkpoint import Checkpointer, all_finite  # noqa: E402
+from ppo.train import make_train  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+COMMON = ["scenario=toy", "num_envs=8", "unroll_length=8", "minibatches=2", "epochs=2", "episode_length=10",
+          "total_steps=128", "seed=3", "sym_ratio=0.5", "progress=false", "iters_per_call=2", "checkpoint_every=0"]
+
+
+@pytest.fixture
+def toy_registry(monkeypatch, tmp_path):
+    registry = types.ModuleType("envs.registry")
+    registry.SCENARIOS = toy_env.ToyRegistry.SCENARIOS
+    registry.make_env = toy_env.ToyRegistry.make_env
+    monkeypatch.setitem(sys.modules, "envs.registry", registry)
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def _files(root: Path) -> set[str]:
+    return {str(p.relative_to(root)) for p in root.rglob("*")}
+
+
+def _restore(run_dir: Path):
+    """(train_state, env_state, meta) of the run's latest checkpoint, restored into the trainer's own structure."""
+    config = cfg_lib.from_saved(json.loads((run_dir / "config.json").read_text()))
+    trainer = make_train(toy_env.MirrorPointMass(), cfg_lib.ppo_config(config))
+    checkpointer = Checkpointer(run_dir / "checkpoints")
+    out = checkpointer.restore(None, *trainer.abstract_state())
+    checkpointer.close()
+    return out
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["bogus=1"], "unknown key 'bogus'"),
+    (["num_envs=abc"], "num_envs='abc' is not an int"),
+    (["sym_ratio=1.5"], "sym_ratio=1.5 is out of range; allowed: a float in [0, 1]"),
+    (["sym_ratio=-0.1"], "sym_ratio"),
+    (["scenario=mars"], "scenario='mars' is unknown; allowed: toy, toy_nan"),
+    (["progress=maybe"], "progress"),
+    (["minibatches=3"], "minibatches=3 does not divide"),
+    (["nokey"], "is not key=value"),
+    (["resume=true"], "resume=true needs run_dir"),
+    (["scenario=toy", "env.bogus=1"], "rejected by make_env"),
+])
+def test_bad_input_exits_2_with_one_line_and_writes_nothing(toy_registry, capsys, argv, needle):
+    before = _files(toy_registry)
+    rc = train_cli.main(argv + ["run_dir=out"] if argv != ["resume=true"] else argv)
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert rc == 2 and len(lines) == 1 and needle in lines[0], err
+    assert _files(toy_registry) == before
+
+
+def test_bad_input_through_the_real_entry_point(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "experiments.train", "sym_ratio=2", f"run_dir={tmp_path / 'r'}"],
+                          cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == ["error: sym_ratio=2.0 is out of range; allowed: a float in [0, 1]"]
+    assert not (tmp_path / "r").exists()
+
+
+def test_train_checkpoint_resume_is_bit_identical(toy_registry, capsys):
+    root = toy_registry
+    # A: uninterrupted, 2 iterations in one host call, evaluation at the end
+    assert train_cli.main(COMMON + ["run_dir=A", "eval_every=2"]) == 0
+    # B: stopped after the first iteration (checkpointed there), then resumed
+    assert train_cli.main(COMMON + ["run_dir=B", "eval_every=0", "stop_after_steps=64"]) == 0
+    assert sorted(p.name for p in (root / "B" / "checkpoints").iterdir() if p.name.isdigit()) == ["1"]
+    b_files = _files(root / "B")
+    capsys.readouterr()
+    assert train_cli.main(["resume=true", "run_dir=B", "sym_ratio=0.25"]) == 2  # not a resume-mutable key
+    assert "sym_ratio cannot change on resume" in capsys.readouterr().err
+    assert _files(root / "B") == b_files
+    assert train_cli.main(COMMON + ["run_dir=A"]) == 2  # a run dir is never overwritten
+    assert train_cli.main(["resume=true", "run_dir=B"]) == 0
+
+    state_a, env_a, meta_a = _restore(root / "A")
+    state_b, env_b, meta_b = _restore(root / "B")
+    assert meta_a["iteration"] == meta_b["iteration"] == 2
+    assert int(state_a.iteration) == 2 and int(state_a.env_steps) == 128 and int(state_a.num_updates) == 8
+    for x, y in zip(jax.tree.leaves((state_a, env_a)), jax.tree.leaves((state_b, env_b))):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    assert all_finite((state_a, env_a))
+
+    # run-dir contents
+    config = json.loads((root / "A" / "config.json").read_text())
+    assert config["sym_ratio"] == 0.5 and config["num_envs"] == 8 and config["scenario"] == "toy"
+    rows = list(csv.DictReader((root / "A" / "metrics.csv").open()))
+    assert [int(r["iteration"]) for r in rows] == [2]
+    for col in ("episode_duration_s", "episode_return", "nni", "loss", "value_loss", "approx_kl", "clip_frac",
+                "entropy", "steps_per_s", "nan_skips", "eval_episode_duration_s"):
+        assert rows[0][col] != "", col
+    assert int(rows[0]["minibatch_samples"]) == 32 + 16  # 64 samples / 2 minibatches, + 1/2 mirrored
+    rows_b = list(csv.DictReader((root / "B" / "metrics.csv").open()))
+    assert [int(r["iteration"]) for r in rows_b] == [1, 2]
+    assert (root / "A" / "learning_curve.png").stat().st_size > 1000
+    assert any((root / "A" / "tb").glob("events.out.tfevents.*"))
+
+    # the policy loads from the run dir for evaluation
+    capsys.readouterr()
+    assert evaluate_cli.main(["path=A", "episodes=10", "eval_envs=5"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["episodes"] == 10 and summary["iteration"] == 2
+    assert 0 < summary["mean_episode_length"] <= 10
+    np.testing.assert_allclose(summary["mean_episode_duration_s"], summary["mean_episode_length"] * toy_env.DT)
+    assert evaluate_cli.main(["path=nowhere"]) == 2
