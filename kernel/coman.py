@@ -46,11 +46,13 @@ KNEE_MIN_IK = 0.0  # [rad]
 
 # --- nominal walking posture (anchors.md: the paper author's COMAN settings) -------------------------------------
 HIP_TO_ANKLE_HEIGHT = 0.365  # vertical hip-centre-to-ankle distance while walking [m]
-# Height of the whole-body COM above the pelvis origin in the walking posture [m]. Measured on xml/coman.xml in the
-# default standing posture (kernel.gait.standing_targets); at q = 0 the URDF gives 0.5486 - 0.5168 = 0.032.
-COM_ABOVE_PELVIS = 0.032
-# Horizontal offset of the whole-body COM from the pelvis origin in the walking posture, pelvis frame [m].
-COM_OFFSET_XY = np.array([0.0, 0.0])
+# Whole-body COM relative to the pelvis origin in the standing posture (kernel.gait.standing_targets), measured with
+# mujoco.mj_comPos on xml/coman.xml (31.46 kg; at q = 0 the URDF gives 0.5486 - 0.5168 = 0.032 m above the pelvis).
+COM_ABOVE_PELVIS = 0.035  # [m]
+COM_OFFSET_XY = np.array([0.0246, 0.0])  # (2,) horizontal, pelvis/heading frame [m]
+# The LIP's ZMP (and so the planned COM over a support) sits this far ahead of the sole-frame origin (the ankle
+# projection); the foot-box centre is FOOT_CENTRE_X = 0.03 ahead of it.
+ZMP_OFFSET_X = 0.02  # [m]
 
 # --- constant upper-body targets (order: WaistLat, WaistSag, WaistYaw, R arm 4, L arm 4) [rad] ----------------------
 # Arms slightly abducted (shoulder roll: negative moves the right arm outwards) so that they clear the torso and

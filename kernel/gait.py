@@ -6,11 +6,17 @@ the leg IK, once per control period ``CONTROL_DT``. It is pure and has no Python
 can be jitted and vmapped over any leading batch of (params, state, sensors).
 
 Frames: world (x forward, y left, z up); the *heading frame* is the world frame turned by the measured torso yaw.
-The kernel commands the pelvis at ``c_cmd = c_d - u_zeta`` (horizontal, minus the COM-pelvis offset), at height
-``com_height - COM_ABOVE_PELVIS`` above the support sole, with orientation ``(roll, pitch) = -u_Phi`` in the heading
-frame; both feet flat and aligned with the heading. The support foot stays where it was measured at touchdown; the
-swing foot follows the cubic spline to the (adjusted) foothold. Joint targets come from the closed-form IK of each
-foot relative to that commanded pelvis.
+
+* Support leg: the kernel commands the pelvis at ``c_cmd - R_z(psi) (COM_OFFSET_XY + com_bias)`` with
+  ``c_cmd = c_d - u_zeta`` (DCM tracker, eq. 4), at height ``com_height - COM_ABOVE_PELVIS`` above the support sole,
+  with orientation ``(roll, pitch) = Phi_d - u_Phi`` (torso PD, eq. 2; ``Phi_d = 0``) in the heading frame; the support
+  foot stays flat where it was measured at touchdown, and its joint targets are the IK of the foot relative to
+  that commanded pelvis.
+* Swing leg: the cubic spline to the (eq. 1 adjusted) foothold is a world-frame target; it is expressed in the
+  *measured* pelvis frame (IMU attitude; pelvis position from the measured support sole and the support leg's FK of
+  ``Sensors.joint_pos``), so servo compliance or a push that tilts the robot does not move the landing point.
+* ``com_bias`` slowly integrates the measured-minus-planned COM (``COM_BIAS_TAU``) so that a steady COM offset (model
+  mismatch, servo sag) is corrected instead of being read by eq. 1 as a DCM error.
 """
 
 from __future__ import annotations
@@ -21,13 +27,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from kernel import coman, joints
+from kernel import coman
 from kernel.controllers import dcm_tracker, saturate, torso_pd
 from kernel.dcm import StepLimits, adjust_footstep, clamp_footstep, measured_dcm
-from kernel.ik import LEFT, RIGHT, leg_ik
+from kernel.ik import LEFT, RIGHT, leg_fk, leg_ik
 from kernel.lip import dcm_of, dcm_rate_of, lip_bvp, lip_omega
 from kernel.planners import next_footstep, step_timing, support_switch
-from kernel.rotations import rot_x, rot_y, rot_z, rotate_z_2d
+from kernel.rotations import rot_x, rot_y, rot_z, rotate_z_2d, rpy_to_matrix
 from kernel.swing import swing_foot_trajectory
 from kernel.types import Sensors
 
@@ -39,11 +45,20 @@ COM_HEIGHT_BOUNDS = (0.40, 0.52)  # [m] (pelvis 0.368-0.488 above the sole; leg 
 # Controller output saturations.
 TORSO_U_MAX = np.array([0.1, 0.3])  # (roll, pitch) [rad] (anchors.md: roll 0.1, pitch 0.3)
 DCM_U_MAX = 0.04  # per axis [m]
-# Eq. (1) step adjustment acts on the DCM error beyond this dead band (the tracker's range) [m].
+# Eq. (1) step adjustment acts on the DCM error beyond this dead band [m], i.e. when the DCM tracker (output
+# saturated at DCM_U_MAX) is taken to be unable to absorb it. Measured in MJX (32 pushes of 600-750 N, 25 ms,
+# 8 directions, 2 phases): dead band 0.02 m: 26/32 survived, walking in place drifts ~0.5 cm/s and keeps its yaw;
+# dead band 0 (eq. 1 always on): 29/32, but the small constant adjustments turn the robot (-0.77 rad in 25 s);
+# no adjustment at all: 2/32.
 DCM_STEP_DEADBAND = 0.02
 DCM_RATE_FILTER_TAU = 0.02  # first-order filter on the finite-difference DCM rate [s]
-SWING_FREEZE = 0.8  # after this fraction of the swing the landing foothold is frozen [-]
-STEP_LIMITS = StepLimits()
+SWING_FREEZE = 0.9  # after this fraction of the swing the landing foothold is frozen [-]
+# Slow estimate of the COM-pelvis offset error (model mismatch, servo sag): the measured COM minus the planned COM,
+# low-passed with this time constant and clipped; the pelvis command subtracts it (an integral action that keeps
+# a steady COM offset from being read as a DCM error by eq. 1, which would make the robot walk away).
+COM_BIAS_TAU = 2.0  # [s]
+COM_BIAS_MAX = 0.05  # [m]
+STEP_LIMITS = StepLimits(max_length=0.20, min_width=0.12, max_width=0.36)  # reachable: see tests/kernel/test_gait
 
 
 class Params(NamedTuple):
@@ -77,6 +92,7 @@ class State(NamedTuple):
     dcm_prev: jax.Array  # (2,) measured DCM at the previous control cycle [m]
     dcm_rate: jax.Array  # (2,) filtered measured DCM rate [m/s]
     ik_clamped: jax.Array  # (2,) bool [right, left]: the last IK target was outside the workspace/limits
+    com_bias: jax.Array  # (2,) estimated COM offset error (measured - planned), heading frame [m]
 
 
 def default_params() -> Params:
@@ -165,9 +181,16 @@ def standing_targets(params: Params | None = None) -> jax.Array:
     half = 0.5 * p.foot_separation
     off = jnp.asarray(coman.COM_OFFSET_XY, jnp.float32)  # feet midpoint under the COM, not under the pelvis
     eye = jnp.eye(3, dtype=jnp.float32)
-    q_r, _ = leg_ik(jnp.stack([off[0], off[1] - half, z]), eye, RIGHT)
-    q_l, _ = leg_ik(jnp.stack([off[0], off[1] + half, z]), eye, LEFT)
+    dx = off[0] - coman.ZMP_OFFSET_X
+    q_r, _ = leg_ik(jnp.stack([dx, off[1] - half, z]), eye, RIGHT)
+    q_l, _ = leg_ik(jnp.stack([dx, off[1] + half, z]), eye, LEFT)
     return jnp.concatenate([q_r, q_l, _upper_body_targets(jnp.float32)])
+
+
+def _zmp_offset(heading: jax.Array, dtype) -> jax.Array:
+    """(..., 2) offset of the planned ZMP from the sole-frame origin, world frame [m] (``coman.ZMP_OFFSET_X``)."""
+    off = jnp.asarray([coman.ZMP_OFFSET_X, 0.0], dtype)
+    return rotate_z_2d(jnp.broadcast_to(off, jnp.shape(heading) + (2,)), heading)
 
 
 def _expand(cond: jax.Array, like: jax.Array) -> jax.Array:
@@ -191,6 +214,7 @@ def _anchored(state: State, sensors: Sensors) -> State:
         dcm_prev=dcm,
         dcm_rate=jnp.zeros_like(dcm),
         step_count=jnp.zeros_like(state.step_count),
+        com_bias=jnp.zeros_like(state.com_bias),
     )
 
 
@@ -232,6 +256,7 @@ def init_state(
         dcm_prev=jnp.zeros(2, f32),
         dcm_rate=jnp.zeros(2, f32),
         ik_clamped=jnp.zeros(2, bool),
+        com_bias=jnp.zeros(2, f32),
     )
     if sensors is not None:
         state = _anchored(state, sensors)
@@ -254,6 +279,7 @@ def mirror_state(state: State) -> State:
         dcm_prev=state.dcm_prev * flip[:2],
         dcm_rate=state.dcm_rate * flip[:2],
         ik_clamped=state.ik_clamped[..., ::-1],
+        com_bias=state.com_bias * flip[:2],
     )
 
 
@@ -275,8 +301,9 @@ def step(params: Params, state: State, sensors: Sensors) -> tuple[jax.Array, Sta
     3. COM planner: LIP boundary-value problem from ``com_start`` to the midpoint of the support and next foothold;
        desired DCM ``zeta_d = c_d + c_d'/omega`` and its rate.
     4. Measured DCM from ``Sensors.com_pos/com_vel``; DCM tracker eq. (4) and torso PD eq. (2), saturated.
-    5. Eq. (1) next-step adjustment on the DCM error beyond ``DCM_STEP_DEADBAND`` (from the second step on),
-       clamped to ``STEP_LIMITS``; frozen after ``SWING_FREEZE`` of the swing.
+    5. Eq. (1) next-step adjustment from the second step on, applied when the tracker saturates: on the part of the
+       DCM deviation from the plan beyond ``DCM_STEP_DEADBAND``; clamped to ``STEP_LIMITS``; frozen after
+       ``SWING_FREEZE`` of the swing.
     6. Swing-foot cubic spline; commanded pelvis pose; closed-form IK of both legs; constant upper-body targets.
 
     Parameters
@@ -301,7 +328,7 @@ def step(params: Params, state: State, sensors: Sensors) -> tuple[jax.Array, Sta
     old_f_sup = state.support_pos[..., :2]
     old_nominal = next_footstep(old_f_sup, state.support, params.step_length, params.foot_separation, heading)
     old_nominal = clamp_footstep(old_nominal, old_f_sup, state.support, heading, STEP_LIMITS)
-    old_com_end = 0.5 * (old_f_sup + old_nominal)
+    old_com_end = 0.5 * (old_f_sup + old_nominal) + _zmp_offset(heading, dtype)
     switch, support, t, sup_meas, swing_meas = support_switch(
         state.phase_time, step_time, state.support, sensors.foot_pos, CONTROL_DT
     )
@@ -317,8 +344,9 @@ def step(params: Params, state: State, sensors: Sensors) -> tuple[jax.Array, Sta
     f_nom = clamp_footstep(f_nom, f_sup, support, heading, STEP_LIMITS)
 
     # 3. COM planner (LIP BVP) and DCM plan
-    com_end = 0.5 * (f_sup + f_nom)
-    c_d, cd_d, cdd_d = lip_bvp(com_start, com_end, f_sup, omega, t, step_time)
+    zmp = f_sup + _zmp_offset(heading, dtype)
+    com_end = 0.5 * (f_sup + f_nom) + _zmp_offset(heading, dtype)
+    c_d, cd_d, cdd_d = lip_bvp(com_start, com_end, zmp, omega, t, step_time)
     dcm_d = dcm_of(c_d, cd_d, omega)
     dcm_rate_d = dcm_rate_of(cd_d, cdd_d, omega)
 
@@ -333,7 +361,7 @@ def step(params: Params, state: State, sensors: Sensors) -> tuple[jax.Array, Sta
 
     # 5. eq. (1) next-step adjustment, clamped; frozen late in the swing
     t_lift, t_land = step_timing(step_time, params.ds_ratio)
-    adjusted = adjust_footstep(f_nom, f_sup, dcm, dcm_d, omega, step_time, t, DCM_STEP_DEADBAND)
+    adjusted = adjust_footstep(f_nom, zmp, dcm, dcm_d, omega, step_time, t, DCM_STEP_DEADBAND)
     adjusted = jnp.where((step_count > 0)[..., None], adjusted, f_nom)
     adjusted = clamp_footstep(adjusted, f_sup, support, heading, STEP_LIMITS)
     swing_s = (t - t_lift) / jnp.maximum(t_land - t_lift, 1e-6)
@@ -344,7 +372,9 @@ def step(params: Params, state: State, sensors: Sensors) -> tuple[jax.Array, Sta
     landing = jnp.concatenate([swing_target, support_pos[..., 2:]], axis=-1)
     swing_pos, _ = swing_foot_trajectory(swing_start, landing, params.swing_height, t, t_lift, t_land)
     com_cmd = c_d - u_dcm
-    pelvis_xy = com_cmd - rotate_z_2d(jnp.asarray(coman.COM_OFFSET_XY, dtype), heading)
+    com_err = rotate_z_2d(sensors.com_pos[..., :2] - c_d, -heading)  # heading frame [m]
+    com_bias = jnp.clip(state.com_bias + (CONTROL_DT / COM_BIAS_TAU) * com_err, -COM_BIAS_MAX, COM_BIAS_MAX)
+    pelvis_xy = com_cmd - rotate_z_2d(jnp.asarray(coman.COM_OFFSET_XY, dtype) + com_bias, heading)
     pelvis_z = support_pos[..., 2] + com_height - coman.COM_ABOVE_PELVIS
     pelvis_pos = jnp.concatenate([pelvis_xy, pelvis_z[..., None]], axis=-1)
     # pelvis orientation in the heading frame: (roll, pitch) = Phi_d - u_Phi with Phi_d = 0
@@ -352,11 +382,27 @@ def step(params: Params, state: State, sensors: Sensors) -> tuple[jax.Array, Sta
     to_pelvis = jnp.swapaxes(r_pelvis, -1, -2) @ rot_z(-heading)  # world -> commanded pelvis frame
 
     right_is_support = (support == 0)[..., None]
-    right_world = jnp.where(right_is_support, support_pos, swing_pos)
-    left_world = jnp.where(right_is_support, swing_pos, support_pos)
-    foot_rot = jnp.swapaxes(r_pelvis, -1, -2)  # flat feet aligned with the heading, in the pelvis frame
-    q_right, clamp_r = leg_ik(jnp.einsum("...ij,...j->...i", to_pelvis, right_world - pelvis_pos), foot_rot, RIGHT)
-    q_left, clamp_l = leg_ik(jnp.einsum("...ij,...j->...i", to_pelvis, left_world - pelvis_pos), foot_rot, LEFT)
+    # support leg: foot where it was measured at touchdown, relative to the commanded pelvis
+    support_rel = jnp.einsum("...ij,...j->...i", to_pelvis, support_pos - pelvis_pos)
+    support_rot = jnp.swapaxes(r_pelvis, -1, -2)  # flat foot aligned with the heading, in the commanded pelvis frame
+    # swing leg: world-frame target relative to the *measured* pelvis (IMU attitude; position from the measured
+    # support sole and the support leg's forward kinematics), so that compliance or a push tilting the robot does
+    # not move the landing point
+    r_meas = rpy_to_matrix(sensors.torso_rpy)
+    r_meas_t = jnp.swapaxes(r_meas, -1, -2)
+    fk_right, _ = leg_fk(sensors.joint_pos[..., 0:6], RIGHT)
+    fk_left, _ = leg_fk(sensors.joint_pos[..., 6:12], LEFT)
+    support_fk = jnp.where(right_is_support, fk_right, fk_left)
+    support_meas = jnp.where(right_is_support, sensors.foot_pos[..., 0, :], sensors.foot_pos[..., 1, :])
+    swing_rel = jnp.einsum("...ij,...j->...i", r_meas_t, swing_pos - support_meas) + support_fk
+    swing_rot = r_meas_t @ rot_z(heading)
+    rs = right_is_support[..., None]
+    q_right, clamp_r = leg_ik(
+        jnp.where(right_is_support, support_rel, swing_rel), jnp.where(rs, support_rot, swing_rot), RIGHT
+    )
+    q_left, clamp_l = leg_ik(
+        jnp.where(right_is_support, swing_rel, support_rel), jnp.where(rs, swing_rot, support_rot), LEFT
+    )
     upper = jnp.broadcast_to(_upper_body_targets(dtype), q_right.shape[:-1] + (11,))
     targets = jnp.concatenate([q_right, q_left, upper], axis=-1)
 
@@ -372,5 +418,6 @@ def step(params: Params, state: State, sensors: Sensors) -> tuple[jax.Array, Sta
         dcm_prev=dcm,
         dcm_rate=dcm_rate,
         ik_clamped=jnp.stack([clamp_r, clamp_l], axis=-1),
+        com_bias=com_bias,
     )
     return targets, new_state
