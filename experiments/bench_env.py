@@ -1,0 +1,83 @@
+"""Env step cost (physics + gait kernel + sensors + observation) beside the raw physics of the same scene.
+
+    python -m experiments.bench_env                          # l1, batch 4096 8192
+    python -m experiments.bench_env --batches 8 --steps 10   # CPU smoke run
+
+For each batch: one jitted ``vmap(scan(env.step))`` over ``--steps`` control steps with random actions in [-1, 1]
+(so pushes, residuals and modulated parameters are all exercised), compile apart, median of ``--repeats``; and in
+the same process the raw ``mjx.step`` throughput of the same scene and batch (experiments.bench_physics), converted
+to the same unit: one env step = control_dt / timestep physics steps. Prints a table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+
+from envs.registry import SCENARIOS, make_env
+from experiments import bench_physics
+
+
+def bench_env(scenario: str, batch: int, steps: int, repeats: int) -> dict:
+    env = make_env(scenario)
+    reset = jax.jit(jax.vmap(env.reset))
+
+    def rollout(state, key):
+        def body(s, k):
+            return env.step(s, jax.random.uniform(k, (env.action_size,), minval=-1.0, maxval=1.0)), None
+        return jax.lax.scan(body, state, jax.random.split(key, steps))[0]
+
+    fn = jax.jit(jax.vmap(rollout), donate_argnums=0)
+    keys = jax.random.split(jax.random.PRNGKey(0), batch)
+    state = jax.block_until_ready(reset(keys))
+    t0 = time.perf_counter()
+    compiled = fn.lower(state, keys).compile()
+    compile_s = time.perf_counter() - t0
+    state = jax.block_until_ready(compiled(state, keys))
+    times = []
+    for i in range(repeats):
+        keys = jax.random.split(jax.random.PRNGKey(i + 1), batch)
+        t0 = time.perf_counter()
+        state = jax.block_until_ready(compiled(state, keys))
+        times.append(time.perf_counter() - t0)
+    t = statistics.median(times)
+    return {"scenario": scenario, "batch": batch, "env_steps_per_s": batch * steps / t,
+            "us_per_env_step": t / (batch * steps) * 1e6, "compile_s": compile_s, "substeps": env.n_substeps,
+            "scene": env.config.scene}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description="Env step cost beside raw physics.")
+    p.add_argument("--scenario", default="l1", help=f"one of {SCENARIOS}")
+    p.add_argument("--batches", default="4096,8192")
+    p.add_argument("--steps", type=int, default=50, help="control steps per timed call")
+    p.add_argument("--repeats", type=int, default=3)
+    a = p.parse_args(argv)
+    if a.scenario not in SCENARIOS:
+        print(f"bench_env: unknown scenario {a.scenario!r}; allowed: {', '.join(SCENARIOS)}", file=sys.stderr)
+        return 2
+    rows = []
+    for batch in (int(b) for b in a.batches.split(",")):
+        e = bench_env(a.scenario, batch, a.steps, a.repeats)
+        ph = bench_physics.bench(e["scene"], batch, a.steps * e["substeps"], a.repeats)
+        e["raw_us_per_env_step"] = e["substeps"] / ph["physics_steps_per_s"] * 1e6
+        rows.append(e)
+        print(f"  batch {batch}: env {e['env_steps_per_s']:,.0f} steps/s, raw physics "
+              f"{1e6 / e['raw_us_per_env_step']:,.0f} env-step equivalents/s", flush=True)
+    print(f"\nEnv step cost, scenario {a.scenario}, device: {jax.devices()[0].device_kind}")
+    print("| batch | env steps/s | us per env step (all) | us per env step (raw physics) | overhead | compile (s) |")
+    print("|---:|---:|---:|---:|---:|---:|")
+    for r in rows:
+        print(f"| {r['batch']} | {r['env_steps_per_s']:,.0f} | {r['us_per_env_step']:.3f} | "
+              f"{r['raw_us_per_env_step']:.3f} | {r['us_per_env_step'] / r['raw_us_per_env_step']:.2f}x | "
+              f"{r['compile_s']:.1f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,140 @@
+"""L1 env: API and shapes, reward, single trace, pushes, termination, non-finite guard, mirror maps vs physics."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from envs import mirror, pushes
+from envs.registry import SCENARIOS, make_env
+
+NUM_ENVS = 8
+
+
+@pytest.fixture(scope="module")
+def started(l1):
+    state = l1.reset(jax.random.split(jax.random.PRNGKey(0), NUM_ENVS))
+    return state
+
+
+def test_shapes_reward_and_single_trace(l1, started):
+    env = l1.env
+    assert env.observation_size == 38 and env.action_size == 35 == 23 + 12
+    assert started.obs.shape == (NUM_ENVS, 38) and np.isfinite(np.asarray(started.obs)).all()
+    state, rec = l1.rollout(started, l1.zeros())
+    r = np.asarray(rec["reward"])
+    np.testing.assert_array_equal(r, 1.0)  # zero residuals: R = 1 exactly
+    rng = np.random.default_rng(0)
+    actions = jnp.asarray(rng.uniform(-1, 1, (NUM_ENVS, l1.chunk, 35)), jnp.float32)
+    state, rec = l1.rollout(state, actions)
+    r = np.asarray(rec["reward"])
+    assert (r >= 0).all() and (r <= 1).all() and r.max() < 1.0
+    # R = 1 - mean |a_res| (|delta_i| / S_i, eq. 5) wherever the physics stayed finite
+    np.testing.assert_allclose(r, 1 - np.abs(np.asarray(actions)[..., :23]).mean(-1), atol=1e-6)
+    assert l1.traces == 1
+
+
+def test_pushes_every_window_with_paper_force_and_duration(l1, started):
+    state, forces = started, []
+    for _ in range(12):  # 6 s
+        state, rec = l1.rollout(state, l1.zeros())
+        forces.append(np.asarray(rec["xfrc"]))
+    f = np.concatenate(forces, axis=1)  # (B, 1200, 3)
+    mag = np.linalg.norm(f, axis=-1)
+    dt = l1.env.dt
+    for b in range(NUM_ENVS):
+        on = mag[b] > 0
+        onsets = np.flatnonzero(on & ~np.concatenate([[False], on[:-1]]))
+        assert len(onsets) >= 2, onsets
+        gaps = np.diff(np.concatenate([[0], onsets])) * dt
+        assert ((gaps >= 2.5 - 1e-6) & (gaps <= 3.0 + dt)).all(), gaps
+        for o in onsets:
+            assert on[o:o + 5].all() and not on[o + 5]  # 25 ms = 5 control steps
+            assert 500 <= mag[b, o] <= 850 and abs(f[b, o, 2]) < 1e-6
+    angles = np.arctan2(f[..., 1], f[..., 0])[mag > 0]
+    assert np.ptp(angles) > 1.0  # directions vary
+
+
+def test_push_schedule_fixed_interval_force_direction():
+    cfg = pushes.default_push_config()
+    cfg.interval, cfg.force, cfg.direction_deg = (3.5, 3.5), (700.0, 700.0), 90.0
+    dt = 0.005
+    p = pushes.init_push(jax.random.PRNGKey(0), cfg, dt)
+    fs = []
+    for step in range(1500):
+        p, f = pushes.update_push(p, jnp.asarray(step), jax.random.PRNGKey(step), cfg, dt)
+        fs.append(np.asarray(f))
+    fs = np.stack(fs)
+    onsets = np.flatnonzero(np.linalg.norm(fs, axis=1) > 0)[::5]
+    np.testing.assert_array_equal(onsets, [700, 1400])
+    np.testing.assert_allclose(fs[700], [0.0, 700.0, 0.0], atol=1e-3)
+
+
+def test_termination_below_035_and_nonfinite_guard(l1, started):
+    data = started.pipeline_state
+    qpos = data.qpos.at[0, 2].set(0.30)
+    qvel = data.qvel.at[1, 6].set(jnp.nan)
+    state = started.replace(pipeline_state=data.replace(qpos=qpos, qvel=qvel))
+    _, rec = l1.rollout(state, l1.zeros())
+    done = np.asarray(rec["done"])
+    assert done[0, 0] == 1.0 and done[1, 0] == 1.0 and done[2:, 0].sum() == 0
+    assert np.asarray(rec["metrics"]["nonfinite"])[1, 0] == 1.0
+    assert np.asarray(rec["metrics"]["fell"])[0, 0] == 1.0
+    assert np.isfinite(np.asarray(rec["obs"])).all() and np.isfinite(np.asarray(rec["reward"])).all()
+
+
+def test_mirror_maps_are_involutions():
+    rng = np.random.default_rng(0)
+    s = jnp.asarray(rng.normal(size=(5, 38)), jnp.float32)
+    a = jnp.asarray(rng.uniform(-1, 1, size=(5, 35)), jnp.float32)
+    np.testing.assert_array_equal(mirror.mirror_obs(mirror.mirror_obs(s)), s)
+    np.testing.assert_array_equal(mirror.mirror_action(mirror.mirror_action(a)), a)
+    assert not np.allclose(mirror.mirror_obs(s), s)
+    # the waist pitch, torso height and pitch are unique and unchanged; roll inverted
+    i_sag = 13
+    np.testing.assert_array_equal(mirror.mirror_obs(s)[:, [i_sag, 35, 36]], s[:, [i_sag, 35, 36]])
+    np.testing.assert_array_equal(mirror.mirror_obs(s)[:, 37], -s[:, 37])
+
+
+def test_mirrored_twin_follows_mirrored_physics(l1):
+    """A mirrored initial state under mirrored actions stays the mirror image for 1.5 s (before any push)."""
+    env = l1.env
+    key = jax.random.PRNGKey(3)
+    base = env.reset(key)
+    q, v = base.pipeline_state.qpos, base.pipeline_state.qvel
+    k_push, k_obs, rng = jax.random.split(key, 3)
+    first_left = base.info["kernel"].support == 0  # right supports first <=> left swings first
+    orig = env.reset_to(q, v, first_left, {}, k_push, k_obs, rng)
+    twin = env.reset_to(mirror.mirror_qpos(q), mirror.mirror_qvel(v), ~first_left, {}, k_push, k_obs, rng)
+    pair = jax.tree.map(lambda a, b: jnp.stack([a, b] + [a] * (NUM_ENVS - 2)), orig, twin)
+    np.testing.assert_allclose(pair.obs[1], mirror.mirror_obs(pair.obs[0]), rtol=1e-3, atol=1e-3)
+    rng_np = np.random.default_rng(1)
+    errs = []
+    for _ in range(3):
+        acts = rng_np.uniform(-0.3, 0.3, (l1.chunk, 35)).astype(np.float32)
+        batch = np.stack([acts, np.asarray(mirror.mirror_action(acts))] + [acts] * (NUM_ENVS - 2))
+        pair, rec = l1.rollout(pair, jnp.asarray(batch))
+        o = np.asarray(rec["obs"])
+        errs.append(np.abs(o[1] - np.asarray(mirror.mirror_obs(o[0]))))
+        assert np.asarray(rec["done"])[:2].sum() == 0
+    err = np.concatenate(errs)  # (300, 38)
+    # The URDF's waist links are not exactly mirror-symmetric (DWL's COM sits 1 cm to the right), and a contact that
+    # starts one physics step earlier on one side gives a large instantaneous force/CoP difference, so kinematic
+    # quantities are compared step by step and contact quantities on average.
+    assert err[:, :23].max() < 0.05  # joints [rad]
+    assert err[:, 35].max() < 0.01 and err[:, 36:38].max() < 0.03  # height [m], pitch, roll [rad]
+    assert err[:, 29:35].mean() < 0.05  # torso velocities [m/s, rad/s]
+    assert err[:, [25, 28]].mean() < 15.0  # foot forces [N] (weight 309 N)
+    assert err[:, [23, 24, 26, 27]].mean() < 0.01  # CoP [m]
+    # and the twin is not trivially equal to the original: the maps do something
+    assert np.abs(o[1] - o[0]).max() > 0.05
+
+
+def test_registry_rejects_unknown_names_and_keys():
+    with pytest.raises(ValueError, match="unknown scenario 'l9'"):
+        make_env("l9")
+    with pytest.raises(ValueError, match="unknown env option 'push.strength'"):
+        make_env("l1", **{"push.strength": 3})
+    assert set(SCENARIOS) >= {"l1", "l2", "t1", "walk", "rotate"}
