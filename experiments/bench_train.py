@@ -7,8 +7,9 @@ Throughput counts everything a training iteration does (rollout, GAE, all epochs
 update): env steps per second of wall time after compilation, measured over ``--iters`` iterations in one host call.
 Brax PPO (``brax.training.agents.ppo.train``) gets the same num_envs, unroll_length, minibatch size
 (``batch_size * num_minibatches = num_envs``, so one unroll per env per iteration), num_minibatches, epochs
-(``num_updates_per_batch``), network sizes, observation normalisation; its figure is its own ``training/sps`` of the
-second training epoch (the first includes compilation, whose time is estimated as epoch 1 minus epoch 2). Brax has
+(``num_updates_per_batch``), network sizes, observation normalisation; its figure is from its own per-epoch ``training/walltime``:
+4 epochs of ``--iters`` iterations, the faster of the last two timed (under jax 0.10 brax 0.14.2 compiles in both of
+its first two epochs; their excess over the timed epoch is reported as its compile time). Brax has
 no augmentation, so ``sym_ratio = 0`` is the matched row; ``sym_ratio > 0`` rows show the cost of mirrored samples.
 Brax's auto-reset reuses each env's first state, ours calls ``reset`` for envs that ended (a fresh state each
 episode), so env-side work is not identical.
@@ -63,7 +64,20 @@ def bench_ours(env, num_envs: int, args, sym_ratio: float) -> dict:
             "nan_skips": int(jax.device_get(metrics["nan_skips"]).sum())}
 
 
+def _brax_jax_compat() -> None:
+    """brax 0.14.2 still calls ``jax.device_put_replicated``, which jax >= 0.10 only keeps as a deprecated private
+    function; re-expose it for the peer benchmark (our own code does not use it)."""
+    if "device_put_replicated" not in vars(jax):
+        from jax._src import api
+
+        jax.device_put_replicated = api.device_put_replicated
+
+
+BRAX_EPOCHS = 4  # training epochs of ``--iters`` iterations each; the steadier of the last two is timed
+
+
 def bench_brax(env, num_envs: int, args) -> dict:
+    _brax_jax_compat()
     from brax.training.agents.ppo import networks as brax_networks
     from brax.training.agents.ppo import train as brax_ppo
 
@@ -73,21 +87,23 @@ def bench_brax(env, num_envs: int, args) -> dict:
                                 value_hidden_layer_sizes=(64, 64))
     t0 = time.perf_counter()
     brax_ppo.train(
-        environment=env, num_timesteps=2 * args.iters * steps_per_iter, max_devices_per_host=1,
+        environment=env, num_timesteps=BRAX_EPOCHS * args.iters * steps_per_iter, max_devices_per_host=1,
         num_envs=num_envs, episode_length=args.episode_length, unroll_length=args.unroll,
         batch_size=num_envs // args.minibatches, num_minibatches=args.minibatches, num_updates_per_batch=args.epochs,
         learning_rate=3e-4, entropy_cost=0.0, discounting=0.99, gae_lambda=0.95, clipping_epsilon=0.2,
-        max_grad_norm=1.0, normalize_observations=True, network_factory=factory, num_evals=3, run_evals=False,
-        num_eval_envs=num_envs, seed=0,
+        max_grad_norm=1.0, normalize_observations=True, network_factory=factory, num_evals=BRAX_EPOCHS + 1,
+        run_evals=False, num_eval_envs=num_envs, seed=0,
         progress_fn=lambda step, metrics: epochs_seen.append({k: float(v) for k, v in metrics.items()
                                                               if k.startswith("training/")}),
     )
     total = time.perf_counter() - t0
-    first, second = epochs_seen[0], epochs_seen[1]
-    epoch2_s = second["training/walltime"] - first["training/walltime"]
+    walltimes = [0.0] + [e["training/walltime"] for e in epochs_seen]
+    epoch_s = [b - a for a, b in zip(walltimes[:-1], walltimes[1:])]
+    steady_s = min(epoch_s[-2:])  # brax 0.14.2 under jax 0.10 traces its epoch twice: epochs 1 and 2 compile
     return {"impl": "brax", "sym_ratio": 0.0, "num_envs": num_envs,
-            "compile_s": max(first["training/walltime"] - epoch2_s, 0.0), "steps_per_s": second["training/sps"],
-            "ms_per_iter": 1e3 * epoch2_s / args.iters, "total_s": total}
+            "compile_s": max(sum(epoch_s[:2]) - 2 * steady_s, 0.0),
+            "steps_per_s": args.iters * steps_per_iter / steady_s, "ms_per_iter": 1e3 * steady_s / args.iters,
+            "total_s": total}
 
 
 def main(argv=None) -> int:

@@ -3,7 +3,7 @@ override layer with one-line errors.
 
 ``default_config()`` gives a CPU smoke configuration (8 envs, ~16k steps, minutes) when ``jax.default_backend()`` is
 ``cpu`` and the full-scale one otherwise (4096 envs x 16 steps, 8 minibatches of 8192 samples -- the paper's batch --,
-4 epochs, 50M steps). ``env.<name>=<value>`` keys are passed to ``envs.registry.make_env`` as overrides (values parsed
+4 epochs, 50M steps, episodes capped at 4000 steps = 20 s at 200 Hz). ``env.<name>=<value>`` keys are passed to ``envs.registry.make_env`` as overrides (values parsed
 as JSON, else kept as strings). Periods (``eval_every``, ``checkpoint_every``) count training iterations.
 """
 
@@ -47,7 +47,7 @@ def default_config(backend: str | None = None) -> ml_collections.ConfigDict:
     c.unroll_length = 32 if cpu else 16
     c.minibatches = 4 if cpu else 8
     c.epochs = 4
-    c.episode_length = 1000  # control steps before truncation
+    c.episode_length = 1000 if cpu else 4000  # control steps before truncation (200 Hz: 5 s / 20 s)
     # --- PPO ---
     c.lr = 3e-4
     c.lr_end = 0.0
