@@ -131,7 +131,12 @@ def main(argv=None) -> int:
         if not args.no_brax:
             runs.append(lambda: bench_brax(env, n, args))
         for run in runs:
-            rows.append(run())
+            try:
+                rows.append(run())
+            except Exception as e:  # noqa: BLE001 -- report the failing peer/size, keep the other rows
+                print(f"FAILED at num_envs={n}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}",
+                      file=sys.stderr, flush=True)
+                continue
             print(json.dumps(rows[-1]), flush=True)
     header = f"{'impl':<6}{'sym':>6}{'envs':>8}{'compile_s':>11}{'env steps/s':>14}{'ms/iter':>10}"
     print(header)

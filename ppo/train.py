@@ -390,7 +390,8 @@ class Trainer:
 
     def init(self, seed: int) -> tuple[TrainingState, State]:
         """Fresh training state (replicated) and env state (sharded over envs) from an integer seed."""
-        return self._init(jax.random.PRNGKey(seed))
+        # a host (numpy) key: a valid replicated input on every process of a multi-host mesh
+        return self._init(np.asarray(jax.random.PRNGKey(seed)))
 
     def abstract_state(self) -> tuple[TrainingState, State]:
         """Shapes, dtypes and shardings of ``init``'s output, without running it (restore target)."""
