@@ -117,12 +117,16 @@ def main(argv=None) -> int:
     parser.add_argument("--episode-length", type=int, default=1000)
     parser.add_argument("--sym-ratio", type=float, default=0.5, help="also time ours with this ratio (<0: skip)")
     parser.add_argument("--no-brax", action="store_true")
+    parser.add_argument("--matmul-precision", default="highest", choices=("default", "high", "highest"),
+                        help="jax_default_matmul_precision for both implementations (as the training CLI sets it)")
     args = parser.parse_args(argv)
+    jax.config.update("jax_default_matmul_precision", args.matmul_precision)
     env_counts = [int(n) for n in args.envs.split(",") if n]
     env = load_env(args.scenario, args.episode_length)
     device = jax.devices()[0]
     print(f"device: {device.device_kind} ({jax.default_backend()}), scenario {args.scenario}, unroll {args.unroll}, "
-          f"{args.minibatches} minibatches, {args.epochs} epochs, {args.iters} timed iterations", file=sys.stderr)
+          f"{args.minibatches} minibatches, {args.epochs} epochs, {args.iters} timed iterations, matmul precision "
+          f"{args.matmul_precision}", file=sys.stderr)
     rows = []
     for n in env_counts:
         runs = [lambda: bench_ours(env, n, args, 0.0)]

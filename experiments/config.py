@@ -23,6 +23,7 @@ RESUME_MUTABLE: frozenset[str] = frozenset(
      "process_id"}
 )
 ACTIVATIONS = ("tanh", "relu", "elu", "swish")
+MATMUL_PRECISIONS = ("default", "high", "highest")
 MAX_STEPS = 2**31 - 1  # env step counter is int32
 
 
@@ -75,6 +76,8 @@ def default_config(backend: str | None = None) -> ml_collections.ConfigDict:
     c.resume = False
     c.stop_after_steps = 0
     c.progress = True
+    # float32 matmuls at full precision (no TF32 on GPUs, for the MJX solver and the networks alike: anchors.md)
+    c.matmul_precision = "highest"
     # --- multi-host (jax.distributed.initialize; empty/-1: auto-detect from the cluster environment) ---
     c.distributed = False
     c.coordinator_address = ""
@@ -114,6 +117,7 @@ RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "obs_clip": (_range(0.0, None), "a float >= 0 (0: no clipping)"),
     "hidden_sizes": (lambda v: len(v) >= 1 and all(h >= 1 for h in v), "a comma-separated list of ints >= 1"),
     "activation": (lambda v: v in ACTIVATIONS, "one of " + ", ".join(ACTIVATIONS)),
+    "matmul_precision": (lambda v: v in MATMUL_PRECISIONS, "one of " + ", ".join(MATMUL_PRECISIONS)),
     "init_std": (_range(0.0, None, lo_open=True), "a float > 0"),
     "iters_per_call": (_range(1, None), "an int >= 1"),
     "eval_every": (_range(0, None), "an int >= 0 (iterations; 0: off)"),

@@ -93,6 +93,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     try:
         config, env, run_dir = resolve(argv)
+        import jax
+
+        jax.config.update("jax_default_matmul_precision", config.matmul_precision)
         ppo_config = cfg_lib.ppo_config(config)
         from ppo.train import make_train
 
