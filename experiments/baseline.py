@@ -21,15 +21,19 @@ import sys
 import time
 from typing import NamedTuple
 
+from typing import TYPE_CHECKING
+
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
-from mujoco import mjx
 
 import kernel
-from envs import constants as C
-from envs.sensors import SceneIds, read_sensors
+
+if TYPE_CHECKING:  # MJX and the env sensors are imported lazily: bad CLI input must fail before MJX loads
+    import mujoco
+    from mujoco import mjx
+
+    from envs.sensors import SceneIds
 
 FALL_HEIGHT = 0.35  # [m] episode ends when the pelvis (Waist origin) drops below this
 
@@ -83,6 +87,10 @@ class Sim(NamedTuple):
 
 def standing_qpos(model: mujoco.MjModel, params: kernel.Params | None = None) -> np.ndarray:
     """Initial qpos: the kernel's standing posture, base lowered so the soles touch z = 0."""
+    import mujoco
+
+    from envs import constants as C
+
     data = mujoco.MjData(model)
     qpos = np.zeros(model.nq)
     qpos[3] = 1.0
@@ -96,6 +104,12 @@ def standing_qpos(model: mujoco.MjModel, params: kernel.Params | None = None) ->
 
 def load_sim(scene: str = "flat", params: kernel.Params | None = None) -> Sim:
     """Load ``xml/scene_<scene>.xml`` and build the initial standing data (forwarded)."""
+    import mujoco
+    from mujoco import mjx
+
+    from envs import constants as C
+    from envs.sensors import SceneIds
+
     model = mujoco.MjModel.from_xml_path(str(C.SCENE_XML[scene]))
     n_sub = int(round(kernel.CONTROL_DT / model.opt.timestep))
     if abs(n_sub * model.opt.timestep - kernel.CONTROL_DT) > 1e-9:
@@ -132,6 +146,8 @@ def _draw_push(key: jax.Array, now: jax.Array, cfg: PushConfig) -> tuple[jax.Arr
 def init_carry(sim: Sim, key: jax.Array, cfg: PushConfig, params: kernel.Params,
                push_start: jax.Array | None = None, push_force: jax.Array | None = None) -> Carry:
     """Initial carry of one episode. ``push_start``/``push_force`` override the first (random) push."""
+    from envs.sensors import read_sensors
+
     sensors = read_sensors(sim.mx, sim.data0, sim.ids)
     kstate = kernel.init_state(sensors, params=params)
     key, sub = jax.random.split(key)
@@ -157,6 +173,10 @@ def make_rollout(sim: Sim, cfg: PushConfig, n_steps: int, repeat_pushes: bool = 
     height and foot forces). After the push that ends at ``push_start + duration`` a new one is drawn if
     ``repeat_pushes``. Unbatched: vmap it over episodes.
     """
+    from mujoco import mjx
+
+    from envs.sensors import read_sensors
+
     dt = kernel.CONTROL_DT
 
     def substep(_, d):
