@@ -64,6 +64,9 @@ SHELL_BOXES = {
     "Waist": ((-0.1039, -0.06298, -0.0516), (0.053, 0.06295, 0.1507)),
 }
 
+# The capsule fits enclose the meshes generously; the open SoftHands and wrist motors look better much slimmer.
+VISUAL_SHRINK = {"LSoftHand": 0.45, "RSoftHand": 0.45, "LForearm": 0.65, "RForearm": 0.65}
+
 # --- named frames kept as sites: URDF link -> site name ---
 SITES = {
     "r_sole": "r_sole", "l_sole": "l_sole", "r_toe": "r_toe", "l_toe": "l_toe",
@@ -217,7 +220,8 @@ def emit_body(urdf: Urdf, caps: dict, parent: ET.Element, link: str, joint: dict
             continue
         c, cr, radius, length = caps[name]
         ET.SubElement(body, "geom", name=f"{name}_visual", type="capsule", pos=fmt(p + r @ c),
-                      quat=fmt(mat_to_quat(r @ cr)), size=f"{radius * 0.8:.4g} {length / 2 + 1e-4:.4g}",
+                      quat=fmt(mat_to_quat(r @ cr)),
+                      size=f"{radius * VISUAL_SHRINK.get(name, 0.8):.4g} {length / 2 + 1e-4:.4g}",
                       **{"class": "visual"})
     if link in ("RFoot", "LFoot"):
         side = link[0].lower()
@@ -269,7 +273,7 @@ def build_robot() -> ET.Element:
     col = ET.SubElement(default, "default", **{"class": "collision"})
     ET.SubElement(col, "geom", group="3", rgba="0.9 0.3 0.2 0.5", density="0")
     foot = ET.SubElement(default, "default", **{"class": "collision_foot"})
-    ET.SubElement(foot, "geom", group="3", rgba="0.2 0.2 0.25 1", density="0", priority="1")
+    ET.SubElement(foot, "geom", group="2", rgba="0.2 0.2 0.25 1", density="0", priority="1")  # seen: also the look
     world = ET.SubElement(mj, "worldbody")
     emit_body(urdf, caps, world, "Waist", None)
     contact = ET.SubElement(mj, "contact")
@@ -302,6 +306,8 @@ def scene(kind: str) -> ET.Element:
     ET.SubElement(visual, "headlight", diffuse="0.6 0.6 0.6", ambient="0.3 0.3 0.3", specular="0 0 0")
     ET.SubElement(visual, "global", azimuth="150", elevation="-20", offwidth="1280", offheight="960")
     asset = ET.SubElement(mj, "asset")
+    ET.SubElement(asset, "texture", name="sky", type="skybox", builtin="gradient", rgb1="0.55 0.7 0.85",
+                  rgb2="0.15 0.2 0.3", width="256", height="256")
     ET.SubElement(asset, "texture", name="grid", type="2d", builtin="checker", rgb1="0.2 0.3 0.4",
                   rgb2="0.1 0.2 0.3", width="512", height="512", mark="edge", markrgb="0.8 0.8 0.8")
     ET.SubElement(asset, "material", name="grid", texture="grid", texrepeat="1 1", texuniform="true",

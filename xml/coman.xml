@@ -31,7 +31,7 @@
         <geom group="3" rgba="0.9 0.3 0.2 0.5" density="0" />
       </default>
       <default class="collision_foot">
-        <geom group="3" rgba="0.2 0.2 0.25 1" density="0" priority="1" />
+        <geom group="2" rgba="0.2 0.2 0.25 1" density="0" priority="1" />
       </default>
     </default>
   </default>
@@ -136,10 +136,10 @@
                     <inertial pos="-0.0108369 -0.000271259 -0.122963" mass="2.1813" fullinertia="0.01961 0.0197539 0.00238537 5.76049e-06 -0.00111798 7.01626e-05" />
                     <joint name="RElbj" axis="0 1 0" range="-2.3562 0" armature="0.01" />
                     <geom name="RElb_visual" type="capsule" pos="-0.006361 -0.000123 -0.01132" quat="0.124757 0.831891 -0.499216 -0.20779" size="0.03456 0.01705" class="visual" />
-                    <geom name="RForearm_visual" type="capsule" pos="-0.021284 -0.0008638 -0.116941" quat="0.549123 0.0213837 -0.0213881 -0.835194" size="0.05008 0.0249" class="visual" />
+                    <geom name="RForearm_visual" type="capsule" pos="-0.021284 -0.0008638 -0.116941" quat="0.549123 0.0213837 -0.0213881 -0.835194" size="0.04069 0.0249" class="visual" />
                     <geom name="RWrMot2_visual" type="capsule" pos="-0.009644 0.002457 -0.194257" quat="0.037163 0.716585 0.0371628 -0.695517" size="0.01904 0.0185" class="visual" />
                     <geom name="RWrMot3_visual" type="capsule" pos="-0.011949 0 -0.202627" quat="0.522837 -0.475961 0.476058 -0.522944" size="0.02296 0.0229" class="visual" />
-                    <geom name="RSoftHand_visual" type="capsule" pos="-0.00251 0.002119 -0.2901" quat="0.000161577 0.937359 0.0990811 -0.333977" size="0.06744 0.02945" class="visual" />
+                    <geom name="RSoftHand_visual" type="capsule" pos="-0.00251 0.002119 -0.2901" quat="0.000161577 0.937359 0.0990811 -0.333977" size="0.03794 0.02945" class="visual" />
                     <site name="r_wrist" pos="-0.015 0 -0.19468" size="0.01" />
                     <site name="r_hand" pos="-0.015 0 -0.26468" size="0.01" />
                   </body>
@@ -162,10 +162,10 @@
                     <inertial pos="-0.0108369 0.000271259 -0.122963" mass="2.1813" fullinertia="0.01961 0.0197539 0.00238537 -5.76049e-06 -0.00111798 -7.01626e-05" />
                     <joint name="LElbj" axis="0 1 0" range="-2.3562 0" armature="0.01" />
                     <geom name="LElb_visual" type="capsule" pos="-0.006361 -0.000123 -0.01132" quat="0.124757 0.831891 -0.499216 -0.20779" size="0.03456 0.01705" class="visual" />
-                    <geom name="LForearm_visual" type="capsule" pos="-0.021284 -0.0008638 -0.116941" quat="0.549123 0.0213837 -0.0213881 -0.835194" size="0.05008 0.0249" class="visual" />
+                    <geom name="LForearm_visual" type="capsule" pos="-0.021284 -0.0008638 -0.116941" quat="0.549123 0.0213837 -0.0213881 -0.835194" size="0.04069 0.0249" class="visual" />
                     <geom name="LWrMot2_visual" type="capsule" pos="-0.009644 0.002457 -0.194257" quat="0.037163 0.716585 0.0371628 -0.695517" size="0.01904 0.0185" class="visual" />
                     <geom name="LWrMot3_visual" type="capsule" pos="-0.011949 0 -0.202627" quat="0.522837 -0.475961 0.476058 -0.522944" size="0.02296 0.0229" class="visual" />
-                    <geom name="LSoftHand_visual" type="capsule" pos="0.00496 -0.002443 -0.28983" quat="0.946089 0.0441356 0.320887 1.69938e-06" size="0.06736 0.03005" class="visual" />
+                    <geom name="LSoftHand_visual" type="capsule" pos="0.00496 -0.002443 -0.28983" quat="0.946089 0.0441356 0.320887 1.69938e-06" size="0.03789 0.03005" class="visual" />
                     <site name="l_wrist" pos="-0.015 0 -0.19468" size="0.01" />
                     <site name="l_hand" pos="-0.015 0 -0.26468" size="0.01" />
                   </body>

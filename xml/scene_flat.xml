@@ -12,6 +12,7 @@
     <global azimuth="150" elevation="-20" offwidth="1280" offheight="960" />
   </visual>
   <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.7 0.85" rgb2="0.15 0.2 0.3" width="256" height="256" />
     <texture name="grid" type="2d" builtin="checker" rgb1="0.2 0.3 0.4" rgb2="0.1 0.2 0.3" width="512" height="512" mark="edge" markrgb="0.8 0.8 0.8" />
     <material name="grid" texture="grid" texrepeat="1 1" texuniform="true" reflectance="0.1" />
   </asset>
