@@ -7,7 +7,7 @@ import numpy as np
 
 import kernel
 from kernel.controllers import dcm_tracker, saturate, torso_pd
-from kernel.ik import LEFT, RIGHT, leg_fk
+from kernel.ik import RIGHT, leg_fk
 
 
 def test_torso_pd_is_eq2():

@@ -83,7 +83,7 @@ def test_ik_then_mujoco_fk_reproduces_the_target(mj, rng, side_name):
     assert not np.any(np.asarray(flag))
     lo, hi = np.array(side.lower), np.array(side.upper)
     assert np.all(q >= lo) and np.all(q <= hi)
-    rest = np.asarray(coman.RIGHT_LEG_LOWER) * 0  # the other leg at zero
+    rest = np.zeros(6)  # the other leg at zero
     max_p = max_r = 0.0
     for i in range(len(pos)):
         qr, ql = (q[i], rest) if side_name == "right" else (rest, q[i])
