@@ -7,7 +7,8 @@ Throughput counts everything a training iteration does (rollout, GAE, all epochs
 update): env steps per second of wall time after compilation, measured over ``--iters`` iterations in one host call.
 Brax PPO (``brax.training.agents.ppo.train``) gets the same num_envs, unroll_length, minibatch size
 (``batch_size * num_minibatches = num_envs``, so one unroll per env per iteration), num_minibatches, epochs
-(``num_updates_per_batch``), network sizes, observation normalisation; its figure is from its own per-epoch ``training/walltime``:
+(``num_updates_per_batch``), network sizes, observation normalisation; its figure is from its own per-epoch
+``training/walltime``:
 4 epochs of ``--iters`` iterations, the faster of the last two timed (under jax 0.10 brax 0.14.2 compiles in both of
 its first two epochs; their excess over the timed epoch is reported as its compile time). Brax has
 no augmentation, so ``sym_ratio = 0`` is the matched row; ``sym_ratio > 0`` rows show the cost of mirrored samples.

@@ -3,8 +3,9 @@ override layer with one-line errors.
 
 ``default_config()`` gives a CPU smoke configuration (8 envs, ~16k steps, minutes) when ``jax.default_backend()`` is
 ``cpu`` and the full-scale one otherwise (4096 envs x 16 steps, 8 minibatches of 8192 samples -- the paper's batch --,
-4 epochs, 50M steps, episodes capped at 4000 steps = 20 s at 200 Hz). ``env.<name>=<value>`` keys are passed to ``envs.registry.make_env`` as overrides (values parsed
-as JSON, else kept as strings). Periods (``eval_every``, ``checkpoint_every``) count training iterations.
+4 epochs, 50M steps, episodes capped at 4000 steps = 20 s at 200 Hz). ``env.<name>=<value>`` keys are passed to
+``envs.registry.make_env`` as overrides (values parsed as JSON, else kept as strings). Periods (``eval_every``,
+``checkpoint_every``) count training iterations.
 """
 
 from __future__ import annotations

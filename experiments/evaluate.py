@@ -81,7 +81,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "path": str(args.path), "scenario": scenario, "iteration": meta.get("iteration"),
         "env_steps": meta.get("env_steps"), "episodes": int(lengths.shape[0]), "episode_length_cap": episode_length,
         "mean_episode_length": float(np.mean(lengths)), "std_episode_length": float(np.std(lengths)),
-        "truncated_fraction": float(np.mean(lengths >= episode_length)), "mean_return": float(np.mean(result["return"])),
+        "truncated_fraction": float(np.mean(lengths >= episode_length)),
+        "mean_return": float(np.mean(result["return"])),
     }
     if dt is not None:
         summary["mean_episode_duration_s"] = summary["mean_episode_length"] * float(dt)

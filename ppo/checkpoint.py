@@ -175,7 +175,5 @@ def load_policy(path: str | os.PathLike) -> tuple[dict, normalization.RunningSta
     policy = restored["policy"]
     to_np = lambda x: np.asarray(x)
     norm = policy["normalizer"]
-    normalizer = normalization.RunningStats(
-        count=jnp.asarray(to_np(norm["count"])), mean=jnp.asarray(to_np(norm["mean"])), m2=jnp.asarray(to_np(norm["m2"]))
-    )
+    normalizer = normalization.RunningStats(*(jnp.asarray(to_np(norm[k])) for k in ("count", "mean", "m2")))
     return jax.tree.map(lambda x: jnp.asarray(to_np(x)), policy["policy"]), normalizer, dict(restored["meta"])

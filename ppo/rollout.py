@@ -42,13 +42,15 @@ class Transition:
 def episode_summary(state: State) -> dict[str, jax.Array]:
     """Per-step episode-end sums, [B] -> scalars: ``episodes`` ended, and the sums over those episodes of
     ``return``, ``length`` and of each metric's per-episode mean (``metric/<name>``)."""
-    done = state.done
+    done = state.done > 0
     totals = state.info["episode_metrics"]
     length = jnp.maximum(totals["length"], 1.0)
-    out = {"episodes": jnp.sum(done), "return": jnp.sum(done * totals["return"]), "length": jnp.sum(done * totals["length"])}
+    at_end = lambda x: jnp.sum(jnp.where(done, x, 0.0))  # where: a running env's total never leaks in, NaN or not
+    out = {"episodes": jnp.sum(done.astype(jnp.float32)), "return": at_end(totals["return"]),
+           "length": at_end(totals["length"])}
     for name, value in totals.items():
         if name not in ("return", "length"):
-            out[f"metric/{name}"] = jnp.sum(done * value / length)
+            out[f"metric/{name}"] = at_end(value / length)
     return out
 
 

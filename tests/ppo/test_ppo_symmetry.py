@@ -44,7 +44,8 @@ def test_shared_statistics_commute_with_mirror():
     np.testing.assert_allclose(stats.mean, both.mean(0), rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(normalization.std(stats, var_eps=0.0), both.std(0), rtol=1e-4)
     s = _obs(3, 40) * 2.0  # fresh states, some beyond the clip
-    np.testing.assert_array_equal(normalization.normalize(stats, SYM.obs(s)), SYM.obs(normalization.normalize(stats, s)))
+    norm = lambda x: normalization.normalize(stats, x)
+    np.testing.assert_array_equal(norm(SYM.obs(s)), SYM.obs(norm(s)))
 
 
 def test_unshared_statistics_do_not_commute():

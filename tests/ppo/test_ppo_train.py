@@ -56,7 +56,8 @@ def test_mirrored_old_log_probs_are_the_behaviour_policys(full_sym):
     log_std = np.random.default_rng(0).normal(scale=0.5, size=4).astype(np.float32)
     params.policy["params"]["log_std"] = jnp.asarray(log_std)  # an asymmetric policy: log_std[g] != log_std
     ctx, sym = trainer.ctx, trainer.symmetry
-    policy_mean = jax.jit(lambda o: ctx.networks.policy.apply(params.policy, normalization.normalize(state.normalizer, o))[0])
+    policy_mean = jax.jit(
+        lambda o: ctx.networks.policy.apply(params.policy, normalization.normalize(state.normalizer, o))[0])
 
     def np_log_prob(obs, action):  # independent numpy evaluation of log pi_old(action | obs)
         z = (np.asarray(action) - np.asarray(policy_mean(jnp.asarray(obs)))) / np.exp(log_std)
@@ -100,7 +101,8 @@ def test_nan_guard_skips_poisoned_updates_and_no_nan_checkpoint(tmp_path, full_s
     jax.tree.map(np.testing.assert_array_equal, jax.device_get(state1.opt_state), before.opt_state)
     # the NaN row is left out of the observation statistics; the env terminated the bad episode and reset it
     assert int(m1["obs_nonfinite"][0]) == 1
-    assert float(state1.normalizer.count) == float(before.normalizer.count) + 2 * (trainer.config.steps_per_iteration - 1)
+    added = 2 * (trainer.config.steps_per_iteration - 1)  # {s} U {f(s)} of every finite row
+    assert float(state1.normalizer.count) == float(before.normalizer.count) + added
     assert ckpt_lib.all_finite(state1) and ckpt_lib.all_finite(env1)
     assert ckpt.save(2, state1, env1, {})
 
