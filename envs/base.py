@@ -78,6 +78,21 @@ def _flatten(d: dict, prefix: str = "") -> dict:
     return out
 
 
+def standing_qpos(model: mujoco.MjModel, params: kernel.Params | None = None) -> np.ndarray:
+    """The kernel's standing posture (feet 0.17 m apart, soles flat), the base lowered so the soles touch z = 0.
+
+    Scene joints after the robot's (a platform's) stay at ``qpos0``.
+    """
+    data = mujoco.MjData(model)
+    qpos = model.qpos0.copy()
+    qpos[0:7] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+    qpos[7:30] = np.asarray(kernel.standing_targets(params))
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(model, data)
+    qpos[2] = -min(data.site_xpos[model.site(s).id][2] for s in C.SOLE_SITES)
+    return qpos
+
+
 def _residual_scale(limits) -> np.ndarray:
     kinds = {"HipSag": "hip", "HipLat": "hip", "HipYaw": "hip", "KneeSag": "knee", "AnkLat": "ankle",
              "AnkSag": "ankle", "WaistLat": "waist", "WaistSag": "waist", "WaistYaw": "waist", "ShSag": "shoulder",
@@ -98,9 +113,7 @@ class ComanEnv(Env):
         self.n_substeps = int(round(self.dt / self.mj_model.opt.timestep))
         if abs(self.n_substeps * self.mj_model.opt.timestep - self.dt) > 1e-9:
             raise ValueError(f"control_dt {self.dt} is not a multiple of the timestep {self.mj_model.opt.timestep}")
-        robot = mujoco.MjModel.from_xml_path(str(C.ROBOT_XML))
-        self.home_qpos = self.mj_model.qpos0.copy()
-        self.home_qpos[: robot.nq] = robot.key(C.HOME_KEY).qpos
+        self.home_qpos = standing_qpos(self.mj_model)
         self.ctrl_lo = jnp.asarray(self.mj_model.actuator_ctrlrange[:23, 0])
         self.ctrl_hi = jnp.asarray(self.mj_model.actuator_ctrlrange[:23, 1])
         self.residual_scale = jnp.asarray(_residual_scale(cfg.residual_limits))
@@ -138,6 +151,8 @@ class ComanEnv(Env):
         return mirror.mirror_action(action)
 
     def reset(self, rng: jax.Array) -> State:
+        """A new episode: the kernel's standing posture with U(-0.02, 0.02) rad joint and small root-velocity noise,
+        a random first swing side, a fresh push schedule, and the scenario's placement."""
         k_q, k_v, k_side, k_push, k_scene, k_obs, rng = jax.random.split(rng, 7)
         cfg = self.config
         qpos = jnp.asarray(self.home_qpos, jnp.float32)

@@ -5,12 +5,15 @@ Usage::
     python -m experiments.baseline scenario=l1 episodes=8 [max_seconds=60] [seed=0] [push_force_lo=500]
         [push_force_hi=850] [push_interval_lo=2.5] [push_interval_hi=3.0] [push_duration=0.025]
 
-Scenario ``l1`` (paper Section IV-A): every U(2.5, 3.0) s a 25 ms force of U(500, 850) N is applied at the centre of
-mass of the torso body ``DWYTorso`` (``mjx.Data.xfrc_applied``), its direction uniform in the horizontal plane; an
-episode ends when the pelvis drops below 0.35 m. ``scenario=none`` walks without pushes. Episodes run in parallel
-(vmap); the mean episode duration is printed (the paper's kernel-only baseline: 3.47 s in L1).
+``scenario`` is any scenario env of ``envs.registry`` (``l1``, ``l2``, ``t1``, ``walk``, ``rotate``), run with zero
+actions: no residuals, the kernel's default parameters. In ``l1`` (paper Section IV-A) every U(2.5, 3.0) s a 25 ms
+force of U(500, 850) N is applied at the centre of mass of the torso body ``DWYTorso``, its direction uniform in the
+horizontal plane; an episode ends when the pelvis drops below 0.35 m. The ``push_*`` keys override the env's push
+config. ``scenario=none`` is the env-free kernel harness below on flat ground without pushes. Episodes run in
+parallel (vmap); the mean episode duration is printed (the paper's kernel-only baseline: 3.47 s in L1, 1.51 s in
+L2, 1.87 s in T1).
 
-The rollout functions here (``load_sim``, ``make_rollout``) are reused by tests/kernel/test_closed_loop.py.
+The env-free rollout functions here (``load_sim``, ``make_rollout``) are reused by tests/kernel/test_closed_loop.py.
 """
 
 from __future__ import annotations
@@ -85,21 +88,11 @@ class Sim(NamedTuple):
     data0: mjx.Data
 
 
-def standing_qpos(model: mujoco.MjModel, params: kernel.Params | None = None) -> np.ndarray:
-    """Initial qpos: the kernel's standing posture, base lowered so the soles touch z = 0."""
-    import mujoco
+def standing_qpos(model: "mujoco.MjModel", params: kernel.Params | None = None) -> np.ndarray:
+    """Initial qpos: the kernel's standing posture, base lowered so the soles touch z = 0 (``envs.base``)."""
+    from envs.base import standing_qpos as _standing_qpos
 
-    from envs import constants as C
-
-    data = mujoco.MjData(model)
-    qpos = np.zeros(model.nq)
-    qpos[3] = 1.0
-    qpos[7:] = np.asarray(kernel.standing_targets(params))
-    data.qpos[:] = qpos
-    mujoco.mj_kinematics(model, data)
-    soles = [model.site(s).id for s in C.SOLE_SITES]
-    qpos[2] = -min(data.site_xpos[i][2] for i in soles)
-    return qpos
+    return _standing_qpos(model, params)
 
 
 def load_sim(scene: str = "flat", params: kernel.Params | None = None) -> Sim:
@@ -230,6 +223,43 @@ def run_baseline(cfg: BaselineConfig, progress: bool = True) -> np.ndarray:
     return np.minimum(np.asarray(carry.duration), cfg.max_seconds)
 
 
+def run_env_baseline(cfg: BaselineConfig, progress: bool = True) -> np.ndarray:
+    """Run ``cfg.episodes`` episodes of the scenario env with zero actions in parallel; returns durations [s]."""
+    from tqdm import tqdm
+
+    from envs.registry import make_env
+
+    overrides = {}
+    if cfg.scenario in ("l1", "l2", "walk"):
+        overrides = {"push.interval": (cfg.push_interval_lo, cfg.push_interval_hi),
+                     "push.force": (cfg.push_force_lo, cfg.push_force_hi), "push.duration": cfg.push_duration}
+    env = make_env(cfg.scenario, **overrides)
+    chunk = max(1, int(round(cfg.chunk_seconds / env.dt)))
+    n_total = int(round(cfg.max_seconds / env.dt))
+    zeros = jnp.zeros(env.action_size)
+
+    def rollout(state, alive, steps):
+        def body(c, _):
+            s, alive, steps = c
+            s = env.step(s, zeros)
+            alive = alive & (s.done == 0)
+            return (s, alive, steps + alive.astype(jnp.int32)), None
+        return jax.lax.scan(body, (state, alive, steps), None, length=chunk)[0]
+
+    rollout = jax.jit(jax.vmap(rollout))
+    state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(cfg.seed), cfg.episodes))
+    alive = jnp.ones(cfg.episodes, bool)
+    steps = jnp.zeros(cfg.episodes, jnp.int32)
+    done = 0
+    with tqdm(total=n_total * env.dt, unit="sim s", disable=not progress, file=sys.stderr) as bar:
+        while done < n_total and bool(np.any(np.asarray(alive))):
+            state, alive, steps = rollout(state, alive, steps)
+            done += chunk
+            bar.update(chunk * env.dt)
+            bar.set_postfix(alive=int(np.sum(np.asarray(alive))))
+    return np.minimum(np.asarray(steps) * env.dt, cfg.max_seconds)
+
+
 def parse_args(argv: list[str]) -> BaselineConfig:
     """Parse ``key=value`` arguments into a BaselineConfig; raises ValueError naming the bad item."""
     fields = {f.name: f for f in dataclasses.fields(BaselineConfig)}
@@ -246,8 +276,10 @@ def parse_args(argv: list[str]) -> BaselineConfig:
         except ValueError:
             raise ValueError(f"bad value for {key}: {val!r} (expected {typ.__name__})") from None
     cfg = BaselineConfig(**values)
-    if cfg.scenario not in ("l1", "none"):
-        raise ValueError(f"bad value for scenario: {cfg.scenario!r} (expected l1 or none)")
+    from envs.registry import SCENARIOS
+
+    if cfg.scenario not in SCENARIOS + ("none",):
+        raise ValueError(f"bad value for scenario: {cfg.scenario!r} (expected one of {', '.join(SCENARIOS)}, none)")
     if cfg.episodes < 1 or cfg.max_seconds <= 0 or cfg.chunk_seconds <= 0:
         raise ValueError("episodes, max_seconds and chunk_seconds must be positive")
     if cfg.push_force_lo > cfg.push_force_hi or cfg.push_interval_lo > cfg.push_interval_hi:
@@ -263,7 +295,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"experiments.baseline: {err}", file=sys.stderr)
         return 2
     t0 = time.time()
-    durations = run_baseline(cfg)
+    durations = run_baseline(cfg) if cfg.scenario == "none" else run_env_baseline(cfg)
     print(f"device: {jax.devices()[0].device_kind}; scenario {cfg.scenario}; {cfg.episodes} episodes; "
           f"max {cfg.max_seconds:g} s; wall {time.time() - t0:.1f} s")
     print("episode durations [s]: " + " ".join(f"{d:.2f}" for d in durations))

@@ -28,6 +28,8 @@ from pathlib import Path
 
 import jax
 
+from experiments import brax_compat
+
 
 def load_env(scenario: str, episode_length: int):
     if scenario == "toy":  # the test fixture, for a smoke run without MJX
@@ -65,20 +67,11 @@ def bench_ours(env, num_envs: int, args, sym_ratio: float) -> dict:
             "nan_skips": int(jax.device_get(metrics["nan_skips"]).sum())}
 
 
-def _brax_jax_compat() -> None:
-    """brax 0.14.2 still calls ``jax.device_put_replicated``, which jax >= 0.10 only keeps as a deprecated private
-    function; re-expose it for the peer benchmark (our own code does not use it)."""
-    if "device_put_replicated" not in vars(jax):
-        from jax._src import api
-
-        jax.device_put_replicated = api.device_put_replicated
-
-
 BRAX_EPOCHS = 4  # training epochs of ``--iters`` iterations each; the steadier of the last two is timed
 
 
 def bench_brax(env, num_envs: int, args) -> dict:
-    _brax_jax_compat()
+    brax_compat.install()
     from brax.training.agents.ppo import networks as brax_networks
     from brax.training.agents.ppo import train as brax_ppo
 
