@@ -28,7 +28,7 @@ class SceneIds:
 
     imu_site: int
     sole_sites: tuple[int, int]
-    foot_geoms: tuple[int, int]
+    foot_geoms: tuple[tuple[int, ...], tuple[int, ...]]  # [right, left]: sole box and sole spheres
     ground_geoms: tuple[int, ...]
     root_body: int
     torso_body: int
@@ -47,7 +47,8 @@ class SceneIds:
         return cls(
             imu_site=model.site(C.IMU_SITE).id,
             sole_sites=tuple(model.site(s).id for s in C.SOLE_SITES),
-            foot_geoms=tuple(model.geom(g).id for g in C.FOOT_GEOMS),
+            foot_geoms=tuple((model.geom(box).id, *(model.geom(s).id for s in spheres))
+                             for box, spheres in zip(C.FOOT_GEOMS, C.SOLE_SPHERES)),
             ground_geoms=grounds,
             root_body=model.body(C.ROOT_BODY).id,
             torso_body=model.body(C.TORSO_BODY).id,
@@ -84,7 +85,10 @@ def foot_contacts(m: mjx.Model, d: mjx.Data, ids: SceneIds) -> tuple[jax.Array, 
         ground = ground | (g1 == g) | (g2 == g)
     forces, cops = [], []
     for foot, site in zip(ids.foot_geoms, ids.sole_sites):
-        w = fn * (((g1 == foot) | (g2 == foot)) & ground)
+        on_foot = jnp.zeros_like(ground)
+        for g in foot:
+            on_foot = on_foot | (g1 == g) | (g2 == g)
+        w = fn * (on_foot & ground)
         total = w.sum()
         p = (w[:, None] * pos).sum(0) / jnp.maximum(total, MIN_FORCE)
         local = d.site_xmat[site].T @ (p - d.site_xpos[site])

@@ -56,6 +56,10 @@ FRICTION = "1.0 0.02 0.001"
 FOOT_HALF = (0.10, 0.05, 0.02)  # [m] sole box 0.20 x 0.10 x 0.04 (URDF collision box)
 FOOT_POS = (0.03, 0.0, -0.07)  # [m] box centre in the foot (ankle) frame
 SHIN_RADIUS = 0.035  # [m] slim shank capsule, only for leg-crossing contacts
+# On the heightfield the soles collide through 6 small spheres each (corners and mid-edges of the sole, bottoms on
+# the sole plane): MJX's hfield-sphere test is about 5x cheaper than its hfield-box (convex) test.
+SOLE_SPHERE_RADIUS = 0.01  # [m]
+SOLE_SPHERE_XY = ((0.12, 0.04), (0.12, -0.04), (0.03, 0.04), (0.03, -0.04), (-0.06, 0.04), (-0.06, -0.04))
 
 # Torso and pelvis shells look better as their mesh bounding boxes (coman_summary.md section 6, link frame
 # min/max corners) than as the upstream capsules; the torso box top sets the robot's standing height.
@@ -227,6 +231,10 @@ def emit_body(urdf: Urdf, caps: dict, parent: ET.Element, link: str, joint: dict
         side = link[0].lower()
         ET.SubElement(body, "geom", name=f"{side}_foot", type="box", size=fmt(FOOT_HALF), pos=fmt(FOOT_POS),
                       **{"class": "collision_foot"})
+        z = FOOT_POS[2] - FOOT_HALF[2] + SOLE_SPHERE_RADIUS
+        for i, (x, y) in enumerate(SOLE_SPHERE_XY):
+            ET.SubElement(body, "geom", name=f"{side}_sole{i}", type="sphere", size=f"{SOLE_SPHERE_RADIUS}",
+                          pos=fmt((x, y, z)), **{"class": "collision"})
     if link in ("RLowLeg", "LLowLeg"):
         side = link[0].lower()
         ET.SubElement(body, "geom", name=f"{side}_shin", type="capsule", fromto="0 0 -0.03 0 0 -0.17",
@@ -357,7 +365,11 @@ def scene(kind: str) -> ET.Element:
     contact = ET.SubElement(mj, "contact")
     for g in grounds:
         for side in "rl":
-            ET.SubElement(contact, "pair", name=f"{g}_{side}_foot", geom1=g, geom2=f"{side}_foot")
+            if kind == "uneven":
+                for i in range(len(SOLE_SPHERE_XY)):
+                    ET.SubElement(contact, "pair", name=f"{g}_{side}_sole{i}", geom1=g, geom2=f"{side}_sole{i}")
+            else:
+                ET.SubElement(contact, "pair", name=f"{g}_{side}_foot", geom1=g, geom2=f"{side}_foot")
     return mj
 
 

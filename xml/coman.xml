@@ -66,6 +66,12 @@
                   <inertial pos="0.0096921 -0.00904602 -0.0430623" mass="0.666467" fullinertia="0.00129448 0.00158518 0.00133268 -9.23877e-05 0.000200801 0.000275993" />
                   <joint name="RAnkSag" axis="0 1 0" range="-1.2217 1.2217" armature="0.02" />
                   <geom name="r_foot" type="box" size="0.1 0.05 0.02" pos="0.03 0 -0.07" class="collision_foot" />
+                  <geom name="r_sole0" type="sphere" size="0.01" pos="0.12 0.04 -0.08" class="collision" />
+                  <geom name="r_sole1" type="sphere" size="0.01" pos="0.12 -0.04 -0.08" class="collision" />
+                  <geom name="r_sole2" type="sphere" size="0.01" pos="0.03 0.04 -0.08" class="collision" />
+                  <geom name="r_sole3" type="sphere" size="0.01" pos="0.03 -0.04 -0.08" class="collision" />
+                  <geom name="r_sole4" type="sphere" size="0.01" pos="-0.06 0.04 -0.08" class="collision" />
+                  <geom name="r_sole5" type="sphere" size="0.01" pos="-0.06 -0.04 -0.08" class="collision" />
                   <site name="r_sole" pos="0 0 -0.09" size="0.01" />
                   <site name="r_toe" pos="0.13 0 -0.09" size="0.01" />
                 </body>
@@ -99,6 +105,12 @@
                   <inertial pos="0.0096921 0.00904602 -0.0430623" mass="0.666467" fullinertia="0.00129448 0.00158518 0.00133268 9.23877e-05 0.000200801 -0.000275993" />
                   <joint name="LAnkSag" axis="0 1 0" range="-1.2217 1.2217" armature="0.02" />
                   <geom name="l_foot" type="box" size="0.1 0.05 0.02" pos="0.03 0 -0.07" class="collision_foot" />
+                  <geom name="l_sole0" type="sphere" size="0.01" pos="0.12 0.04 -0.08" class="collision" />
+                  <geom name="l_sole1" type="sphere" size="0.01" pos="0.12 -0.04 -0.08" class="collision" />
+                  <geom name="l_sole2" type="sphere" size="0.01" pos="0.03 0.04 -0.08" class="collision" />
+                  <geom name="l_sole3" type="sphere" size="0.01" pos="0.03 -0.04 -0.08" class="collision" />
+                  <geom name="l_sole4" type="sphere" size="0.01" pos="-0.06 0.04 -0.08" class="collision" />
+                  <geom name="l_sole5" type="sphere" size="0.01" pos="-0.06 -0.04 -0.08" class="collision" />
                   <site name="l_sole" pos="0 0 -0.09" size="0.01" />
                   <site name="l_toe" pos="0.13 0 -0.09" size="0.01" />
                 </body>

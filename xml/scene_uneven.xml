@@ -22,7 +22,17 @@
     <geom name="floor" type="hfield" hfield="terrain" material="grid" contype="0" conaffinity="0" friction="1.0 0.02 0.001" />
   </worldbody>
   <contact>
-    <pair name="floor_r_foot" geom1="floor" geom2="r_foot" />
-    <pair name="floor_l_foot" geom1="floor" geom2="l_foot" />
+    <pair name="floor_r_sole0" geom1="floor" geom2="r_sole0" />
+    <pair name="floor_r_sole1" geom1="floor" geom2="r_sole1" />
+    <pair name="floor_r_sole2" geom1="floor" geom2="r_sole2" />
+    <pair name="floor_r_sole3" geom1="floor" geom2="r_sole3" />
+    <pair name="floor_r_sole4" geom1="floor" geom2="r_sole4" />
+    <pair name="floor_r_sole5" geom1="floor" geom2="r_sole5" />
+    <pair name="floor_l_sole0" geom1="floor" geom2="l_sole0" />
+    <pair name="floor_l_sole1" geom1="floor" geom2="l_sole1" />
+    <pair name="floor_l_sole2" geom1="floor" geom2="l_sole2" />
+    <pair name="floor_l_sole3" geom1="floor" geom2="l_sole3" />
+    <pair name="floor_l_sole4" geom1="floor" geom2="l_sole4" />
+    <pair name="floor_l_sole5" geom1="floor" geom2="l_sole5" />
   </contact>
 </mujoco>

@@ -118,7 +118,11 @@ def test_only_primitives_collide_through_explicit_pairs():
         m = _load(scene)
         assert (m.geom_contype == 0).all() and (m.geom_conaffinity == 0).all()
         pairs = {(m.geom(int(a)).name, m.geom(int(b)).name) for a, b in zip(m.pair_geom1, m.pair_geom2)}
-        assert {("floor", "r_foot"), ("floor", "l_foot"), ("r_foot", "l_foot")} <= pairs
+        assert ("r_foot", "l_foot") in pairs
+        if scene == "uneven":  # the soles meet the heightfield through their 6 spheres each
+            assert {("floor", f"{s}_sole{i}") for s in "rl" for i in range(6)} <= pairs
+        else:
+            assert {("floor", "r_foot"), ("floor", "l_foot")} <= pairs
         for a, b in zip(m.pair_geom1, m.pair_geom2):
             for g in (a, b):
                 assert m.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH or m.geom(int(g)).name == "platform"
