@@ -10,12 +10,21 @@ Training stack (``wrap_for_training``)::
   ``state.metrics`` entry); at a step with ``done = 1`` these hold the finished episode's totals, and they are zeroed
   lazily at the following step (``info['episode_done']``), so a reader sees them exactly at the episode end.
 * ``VmapWrapper`` maps reset/step over a leading env axis ``[B, ...]``.
-* ``AutoResetWrapper`` (batched) replaces every env with ``done = 1`` by a FRESH reset (new randomness, the raw env's
+* ``AutoResetWrapper`` (batched) replaces every env with ``done = 1`` by a reset state (new randomness, the raw env's
   whole ``info`` -- e.g. gait-kernel state -- reset too) and keeps the pre-reset observation in
   ``info['terminal_obs']``: the true s_{t+1} that a truncated transition must bootstrap from (mujoco_playground issue
   305 is what happens otherwise). ``info['terminal_obs'] == obs`` wherever ``done == 0``. Each env carries its own
-  reset key in ``info['reset_key']`` that advances only when that env resets, so an env's trajectory does not depend
-  on which other envs share its batch (needed for multi-device reproducibility).
+  reset key in ``info['reset_key']``, so an env's trajectory does not depend on which other envs share its batch
+  (needed for multi-device reproducibility).
+
+  Reset pool (``refresh_every = N > 0``, the default): a batched ``reset`` costs about 0.6 of a batched env step
+  (CPU, batch 64: 18.8 vs 29.2 ms) and with thousands of envs some env ends in nearly every step, so resetting on
+  demand would add about 60 % to the env side. Instead each env keeps one ready reset state in
+  ``info['reset_pool']`` that a done env takes (a select, no physics), and the whole pool is redrawn from the envs'
+  reset keys every N steps (cost 1/N of a reset per step). An env that ends twice within one refresh period starts
+  its second episode from the same state as its first; with N = 16 (80 ms at 200 Hz) against episodes of seconds
+  this is rare. ``refresh_every = 0`` resets on demand: a fresh draw at every end, one batched ``reset`` in each
+  step where any env ended (``lax.cond``). Brax's own ``AutoResetWrapper`` reuses each env's first state forever.
 
 The raw env may expose ``mirror_obs`` / ``obs_mirror_perm`` ...; ``brax.envs.base.Wrapper.__getattr__`` forwards them.
 """
@@ -98,51 +107,79 @@ def _select(done: jax.Array, on_done: jax.Array, otherwise: jax.Array) -> jax.Ar
 
 
 class AutoResetWrapper(Wrapper):
-    """Resets done envs with a fresh ``reset`` and keeps the true terminal observation (batched state ``[B, ...]``).
+    """Resets done envs and keeps the true terminal observation (batched state ``[B, ...]``); see the module doc.
 
     After ``step``: ``state.obs`` is the reset observation where ``done``, ``info['terminal_obs']`` is the
     observation the step actually reached; ``reward``, ``done``, ``metrics`` and the ``TRANSITION_INFO_KEYS`` describe
-    the transition that was taken. The (batched) reset runs only when some env is done (``lax.cond``); its cost is one
-    batched ``reset`` per step in which any env ended.
+    the transition that was taken.
+
+    Args:
+      env: a batched env (``VmapWrapper``) whose reset takes keys ``[B, 2]``.
+      refresh_every: N > 0: done envs take a pooled reset state, the pool is redrawn every N steps; 0: a fresh
+        ``reset`` whenever some env ended.
     """
+
+    def __init__(self, env: Env, refresh_every: int = 16):
+        super().__init__(env)
+        if int(refresh_every) < 0:
+            raise ValueError(f"refresh_every must be >= 0 (0: reset on demand), got {refresh_every}")
+        self.refresh_every = int(refresh_every)
+
+    def _draw(self, reset_key: jax.Array) -> tuple[State, jax.Array]:
+        """A batched reset from each env's own key stream; returns (states, advanced keys)."""
+        keys = jax.vmap(jax.random.split)(reset_key)  # [B, 2, 2]
+        return self.env.reset(keys[:, 1]), keys[:, 0]
 
     def reset(self, rng: jax.Array) -> State:
         if rng.ndim != 2:
             raise ValueError(f"AutoResetWrapper.reset expects per-env keys [B, 2], got shape {rng.shape}")
         state = self.env.reset(rng)
-        state.info["terminal_obs"] = state.obs
         # a reset-key stream separate from whatever the raw env derives from rng
-        state.info["reset_key"] = jax.vmap(lambda k: jax.random.fold_in(k, 0x5E5E7))(rng)
+        reset_key = jax.vmap(lambda k: jax.random.fold_in(k, 0x5E5E7))(rng)
+        state.info["terminal_obs"] = state.obs
+        if self.refresh_every:
+            pool, reset_key = self._draw(reset_key)
+            state.info["reset_pool"] = pool
+            state.info["pool_age"] = jnp.zeros(rng.shape[:1], jnp.int32)  # per env (all equal) so it shards with B
+        state.info["reset_key"] = reset_key
         return state
 
     def step(self, state: State, action: jax.Array) -> State:
-        reset_key = state.info["reset_key"]
-        inner = state.replace(info={k: v for k, v in state.info.items() if k not in ("terminal_obs", "reset_key")})
+        own = ("terminal_obs", "reset_key", "reset_pool", "pool_age")
+        inner = state.replace(info={k: v for k, v in state.info.items() if k not in own})
         nstate = self.env.step(inner, action)
         done = nstate.done
+        reset_key = state.info["reset_key"]
+        keep = {k: nstate.info[k] for k in TRANSITION_INFO_KEYS if k in nstate.info}
 
-        def do_reset(_):
-            keys = jax.vmap(jax.random.split)(reset_key)  # [B, 2, 2]
-            carry_key, use_key = keys[:, 0], keys[:, 1]
-            fresh = self.env.reset(use_key)
-            keep = {k: nstate.info[k] for k in TRANSITION_INFO_KEYS if k in nstate.info}
+        def merge(fresh: State) -> tuple:
             fresh = fresh.replace(info={**fresh.info, **keep})
-            merged_ps = jax.tree.map(lambda a, b: _select(done, a, b), fresh.pipeline_state, nstate.pipeline_state)
-            merged_obs = _select(done, fresh.obs, nstate.obs)
-            merged_info = jax.tree.map(lambda a, b: _select(done, a, b), fresh.info, nstate.info)
-            return merged_ps, merged_obs, merged_info, _select(done, carry_key, reset_key)
+            ps = jax.tree.map(lambda a, b: _select(done, a, b), fresh.pipeline_state, nstate.pipeline_state)
+            info = jax.tree.map(lambda a, b: _select(done, a, b), fresh.info, nstate.info)
+            return ps, _select(done, fresh.obs, nstate.obs), info
 
-        def no_reset(_):
-            return nstate.pipeline_state, nstate.obs, nstate.info, reset_key
+        extra = {}
+        if self.refresh_every:
+            pipeline_state, obs, info = merge(state.info["reset_pool"])
+            age = state.info["pool_age"] + 1
+            pool, reset_key = jax.lax.cond(
+                jnp.max(age) >= self.refresh_every, self._draw, lambda k: (state.info["reset_pool"], k), reset_key)
+            extra = {"reset_pool": pool, "pool_age": jnp.where(age >= self.refresh_every, 0, age)}
+        else:
+            def on_demand(key):
+                fresh, carry_key = self._draw(key)
+                return (*merge(fresh), _select(done, carry_key, key))
 
-        pipeline_state, obs, info, new_reset_key = jax.lax.cond(jnp.any(done > 0), do_reset, no_reset, None)
-        info = {**info, "terminal_obs": nstate.obs, "reset_key": new_reset_key}
+            pipeline_state, obs, info, reset_key = jax.lax.cond(
+                jnp.any(done > 0), on_demand, lambda key: (nstate.pipeline_state, nstate.obs, nstate.info, key),
+                reset_key)
+        info = {**info, **extra, "terminal_obs": nstate.obs, "reset_key": reset_key}
         return nstate.replace(pipeline_state=pipeline_state, obs=obs, info=info)
 
 
-def wrap_for_training(env: Env, episode_length: int) -> Env:
+def wrap_for_training(env: Env, episode_length: int, refresh_every: int = 16) -> Env:
     """``AutoReset(Vmap(Episode(env)))``: reset takes per-env keys ``[B, 2]``, step takes actions ``[B, A]``."""
-    return AutoResetWrapper(VmapWrapper(EpisodeWrapper(env, episode_length)))
+    return AutoResetWrapper(VmapWrapper(EpisodeWrapper(env, episode_length)), refresh_every)
 
 
 def wrap_for_eval(env: Env, episode_length: int) -> Env:

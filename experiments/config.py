@@ -50,6 +50,7 @@ def default_config(backend: str | None = None) -> ml_collections.ConfigDict:
     c.minibatches = 4 if cpu else 8
     c.epochs = 4
     c.episode_length = 1000 if cpu else 4000  # control steps before truncation (200 Hz: 5 s / 20 s)
+    c.reset_refresh = 16  # redraw the auto-reset pool every this many steps (0: a fresh reset whenever an env ends)
     # --- PPO ---
     c.lr = 3e-4
     c.lr_end = 0.0
@@ -106,6 +107,7 @@ RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "minibatches": (_range(1, None), "an int >= 1"),
     "epochs": (_range(1, None), "an int >= 1"),
     "episode_length": (_range(1, None), "an int >= 1"),
+    "reset_refresh": (_range(0, None), "an int >= 0 (0: reset on demand)"),
     "lr": (_range(0.0, None, lo_open=True), "a float > 0"),
     "lr_end": (_range(0.0, None), "a float >= 0"),
     "max_grad_norm": (_range(0.0, None, lo_open=True), "a float > 0"),
@@ -277,5 +279,5 @@ def ppo_config(config: ml_collections.ConfigDict):
         normalize_observations=config.normalize_observations, obs_clip=config.obs_clip,
         sym_ratio=config.sym_ratio, sym_normalization=config.sym_normalization,
         hidden_sizes=tuple(config.hidden_sizes), activation=config.activation, init_std=config.init_std,
-        episode_length=config.episode_length,
+        episode_length=config.episode_length, reset_refresh=config.reset_refresh,
     )

@@ -89,6 +89,7 @@ class PPOConfig:
     activation: str = "tanh"
     init_std: float = 0.5
     episode_length: int = 1000
+    reset_refresh: int = 16  # envs.wrappers.AutoResetWrapper refresh_every (0: fresh reset on demand)
 
     @property
     def steps_per_iteration(self) -> int:
@@ -354,7 +355,7 @@ class Trainer:
         self.symmetry = sym_lib.symmetry_from_env(env)
         if config.sym_ratio > 0 and self.symmetry is None:
             raise ValueError("sym_ratio > 0 needs an env with obs_mirror_perm/sign and action_mirror_perm/sign")
-        self.env = wrap_for_training(env, config.episode_length)
+        self.env = wrap_for_training(env, config.episode_length, config.reset_refresh)
         self.obs_size = int(env.observation_size)
         self.action_size = int(env.action_size)
         self.networks = nets.make_networks(self.action_size, config.hidden_sizes, None, config.activation,
