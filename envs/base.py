@@ -93,6 +93,19 @@ def standing_qpos(model: mujoco.MjModel, params: kernel.Params | None = None) ->
     return qpos
 
 
+def home_pose(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """The robot's ``home`` keyframe of ``xml/coman.xml`` placed in a scene model by joint and actuator name
+    (a scene's own joints, e.g. the platform's, stay at ``qpos0``/0): ``(qpos, ctrl)``."""
+    robot = mujoco.MjModel.from_xml_path(str(C.ROBOT_XML))
+    key = robot.key(C.HOME_KEY)
+    qpos, ctrl = model.qpos0.copy(), np.zeros(model.nu)
+    qpos[:7] = key.qpos[:7]
+    for name in joints.JOINT_NAMES:
+        qpos[model.jnt_qposadr[model.joint(name).id]] = key.qpos[robot.jnt_qposadr[robot.joint(name).id]]
+        ctrl[model.actuator(name).id] = key.ctrl[robot.actuator(name).id]
+    return qpos, ctrl
+
+
 def _residual_scale(limits) -> np.ndarray:
     kinds = {"HipSag": "hip", "HipLat": "hip", "HipYaw": "hip", "KneeSag": "knee", "AnkLat": "ankle",
              "AnkSag": "ankle", "WaistLat": "waist", "WaistSag": "waist", "WaistYaw": "waist", "ShSag": "shoulder",

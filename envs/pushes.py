@@ -28,9 +28,13 @@ def default_push_config() -> config_dict.ConfigDict:
 
 
 class PushState(NamedTuple):
-    """Push schedule of one env, in control steps."""
+    """Push schedule of one env, in control steps. The force acts in steps [start, end).
 
-    next_onset: jax.Array  # () int32 step index of the next push onset
+    A push can be scheduled by hand by replacing ``state.info['push']`` after a reset (``scheduled_push``).
+    """
+
+    next_onset: jax.Array  # () int32 step index of the next random push onset
+    start: jax.Array  # () int32 step index at which the current/last push started
     end: jax.Array  # () int32 step index at which the current push stops (exclusive)
     force: jax.Array  # (3,) force of the current/last push, world frame [N]
     count: jax.Array  # () int32 pushes started so far
@@ -43,8 +47,19 @@ def _interval_steps(rng: jax.Array, cfg, dt: float) -> jax.Array:
 
 def init_push(rng: jax.Array, cfg, dt: float) -> PushState:
     """First onset U(interval) after the reset; nothing active."""
-    return PushState(next_onset=_interval_steps(rng, cfg, dt), end=jnp.zeros((), jnp.int32),
-                     force=jnp.zeros(3), count=jnp.zeros((), jnp.int32))
+    zero = jnp.zeros((), jnp.int32)
+    return PushState(next_onset=_interval_steps(rng, cfg, dt), start=zero, end=zero, force=jnp.zeros(3), count=zero)
+
+
+def scheduled_push(time_s: float, force, cfg, dt: float) -> PushState:
+    """A schedule whose push is ``force`` (3,) [N] from ``time_s`` after the reset for ``cfg.duration`` (pushes must
+    be enabled). The random schedule resumes ``cfg.interval[0]`` after its start: a long interval leaves this the
+    only push (the closed-loop test's one push per direction)."""
+    start = int(round(time_s / dt))
+    duration = int(round(cfg.duration / dt))
+    return PushState(next_onset=jnp.asarray(start + int(round(cfg.interval[0] / dt)), jnp.int32),
+                     start=jnp.asarray(start, jnp.int32), end=jnp.asarray(start + duration, jnp.int32),
+                     force=jnp.asarray(force, jnp.float32), count=jnp.zeros((), jnp.int32))
 
 
 def update_push(push: PushState, step: jax.Array, rng: jax.Array, cfg, dt: float) -> tuple[PushState, jax.Array]:
@@ -62,9 +77,10 @@ def update_push(push: PushState, step: jax.Array, rng: jax.Array, cfg, dt: float
     duration = int(round(cfg.duration / dt))
     push = PushState(
         next_onset=jnp.where(onset, step + _interval_steps(k_next, cfg, dt), push.next_onset),
+        start=jnp.where(onset, step, push.start),
         end=jnp.where(onset, step + duration, push.end),
         force=jnp.where(onset, new_force, push.force),
         count=push.count + onset.astype(jnp.int32),
     )
-    active = step < push.end
+    active = (step >= push.start) & (step < push.end)
     return push, jnp.where(active, push.force, 0.0)

@@ -24,21 +24,17 @@ import numpy as np
 from mujoco import mjx
 
 from envs import constants as C
+from envs.base import home_pose
 
 SCENES = tuple(C.SCENE_XML)
 
 
 def home_batch(m: mujoco.MjModel, batch: int, seed: int = 0) -> mjx.Data:
     """``batch`` copies of the home pose with U(-0.02, 0.02) rad joint offsets, as one batched mjx.Data."""
-    robot = mujoco.MjModel.from_xml_path(str(C.ROBOT_XML))
-    key = robot.key(C.HOME_KEY)
-    q0 = m.qpos0.copy()
-    q0[: robot.nq] = key.qpos
-    ctrl0 = np.zeros(m.nu)
-    ctrl0[: robot.nu] = key.ctrl
+    q0, ctrl0 = home_pose(m)
     rng = np.random.default_rng(seed)
     qpos = np.tile(q0, (batch, 1))
-    qpos[:, 7 : robot.nq] += rng.uniform(-0.02, 0.02, (batch, robot.nq - 7))
+    qpos[:, 7:30] += rng.uniform(-0.02, 0.02, (batch, 23))
     d = mjx.make_data(m)
     return jax.vmap(lambda q: d.replace(qpos=q, ctrl=jnp.asarray(ctrl0, jnp.float32)))(jnp.asarray(qpos, jnp.float32))
 

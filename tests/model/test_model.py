@@ -14,6 +14,7 @@ import pytest
 from mujoco import mjx
 
 from envs import constants as C
+from envs.base import home_pose
 from kernel.joints import JOINT_NAMES
 
 SCENES = ("flat", "uneven", "tilt")
@@ -26,13 +27,7 @@ def _load(scene: str) -> mujoco.MjModel:
 
 
 def _home_qpos(m: mujoco.MjModel) -> np.ndarray:
-    """The robot's home keyframe, by joint name (scenes may have extra joints, e.g. the platform's)."""
-    robot = mujoco.MjModel.from_xml_path(str(C.ROBOT_XML))
-    q = m.qpos0.copy()
-    q[:7] = robot.key("home").qpos[:7]
-    for name in JOINT_NAMES:
-        q[m.jnt_qposadr[m.joint(name).id]] = robot.key("home").qpos[robot.jnt_qposadr[robot.joint(name).id]]
-    return q
+    return home_pose(m)[0]
 
 
 @pytest.fixture(scope="module")
@@ -65,11 +60,7 @@ def _batch(m: mujoco.MjModel, mx, rng: np.random.Generator, noise: float, lift: 
 
 
 def _ctrl(m: mujoco.MjModel) -> np.ndarray:
-    q = _home_qpos(m)
-    ctrl = np.zeros(m.nu)
-    for name in JOINT_NAMES:
-        ctrl[m.actuator(name).id] = q[m.jnt_qposadr[m.joint(name).id]]
-    return ctrl
+    return home_pose(m)[1]
 
 
 @pytest.mark.parametrize("scene", SCENES)
