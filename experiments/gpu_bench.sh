@@ -1,24 +1,33 @@
 #!/usr/bin/env bash
-# One device call measuring the GPU figures of the physics, env-step and kernel benchmarks.
-#   bash experiments/gpu_bench.sh OUTDIR [part ...]     parts: physics env kernel train (default: physics env kernel)
-# Each part runs under its own time limit so that a slow compile cannot swallow the rest; logs go to OUTDIR.
+# One device call measuring GPU figures; each part runs under its own time limit so that a slow compile cannot
+# swallow the rest, and writes its log to OUTDIR (at most 8 files come back from a device call: this writes 8).
+#   bash experiments/gpu_bench.sh OUTDIR [part ...]      parts: physics env kernel train learn
+# Knobs (environment): PHYS_BATCHES PHYS_SCENES ENV_BATCHES KERNEL_BATCHES TRAIN_ENVS TRAIN_SYM LEARN_STEPS
+#                      LEARN_S (seconds for the learning run) and LEARN_ARGS (extra key=value for experiments.train).
 set -uo pipefail
 out=${1:?usage: gpu_bench.sh OUTDIR [part ...]}; shift
 parts=${*:-physics env kernel}
 mkdir -p "$out"
 export XLA_FLAGS=${XLA_FLAGS:---xla_gpu_triton_gemm_any=true} PYTHONUNBUFFERED=1
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$out/card.txt"
-python3 -c 'import jax, mujoco; print("jax", jax.__version__, "mujoco", mujoco.__version__, jax.devices())' | tee -a "$out/card.txt"
+{ date -u; nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
+  python3 -c 'import jax, mujoco; print("jax", jax.__version__, "mujoco", mujoco.__version__, jax.devices())'; } \
+  2>&1 | tee "$out/card.txt"
 for part in $parts; do
+  echo "== $part $(date -u +%T)"
   case $part in
-    physics)
-      timeout 240 python3 -m experiments.bench_physics --scenes flat --batches 1024,4096,8192,16384 --steps 100 \
-        --json "$out/physics_flat.json" 2>&1 | tee "$out/physics.log"
-      timeout 150 python3 -m experiments.bench_physics --scenes uneven,tilt,rotate --batches 8192 --steps 100 \
-        --json "$out/physics_other.json" 2>&1 | tee -a "$out/physics.log" ;;
-    env)    timeout 200 python3 -m experiments.bench_env --batches 4096,8192 --steps 50 2>&1 | tee "$out/env.log" ;;
-    kernel) timeout 90 python3 -m experiments.bench_kernel 2>&1 | tee "$out/kernel.log" ;;
-    train)  timeout 420 python3 -m experiments.bench_train 2>&1 | tee "$out/train.log" ;;
-    *) echo "gpu_bench.sh: unknown part '$part'; allowed: physics env kernel train" >&2; exit 2 ;;
+    physics) timeout 200 python3 -m experiments.bench_physics --scenes "${PHYS_SCENES:-flat}" --steps 100 \
+               --batches "${PHYS_BATCHES:-1024,4096,8192,16384}" 2>&1 | tee "$out/physics.log" ;;
+    env)     timeout 150 python3 -m experiments.bench_env --batches "${ENV_BATCHES:-4096,8192}" --steps 50 \
+               2>&1 | tee "$out/env.log" ;;
+    kernel)  timeout 60 python3 -m experiments.bench_kernel --batches "${KERNEL_BATCHES:-1024,4096,8192}" \
+               2>&1 | tee "$out/kernel.log" ;;
+    train)   timeout 420 python3 -m experiments.bench_train --envs "${TRAIN_ENVS:-1024,4096,8192,16384}" \
+               --sym-ratio "${TRAIN_SYM:-0.5}" 2>&1 | tee "$out/train.log" ;;
+    learn)   rm -rf /tmp/learn
+             timeout -s INT "${LEARN_S:-420}" python3 -m experiments.train scenario=l1 sym_ratio=0.5 run_dir=/tmp/learn \
+               stop_after_steps="${LEARN_STEPS:-50000000}" ${LEARN_ARGS:-} 2>&1 | tr '\r' '\n' | tee "$out/learn.log" \
+               | grep -v 'step/s\]$' | tail -5
+             cp /tmp/learn/metrics.csv /tmp/learn/learning_curve.png "$out/" 2>/dev/null ;;
+    *) echo "gpu_bench.sh: unknown part '$part'; allowed: physics env kernel train learn" >&2; exit 2 ;;
   esac
 done
