@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # One device call measuring GPU figures; each part runs under its own time limit so that a slow compile cannot
-# swallow the rest, and writes its log to OUTDIR (at most 8 files come back from a device call: this writes 8).
-#   bash experiments/gpu_bench.sh OUTDIR [part ...]      parts: physics env kernel train learn
-# Knobs (environment): PHYS_BATCHES PHYS_SCENES ENV_BATCHES KERNEL_BATCHES TRAIN_ENVS TRAIN_SYM LEARN_STEPS
+# swallow the rest, and writes its log to OUTDIR (at most 8 files come back from a device call: learn writes 3,
+# each other part 1, plus card.txt).
+#   bash experiments/gpu_bench.sh OUTDIR [part ...]      parts: physics env kernel scenes train learn
+# physics: the flat scene at 1024-16384; scenes: the other scenes at 8192 (compiles cost about 20 s each).
+# Knobs (environment): PHYS_BATCHES PHYS_SCENES SCENE_BATCHES ENV_BATCHES KERNEL_BATCHES TRAIN_ENVS TRAIN_SYM LEARN_STEPS
 #                      LEARN_S (seconds for the learning run) and LEARN_ARGS (extra key=value for experiments.train).
 set -uo pipefail
 out=${1:?usage: gpu_bench.sh OUTDIR [part ...]}; shift
@@ -17,6 +19,8 @@ for part in $parts; do
   case $part in
     physics) timeout 200 python3 -m experiments.bench_physics --scenes "${PHYS_SCENES:-flat}" --steps 100 \
                --batches "${PHYS_BATCHES:-1024,4096,8192,16384}" 2>&1 | tee "$out/physics.log" ;;
+    scenes)  timeout 120 python3 -m experiments.bench_physics --scenes uneven,tilt,rotate --steps 100 \
+               --batches "${SCENE_BATCHES:-8192}" 2>&1 | tee "$out/scenes.log" ;;
     env)     timeout 150 python3 -m experiments.bench_env --batches "${ENV_BATCHES:-4096,8192}" --steps 50 \
                2>&1 | tee "$out/env.log" ;;
     kernel)  timeout 60 python3 -m experiments.bench_kernel --batches "${KERNEL_BATCHES:-1024,4096,8192}" \
@@ -28,6 +32,6 @@ for part in $parts; do
                stop_after_steps="${LEARN_STEPS:-50000000}" ${LEARN_ARGS:-} 2>&1 | tr '\r' '\n' | tee "$out/learn.log" \
                | grep -v 'step/s\]$' | tail -5
              cp /tmp/learn/metrics.csv /tmp/learn/learning_curve.png "$out/" 2>/dev/null ;;
-    *) echo "gpu_bench.sh: unknown part '$part'; allowed: physics env kernel train learn" >&2; exit 2 ;;
+    *) echo "gpu_bench.sh: unknown part '$part'; allowed: physics env kernel scenes train learn" >&2; exit 2 ;;
   esac
 done
