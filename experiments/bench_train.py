@@ -12,8 +12,8 @@ Brax PPO (``brax.training.agents.ppo.train``) gets the same num_envs, unroll_len
 4 epochs of ``--iters`` iterations, the faster of the last two timed (under jax 0.10 brax 0.14.2 compiles in both of
 its first two epochs; their excess over the timed epoch is reported as its compile time). Brax has
 no augmentation, so ``sym_ratio = 0`` is the matched row; ``sym_ratio > 0`` rows show the cost of mirrored samples.
-Brax's auto-reset reuses each env's first state, ours calls ``reset`` for envs that ended (a fresh state each
-episode), so env-side work is not identical.
+Brax's auto-reset reuses each env's first state; ours takes a pooled reset state redrawn every ``reset_refresh``
+(16) steps (one batched ``reset`` per 16 steps), so env-side work is close but not identical.
 """
 
 from __future__ import annotations
