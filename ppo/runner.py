@@ -89,7 +89,7 @@ def run_training(
     while it < stop_iter:
         n = min(options.iters_per_call, stop_iter - it, _next_multiple(it, options.eval_every) - it,
                 _next_multiple(it, options.checkpoint_every) - it)
-        compile_s += trainer.compile(n, state, env_state)
+        compile_s += trainer.compile(options.iters_per_call, state, env_state)  # one executable for every n
         t0 = time.perf_counter()
         state, env_state, metrics = trainer.train(state, env_state, n)
         metrics = jax.device_get(metrics)  # the only host sync of the chunk

@@ -401,45 +401,61 @@ class Trainer:
         return (jax.tree.map(attach(self._replicated), shapes[0]), jax.tree.map(attach(self._sharded), shapes[1]))
 
     # ---- training ---------------------------------------------------------------------------------------------
-    def _chunk_fn(self, num_iterations: int) -> Callable:
-        if num_iterations not in self._chunks:
+    def _chunk_fn(self, capacity: int) -> Callable:
+        """Jitted ``chunk(state, env_state, num_active)``: a scan of ``capacity`` iterations of which the first
+        ``num_active`` (a traced int) run and the rest are skipped by ``lax.cond``, so that one executable serves
+        every chunk length up to its capacity (a remainder before an eval or the end does not recompile)."""
+        if capacity not in self._chunks:
             ctx = self.ctx
 
-            def chunk(state: TrainingState, env_state: State) -> tuple[TrainingState, State, Metrics]:
-                def body(carry, _):
-                    s, e = carry
-                    s, e, m = training_step(s, e, ctx=ctx)
+            def chunk(state: TrainingState, env_state: State, num_active: jax.Array):
+                def run(carry):
+                    s, e, m = training_step(*carry, ctx=ctx)
                     return (s, e), m
 
-                (state, env_state), metrics = jax.lax.scan(body, (state, env_state), None, length=num_iterations)
+                shapes = jax.eval_shape(run, (state, env_state))[1]
+
+                def skip(carry):
+                    return carry, jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), shapes)
+
+                def body(carry, i):
+                    return jax.lax.cond(i < num_active, run, skip, carry)
+
+                (state, env_state), metrics = jax.lax.scan(body, (state, env_state), jnp.arange(capacity))
                 return state, env_state, metrics
 
-            mapped = jax.shard_map(chunk, mesh=self.mesh, in_specs=(P(), P(AXIS)), out_specs=(P(), P(AXIS), P()),
-                                   check_vma=CHECK_VMA)
-            self._chunks[num_iterations] = jax.jit(mapped, donate_argnums=(0, 1))
-        return self._chunks[num_iterations]
+            mapped = jax.shard_map(chunk, mesh=self.mesh, in_specs=(P(), P(AXIS), P()),
+                                   out_specs=(P(), P(AXIS), P()), check_vma=CHECK_VMA)
+            self._chunks[capacity] = jax.jit(mapped, donate_argnums=(0, 1))
+        return self._chunks[capacity]
 
     def compile(self, num_iterations: int, state: TrainingState, env_state: State) -> float:
-        """Ahead-of-time compiles the ``num_iterations`` chunk for these inputs; returns the seconds it took.
+        """Ahead-of-time compiles a chunk of capacity ``num_iterations`` for these inputs (it then also serves any
+        shorter chunk); returns the seconds it took (0 when one of at least that capacity exists).
 
         Impure (host timing); the compiled executable is cached and used by ``train``.
         """
-
         n = int(num_iterations)
-        if n in self._compiled:
+        if any(c >= n for c in self._compiled):
             return 0.0
         t0 = time.perf_counter()
-        self._compiled[n] = self._chunk_fn(n).lower(state, env_state).compile()
+        self._compiled[n] = self._chunk_fn(n).lower(state, env_state, np.int32(n)).compile()
         return time.perf_counter() - t0
 
     def train(
         self, state: TrainingState, env_state: State, num_iterations: int
     ) -> tuple[TrainingState, State, Metrics]:
-        """Runs ``num_iterations`` iterations in one jitted call (inputs donated). Metrics: [num_iterations] each."""
+        """Runs ``num_iterations`` iterations in one jitted call (inputs donated). Metrics: [num_iterations] each.
+
+        Uses the smallest compiled chunk of at least that capacity (compiling one of exactly ``num_iterations``
+        if there is none)."""
         n = int(num_iterations)
-        if n not in self._compiled:
-            self.compile(n, state, env_state)
-        return self._compiled[n](state, env_state)
+        self.compile(n, state, env_state)
+        capacity = min(c for c in self._compiled if c >= n)
+        state, env_state, metrics = self._compiled[capacity](state, env_state, np.int32(n))
+        if capacity > n:
+            metrics = jax.tree.map(lambda x: x[:n], metrics)
+        return state, env_state, metrics
 
 
 def make_train(env: Env, config: PPOConfig, devices: Sequence[jax.Device] | None = None) -> Trainer:

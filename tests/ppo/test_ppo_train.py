@@ -155,3 +155,20 @@ def test_two_devices_match_one_device():
     assert result["episodes"] == result["episodes_1"] > 0  # same episodes ended (resets included)
     assert result["obs_diff"] < 1e-4
     assert result["param_diff"] < 1e-5, result  # gradients averaged over devices == one-device gradient
+
+
+def test_one_compiled_chunk_serves_shorter_chunks():
+    """A chunk compiled for 3 iterations runs 1 or 2 of them; 1 + 2 iterations end exactly where 3 do."""
+    trainer = make_train(MirrorPointMass(), PPOConfig(sym_ratio=0.5, **SMALL))
+    state, env_state = trainer.init(0)
+    assert trainer.compile(3, state, env_state) > 0
+    assert trainer.compile(2, state, env_state) == 0.0  # served by the capacity-3 chunk
+    s3, e3, m3 = trainer.train(*trainer.init(0), 3)
+    s1, e1, m1 = trainer.train(*trainer.init(0), 1)
+    s12, e12, m2 = trainer.train(s1, e1, 2)
+    assert list(trainer._compiled) == [3]  # no other executable was built
+    assert m1["loss"].shape == (1,) and m2["loss"].shape == (2,) and m3["loss"].shape == (3,)
+    assert int(s12.iteration) == int(s3.iteration) == 3 and int(s12.env_steps) == int(s3.env_steps)
+    for a, b in zip(jax.tree.leaves((s3, e3.obs)), jax.tree.leaves((s12, e12.obs))):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    np.testing.assert_array_equal(np.concatenate([m1["loss"], m2["loss"]]), m3["loss"])
