@@ -44,11 +44,10 @@ def run_baseline(cfg: BaselineConfig, progress: bool = True) -> np.ndarray:
 
     from envs.registry import make_env
 
-    overrides = {}
-    if cfg.scenario in ("l1", "l2", "walk"):
-        overrides = {"push.interval": (cfg.push_interval_lo, cfg.push_interval_hi),
-                     "push.force": (cfg.push_force_lo, cfg.push_force_hi), "push.duration": cfg.push_duration}
-    env = make_env(cfg.scenario, **overrides)
+    # the push keys act only where the scenario enables pushes (l1, l2, walk); elsewhere they are inert
+    env = make_env(cfg.scenario, **{"push.interval": (cfg.push_interval_lo, cfg.push_interval_hi),
+                                    "push.force": (cfg.push_force_lo, cfg.push_force_hi),
+                                    "push.duration": cfg.push_duration})
     chunk = max(1, int(round(cfg.chunk_seconds / env.dt)))
     n_total = int(round(cfg.max_seconds / env.dt))
     zeros = jnp.zeros(env.action_size)
