@@ -6,7 +6,7 @@ Modules (each a set of pure functions joined by ``lax.scan``):
 * ``normalization`` running observation statistics shared between mirrored pairs: normalise(f(s)) == f(normalise(s)).
 * ``symmetry``      mirror maps f, g and minibatch augmentation u(W) = {f(S), g(A), Ad, V} with behaviour log-probs.
 * ``gae``           GAE / lambda-returns, termination and truncation kept apart.
-* ``losses``        clipped surrogate + value loss + entropy bonus.
+* ``losses``        clipped surrogate (dual-clipped for negative advantages) + value loss + entropy bonus.
 * ``rollout``       ``lax.scan`` over ``unroll_length`` steps of vmapped envs, true terminal observations.
 * ``train``         ``PPOConfig``, ``TrainingState``, the pure ``training_step``, ``make_train`` -> ``Trainer``
                     (shard_map over all devices, several iterations per jitted host call, donated buffers, NaN guard).

@@ -36,7 +36,7 @@ def summarize_chunk(metrics: Mapping[str, np.ndarray], wall_s: float, steps: int
         "obs_nonfinite": int(np.sum(metrics["obs_nonfinite"])),
         "minibatch_samples": int(metrics["minibatch_samples"][-1]),
     }
-    for key in _MEAN_KEYS:
+    for key in _MEAN_KEYS + tuple(k for k in metrics if k.endswith("_mirrored")):  # *_mirrored: augmented runs
         row[key] = float(np.mean(metrics[key]))
     episodes = float(np.sum(metrics["episode/episodes"]))
     row["episodes"] = int(episodes)

@@ -1,12 +1,26 @@
 """PPO loss: clipped surrogate, value regression to the lambda-returns, entropy bonus.
 
-    ratio_i  = exp(log pi_theta(A_i | S_i) - log pi_old(A_i | S_i))
-    L_clip   = -mean_i min(ratio_i Ad_i, clip(ratio_i, 1 - eps, 1 + eps) Ad_i)
+    ratio_i  = exp(log pi_theta(A_i | S_i) - log pi_old(A_i | S_i))      (log-ratio clamped to +-LOG_RATIO_MAX)
+    s_i      = min(ratio_i Ad_i, clip(ratio_i, 1 - eps, 1 + eps) Ad_i)
+    s_i      = max(s_i, c Ad_i)  where Ad_i < 0                            (dual clip, c = ``dual_clip`` > 1; 0: off)
+    L_clip   = -mean_i s_i
     L_value  = 0.5 * mean_i (V_theta(S_i) - G_i)^2
     L        = L_clip + vf_coef * L_value - ent_coef * mean_i H[pi_theta(. | S_i)]
 
 Diagnostics: approx KL  = mean((ratio - 1) - log ratio)  (Schulman's unbiased, non-negative k3 estimator),
-clip fraction = mean(|ratio - 1| > eps).
+clip fraction = mean(|ratio - 1| > eps); both also over the mirrored samples alone (``*_mirrored``) when the
+minibatch is augmented.
+
+Why the dual clip (Ye et al. 2020, "Mastering Complex Control in MOBA Games with Deep RL", c = 3): the plain clipped
+objective is unbounded for a negative advantage once the ratio exceeds 1 + eps (the min then picks ratio * Ad). The
+mirrored samples of the symmetric augmentation make this bite: a mirrored pair (f(S), g(A)) is in general far from
+the behaviour policy's mean (until the policy is symmetric), so its log-probability is very sensitive to the
+parameters and its ratio can leave [1 - eps, 1 + eps] by orders of magnitude within one epoch. Measured on CPU (L1,
+sym_ratio 0.5, 32 envs x 32 steps, 4 x 4 minibatches, no dual clip): approx KL 0.04 for the first 700 iterations,
+then 5, 441, 4e5 and losses up to 3e33 with 5,111 of 24,000 updates skipped as non-finite by iteration 1500, and the
+policy collapsed (mean episode 3.4 -> 1.0 s). The same run with the dual clip: largest loss 9.6, no update skipped,
+episodes of 3.5-5.9 s, although the mirrored samples' approx KL still reaches 1e7 (their clip fraction 0.8: those
+samples are inert, which the dual clip makes them: such a sample's term is c Ad, with no gradient).
 """
 
 from __future__ import annotations
@@ -21,25 +35,47 @@ from ppo import normalization
 from ppo.symmetry import Minibatch
 
 
+LOG_RATIO_MAX = 20.0  # |log ratio| beyond this is clamped (no gradient): exp stays finite, so no inf * 0 = NaN
+
+
 class LossConfig(NamedTuple):
     clip_eps: float = 0.2
     vf_coef: float = 0.5
     ent_coef: float = 0.0
     obs_clip: float = 5.0
+    dual_clip: float = 3.0
 
 
 def clipped_surrogate(
-    log_prob: jax.Array, old_log_prob: jax.Array, advantage: jax.Array, clip_eps: float
+    log_prob: jax.Array,
+    old_log_prob: jax.Array,
+    advantage: jax.Array,
+    clip_eps: float,
+    dual_clip: float = 0.0,
+    num_original: int | None = None,
 ) -> tuple[jax.Array, dict[str, jax.Array]]:
-    """L_clip over [M] samples; returns (loss, {'approx_kl', 'clip_frac'})."""
-    log_ratio = log_prob - old_log_prob
+    """L_clip over [M] samples (dual-clipped when ``dual_clip`` > 1); returns (loss, diagnostics).
+
+    Diagnostics: 'approx_kl', 'clip_frac'; with ``num_original`` = n < M (samples n: are mirrored copies) also
+    'approx_kl_mirrored' and 'clip_frac_mirrored' over those.
+    """
+    if dual_clip and dual_clip <= 1.0:
+        raise ValueError(f"dual_clip must be 0 (off) or > 1, got {dual_clip}")
+    log_ratio = jnp.clip(log_prob - old_log_prob, -LOG_RATIO_MAX, LOG_RATIO_MAX)
     ratio = jnp.exp(log_ratio)
     unclipped = ratio * advantage
     clipped = jnp.clip(ratio, 1.0 - clip_eps, 1.0 + clip_eps) * advantage
-    loss = -jnp.mean(jnp.minimum(unclipped, clipped))
-    approx_kl = jnp.mean((ratio - 1.0) - log_ratio)
-    clip_frac = jnp.mean((jnp.abs(ratio - 1.0) > clip_eps).astype(jnp.float32))
-    return loss, {"approx_kl": jax.lax.stop_gradient(approx_kl), "clip_frac": clip_frac}
+    surrogate = jnp.minimum(unclipped, clipped)
+    if dual_clip:
+        surrogate = jnp.where(advantage < 0.0, jnp.maximum(surrogate, dual_clip * advantage), surrogate)
+    loss = -jnp.mean(surrogate)
+    kl = jax.lax.stop_gradient((ratio - 1.0) - log_ratio)
+    outside = (jnp.abs(ratio - 1.0) > clip_eps).astype(jnp.float32)
+    diag = {"approx_kl": jnp.mean(kl), "clip_frac": jnp.mean(outside)}
+    if num_original is not None and num_original < log_prob.shape[0]:
+        diag["approx_kl_mirrored"] = jnp.mean(kl[num_original:])
+        diag["clip_frac_mirrored"] = jnp.mean(outside[num_original:])
+    return loss, diag
 
 
 def value_loss(values: jax.Array, targets: jax.Array) -> jax.Array:
@@ -53,12 +89,18 @@ def ppo_loss(
     networks: nets.Networks,
     normalizer: normalization.RunningStats,
     config: LossConfig,
+    num_original: int | None = None,
 ) -> tuple[jax.Array, dict[str, jax.Array]]:
-    """Total PPO loss on a (possibly augmented) minibatch of [M, ...] samples; returns (loss, metrics)."""
+    """Total PPO loss on a (possibly augmented) minibatch of [M, ...] samples; returns (loss, metrics).
+
+    ``num_original``: how many leading samples are original (the rest mirrored copies), for the diagnostics only.
+    """
     obs = normalization.normalize(normalizer, minibatch.obs, clip=config.obs_clip)
     mean, log_std = networks.policy.apply(params.policy, obs)
     log_prob = nets.gaussian_log_prob(minibatch.action, mean, log_std)
-    policy_loss, diag = clipped_surrogate(log_prob, minibatch.log_prob, minibatch.advantage, config.clip_eps)
+    policy_loss, diag = clipped_surrogate(
+        log_prob, minibatch.log_prob, minibatch.advantage, config.clip_eps, config.dual_clip, num_original
+    )
     v_loss = value_loss(networks.value.apply(params.value, obs), minibatch.target_value)
     entropy = jnp.mean(nets.gaussian_entropy(log_std))
     total = policy_loss + config.vf_coef * v_loss - config.ent_coef * entropy

@@ -77,6 +77,7 @@ class PPOConfig:
     discount: float = 0.99
     gae_lambda: float = 0.95
     clip_eps: float = 0.2
+    dual_clip: float = 3.0  # bound on the objective of negative-advantage samples (ppo.losses); 0: off
     vf_coef: float = 0.5
     ent_coef: float = 0.0
     reward_scaling: float = 1.0
@@ -223,9 +224,11 @@ def sgd_minibatch_step(
         minibatch = sym_lib.augment_minibatch(
             minibatch, ctx.num_mirrored, ctx.symmetry, behaviour_log_prob_fn(ctx, behaviour, normalizer)
         )
-    loss_config = losses.LossConfig(ctx.config.clip_eps, ctx.config.vf_coef, ctx.config.ent_coef, ctx.config.obs_clip)
+    loss_config = losses.LossConfig(
+        ctx.config.clip_eps, ctx.config.vf_coef, ctx.config.ent_coef, ctx.config.obs_clip, ctx.config.dual_clip
+    )
     grad_fn = jax.value_and_grad(losses.ppo_loss, has_aux=True)
-    (loss, metrics), grads = grad_fn(params, minibatch, ctx.networks, normalizer, loss_config)
+    (loss, metrics), grads = grad_fn(params, minibatch, ctx.networks, normalizer, loss_config, ctx.local_minibatch_size)
     grads, metrics = _pmean((grads, metrics), ctx.axis_name)
     ok = jnp.isfinite(metrics["loss"]) & _all_finite(grads)
     updates, new_opt_state = ctx.optimizer.update(grads, opt_state, params)

@@ -56,6 +56,7 @@ def _restore(run_dir: Path):
     (["num_envs=abc"], "num_envs='abc' is not an int"),
     (["sym_ratio=1.5"], "sym_ratio=1.5 is out of range; allowed: a float in [0, 1]"),
     (["sym_ratio=-0.1"], "sym_ratio"),
+    (["dual_clip=0.5"], "dual_clip=0.5 is out of range; allowed: 0 (off) or a float > 1"),
     (["scenario=mars"], "scenario='mars' is unknown; allowed: toy, toy_nan"),
     (["progress=maybe"], "progress"),
     (["minibatches=3"], "minibatches=3 does not divide"),

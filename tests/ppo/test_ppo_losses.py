@@ -37,3 +37,38 @@ def test_gaussian_log_prob_and_entropy():
     np.testing.assert_allclose(nets.gaussian_log_prob(x, mean, log_std), expected, rtol=1e-6)
     np.testing.assert_allclose(nets.gaussian_entropy(log_std), math.log(0.5 * 2.0) + math.log(2 * math.pi * math.e),
                                rtol=1e-6)
+
+
+def test_dual_clip_bounds_negative_advantages_hand_computed():
+    # ratios r = [4, 2, 0.5, 4], A = [-1, -1, -1, +1], eps 0.2, c = 3
+    #   plain:  min(rA, clip(r) A) = [-4, -2, -0.8, 1.2]
+    #   dual:   max(., c A) where A < 0 = [-3, -2, -0.8, 1.2]   -> loss -mean = (3 + 2 + 0.8 - 1.2) / 4 = 1.15
+    ratios = jnp.array([4.0, 2.0, 0.5, 4.0])
+    adv = jnp.array([-1.0, -1.0, -1.0, 1.0])
+    plain, _ = clipped_surrogate(jnp.log(ratios), jnp.zeros(4), adv, 0.2)
+    np.testing.assert_allclose(plain, (4 + 2 + 0.8 - 1.2) / 4, rtol=1e-6)
+    dual = lambda lp: clipped_surrogate(lp, jnp.zeros(4), adv, 0.2, dual_clip=3.0)[0]
+    np.testing.assert_allclose(dual(jnp.log(ratios)), 1.15, rtol=1e-6)
+    # the dual-clipped sample (r = 4 > c, A < 0) carries no gradient; r = 2 keeps -r A / M = 0.5
+    np.testing.assert_allclose(np.asarray(jax.grad(dual)(jnp.log(ratios))), [0.0, 0.5, 0.0, 0.0], atol=1e-7)
+
+
+def test_extreme_log_ratio_stays_finite_and_mirrored_diagnostics():
+    # a mirrored sample whose log-ratio is +-1000 (exp overflows float32) neither makes the loss nor its gradient
+    # non-finite; the *_mirrored diagnostics cover the samples past num_original only
+    log_prob = jnp.array([0.0, 0.1, 1000.0, -1000.0])
+    adv = jnp.array([1.0, -1.0, -1.0, 1.0])
+    fn = lambda lp: clipped_surrogate(lp, jnp.zeros(4), adv, 0.2, dual_clip=3.0, num_original=2)
+    (loss, diag), grad = jax.value_and_grad(fn, has_aux=True)(log_prob)
+    assert np.isfinite(loss) and np.all(np.isfinite(grad))
+    assert np.all(np.isfinite([v for v in diag.values()]))
+    np.testing.assert_allclose(diag["clip_frac_mirrored"], 1.0)
+    np.testing.assert_allclose(diag["clip_frac"], 0.5)
+    # clamped at |log r| = 20: ((e^20 - 1 - 20) + (e^-20 - 1 + 20)) / 2 = 2.4e8, against 0.0026 for the originals
+    np.testing.assert_allclose(diag["approx_kl_mirrored"], (np.expm1(20.0) - 20 + np.expm1(-20.0) + 20) / 2, rtol=1e-4)
+    assert "approx_kl_mirrored" not in clipped_surrogate(log_prob, jnp.zeros(4), adv, 0.2)[1]
+
+
+def test_dual_clip_rejects_values_not_above_one():
+    with np.testing.assert_raises(ValueError):
+        clipped_surrogate(jnp.zeros(2), jnp.zeros(2), jnp.ones(2), 0.2, dual_clip=0.5)
