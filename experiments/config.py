@@ -59,6 +59,7 @@ def default_config(backend: str | None = None) -> ml_collections.ConfigDict:
     c.gae_lambda = 0.95
     c.clip_eps = 0.2
     c.dual_clip = 3.0  # negative-advantage samples' objective bounded by dual_clip * Ad (ppo/losses.py); 0: off
+    c.mirror_weight_clip = 1.0  # mirrored samples weighted by min(this, pi_old(g(A)|f(S)) / pi_old(A|S)); 0: off
     c.vf_coef = 0.5
     c.ent_coef = 0.0
     c.reward_scaling = 1.0
@@ -116,6 +117,7 @@ RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "gae_lambda": (_range(0.0, 1.0), "a float in [0, 1]"),
     "clip_eps": (_range(0.0, None, lo_open=True), "a float > 0"),
     "dual_clip": (lambda v: v == 0.0 or v > 1.0, "0 (off) or a float > 1"),
+    "mirror_weight_clip": (_range(0.0, None), "a float >= 0 (0: off)"),
     "vf_coef": (_range(0.0, None), "a float >= 0"),
     "ent_coef": (_range(0.0, None), "a float >= 0"),
     "reward_scaling": (_range(0.0, None, lo_open=True), "a float > 0"),
@@ -277,7 +279,7 @@ def ppo_config(config: ml_collections.ConfigDict):
         num_epochs=config.epochs, total_steps=config.total_steps, learning_rate=config.lr,
         final_learning_rate=config.lr_end, max_grad_norm=config.max_grad_norm, discount=config.discount,
         gae_lambda=config.gae_lambda, clip_eps=config.clip_eps, dual_clip=config.dual_clip, vf_coef=config.vf_coef,
-        ent_coef=config.ent_coef,
+        ent_coef=config.ent_coef, mirror_weight_clip=config.mirror_weight_clip,
         reward_scaling=config.reward_scaling, normalize_advantage=config.normalize_advantage,
         normalize_observations=config.normalize_observations, obs_clip=config.obs_clip,
         sym_ratio=config.sym_ratio, sym_normalization=config.sym_normalization,

@@ -3,7 +3,7 @@
     ratio_i  = exp(log pi_theta(A_i | S_i) - log pi_old(A_i | S_i))      (log-ratio clamped to +-LOG_RATIO_MAX)
     s_i      = min(ratio_i Ad_i, clip(ratio_i, 1 - eps, 1 + eps) Ad_i)
     s_i      = max(s_i, c Ad_i)  where Ad_i < 0                            (dual clip, c = ``dual_clip`` > 1; 0: off)
-    L_clip   = -mean_i s_i
+    L_clip   = -mean_i w_i s_i          (w_i: 1, or a mirrored sample's truncated importance weight, ppo.symmetry)
     L_value  = 0.5 * mean_i (V_theta(S_i) - G_i)^2
     L        = L_clip + vf_coef * L_value - ent_coef * mean_i H[pi_theta(. | S_i)]
 
@@ -53,11 +53,13 @@ def clipped_surrogate(
     clip_eps: float,
     dual_clip: float = 0.0,
     num_original: int | None = None,
+    weight: jax.Array | None = None,
 ) -> tuple[jax.Array, dict[str, jax.Array]]:
     """L_clip over [M] samples (dual-clipped when ``dual_clip`` > 1); returns (loss, diagnostics).
 
     Diagnostics: 'approx_kl', 'clip_frac'; with ``num_original`` = n < M (samples n: are mirrored copies) also
-    'approx_kl_mirrored' and 'clip_frac_mirrored' over those.
+    'approx_kl_mirrored', 'clip_frac_mirrored' (and 'weight_mirrored', their mean weight) over those.
+    ``weight``: [M] per-sample weights of the surrogate (None: all 1).
     """
     if dual_clip and dual_clip <= 1.0:
         raise ValueError(f"dual_clip must be 0 (off) or > 1, got {dual_clip}")
@@ -68,13 +70,15 @@ def clipped_surrogate(
     surrogate = jnp.minimum(unclipped, clipped)
     if dual_clip:
         surrogate = jnp.where(advantage < 0.0, jnp.maximum(surrogate, dual_clip * advantage), surrogate)
-    loss = -jnp.mean(surrogate)
+    loss = -jnp.mean(surrogate if weight is None else weight * surrogate)
     kl = jax.lax.stop_gradient((ratio - 1.0) - log_ratio)
     outside = (jnp.abs(ratio - 1.0) > clip_eps).astype(jnp.float32)
     diag = {"approx_kl": jnp.mean(kl), "clip_frac": jnp.mean(outside)}
     if num_original is not None and num_original < log_prob.shape[0]:
         diag["approx_kl_mirrored"] = jnp.mean(kl[num_original:])
         diag["clip_frac_mirrored"] = jnp.mean(outside[num_original:])
+        if weight is not None:
+            diag["weight_mirrored"] = jnp.mean(weight[num_original:])
     return loss, diag
 
 
@@ -99,7 +103,8 @@ def ppo_loss(
     mean, log_std = networks.policy.apply(params.policy, obs)
     log_prob = nets.gaussian_log_prob(minibatch.action, mean, log_std)
     policy_loss, diag = clipped_surrogate(
-        log_prob, minibatch.log_prob, minibatch.advantage, config.clip_eps, config.dual_clip, num_original
+        log_prob, minibatch.log_prob, minibatch.advantage, config.clip_eps, config.dual_clip, num_original,
+        minibatch.weight,
     )
     v_loss = value_loss(networks.value.apply(params.value, obs), minibatch.target_value)
     entropy = jnp.mean(nets.gaussian_entropy(log_std))

@@ -10,6 +10,18 @@ appended, giving M + k samples (sym_ratio = 1: every sample, the minibatch doubl
 mirrored sample, used in the PPO ratio, is the BEHAVIOUR policy's log pi_old(g(A_i) | f(S_i)), computed with the params
 that collected the rollout; it is not copied from the original sample (rsl_rl copies it, which is only right for a
 policy that is already symmetric).
+
+Off-policy weight of a mirrored sample (``mirror_weight_clip`` = c_w > 0; 0: off, every weight 1). A mirrored pair
+(f(S), g(A)) was drawn from the MIRRORED behaviour policy, with density pi_old(A | S), not from pi_old(. | f(S)). With
+an asymmetric policy, delta = g(mu(S)) - mu(f(S)) != 0, the pair lies delta / sigma standard deviations off the mean,
+and its policy gradient carries a zero-mean term of size |Ad delta| / sigma^2 that is pure noise (the advantage does
+not correlate with delta). Left alone it grows as sigma shrinks and drowns the learning signal: measured on CPU (L1,
+sym_ratio 0.5, 32 envs) the mirrored samples' clip fraction rose to 0.9 and the policy entropy collapsed, the
+deterministic policy's episodes falling from 6.3 s to 2.3 s over 2.4M steps, where sym_ratio 0 kept a KL of 0.01. Each
+mirrored sample's surrogate is therefore weighted by the truncated importance weight
+w = min(c_w, pi_old(g(A) | f(S)) / pi_old(A | S)) (Retrace/ACER-style truncation; a stop-gradient constant): 1 for a
+symmetric policy, where the augmentation is exactly the paper's, and small for the pairs the policy would not
+produce. Original samples have w = 1.
 """
 
 from __future__ import annotations
@@ -90,6 +102,8 @@ class Minibatch:
       log_prob: [M] behaviour log pi_old(A | S).
       advantage: [M] GAE advantages Ad (already normalised if that is on).
       target_value: [M] lambda-returns V, the value targets.
+      weight: [M] weight of each sample's policy surrogate (1 for originals; the truncated importance weight of a
+        mirrored sample), or None for all ones.
     """
 
     obs: jax.Array
@@ -97,6 +111,7 @@ class Minibatch:
     log_prob: jax.Array
     advantage: jax.Array
     target_value: jax.Array
+    weight: jax.Array | None = None
 
     @property
     def size(self) -> int:
@@ -115,6 +130,7 @@ def augment_minibatch(
     k: int,
     symmetry: Symmetry,
     behaviour_log_prob: Callable[[jax.Array, jax.Array], jax.Array],
+    weight_clip: float = 0.0,
 ) -> Minibatch:
     """Appends u(W) = {f(S), g(A), Ad, V} for the first ``k`` samples: [M, ...] -> [M + k, ...].
 
@@ -124,6 +140,8 @@ def augment_minibatch(
       symmetry: the mirror maps f (obs) and g (action).
       behaviour_log_prob: ``(obs [k, D], action [k, A]) -> [k]`` log-prob under the behaviour policy (the params that
         collected the rollout), evaluated at the mirrored pair (f(S), g(A)).
+      weight_clip: c_w > 0 weights each mirrored sample by min(c_w, exp(log pi_old(g(A) | f(S)) - log pi_old(A | S)))
+        (module docstring); 0 gives every sample weight 1. For k > 0 the result always has ``weight`` set.
     """
     if k == 0:
         return minibatch
@@ -132,11 +150,20 @@ def augment_minibatch(
     obs_m = symmetry.obs(minibatch.obs[:k])
     action_m = symmetry.action(minibatch.action[:k])
     log_prob_m = behaviour_log_prob(obs_m, action_m)
+    if weight_clip < 0.0:
+        raise ValueError(f"weight_clip must be >= 0 (0: off), got {weight_clip}")
+    if weight_clip > 0.0:
+        log_w = jnp.minimum(log_prob_m - minibatch.log_prob[:k], jnp.log(weight_clip))
+        weight_m = jax.lax.stop_gradient(jnp.exp(log_w))
+    else:
+        weight_m = jnp.ones_like(log_prob_m)
+    originals = minibatch.weight if minibatch.weight is not None else jnp.ones_like(minibatch.log_prob)
     mirrored = Minibatch(
         obs=obs_m,
         action=action_m,
         log_prob=log_prob_m,
         advantage=minibatch.advantage[:k],
         target_value=minibatch.target_value[:k],
+        weight=weight_m,
     )
-    return jax.tree.map(lambda a, b: jnp.concatenate([a, b], axis=0), minibatch, mirrored)
+    return jax.tree.map(lambda a, b: jnp.concatenate([a, b], axis=0), minibatch.replace(weight=originals), mirrored)

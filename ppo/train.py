@@ -78,6 +78,7 @@ class PPOConfig:
     gae_lambda: float = 0.95
     clip_eps: float = 0.2
     dual_clip: float = 3.0  # bound on the objective of negative-advantage samples (ppo.losses); 0: off
+    mirror_weight_clip: float = 1.0  # truncated importance weight of mirrored samples (ppo.symmetry); 0: off
     vf_coef: float = 0.5
     ent_coef: float = 0.0
     reward_scaling: float = 1.0
@@ -222,7 +223,8 @@ def sgd_minibatch_step(
     params, opt_state = carry
     if ctx.num_mirrored > 0:
         minibatch = sym_lib.augment_minibatch(
-            minibatch, ctx.num_mirrored, ctx.symmetry, behaviour_log_prob_fn(ctx, behaviour, normalizer)
+            minibatch, ctx.num_mirrored, ctx.symmetry, behaviour_log_prob_fn(ctx, behaviour, normalizer),
+            ctx.config.mirror_weight_clip,
         )
     loss_config = losses.LossConfig(
         ctx.config.clip_eps, ctx.config.vf_coef, ctx.config.ent_coef, ctx.config.obs_clip, ctx.config.dual_clip

@@ -72,3 +72,13 @@ def test_extreme_log_ratio_stays_finite_and_mirrored_diagnostics():
 def test_dual_clip_rejects_values_not_above_one():
     with np.testing.assert_raises(ValueError):
         clipped_surrogate(jnp.zeros(2), jnp.zeros(2), jnp.ones(2), 0.2, dual_clip=0.5)
+
+
+def test_sample_weights_scale_the_surrogate():
+    # weights [1, 0.5, 0] on s = [1.2, 0.5, -2.2] (the hand-computed case above): loss -(1.2 + 0.25 + 0) / 3
+    ratios = jnp.array([1.5, 0.5, 1.1])
+    adv = jnp.array([1.0, 1.0, -2.0])
+    loss, diag = clipped_surrogate(jnp.log(ratios), jnp.zeros(3), adv, 0.2, num_original=1,
+                                   weight=jnp.array([1.0, 0.5, 0.0]))
+    np.testing.assert_allclose(loss, -(1.2 + 0.25) / 3, rtol=1e-6)
+    np.testing.assert_allclose(diag["weight_mirrored"], 0.25)

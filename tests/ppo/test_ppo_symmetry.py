@@ -82,12 +82,28 @@ def test_augmentation_counts_and_content(ratio, k):
     marker = lambda o, a: jnp.full(o.shape[:1], 123.0)  # stands in for the behaviour log-prob
     out = augment_minibatch(mb, num_mirrored(64, ratio), SYM, marker)
     assert out.size == 64 + k and out.obs.shape == (64 + k, 6) and out.action.shape == (64 + k, 4)
-    jax.tree.map(lambda a, b: np.testing.assert_array_equal(a[:64], b), out, mb)  # originals untouched
+    jax.tree.map(lambda a, b: np.testing.assert_array_equal(a[:64], b), out.replace(weight=None), mb)  # originals
+    if k:  # weight_clip 0: the plain augmentation, all weights 1 (k = 0 returns the minibatch as it was)
+        np.testing.assert_array_equal(out.weight, np.ones(64 + k))
     np.testing.assert_array_equal(out.obs[64:], SYM.obs(mb.obs[:k]))
     np.testing.assert_array_equal(out.action[64:], SYM.action(mb.action[:k]))
     np.testing.assert_array_equal(out.advantage[64:], mb.advantage[:k])
     np.testing.assert_array_equal(out.target_value[64:], mb.target_value[:k])
     np.testing.assert_array_equal(out.log_prob[64:], 123.0)  # computed, not copied
+
+
+def test_mirrored_samples_get_the_truncated_importance_weight():
+    # w = min(c_w, pi_old(g(A) | f(S)) / pi_old(A | S)): a mirrored pair 2 nats less likely than its original gets
+    # e^-2, one 2 nats more likely is truncated at c_w; originals keep weight 1
+    mb = _minibatch(8)
+    shift = jnp.array([-2.0, 2.0, 0.0, -30.0])
+    behaviour = lambda o, a: mb.log_prob[:4] + shift
+    out = augment_minibatch(mb, 4, SYM, behaviour, weight_clip=1.0)
+    np.testing.assert_allclose(out.weight, [1.0] * 8 + [np.exp(-2.0), 1.0, 1.0, np.exp(-30.0)], rtol=1e-5)
+    out = augment_minibatch(mb, 4, SYM, behaviour, weight_clip=3.0)
+    np.testing.assert_allclose(out.weight[8:], [np.exp(-2.0), 3.0, 1.0, np.exp(-30.0)], rtol=1e-5)
+    with pytest.raises(ValueError, match="weight_clip"):
+        augment_minibatch(mb, 4, SYM, behaviour, weight_clip=-1.0)
 
 
 def test_num_mirrored_rejects_bad_ratio():
