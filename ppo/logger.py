@@ -52,6 +52,19 @@ def summarize_chunk(metrics: Mapping[str, np.ndarray], wall_s: float, steps: int
     return row
 
 
+def read_rows(csv_path: Path) -> list[dict[str, str]]:
+    """The rows of a run's ``metrics.csv``."""
+    with Path(csv_path).open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def metric_series(rows: list[dict[str, str]], key: str) -> tuple[np.ndarray, np.ndarray]:
+    """(million env steps, values) of the rows where ``key`` is filled (eval columns only on eval rows)."""
+    pts = [(float(r["env_steps"]), float(r[key])) for r in rows if r.get(key) not in (None, "")]
+    arr = np.array(pts, dtype=float).reshape(-1, 2)
+    return arr[:, 0] / 1e6, arr[:, 1]
+
+
 def summarize_eval(result: Mapping[str, np.ndarray], dt: float | None) -> dict[str, float]:
     """Eval columns from ``ppo.evaluation.evaluate_episodes`` output."""
     row = {
@@ -117,15 +130,10 @@ class MetricsLogger:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        with self.csv_path.open(newline="") as f:
-            rows = list(csv.DictReader(f))
+        rows = read_rows(self.csv_path)
         if not rows:
             return
-
-        def series(key: str) -> tuple[np.ndarray, np.ndarray]:
-            pts = [(float(r["env_steps"]), float(r[key])) for r in rows if r.get(key) not in (None, "")]
-            arr = np.array(pts, dtype=float).reshape(-1, 2)
-            return arr[:, 0] / 1e6, arr[:, 1]
+        series = lambda key: metric_series(rows, key)
 
         has_seconds = any(r.get("episode_duration_s") for r in rows)
         dur_key, eval_key, unit = (("episode_duration_s", "eval_episode_duration_s", "s") if has_seconds

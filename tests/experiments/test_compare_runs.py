@@ -1,0 +1,52 @@
+"""experiments.compare_runs: one figure from several run directories; bad input exits 2 and writes nothing."""
+
+import csv
+import json
+
+import pytest
+
+from experiments import compare_runs
+
+COLUMNS = ["iteration", "env_steps", "episode_duration_s", "eval_episode_duration_s", "nni", "entropy", "approx_kl"]
+
+
+def _run_dir(path, sym_ratio, n=30):
+    path.mkdir()
+    with (path / "metrics.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        for i in range(1, n + 1):
+            writer.writerow({"iteration": i, "env_steps": 1024 * i, "episode_duration_s": 1 + 0.1 * i,
+                             "eval_episode_duration_s": 2 + 0.1 * i if i % 10 == 0 else "", "nni": 0.3,
+                             "entropy": 20 - 0.1 * i, "approx_kl": 0.01})
+    (path / "config.json").write_text(json.dumps({"scenario": "l1", "sym_ratio": sym_ratio, "seed": 0,
+                                                  "mirror_weight_clip": 1.0}))
+    return path
+
+
+def test_writes_one_png_for_several_runs(tmp_path, capsys):
+    a, b = _run_dir(tmp_path / "a", 0.0), _run_dir(tmp_path / "b", 0.5)
+    out = tmp_path / "fig" / "cmp.png"
+    assert compare_runs.main([str(a), str(b), f"out={out}", "smooth=5", "labels=plain,augmented"]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
+    assert "2 runs, 5 panels" in capsys.readouterr().out
+    assert compare_runs._labels([{"scenario": "l1", "sym_ratio": 0.5, "seed": 0, "lr": 1e-4},
+                                 {"scenario": "l1", "sym_ratio": 0.5, "seed": 0, "lr": 3e-4}])[1].endswith("lr=0.0003")
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["metrics=bogus"], "'bogus' is not a column of any run"),
+    (["smooth=0"], "smooth='0' is not an int >= 1"),
+    (["colour=red"], "unknown key 'colour'"),
+    (["out=cmp.svg"], "must end in .png"),
+    (["labels=one,two"], "labels= has 2 names for 1 run directories"),
+    (["MISSING"], "has no metrics.csv"),
+])
+def test_bad_input_exits_2_with_one_line(tmp_path, capsys, extra, needle):
+    a = _run_dir(tmp_path / "a", 0.0)
+    extra = [str(tmp_path / "nope") if e == "MISSING" else e for e in extra]
+    rc = compare_runs.main([str(a), f"out={tmp_path / 'x.png'}"] + extra if not extra[0].startswith("out=")
+                           else [str(a)] + extra)
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert rc == 2 and len(lines) == 1 and needle in lines[0], lines
+    assert not (tmp_path / "x.png").exists() and not list(tmp_path.glob("*.png"))
