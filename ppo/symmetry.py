@@ -21,7 +21,11 @@ deterministic policy's episodes falling from 6.3 s to 2.3 s over 2.4M steps, whe
 mirrored sample's surrogate is therefore weighted by the truncated importance weight
 w = min(c_w, pi_old(g(A) | f(S)) / pi_old(A | S)) (Retrace/ACER-style truncation; a stop-gradient constant): 1 for a
 symmetric policy, where the augmentation is exactly the paper's, and small for the pairs the policy would not
-produce. Original samples have w = 1.
+produce. Original samples have w = 1. Measured with it (same CPU setting, docs/benchmarks.md): no KL growth (0.01, as
+sym_ratio 0), the deterministic policy at 10.95 s after 4.2M steps (sym_ratio 0: 9.02 s after 5.6M; kernel alone
+6.05 s; 32 episodes capped at 20 s each). The mean weight fell from 0.9 to 0.05 within 0.6M steps: the policy turns
+asymmetric quickly, so at this scale most mirrored samples end up with little weight on the policy loss (they still
+train the critic and the shared normaliser).
 """
 
 from __future__ import annotations
