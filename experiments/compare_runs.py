@@ -30,10 +30,12 @@ def _fail(message: str) -> int:
     return 2
 
 
-def _smooth(y: np.ndarray, window: int) -> np.ndarray:
-    if window <= 1 or len(y) < window:
-        return y
-    return np.convolve(y, np.ones(window) / window, mode="valid")
+def _smooth(x: np.ndarray, y: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Moving average over ``window`` rows (at most all of them), each value placed at its window's last x."""
+    window = min(window, len(y))
+    if window <= 1:
+        return x, y
+    return x[window - 1:], np.convolve(y, np.ones(window) / window, mode="valid")
 
 
 def _labels(configs: list[dict]) -> list[str]:
@@ -113,8 +115,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if metric.startswith("eval_"):
                 ax.plot(x, y, "o-", label=label, markersize=3, color=color)
             else:
-                window = min(smooth, len(y)) if len(y) else 1
-                ax.plot(x[window - 1:] if window > 1 else x, _smooth(y, window), label=label, color=color)
+                ax.plot(*_smooth(x, y, smooth), label=label, color=color)
         ax.set_title(metric + ("" if metric.startswith("eval_") or smooth == 1 else f" (mean of {smooth})"))
         ax.set_xlabel("million env steps")
         if metric == "approx_kl":

@@ -45,8 +45,7 @@ def test_writes_one_png_for_several_runs(tmp_path, capsys):
 def test_bad_input_exits_2_with_one_line(tmp_path, capsys, extra, needle):
     a = _run_dir(tmp_path / "a", 0.0)
     extra = [str(tmp_path / "nope") if e == "MISSING" else e for e in extra]
-    rc = compare_runs.main([str(a), f"out={tmp_path / 'x.png'}"] + extra if not extra[0].startswith("out=")
-                           else [str(a)] + extra)
+    rc = compare_runs.main([str(a), f"out={tmp_path / 'x.png'}"] + extra)  # a later out= replaces the first
     lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert rc == 2 and len(lines) == 1 and needle in lines[0], lines
     assert not (tmp_path / "x.png").exists() and not list(tmp_path.glob("*.png"))
