@@ -119,6 +119,8 @@ class ComanEnv(Env):
     def __init__(self, config: config_dict.ConfigDict | None = None, **overrides: Any):
         self.config = apply_overrides(config if config is not None else default_config(), overrides)
         cfg = self.config
+        if not cfg.obs_noise >= 1.0:
+            raise ValueError(f"obs_noise={cfg.obs_noise!r} must be >= 1 (N of the noise z ~ U(1, N); 1 = off)")
         self.mj_model = mujoco.MjModel.from_xml_path(str(C.SCENE_XML[cfg.scene]))
         self.mjx_model = mjx.put_model(self.mj_model)
         self.ids = SceneIds.from_model(self.mj_model)
@@ -228,7 +230,8 @@ class ComanEnv(Env):
         reward = jnp.where(finite, 1.0 - nni, 0.0)
         fell = data.qpos[2] < self.config.termination_height
         done = (fell | ~finite).astype(jnp.float32)
-        metrics = {
+        metrics = {  # every incoming key is kept (Brax's wrappers add their own, e.g. EvalWrapper's 'reward')
+            **state.metrics,
             "nni": nni,
             **{f"nni_{g}": nni_joint[jnp.asarray(idx)].mean() for g, idx in GROUPS.items()},
             "push_active": (jnp.linalg.norm(force) > 0).astype(jnp.float32),

@@ -10,6 +10,7 @@ override layer with one-line errors.
 
 from __future__ import annotations
 
+import ast
 import importlib
 import json
 import math
@@ -28,6 +29,25 @@ MATMUL_PRECISIONS = ("default", "high", "highest")
 MAX_STEPS = 2**31 - 1  # env step counter is int32
 
 
+# CLI keys passed to ppo.train.PPOConfig under the same name, and CLI aliases of PPOConfig fields
+PPO_KEYS: tuple[str, ...] = (
+    "max_grad_norm", "separate_grad_clip", "discount", "gae_lambda", "clip_eps", "dual_clip", "mirror_logprob",
+    "mirror_weight_clip", "mirror_loss_coef", "tie_log_std", "min_std", "vf_coef", "ent_coef", "reward_scaling",
+    "normalize_advantage", "normalize_observations", "sym_normalization", "obs_clip", "hidden_sizes",
+    "value_hidden_sizes", "activation", "init_std", "num_seeds", "sym_ratio",
+)
+PPO_ALIASES: dict[str, str] = {"lr": "learning_rate", "lr_end": "final_learning_rate"}
+MIRROR_LOGPROB = ("copy", "recompute")  # ppo.symmetry.MIRROR_LOGPROB (checked equal in the tests)
+
+
+def _ppo_default(field: str) -> Any:
+    import dataclasses
+
+    from ppo.train import PPOConfig
+
+    return {f.name: f.default for f in dataclasses.fields(PPOConfig)}[field]
+
+
 class ConfigError(ValueError):
     """A bad override; ``str(err)`` is the one line shown to the user."""
 
@@ -41,7 +61,6 @@ def default_config(backend: str | None = None) -> ml_collections.ConfigDict:
     cpu = backend == "cpu"
     c = ml_collections.ConfigDict()
     c.scenario = "l1"
-    c.sym_ratio = 0.5  # the paper's preferred ratio (1/2)
     c.seed = 0
     # --- scale ---
     c.num_envs = 8 if cpu else 4096
@@ -51,25 +70,12 @@ def default_config(backend: str | None = None) -> ml_collections.ConfigDict:
     c.epochs = 4
     c.episode_length = 1000 if cpu else 4000  # control steps before truncation (200 Hz: 5 s / 20 s)
     c.reset_refresh = 16  # redraw the auto-reset pool every this many steps (0: a fresh reset whenever an env ends)
-    # --- PPO ---
-    c.lr = 3e-4
-    c.lr_end = 0.0
-    c.max_grad_norm = 1.0
-    c.discount = 0.99
-    c.gae_lambda = 0.95
-    c.clip_eps = 0.2
-    c.dual_clip = 3.0  # negative-advantage samples' objective bounded by dual_clip * Ad (ppo/losses.py); 0: off
-    c.mirror_weight_clip = 1.0  # mirrored samples weighted by min(this, pi_old(g(A)|f(S)) / pi_old(A|S)); 0: off
-    c.vf_coef = 0.5
-    c.ent_coef = 0.0
-    c.reward_scaling = 1.0
-    c.normalize_advantage = True
-    c.normalize_observations = True
-    c.sym_normalization = True
-    c.obs_clip = 5.0
-    c.hidden_sizes = (64, 64)
-    c.activation = "tanh"
-    c.init_std = 0.5
+    # --- PPO: defaults are ppo.train.PPOConfig's (the one source), under its field names unless aliased ---
+    for key, field in PPO_ALIASES.items():
+        c[key] = _ppo_default(field)
+    for key in PPO_KEYS:
+        c[key] = _ppo_default(key)
+    c.sym_ratio = 0.5  # the paper's preferred ratio (1/2), the CLI's default (PPOConfig's is 0: no augmentation)
     # --- run ---
     c.iters_per_call = 8 if cpu else 10
     c.eval_every = 32 if cpu else 50
@@ -118,6 +124,11 @@ RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "clip_eps": (_range(0.0, None, lo_open=True), "a float > 0"),
     "dual_clip": (lambda v: v == 0.0 or v > 1.0, "0 (off) or a float > 1"),
     "mirror_weight_clip": (_range(0.0, None), "a float >= 0 (0: off)"),
+    "mirror_logprob": (lambda v: v in MIRROR_LOGPROB, "one of " + ", ".join(MIRROR_LOGPROB)),
+    "mirror_loss_coef": (_range(0.0, None), "a float >= 0 (0: off)"),
+    "min_std": (_range(0.0, None, lo_open=True), "a float > 0 (and <= init_std)"),
+    "value_hidden_sizes": (lambda v: len(v) >= 1 and all(h >= 1 for h in v), "a comma-separated list of ints >= 1"),
+    "num_seeds": (_range(1, 1024), "an int in [1, 1024]"),
     "vf_coef": (_range(0.0, None), "a float >= 0"),
     "ent_coef": (_range(0.0, None), "a float >= 0"),
     "reward_scaling": (_range(0.0, None, lo_open=True), "a float > 0"),
@@ -182,10 +193,28 @@ def parse_value(key: str, raw: str, default: Any) -> Any:
 
 
 def _parse_env_value(raw: str) -> Any:
+    """JSON (``true``, ``[900, 900]``), else a Python literal (``(900, 900)``), else the string itself."""
     try:
         return json.loads(raw)
     except json.JSONDecodeError:
+        pass
+    try:
+        return ast.literal_eval(raw)
+    except (ValueError, SyntaxError):
         return raw
+
+
+def flatten_env(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested env overrides (as saved in config.json) -> the flat dotted keys ``envs.registry.make_env`` takes."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        out.update(flatten_env(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out
+
+
+def env_overrides(config: ml_collections.ConfigDict) -> dict[str, Any]:
+    """The ``env.*`` overrides of a config as flat dotted keys (``{'push.force': (900, 900)}``)."""
+    return flatten_env(config.env.to_dict())
 
 
 def split_args(argv: Sequence[str]) -> list[tuple[str, str]]:
@@ -205,9 +234,15 @@ def apply_overrides(config: ml_collections.ConfigDict, pairs: Sequence[tuple[str
     for key, raw in pairs:
         if key.startswith("env."):
             name = key[len("env."):]
-            if not name.isidentifier():
-                raise ConfigError(f"{key!r} is not a valid env override; allowed: env.<identifier>=<value>")
-            config.env[name] = _parse_env_value(raw)
+            parts = name.split(".")
+            if not all(p.isidentifier() for p in parts):
+                raise ConfigError(f"{key!r} is not a valid env override; allowed: env.<name>[.<name>...]=<value>")
+            node = config.env
+            for p in parts[:-1]:
+                if p not in node or not isinstance(node[p], ml_collections.ConfigDict):
+                    node[p] = ml_collections.ConfigDict()
+                node = node[p]
+            node[parts[-1]] = _parse_env_value(raw)
             continue
         if key not in config or key == "env":
             allowed = ", ".join(k for k in config.keys() if k != "env")
@@ -223,6 +258,8 @@ def validate(config: ml_collections.ConfigDict, scenarios: Sequence[str] | None)
     for key, (ok, allowed) in RULES.items():
         if not ok(config[key]):
             raise ConfigError(f"{key}={config[key]!r} is out of range; allowed: {allowed}")
+    if config.min_std > config.init_std:
+        raise ConfigError(f"min_std={config.min_std!r} is above init_std={config.init_std!r}; allowed: min_std <= init_std")
     samples = config.num_envs * config.unroll_length
     if samples % config.minibatches:
         raise ConfigError(
@@ -243,9 +280,22 @@ def check_resume(saved: ml_collections.ConfigDict, resolved: ml_collections.Conf
                               + ", ".join(sorted(RESUME_MUTABLE)))
 
 
+# what a run saved before these keys existed trained with (its config.json lacks them)
+LEGACY_VALUES: dict[str, Any] = {
+    "mirror_logprob": "recompute", "mirror_weight_clip": 1.0, "mirror_loss_coef": 0.0, "tie_log_std": False,
+    "min_std": 6.7379e-3, "separate_grad_clip": False, "ent_coef": 0.0, "num_seeds": 1,
+}
+
+
 def from_saved(saved: dict[str, Any], backend: str | None = None) -> ml_collections.ConfigDict:
-    """Rebuilds a ConfigDict from a saved ``config.json`` (lists back to tuples)."""
+    """Rebuilds a ConfigDict from a saved ``config.json`` (lists back to tuples; keys it predates get
+    ``LEGACY_VALUES``, the values such a run trained with)."""
     config = default_config(backend)
+    for key, value in LEGACY_VALUES.items():
+        if key not in saved:
+            config[key] = value
+    if "value_hidden_sizes" not in saved and "hidden_sizes" in saved:
+        config.value_hidden_sizes = tuple(saved["hidden_sizes"])
     for key, value in saved.items():
         if key == "env":
             config.env = ml_collections.ConfigDict(value)
@@ -257,6 +307,7 @@ def from_saved(saved: dict[str, Any], backend: str | None = None) -> ml_collecti
 def to_json_dict(config: ml_collections.ConfigDict) -> dict[str, Any]:
     d = config.to_dict()
     d["hidden_sizes"] = list(d["hidden_sizes"])
+    d["value_hidden_sizes"] = list(d["value_hidden_sizes"])
     return d
 
 
@@ -274,15 +325,12 @@ def ppo_config(config: ml_collections.ConfigDict):
     """The ``ppo.train.PPOConfig`` of a resolved config."""
     from ppo.train import PPOConfig
 
+    fields = {key: config[key] for key in PPO_KEYS}
+    fields.update({field: config[key] for key, field in PPO_ALIASES.items()})
+    fields["hidden_sizes"] = tuple(config.hidden_sizes)
+    fields["value_hidden_sizes"] = tuple(config.value_hidden_sizes)
     return PPOConfig(
         num_envs=config.num_envs, unroll_length=config.unroll_length, num_minibatches=config.minibatches,
-        num_epochs=config.epochs, total_steps=config.total_steps, learning_rate=config.lr,
-        final_learning_rate=config.lr_end, max_grad_norm=config.max_grad_norm, discount=config.discount,
-        gae_lambda=config.gae_lambda, clip_eps=config.clip_eps, dual_clip=config.dual_clip, vf_coef=config.vf_coef,
-        ent_coef=config.ent_coef, mirror_weight_clip=config.mirror_weight_clip,
-        reward_scaling=config.reward_scaling, normalize_advantage=config.normalize_advantage,
-        normalize_observations=config.normalize_observations, obs_clip=config.obs_clip,
-        sym_ratio=config.sym_ratio, sym_normalization=config.sym_normalization,
-        hidden_sizes=tuple(config.hidden_sizes), activation=config.activation, init_std=config.init_std,
-        episode_length=config.episode_length, reset_refresh=config.reset_refresh,
+        num_epochs=config.epochs, total_steps=config.total_steps, episode_length=config.episode_length,
+        reset_refresh=config.reset_refresh, **fields,
     )

@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # One device call measuring GPU figures; each part runs under its own time limit so that a slow compile cannot
-# swallow the rest, and writes its log to OUTDIR (at most 8 files come back from a device call: learn writes 4,
-# each other part 1, plus card.txt).
+# swallow the rest, and writes its log to OUTDIR (at most 8 files come back from a device call: each part writes 1,
+# plus card.txt).
 #   bash experiments/gpu_bench.sh OUTDIR [part ...]      parts: physics env kernel scenes train learn
 # physics: the flat scene at 1024-16384; scenes: the other scenes at 8192 (compiles cost about 20 s each).
 # Knobs (environment): PHYS_BATCHES PHYS_SCENES SCENE_BATCHES ENV_BATCHES KERNEL_BATCHES TRAIN_ENVS TRAIN_SYM LEARN_STEPS
-#                      LEARN_S (seconds for the learning run), LEARN_ARGS (extra key=value for experiments.train) and
-#                      EVAL_EPISODES (episodes of the deterministic evaluation after it).
+#                      LEARN_S (seconds for each learning run), LEARN_SYMS (its ratios, default "0.5 0"), LEARN_ARGS
+#                      (extra key=value for experiments.train, e.g. num_seeds=2), EVAL_EPISODES and EVAL_S (the
+#                      deterministic evaluation of every seed after each run).
 set -uo pipefail
 out=${1:?usage: gpu_bench.sh OUTDIR [part ...]}; shift
 parts=${*:-physics env kernel}
@@ -28,14 +29,21 @@ for part in $parts; do
                2>&1 | tee "$out/kernel.log" ;;
     train)   timeout 420 python3 -m experiments.bench_train --envs "${TRAIN_ENVS:-1024,4096,8192,16384}" \
                --sym-ratio "${TRAIN_SYM:-0.5}" 2>&1 | tee "$out/train.log" ;;
-    learn)   rm -rf /tmp/learn
-             timeout -s INT "${LEARN_S:-420}" python3 -m experiments.train scenario=l1 sym_ratio=0.5 run_dir=/tmp/learn \
-               stop_after_steps="${LEARN_STEPS:-50000000}" ${LEARN_ARGS:-} 2>&1 | tr '\r' '\n' | tee "$out/learn.log" \
-               | grep -v 'step/s\]$' | tail -5
-             cp /tmp/learn/metrics.csv /tmp/learn/learning_curve.png "$out/" 2>/dev/null
-             # the deterministic policy of the last checkpoint on L1 (paper Table I); the kernel alone: experiments.baseline
-             timeout 150 python3 -m experiments.evaluate path=/tmp/learn episodes="${EVAL_EPISODES:-256}" 2>&1 \
-               | tr '\r' '\n' | grep -v 'it/s\]$' | tee "$out/eval.log" ;;
+    learn)   # per ratio of LEARN_SYMS: train (LEARN_ARGS, e.g. num_seeds=2) for LEARN_S seconds, evaluate every seed's
+             # deterministic policy on EVAL_EPISODES L1 episodes; the runs' logs, CSVs and policies in one learn.tgz
+             rm -rf /tmp/learn; mkdir -p /tmp/learn
+             for sym in ${LEARN_SYMS:-0.5 0}; do
+               run=/tmp/learn/l1_sym$sym
+               timeout -s INT -k 90 "${LEARN_S:-240}" python3 -m experiments.train scenario=l1 sym_ratio=$sym run_dir=$run \
+                 stop_after_steps="${LEARN_STEPS:-50000000}" progress=false ${LEARN_ARGS:-} > $run.log 2>&1
+               tail -3 $run.log
+               seeds=$(python3 -c "import json,sys; print(json.load(open('$run/config.json')).get('num_seeds', 1))")
+               for i in $(seq 0 $((seeds - 1))); do
+                 timeout "${EVAL_S:-100}" python3 -m experiments.evaluate path=$run seed_index=$i \
+                   episodes="${EVAL_EPISODES:-256}" 2>&1 | grep -v 'it/s\]$' | tee -a $run.eval.jsonl
+               done
+             done
+             (cd /tmp/learn && tar czf "$out/learn.tgz" --exclude='env_state' --exclude='train_state' .) ;;
     *) echo "gpu_bench.sh: unknown part '$part'; allowed: physics env kernel scenes train learn" >&2; exit 2 ;;
   esac
 done

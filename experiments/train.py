@@ -1,7 +1,8 @@
 """Train the hybrid-locomotion policy with PPO and symmetric partial data augmentation.
 
     python -m experiments.train scenario=l1 sym_ratio=0.5 [key=value ...]
-    python -m experiments.train resume=true run_dir=runs/l1_sym0.5_seed0_...   # continue exactly where it stopped
+    python -m experiments.train resume=runs/l1_sym0.5_seed0_...   # continue exactly where it stopped
+                                                                    # (= resume=true run_dir=...)
     python -m experiments.train --help                                          # keys and defaults
 
 Bad input (unknown key, wrong type, out-of-range value, unknown scenario) prints one line and exits with code 2
@@ -48,7 +49,7 @@ def _maybe_init_distributed(pairs: list[tuple[str, str]]) -> None:
 
 def resolve(argv: Sequence[str]):
     """argv -> (resolved ConfigDict, env, run_dir); raises ``ConfigError`` for any bad input. Writes nothing."""
-    pairs = cfg_lib.split_args(argv)
+    pairs = _resume_shorthand(cfg_lib.split_args(argv))
     cfg_lib.apply_overrides(cfg_lib.default_config("cpu"), pairs)  # unknown keys and types, before touching jax
     _maybe_init_distributed(pairs)
     config = cfg_lib.apply_overrides(cfg_lib.default_config(), pairs)
@@ -66,9 +67,9 @@ def resolve(argv: Sequence[str]):
     registry = cfg_lib.load_registry()
     cfg_lib.validate(config, tuple(registry.SCENARIOS))
     try:
-        env = registry.make_env(config.scenario, **config.env.to_dict())
+        env = registry.make_env(config.scenario, **cfg_lib.env_overrides(config))
     except (TypeError, ValueError, KeyError) as e:
-        raise ConfigError(f"env overrides {config.env.to_dict()} rejected by make_env({config.scenario!r}): "
+        raise ConfigError(f"env overrides {cfg_lib.env_overrides(config)} rejected by make_env({config.scenario!r}): "
                           f"{str(e).splitlines()[0] if str(e) else type(e).__name__}") from None
     if config.run_dir:
         run_dir = Path(config.run_dir)
@@ -81,7 +82,34 @@ def resolve(argv: Sequence[str]):
             raise ConfigError(f"run_dir={str(run_dir)!r} has no checkpoint to resume from")
     elif (run_dir / "checkpoints").exists() or (run_dir / "config.json").exists():
         raise ConfigError(f"run_dir={str(run_dir)!r} already holds a run; pass resume=true or another run_dir")
+    _check_writable(run_dir)
     return config, env, run_dir
+
+
+BOOL_WORDS = ("1", "true", "yes", "on", "0", "false", "no", "off")
+
+
+def _resume_shorthand(pairs: list[tuple[str, str]]) -> list[tuple[str, str]]:
+    """``resume=<run_dir>`` is ``resume=true run_dir=<run_dir>``."""
+    out = []
+    for key, value in pairs:
+        if key == "resume" and value.strip().lower() not in BOOL_WORDS:
+            out += [("resume", "true"), ("run_dir", value)]
+        else:
+            out.append((key, value))
+    return out
+
+
+def _check_writable(run_dir: Path) -> None:
+    """The run dir, or the nearest folder above it that exists, must be a folder this process can write."""
+    import os
+
+    probe = run_dir.absolute()
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+        raise ConfigError(f"run_dir={str(run_dir)!r} cannot be written ({probe} is not a writable folder); "
+                          "allowed: a path in a folder you can write")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -22,6 +22,8 @@ BASE_COLUMNS: tuple[str, ...] = (
     "eval_episodes", "eval_episode_duration_s", "eval_episode_length", "eval_return", "eval_nni",
 )
 _MEAN_KEYS = ("loss", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "grad_norm", "reward", "value")
+# present only with a symmetry (ppo.train.symmetry_diagnostics) or augmentation (mirror loss)
+_OPTIONAL_MEAN_KEYS = ("msi", "mirror_mse", "delta_sigma_sq", "policy_std", "mirror_loss")
 
 
 def summarize_chunk(metrics: Mapping[str, np.ndarray], wall_s: float, steps: int, dt: float | None) -> dict[str, float]:
@@ -36,7 +38,8 @@ def summarize_chunk(metrics: Mapping[str, np.ndarray], wall_s: float, steps: int
         "obs_nonfinite": int(np.sum(metrics["obs_nonfinite"])),
         "minibatch_samples": int(metrics["minibatch_samples"][-1]),
     }
-    for key in _MEAN_KEYS + tuple(k for k in metrics if k.endswith("_mirrored")):  # *_mirrored: augmented runs
+    optional = tuple(k for k in metrics if k.endswith("_mirrored") or k in _OPTIONAL_MEAN_KEYS)
+    for key in _MEAN_KEYS + optional:
         row[key] = float(np.mean(metrics[key]))
     episodes = float(np.sum(metrics["episode/episodes"]))
     row["episodes"] = int(episodes)

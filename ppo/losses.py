@@ -5,11 +5,12 @@
     s_i      = max(s_i, c Ad_i)  where Ad_i < 0                            (dual clip, c = ``dual_clip`` > 1; 0: off)
     L_clip   = -mean_i w_i s_i          (w_i: 1, or a mirrored sample's truncated importance weight, ppo.symmetry)
     L_value  = 0.5 * mean_i (V_theta(S_i) - G_i)^2
-    L        = L_clip + vf_coef * L_value - ent_coef * mean_i H[pi_theta(. | S_i)]
+    L_mirror = mean_{i < k} ||mu_theta(f(S_i)) - g(sg mu_theta(S_i))||^2   (over the k mirrored samples; ``mirror_loss``)
+    L        = L_clip + vf_coef * L_value - ent_coef * mean_i H[pi_theta(. | S_i)] + mirror_loss_coef * L_mirror
 
 Diagnostics: approx KL  = mean((ratio - 1) - log ratio)  (Schulman's unbiased, non-negative k3 estimator),
-clip fraction = mean(|ratio - 1| > eps); both also over the mirrored samples alone (``*_mirrored``) when the
-minibatch is augmented.
+clip fraction = mean(|ratio - 1| > eps), both over the ORIGINAL samples only (they measure the policy step); over the
+mirrored samples alone they are ``*_mirrored`` when the minibatch is augmented.
 
 Why the dual clip (Ye et al. 2020, "Mastering Complex Control in MOBA Games with Deep RL", c = 3): the plain clipped
 objective is unbounded for a negative advantage once the ratio exceeds 1 + eps (the min then picks ratio * Ad). The
@@ -32,7 +33,7 @@ import jax.numpy as jnp
 
 from ppo import networks as nets
 from ppo import normalization
-from ppo.symmetry import Minibatch
+from ppo.symmetry import MirrorMap, Minibatch
 
 
 LOG_RATIO_MAX = 20.0  # |log ratio| beyond this is clamped (no gradient): exp stays finite, so no inf * 0 = NaN
@@ -44,6 +45,7 @@ class LossConfig(NamedTuple):
     ent_coef: float = 0.0
     obs_clip: float = 5.0
     dual_clip: float = 3.0
+    mirror_loss_coef: float = 0.0
 
 
 def clipped_surrogate(
@@ -57,7 +59,8 @@ def clipped_surrogate(
 ) -> tuple[jax.Array, dict[str, jax.Array]]:
     """L_clip over [M] samples (dual-clipped when ``dual_clip`` > 1); returns (loss, diagnostics).
 
-    Diagnostics: 'approx_kl', 'clip_frac'; with ``num_original`` = n < M (samples n: are mirrored copies) also
+    Diagnostics: 'approx_kl', 'clip_frac' over the first ``num_original`` samples (all when None); with
+    ``num_original`` = n < M (samples n: are mirrored copies) also
     'approx_kl_mirrored', 'clip_frac_mirrored' (and 'weight_mirrored', their mean weight) over those.
     ``weight``: [M] per-sample weights of the surrogate (None: all 1).
     """
@@ -73,7 +76,8 @@ def clipped_surrogate(
     loss = -jnp.mean(surrogate if weight is None else weight * surrogate)
     kl = jax.lax.stop_gradient((ratio - 1.0) - log_ratio)
     outside = (jnp.abs(ratio - 1.0) > clip_eps).astype(jnp.float32)
-    diag = {"approx_kl": jnp.mean(kl), "clip_frac": jnp.mean(outside)}
+    n = log_prob.shape[0] if num_original is None else num_original
+    diag = {"approx_kl": jnp.mean(kl[:n]), "clip_frac": jnp.mean(outside[:n])}
     if num_original is not None and num_original < log_prob.shape[0]:
         diag["approx_kl_mirrored"] = jnp.mean(kl[num_original:])
         diag["clip_frac_mirrored"] = jnp.mean(outside[num_original:])
@@ -87,6 +91,18 @@ def value_loss(values: jax.Array, targets: jax.Array) -> jax.Array:
     return 0.5 * jnp.mean(jnp.square(values - targets))
 
 
+def mirror_loss(mean: jax.Array, num_original: int, action_mirror: MirrorMap) -> jax.Array:
+    """Mirror loss of Yu et al. 2018 ("Learning Symmetric and Low-Energy Locomotion"; rsl_rl ``use_mirror_loss``).
+
+    ``mean``: [n + k, A] policy means over an augmented minibatch whose rows n: are the mirrors f(S_i) of rows :k.
+    Returns mean_{i < k} ||mu(f(S_i)) - g(stop_gradient(mu(S_i)))||^2: 0 for a mirror-symmetric policy; the gradient
+    flows through the mirrored rows only (the target is held fixed). It grows with sym_ratio through k.
+    """
+    k = mean.shape[0] - num_original
+    target = action_mirror(jax.lax.stop_gradient(mean[:k]))
+    return jnp.mean(jnp.sum(jnp.square(mean[num_original:] - target), axis=-1))
+
+
 def ppo_loss(
     params: nets.AgentParams,
     minibatch: Minibatch,
@@ -94,10 +110,12 @@ def ppo_loss(
     normalizer: normalization.RunningStats,
     config: LossConfig,
     num_original: int | None = None,
+    action_mirror: MirrorMap | None = None,
 ) -> tuple[jax.Array, dict[str, jax.Array]]:
     """Total PPO loss on a (possibly augmented) minibatch of [M, ...] samples; returns (loss, metrics).
 
-    ``num_original``: how many leading samples are original (the rest mirrored copies), for the diagnostics only.
+    ``num_original``: how many leading samples are original (the rest mirrored copies of the first ones), for the
+    diagnostics and the mirror loss (which also needs ``action_mirror``, g).
     """
     obs = normalization.normalize(normalizer, minibatch.obs, clip=config.obs_clip)
     mean, log_std = networks.policy.apply(params.policy, obs)
@@ -109,11 +127,18 @@ def ppo_loss(
     v_loss = value_loss(networks.value.apply(params.value, obs), minibatch.target_value)
     entropy = jnp.mean(nets.gaussian_entropy(log_std))
     total = policy_loss + config.vf_coef * v_loss - config.ent_coef * entropy
+    extra = {}
+    if num_original is not None and num_original < minibatch.size and action_mirror is not None:
+        m_loss = mirror_loss(mean, num_original, action_mirror)
+        extra["mirror_loss"] = m_loss
+        if config.mirror_loss_coef > 0.0:
+            total = total + config.mirror_loss_coef * m_loss
     metrics = {
         "loss": total,
         "policy_loss": policy_loss,
         "value_loss": v_loss,
         "entropy": entropy,
         **diag,
+        **extra,
     }
     return total, metrics

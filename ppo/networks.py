@@ -7,7 +7,14 @@ ratio is exact: clipping is part of the env, not of the policy, and needs no Jac
 its entropy has no closed form). Evaluation uses the deterministic action ``clip(mean, -1, 1)``. Clipping commutes
 with the signed-permutation mirror g, so mirroring raw or clipped actions is the same.
 
-Defaults follow the paper: 2 hidden layers of 64 units (tanh), for the actor and, separately, the critic.
+Defaults follow the paper: 2 hidden layers of 64 units (tanh), for the actor and, separately, the critic (whose
+sizes can be set on their own).
+
+Symmetric std (``log_std_perm``, the action mirror's permutation): the log-std vector is the mirror average
+0.5 (theta + theta[perm]) of a free vector theta, so sigma = sigma[perm] holds exactly and a mirror-symmetric policy
+(mean and std) is representable; with a free vector even an exactly symmetric mean gives mirrored samples an
+importance weight below 1 (ppo.symmetry). ``min_log_std`` is a floor on the log-std (exploration is never lost
+entirely: the paper's reward R = 1 - NNI penalises the sampled residuals, i.e. the exploration noise itself).
 """
 
 from __future__ import annotations
@@ -49,18 +56,23 @@ class MLP(nn.Module):
 
 
 class GaussianPolicy(nn.Module):
-    """Normalised obs [..., D] -> (mean [..., A], log_std [..., A]); log_std is a free (A,) parameter."""
+    """Normalised obs [..., D] -> (mean [..., A], log_std [..., A]); log_std from an (A,) parameter, mirror-averaged
+    when ``log_std_perm`` is given, clipped to [``min_log_std``, LOG_STD_MAX]."""
 
     action_size: int
     hidden_sizes: Sequence[int] = (64, 64)
     activation: str = "tanh"
     init_log_std: float = math.log(0.5)
+    log_std_perm: tuple[int, ...] | None = None
+    min_log_std: float = LOG_STD_MIN
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
         mean = MLP(self.hidden_sizes, self.action_size, self.activation, out_scale=0.01, name="mean")(obs)
         log_std = self.param("log_std", nn.initializers.constant(self.init_log_std), (self.action_size,))
-        log_std = jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
+        if self.log_std_perm is not None:
+            log_std = 0.5 * (log_std + log_std[jnp.asarray(self.log_std_perm)])
+        log_std = jnp.clip(log_std, self.min_log_std, LOG_STD_MAX)
         return mean, jnp.broadcast_to(log_std, mean.shape)
 
 
@@ -101,12 +113,19 @@ def make_networks(
     value_hidden_sizes: Sequence[int] | None = None,
     activation: str = "tanh",
     init_std: float = 0.5,
+    log_std_perm: Sequence[int] | None = None,
+    min_std: float = math.exp(LOG_STD_MIN),
 ) -> Networks:
-    """Actor (Gaussian, state-independent log-std initialised to log(init_std)) and critic MLPs."""
+    """Actor (Gaussian, state-independent log-std initialised to log(init_std), mirror-tied over ``log_std_perm`` if
+    given, floored at log(min_std)) and critic MLPs (``value_hidden_sizes``, default the actor's)."""
     if activation not in ACTIVATIONS:
         raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
+    if not 0.0 < min_std <= init_std:
+        raise ValueError(f"min_std must be in (0, init_std={init_std}], got {min_std}")
+    perm = None if log_std_perm is None else tuple(int(i) for i in log_std_perm)
     return Networks(
-        policy=GaussianPolicy(action_size, tuple(hidden_sizes), activation, math.log(init_std)),
+        policy=GaussianPolicy(action_size, tuple(hidden_sizes), activation, math.log(init_std), perm,
+                              math.log(min_std)),
         value=ValueNetwork(tuple(value_hidden_sizes or hidden_sizes), activation),
     )
 

@@ -5,6 +5,10 @@ Impure by design (files, timing, progress bar); everything numeric happens in ``
 boundaries (with the defaults, where those periods are multiples of ``iters_per_call``, at most two chunk sizes and
 so two compilations occur). Checkpoints are written every ``checkpoint_every`` iterations and always at the end
 (or at the ``stop_after_steps`` stop), so a resumed run continues from exactly the saved state.
+
+Several seeds (``num_seeds`` = K > 1, trained vmapped in one program): one checkpoint holds the stacked state of all
+seeds (resume is exact for all of them; ``experiments.evaluate seed_index=i`` takes one out), and each seed gets its own
+logs under ``run_dir/seed_<i>/`` (metrics.csv, tensorboard, learning_curve.png), its rows counting its own env steps.
 """
 
 from __future__ import annotations
@@ -43,6 +47,41 @@ def _next_multiple(i: int, period: int) -> int:
     return (i // period + 1) * period if period > 0 else sys.maxsize
 
 
+class _StopOnInterrupt:
+    """The first SIGINT (Ctrl-C, ``timeout -s INT``) asks the loop to stop at the end of the chunk in flight, which
+    then writes its checkpoint and logs as at a normal end; a second one interrupts at once."""
+
+    def __init__(self, log: Callable[[str], None]):
+        import signal
+        import threading
+
+        self.requested = False
+        self._previous = None
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        self._log = log
+
+    def _handle(self, signum, frame):
+        import signal
+
+        if self.requested:
+            signal.signal(signal.SIGINT, self._previous or signal.default_int_handler)
+            raise KeyboardInterrupt
+        self.requested = True
+        self._log("interrupted: stopping after this chunk (checkpoint and logs are written); again to abort")
+
+    def restore(self) -> None:
+        import signal
+
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+
+def seed_dir(run_dir: Path, index: int) -> Path:
+    """Where seed ``index`` of a several-seed run keeps its logs."""
+    return Path(run_dir) / f"seed_{index}"
+
+
 def run_training(
     trainer: Trainer, options: RunOptions, meta: dict[str, Any], log: Callable[[str], None] = print
 ) -> dict[str, Any]:
@@ -58,13 +97,15 @@ def run_training(
         log(f"resumed from iteration {saved_meta.get('iteration')} ({saved_meta.get('env_steps')} env steps)")
     else:
         state, env_state = trainer.init(options.seed)
-    start_iter = int(jax.device_get(state.iteration))
+    num_seeds = trainer.num_seeds
+    start_iter = int(np.asarray(jax.device_get(state.iteration)).reshape(-1)[0])
     total_iters = config.num_iterations
     stop_iter = total_iters
     if options.stop_after_steps > 0:
         stop_iter = min(total_iters, max(start_iter, math.ceil(options.stop_after_steps / config.steps_per_iteration)))
 
-    logger = MetricsLogger(options.run_dir, is_main, start_iter if options.resume else None)
+    log_dirs = [options.run_dir] if num_seeds == 1 else [seed_dir(options.run_dir, i) for i in range(num_seeds)]
+    loggers = [MetricsLogger(d, is_main, start_iter if options.resume else None) for d in log_dirs]
     evaluator = None
     if options.eval_every > 0:
         evaluator = evaluation.make_evaluator(trainer.raw_env, trainer.networks, config.episode_length,
@@ -86,7 +127,8 @@ def run_training(
     compile_s = 0.0
     t_start = time.perf_counter()
     last_saved = start_iter if options.resume else -1
-    while it < stop_iter:
+    stop = _StopOnInterrupt(log)
+    while it < stop_iter and not stop.requested:
         n = min(options.iters_per_call, stop_iter - it, _next_multiple(it, options.eval_every) - it,
                 _next_multiple(it, options.checkpoint_every) - it)
         compile_s += trainer.compile(options.iters_per_call, state, env_state)  # one executable for every n
@@ -95,15 +137,22 @@ def run_training(
         metrics = jax.device_get(metrics)  # the only host sync of the chunk
         wall = time.perf_counter() - t0
         it += n
-        row = summarize_chunk(metrics, wall, n * config.steps_per_iteration, dt)
-        row["nan_skips_total"] = int(jax.device_get(state.nan_skips))
-        row["wall_time_s"] = time.perf_counter() - t_start
-        if evaluator is not None and (it % options.eval_every == 0 or it == total_iters):
-            result = evaluation.evaluate_episodes(evaluator, jax.device_get(state.params.policy),
-                                                  jax.device_get(state.normalizer), options.eval_envs,
-                                                  options.eval_envs, seed=it)
-            row.update(summarize_eval(result, dt))
-        logger.write(row)
+        nan_totals = np.asarray(jax.device_get(state.nan_skips)).reshape(-1)
+        rows = []
+        for i, logger in enumerate(loggers):
+            seed_metrics = metrics if num_seeds == 1 else {k: v[:, i] for k, v in metrics.items()}
+            row = summarize_chunk(seed_metrics, wall, n * config.steps_per_iteration, dt)
+            row["nan_skips_total"] = int(nan_totals[i])
+            row["wall_time_s"] = time.perf_counter() - t_start
+            if evaluator is not None and (it % options.eval_every == 0 or it == total_iters):
+                seed_state = trainer.seed_slice(state, i)
+                result = evaluation.evaluate_episodes(evaluator, jax.device_get(seed_state.params.policy),
+                                                      jax.device_get(seed_state.normalizer), options.eval_envs,
+                                                      options.eval_envs, seed=it)
+                row.update(summarize_eval(result, dt))
+            logger.write(row)
+            rows.append(row)
+        row = rows[0]
         if bar is not None:
             bar.update(n * config.steps_per_iteration)
             post = {"sps": f"{row['steps_per_s']:.3g}"}
@@ -111,17 +160,21 @@ def run_training(
                 post["dur_s"] = f"{row['episode_duration_s']:.2f}"
             elif "episode_length" in row:
                 post["len"] = f"{row['episode_length']:.1f}"
-            if row["nan_skips"]:
-                post["nan_skips"] = row["nan_skips"]
+            skips = sum(r["nan_skips"] for r in rows)
+            if skips:
+                post["nan_skips"] = skips
             bar.set_postfix(post)
         if options.checkpoint_every > 0 and it % options.checkpoint_every == 0:
             save(it)
             last_saved = it
-            logger.plot()
+            for logger in loggers:
+                logger.plot()
+    stop.restore()
     if last_saved != it:
         save(it)
-    logger.plot()
-    logger.close()
+    for logger in loggers:
+        logger.plot()
+        logger.close()
     if bar is not None:
         bar.close()
     checkpointer.close()

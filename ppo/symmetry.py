@@ -6,26 +6,29 @@ statistics shared between the two mirrored groups exactly f-invariant (``ppo.nor
 
 Augmentation: from each minibatch of M samples W_i = {S_i, A_i, Ad_i, V_i}, the first ``k = round(sym_ratio * M)``
 (after the per-epoch random shuffle, i.e. a random subset) are copied as u(W_i) = {f(S_i), g(A_i), Ad_i, V_i} and
-appended, giving M + k samples (sym_ratio = 1: every sample, the minibatch doubles). The old log-probability of a
-mirrored sample, used in the PPO ratio, is the BEHAVIOUR policy's log pi_old(g(A_i) | f(S_i)), computed with the params
-that collected the rollout; it is not copied from the original sample (rsl_rl copies it, which is only right for a
-policy that is already symmetric).
+appended, giving M + k samples (sym_ratio = 1: every sample, the minibatch doubles).
 
-Off-policy weight of a mirrored sample (``mirror_weight_clip`` = c_w > 0; 0: off, every weight 1). A mirrored pair
-(f(S), g(A)) was drawn from the MIRRORED behaviour policy, with density pi_old(A | S), not from pi_old(. | f(S)). With
-an asymmetric policy, delta = g(mu(S)) - mu(f(S)) != 0, the pair lies delta / sigma standard deviations off the mean,
-and its policy gradient carries a zero-mean term of size |Ad delta| / sigma^2 that is pure noise (the advantage does
-not correlate with delta). Left alone it grows as sigma shrinks and drowns the learning signal: measured on CPU (L1,
-sym_ratio 0.5, 32 envs) the mirrored samples' clip fraction rose to 0.9 and the policy entropy collapsed, the
-deterministic policy's episodes falling from 6.3 s to 2.3 s over 2.4M steps, where sym_ratio 0 kept a KL of 0.01. Each
-mirrored sample's surrogate is therefore weighted by the truncated importance weight
-w = min(c_w, pi_old(g(A) | f(S)) / pi_old(A | S)) (Retrace/ACER-style truncation; a stop-gradient constant): 1 for a
-symmetric policy, where the augmentation is exactly the paper's, and small for the pairs the policy would not
-produce. Original samples have w = 1. Measured with it (same CPU setting, docs/benchmarks.md): no KL growth (0.01, as
-sym_ratio 0), the deterministic policy at 10.95 s after 4.2M steps (sym_ratio 0: 9.02 s after 5.6M; kernel alone
-6.05 s; 32 episodes capped at 20 s each). The mean weight fell from 0.9 to 0.05 within 0.6M steps: the policy turns
-asymmetric quickly, so at this scale most mirrored samples end up with little weight on the policy loss (they still
-train the critic and the shared normaliser).
+Old log-probability of a mirrored sample (``mirror_logprob``), used in its PPO ratio:
+
+* ``copy`` (default; rsl_rl, Abdolhosseini et al. 2019, "On Learning Symmetric Locomotion"): the original's
+  log pi_old(A | S). A mirrored pair (f(S), g(A)) is a sample of the MIRRORED behaviour policy
+  pi_old^g(a | s) = pi_old(g(a) | f(s)), whose density at the pair is exactly pi_old(A | S) (|det g| = 1). So the copied
+  value is the true behaviour density of the mirrored data, for any policy, symmetric or not: the ratio is an honest
+  importance ratio and the clip range a trust region around the mirrored behaviour policy.
+* ``recompute`` (the paper read literally): the behaviour policy's own log pi_old(g(A) | f(S)). For an asymmetric
+  policy this is not the density the pair was drawn from: the pair lies delta / sigma standard deviations from the
+  behaviour mean (delta = g(mu(S)) - mu(f(S))), and its gradient carries a zero-mean term of size |Ad delta| / sigma^2
+  that is pure noise. Measured on CPU (L1, sym_ratio 0.5, 32 envs; docs/benchmarks.md) it diverged without further
+  safeguards. The paper-literal configuration is ``mirror_logprob=recompute mirror_weight_clip=0``.
+
+Off-policy weight of a mirrored sample (``mirror_weight_clip`` = c_w > 0; 0: off, every weight 1): the surrogate of
+each mirrored sample is weighted by the truncated importance weight w = min(c_w, pi_old(g(A) | f(S)) / pi_old(A | S))
+(Retrace/ACER-style truncation; a stop-gradient constant): 1 for a symmetric policy, small for pairs the current policy
+would not produce. It was the remedy for ``recompute`` (measured: KL 0.015-0.025, nothing skipped), but it also turns
+the augmentation off as soon as the policy is asymmetric (the mean weight fell from 0.9 to 0.05 within 0.6M steps).
+
+The mirror loss (``ppo.losses.mirror_loss``, Yu et al. 2018) and the mirror-tied log-std (``ppo.networks``) act on the
+policy directly; ``mirror_symmetry_index`` is the paper's MSI (Sec. V-C) used to measure the result.
 """
 
 from __future__ import annotations
@@ -36,6 +39,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
+
+
+MIRROR_LOGPROB = ("copy", "recompute")  # old log-prob of a mirrored sample (module docstring)
 
 
 class MirrorMap(NamedTuple):
@@ -135,6 +141,7 @@ def augment_minibatch(
     symmetry: Symmetry,
     behaviour_log_prob: Callable[[jax.Array, jax.Array], jax.Array],
     weight_clip: float = 0.0,
+    mirror_logprob: str = "copy",
 ) -> Minibatch:
     """Appends u(W) = {f(S), g(A), Ad, V} for the first ``k`` samples: [M, ...] -> [M + k, ...].
 
@@ -146,18 +153,24 @@ def augment_minibatch(
         collected the rollout), evaluated at the mirrored pair (f(S), g(A)).
       weight_clip: c_w > 0 weights each mirrored sample by min(c_w, exp(log pi_old(g(A) | f(S)) - log pi_old(A | S)))
         (module docstring); 0 gives every sample weight 1. For k > 0 the result always has ``weight`` set.
+      mirror_logprob: ``copy`` (the mirrored sample keeps the original's log pi_old(A | S)) or ``recompute``
+        (log pi_old(g(A) | f(S)) from ``behaviour_log_prob``); module docstring.
     """
+    if mirror_logprob not in MIRROR_LOGPROB:
+        raise ValueError(f"mirror_logprob must be one of {', '.join(MIRROR_LOGPROB)}, got {mirror_logprob!r}")
+    if weight_clip < 0.0:
+        raise ValueError(f"weight_clip must be >= 0 (0: off), got {weight_clip}")
     if k == 0:
         return minibatch
     if not 0 < k <= minibatch.size:
         raise ValueError(f"cannot mirror {k} of {minibatch.size} samples")
     obs_m = symmetry.obs(minibatch.obs[:k])
     action_m = symmetry.action(minibatch.action[:k])
-    log_prob_m = behaviour_log_prob(obs_m, action_m)
-    if weight_clip < 0.0:
-        raise ValueError(f"weight_clip must be >= 0 (0: off), got {weight_clip}")
+    needs_behaviour = mirror_logprob == "recompute" or weight_clip > 0.0
+    recomputed = behaviour_log_prob(obs_m, action_m) if needs_behaviour else None
+    log_prob_m = minibatch.log_prob[:k] if mirror_logprob == "copy" else recomputed
     if weight_clip > 0.0:
-        log_w = jnp.minimum(log_prob_m - minibatch.log_prob[:k], jnp.log(weight_clip))
+        log_w = jnp.minimum(recomputed - minibatch.log_prob[:k], jnp.log(weight_clip))
         weight_m = jax.lax.stop_gradient(jnp.exp(log_w))
     else:
         weight_m = jnp.ones_like(log_prob_m)
@@ -171,3 +184,37 @@ def augment_minibatch(
         weight=weight_m,
     )
     return jax.tree.map(lambda a, b: jnp.concatenate([a, b], axis=0), minibatch.replace(weight=originals), mirrored)
+
+
+def mirror_symmetry_index(delta: jax.Array, delta_mirror: jax.Array, eps: float = 1e-8) -> jax.Array:
+    """Mirrored Symmetry Index, paper eq. (MSI), Sec. V-C: [..., J] -> [...].
+
+        MSI_t = ||delta_t - delta'_t||_1 / (0.5 (||delta_t||_1 + ||delta'_t||_1))
+
+    ``delta``: the residuals applied at S_t; ``delta_mirror``: the residuals the policy gives on f(S_t), mapped back onto
+    the same joints by the action mirror map. 0 for a mirror-symmetric policy, at most 2; 0 where both are 0.
+    """
+    num = jnp.sum(jnp.abs(delta - delta_mirror), axis=-1)
+    den = 0.5 * (jnp.sum(jnp.abs(delta), axis=-1) + jnp.sum(jnp.abs(delta_mirror), axis=-1))
+    return num / jnp.maximum(den, eps)
+
+
+def mirrored_residuals(action: jax.Array, action_at_mirror: jax.Array, action_map: MirrorMap,
+                       residual_scale: Any) -> tuple[jax.Array, jax.Array]:
+    """(delta, delta') for the MSI from the policy's actions at S ([..., A]) and at f(S) ([..., A]).
+
+    delta = S * clip(a)[:J] (what the env applies, ``envs.base``), delta' the same of g(a'): the residuals of the
+    mirrored state's action mapped back onto the original joints. ``residual_scale``: (J,) saturations S_i, the first
+    J action entries being the residuals (an env without residuals: all A entries with scale 1).
+    """
+    scale = jnp.asarray(residual_scale, jnp.float32)
+    j = scale.shape[0]
+    delta = jnp.clip(action, -1.0, 1.0)[..., :j] * scale
+    delta_m = jnp.clip(action_map(action_at_mirror), -1.0, 1.0)[..., :j] * scale
+    return delta, delta_m
+
+
+def residual_scale_of(env: Any) -> np.ndarray:
+    """The env's residual saturations S_i (``residual_scale``), or ones over all actions if it has none."""
+    scale = getattr(env, "residual_scale", None)
+    return np.ones(int(env.action_size), np.float32) if scale is None else np.asarray(scale, np.float32)

@@ -24,8 +24,14 @@ kept) and counted in ``TrainingState.nan_skips`` and the metrics.
 
 Defaults (``PPOConfig``) for thousands of envs: 4096 envs x 16 steps = 65536 samples per iteration, 8 minibatches of
 8192 samples (the paper's batch of 8192), 4 epochs = 32 Adam steps per iteration, lr 3e-4 decaying linearly to 0 over
-the run (the paper), grad-norm clip 1.0, gamma 0.99, lambda 0.95, clip 0.2 (MuJoCo Playground humanoid settings for
-the rest). 50M steps = 763 iterations = 24416 updates.
+the run (the paper), grad-norm clip 1.0 for the actor and the critic each, gamma 0.99, lambda 0.95, clip 0.2, entropy
+0.005 (MuJoCo Playground humanoid settings for the rest), std floor 0.1. 50M steps = 763 iterations = 24416 updates.
+Symmetry: mirrored samples keep the original's old log-prob (``copy``), the mirror loss (coefficient 1) acts on them,
+and the log-std is mirror-tied; ``docs/learning.md`` has the measurements.
+
+Several seeds (``num_seeds`` = K > 1): every state array gets a leading seed axis and the training step is vmapped
+over it inside the same jitted chunk; seed i starts from ``PRNGKey(seed + i)``, so it reproduces the one-seed run of
+that seed (tested to float32 round-off).
 """
 
 from __future__ import annotations
@@ -78,9 +84,14 @@ class PPOConfig:
     gae_lambda: float = 0.95
     clip_eps: float = 0.2
     dual_clip: float = 3.0  # bound on the objective of negative-advantage samples (ppo.losses); 0: off
-    mirror_weight_clip: float = 1.0  # truncated importance weight of mirrored samples (ppo.symmetry); 0: off
+    mirror_logprob: str = "copy"  # old log-prob of a mirrored sample: copy | recompute (ppo.symmetry)
+    mirror_weight_clip: float = 0.0  # truncated importance weight of mirrored samples (ppo.symmetry); 0: off
+    mirror_loss_coef: float = 1.0  # mirror loss (ppo.losses.mirror_loss) on the k mirrored samples; 0: off
+    tie_log_std: bool = True  # log-std = mirror average of a free vector (ppo.networks); needs a symmetry
+    min_std: float = 0.1  # floor on the policy std (exploration never dies out)
+    separate_grad_clip: bool = True  # clip actor and critic gradients each to max_grad_norm (else one global norm)
     vf_coef: float = 0.5
-    ent_coef: float = 0.0
+    ent_coef: float = 0.005
     reward_scaling: float = 1.0
     normalize_advantage: bool = True
     normalize_observations: bool = True
@@ -88,10 +99,12 @@ class PPOConfig:
     sym_ratio: float = 0.0
     sym_normalization: bool = True
     hidden_sizes: tuple[int, ...] = (64, 64)
+    value_hidden_sizes: tuple[int, ...] = (64, 64)
     activation: str = "tanh"
     init_std: float = 0.5
     episode_length: int = 1000
     reset_refresh: int = 16  # envs.wrappers.AutoResetWrapper refresh_every (0: fresh reset on demand)
+    num_seeds: int = 1  # independent seeds trained together, vmapped inside one jitted iteration
 
     @property
     def steps_per_iteration(self) -> int:
@@ -143,12 +156,34 @@ def learning_rate_schedule(config: PPOConfig) -> optax.Schedule:
     return lambda count: jnp.clip(linear(count), lo, hi)  # no float round-off below the final value
 
 
+def clip_by_part_norm(max_norm: float) -> optax.GradientTransformation:
+    """Clips the actor's and the critic's gradients (``AgentParams.policy`` / ``.value``) each to global norm
+    ``max_norm``. With one norm over both, the value gradients (returns of about 100 here) dominate it and the actor's
+    step size varies with the critic's error."""
+    clip = optax.clip_by_global_norm(max_norm)
+
+    def update(updates, state, params=None):
+        del params
+        parts = {name: clip.update(getattr(updates, name), optax.EmptyState())[0] for name in ("policy", "value")}
+        return updates.replace(**parts), state
+
+    return optax.GradientTransformation(lambda params: optax.EmptyState(), update)
+
+
 def make_optimizer(config: PPOConfig) -> optax.GradientTransformation:
-    """Global-norm clipping then Adam with the linear schedule."""
-    return optax.chain(
-        optax.clip_by_global_norm(config.max_grad_norm),
-        optax.adam(learning_rate_schedule(config), eps=config.adam_eps),
-    )
+    """Gradient-norm clipping (per network, or one global norm) then Adam with the linear schedule."""
+    clip = (clip_by_part_norm(config.max_grad_norm) if config.separate_grad_clip
+            else optax.clip_by_global_norm(config.max_grad_norm))
+    return optax.chain(clip, optax.adam(learning_rate_schedule(config), eps=config.adam_eps))
+
+
+def make_networks(config: PPOConfig, action_size: int, symmetry: sym_lib.Symmetry | None) -> nets.Networks:
+    """The actor and critic of a config (the one place they are built from it: training and evaluation alike)."""
+    if config.tie_log_std and symmetry is None:
+        raise ValueError("tie_log_std=true needs an env with mirror maps (action_mirror_perm/sign)")
+    perm = symmetry.action.perm if (config.tie_log_std and symmetry is not None) else None
+    return nets.make_networks(action_size, config.hidden_sizes, config.value_hidden_sizes, config.activation,
+                              config.init_std, perm, config.min_std)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -163,6 +198,7 @@ class StepContext:
     num_local_envs: int
     num_devices: int = 1
     axis_name: str | None = AXIS
+    residual_scale: np.ndarray | None = None  # (J,) residual saturations for the MSI (ppo.symmetry)
 
     @property
     def local_minibatch_size(self) -> int:
@@ -211,6 +247,35 @@ def behaviour_log_prob_fn(
     return log_prob
 
 
+def loss_config(config: PPOConfig) -> losses.LossConfig:
+    """The loss settings of a config, by field name."""
+    return losses.LossConfig(**{f: getattr(config, f) for f in losses.LossConfig._fields})
+
+
+def symmetry_diagnostics(
+    ctx: StepContext, params: nets.AgentParams, normalizer: normalization.RunningStats, obs: jax.Array
+) -> Metrics:
+    """How mirror-symmetric the policy is on the rollout states [..., D], with its mean actions (paper Sec. V-C):
+
+    msi: mean MSI of the residuals; mirror_mse: mean over samples and action dims of delta^2 with
+    delta = g(mu(S)) - mu(f(S)); delta_sigma_sq: mean over samples of sum_i (delta_i / sigma_i)^2 (how many standard
+    deviations a mirrored sample lies off the policy: its importance weight decays like exp(-x / 2)).
+    """
+    sym = ctx.symmetry
+    both = jnp.stack([obs, sym.obs(obs)])
+    mean, log_std = ctx.networks.policy.apply(params.policy,
+                                              normalization.normalize(normalizer, both, clip=ctx.config.obs_clip))
+    delta = sym.action(mean[0]) - mean[1]
+    d, d_m = sym_lib.mirrored_residuals(mean[0], mean[1], sym.action, ctx.residual_scale)
+    out = {
+        "msi": jnp.mean(sym_lib.mirror_symmetry_index(d, d_m)),
+        "mirror_mse": jnp.mean(jnp.square(delta)),
+        "delta_sigma_sq": jnp.mean(jnp.sum(jnp.square(delta * jnp.exp(-log_std[1])), axis=-1)),
+        "policy_std": jnp.mean(jnp.exp(log_std)),
+    }
+    return _pmean(out, ctx.axis_name)
+
+
 def sgd_minibatch_step(
     carry: tuple[nets.AgentParams, optax.OptState],
     minibatch: sym_lib.Minibatch,
@@ -224,13 +289,11 @@ def sgd_minibatch_step(
     if ctx.num_mirrored > 0:
         minibatch = sym_lib.augment_minibatch(
             minibatch, ctx.num_mirrored, ctx.symmetry, behaviour_log_prob_fn(ctx, behaviour, normalizer),
-            ctx.config.mirror_weight_clip,
+            ctx.config.mirror_weight_clip, ctx.config.mirror_logprob,
         )
-    loss_config = losses.LossConfig(
-        ctx.config.clip_eps, ctx.config.vf_coef, ctx.config.ent_coef, ctx.config.obs_clip, ctx.config.dual_clip
-    )
     grad_fn = jax.value_and_grad(losses.ppo_loss, has_aux=True)
-    (loss, metrics), grads = grad_fn(params, minibatch, ctx.networks, normalizer, loss_config, ctx.local_minibatch_size)
+    (loss, metrics), grads = grad_fn(params, minibatch, ctx.networks, normalizer, loss_config(ctx.config),
+                                     ctx.local_minibatch_size, None if ctx.symmetry is None else ctx.symmetry.action)
     grads, metrics = _pmean((grads, metrics), ctx.axis_name)
     ok = jnp.isfinite(metrics["loss"]) & _all_finite(grads)
     updates, new_opt_state = ctx.optimizer.update(grads, opt_state, params)
@@ -330,6 +393,8 @@ def training_step(state: TrainingState, env_state: State, *, ctx: StepContext) -
     metrics["reward"] = _pmean(jnp.mean(traj.reward), ctx.axis_name)
     metrics["value"] = _pmean(jnp.mean(values), ctx.axis_name)
     metrics.update({f"episode/{k}": v for k, v in _psum(episodes, ctx.axis_name).items()})
+    if ctx.symmetry is not None:
+        metrics.update(symmetry_diagnostics(ctx, behaviour, state.normalizer, traj.obs))
     metrics["env_steps"] = new_state.env_steps
     metrics["iteration"] = new_state.iteration
     return new_state, env_state, metrics
@@ -363,29 +428,56 @@ class Trainer:
         self.env = wrap_for_training(env, config.episode_length, config.reset_refresh)
         self.obs_size = int(env.observation_size)
         self.action_size = int(env.action_size)
-        self.networks = nets.make_networks(self.action_size, config.hidden_sizes, None, config.activation,
-                                           config.init_std)
+        if config.mirror_logprob not in sym_lib.MIRROR_LOGPROB:
+            raise ValueError(f"mirror_logprob must be one of {', '.join(sym_lib.MIRROR_LOGPROB)}, "
+                             f"got {config.mirror_logprob!r}")
+        if config.num_seeds < 1:
+            raise ValueError(f"num_seeds must be >= 1, got {config.num_seeds}")
+        self.networks = make_networks(config, self.action_size, self.symmetry)
         self.optimizer = make_optimizer(config)
+        # one device: no collectives at all (same numbers; a psum under the seed vmap hung XLA:CPU at run time)
+        self.axis_name = AXIS if num_devices > 1 else None
         self.ctx = StepContext(self.env, self.networks, self.optimizer, config, self.symmetry, num_local_envs,
-                               num_devices)
+                               num_devices, axis_name=self.axis_name, residual_scale=sym_lib.residual_scale_of(env))
+        self.num_seeds = config.num_seeds
+        # with several seeds every array gets a leading seed axis [K, ...]; envs stay split over devices on axis 1
+        env_spec = P(AXIS) if self.num_seeds == 1 else P(None, AXIS)
+        self._env_spec = env_spec
         self._replicated = NamedSharding(self.mesh, P())
-        self._sharded = NamedSharding(self.mesh, P(AXIS))
-        self._init = jax.jit(jax.shard_map(self._init_local, mesh=self.mesh, in_specs=P(), out_specs=(P(), P(AXIS)),
+        self._sharded = NamedSharding(self.mesh, env_spec)
+        init_local = self._init_local if self.num_seeds == 1 else self._init_seeds
+        self._init = jax.jit(jax.shard_map(init_local, mesh=self.mesh, in_specs=P(), out_specs=(P(), env_spec),
                                            check_vma=CHECK_VMA))
         self._chunks: dict[int, Callable] = {}
         self._compiled: dict[int, Any] = {}
 
     # ---- state ------------------------------------------------------------------------------------------------
-    def _init_local(self, key: jax.Array) -> tuple[TrainingState, State]:
+    def _seed_normalizer(self, obs: jax.Array) -> normalization.RunningStats:
+        """Statistics of the reset observations [B, D] (and their mirrors): iteration 0 sees them normalised."""
+        normalizer = normalization.init(self.obs_size)
+        if self.config.normalize_observations:
+            mirror = self.symmetry.obs if (self.config.sym_normalization and self.symmetry is not None) else None
+            normalizer, _ = normalization.update(normalizer, obs, mirror, self.axis_name)
+        return normalizer
+
+    def _init_seeds(self, keys: jax.Array) -> tuple[TrainingState, State]:
+        """K seeds: the init vmapped over keys [K, 2]; the normaliser seeding per seed by ``lax.map`` (under jit, the
+        vmapped statistics update hung XLA:CPU at run time, jax 0.10.2)."""
+        state, env_state = jax.vmap(functools.partial(self._init_local, seed_normalizer=False))(keys)
+        normalizer = jax.lax.map(self._seed_normalizer, env_state.obs)
+        return state.replace(normalizer=normalizer), env_state
+
+    def _init_local(self, key: jax.Array, seed_normalizer: bool = True) -> tuple[TrainingState, State]:
         key_params, key_env, key_train = jax.random.split(key, 3)
         params = self.networks.init(key_params, self.obs_size)
-        env_ids = local_env_ids(self.ctx.num_local_envs, AXIS)
+        env_ids = local_env_ids(self.ctx.num_local_envs, self.axis_name)
         env_state = self.env.reset(jax.vmap(lambda i: jax.random.fold_in(key_env, i))(env_ids))
         zero = jnp.zeros((), jnp.int32)
+        normalizer = self._seed_normalizer(env_state.obs) if seed_normalizer else normalization.init(self.obs_size)
         state = TrainingState(
             params=params,
             opt_state=self.optimizer.init(params),
-            normalizer=normalization.init(self.obs_size),
+            normalizer=normalizer,
             rng=key_train,
             env_steps=zero,
             iteration=zero,
@@ -394,14 +486,24 @@ class Trainer:
         )
         return state, env_state
 
+    def _keys(self, seed: int) -> np.ndarray:
+        """Host (numpy) keys, a valid replicated input on every process of a multi-host mesh: PRNGKey(seed), or with
+        K seeds [K, 2] of PRNGKey(seed + i), so that seed i of a K-seed run is the one-seed run of seed + i."""
+        if self.num_seeds == 1:
+            return np.asarray(jax.random.PRNGKey(seed))
+        return np.asarray(jax.vmap(jax.random.PRNGKey)(np.arange(seed, seed + self.num_seeds, dtype=np.uint32)))
+
     def init(self, seed: int) -> tuple[TrainingState, State]:
         """Fresh training state (replicated) and env state (sharded over envs) from an integer seed."""
-        # a host (numpy) key: a valid replicated input on every process of a multi-host mesh
-        return self._init(np.asarray(jax.random.PRNGKey(seed)))
+        return self._init(self._keys(seed))
+
+    def seed_slice(self, tree: Any, i: int) -> Any:
+        """Seed ``i``'s part of a state or metrics tree (the tree itself for a one-seed trainer)."""
+        return tree if self.num_seeds == 1 else jax.tree.map(lambda x: x[i], tree)
 
     def abstract_state(self) -> tuple[TrainingState, State]:
         """Shapes, dtypes and shardings of ``init``'s output, without running it (restore target)."""
-        shapes = jax.eval_shape(self._init, jax.ShapeDtypeStruct((2,), jnp.uint32))
+        shapes = jax.eval_shape(self._init, jax.ShapeDtypeStruct(self._keys(0).shape, jnp.uint32))
         attach = lambda sharding: (lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding))
         return (jax.tree.map(attach(self._replicated), shapes[0]), jax.tree.map(attach(self._sharded), shapes[1]))
 
@@ -413,9 +515,13 @@ class Trainer:
         if capacity not in self._chunks:
             ctx = self.ctx
 
+            step = functools.partial(training_step, ctx=ctx)
+            if self.num_seeds > 1:
+                step = jax.vmap(step)
+
             def chunk(state: TrainingState, env_state: State, num_active: jax.Array):
                 def run(carry):
-                    s, e, m = training_step(*carry, ctx=ctx)
+                    s, e, m = step(*carry)
                     return (s, e), m
 
                 shapes = jax.eval_shape(run, (state, env_state))[1]
@@ -429,8 +535,8 @@ class Trainer:
                 (state, env_state), metrics = jax.lax.scan(body, (state, env_state), jnp.arange(capacity))
                 return state, env_state, metrics
 
-            mapped = jax.shard_map(chunk, mesh=self.mesh, in_specs=(P(), P(AXIS), P()),
-                                   out_specs=(P(), P(AXIS), P()), check_vma=CHECK_VMA)
+            mapped = jax.shard_map(chunk, mesh=self.mesh, in_specs=(P(), self._env_spec, P()),
+                                   out_specs=(P(), self._env_spec, P()), check_vma=CHECK_VMA)
             self._chunks[capacity] = jax.jit(mapped, donate_argnums=(0, 1))
         return self._chunks[capacity]
 

@@ -63,6 +63,10 @@ def _restore(run_dir: Path):
     (["nokey"], "is not key=value"),
     (["resume=true"], "resume=true needs run_dir"),
     (["scenario=toy", "env.bogus=1"], "rejected by make_env"),
+    (["scenario=toy", "env.push..force=1"], "is not a valid env override"),
+    (["mirror_logprob=both"], "mirror_logprob='both' is out of range; allowed: one of copy, recompute"),
+    (["min_std=0.9"], "min_std=0.9 is above init_std"),
+    (["num_seeds=0"], "num_seeds=0 is out of range"),
 ])
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(toy_registry, capsys, argv, needle):
     before = _files(toy_registry)
@@ -126,3 +130,65 @@ def test_train_checkpoint_resume_is_bit_identical(toy_registry, capsys):
     assert 0 < summary["mean_episode_length"] <= 10
     np.testing.assert_allclose(summary["mean_episode_duration_s"], summary["mean_episode_length"] * toy_env.DT)
     assert evaluate_cli.main(["path=nowhere"]) == 2
+
+
+def test_every_ppo_setting_is_one_cli_key_away():
+    """Each PPOConfig field is set from the CLI config: a changed key changes exactly its field (no key is dropped
+    on the way, as sym_ratio once was)."""
+    import dataclasses
+
+    from ppo.symmetry import MIRROR_LOGPROB
+    from ppo.train import PPOConfig
+
+    assert cfg_lib.MIRROR_LOGPROB == MIRROR_LOGPROB
+    base = cfg_lib.default_config("cpu")
+    ref = cfg_lib.ppo_config(base)
+    names = {**{k: k for k in cfg_lib.PPO_KEYS}, **cfg_lib.PPO_ALIASES, "num_envs": "num_envs",
+             "unroll_length": "unroll_length", "minibatches": "num_minibatches", "epochs": "num_epochs",
+             "total_steps": "total_steps", "episode_length": "episode_length", "reset_refresh": "reset_refresh"}
+    fields = {f.name for f in dataclasses.fields(PPOConfig)} - {"adam_eps"}
+    assert set(names.values()) == fields
+    for key, field in names.items():
+        value = base[key]
+        new = {bool: lambda v: not v, int: lambda v: v * 2, float: lambda v: v / 2 + 0.25,
+               tuple: lambda v: v + (7,), str: lambda v: [c for c in ("copy", "recompute", "relu") if c != v][0]
+               }[type(value)](value)
+        changed = cfg_lib.ppo_config(cfg_lib.apply_overrides(base, [(key, str(new).strip("()") if
+                                                                    isinstance(new, tuple) else str(new))]))
+        diff = {f for f in fields if getattr(changed, f) != getattr(ref, f)}
+        assert diff == {field}, (key, diff)
+
+
+def test_several_seeds_log_per_seed_and_evaluate_by_index(toy_registry, capsys):
+    root = toy_registry
+    assert train_cli.main(COMMON + ["run_dir=K", "num_seeds=2", "eval_every=2"]) == 0
+    for i in (0, 1):
+        rows = list(csv.DictReader((root / "K" / f"seed_{i}" / "metrics.csv").open()))
+        assert [int(r["iteration"]) for r in rows] == [2] and rows[0]["msi"] != "" and rows[0]["mirror_loss"] != ""
+        assert rows[0]["eval_episode_duration_s"] != ""
+    capsys.readouterr()
+    summaries = []
+    for i in (0, 1):
+        assert evaluate_cli.main(["path=K", "episodes=8", f"seed_index={i}"]) == 0
+        summaries.append(json.loads(capsys.readouterr().out.strip().splitlines()[-1]))
+        assert 0.0 <= summaries[-1]["msi_deterministic"] <= 2.0 and "msi_stochastic" in summaries[-1]
+    assert summaries[0]["mean_return"] != summaries[1]["mean_return"]  # two different policies
+    assert evaluate_cli.main(["path=K", "seed_index=2"]) == 2
+    assert "seed_index=2 is out of range" in capsys.readouterr().err
+
+
+def test_unwritable_run_dir_and_resume_shorthand(toy_registry, capsys):
+    assert train_cli.main(["run_dir=/proc/x/run"]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and "run_dir='/proc/x/run' cannot be written" in err[0]
+    assert train_cli._resume_shorthand([("resume", "runs/a"), ("seed", "1")]) == [
+        ("resume", "true"), ("run_dir", "runs/a"), ("seed", "1")]
+    assert train_cli._resume_shorthand([("resume", "false")]) == [("resume", "false")]
+    assert train_cli.main(["resume=nowhere"]) == 2
+    assert "run_dir='nowhere' has no config.json" in capsys.readouterr().err
+
+
+def test_nested_env_overrides_reach_make_env():
+    config = cfg_lib.apply_overrides(cfg_lib.default_config("cpu"), [("env.push.force", "(900,900)"),
+                                                                      ("env.obs_noise", "1.2")])
+    assert cfg_lib.env_overrides(config) == {"push.force": (900, 900), "obs_noise": 1.2}

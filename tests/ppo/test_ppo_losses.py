@@ -55,7 +55,7 @@ def test_dual_clip_bounds_negative_advantages_hand_computed():
 
 def test_extreme_log_ratio_stays_finite_and_mirrored_diagnostics():
     # a mirrored sample whose log-ratio is +-1000 (exp overflows float32) neither makes the loss nor its gradient
-    # non-finite; the *_mirrored diagnostics cover the samples past num_original only
+    # non-finite; the *_mirrored diagnostics cover the samples past num_original only, the plain ones the originals
     log_prob = jnp.array([0.0, 0.1, 1000.0, -1000.0])
     adv = jnp.array([1.0, -1.0, -1.0, 1.0])
     fn = lambda lp: clipped_surrogate(lp, jnp.zeros(4), adv, 0.2, dual_clip=3.0, num_original=2)
@@ -63,7 +63,8 @@ def test_extreme_log_ratio_stays_finite_and_mirrored_diagnostics():
     assert np.isfinite(loss) and np.all(np.isfinite(grad))
     assert np.all(np.isfinite([v for v in diag.values()]))
     np.testing.assert_allclose(diag["clip_frac_mirrored"], 1.0)
-    np.testing.assert_allclose(diag["clip_frac"], 0.5)
+    np.testing.assert_allclose(diag["clip_frac"], 0.0)  # originals: ratios 1 and e^0.1, inside [0.8, 1.2]
+    np.testing.assert_allclose(diag["approx_kl"], (np.expm1(0.1) - 0.1) / 2, rtol=1e-5)
     # clamped at |log r| = 20: ((e^20 - 1 - 20) + (e^-20 - 1 + 20)) / 2 = 2.4e8, against 0.0026 for the originals
     np.testing.assert_allclose(diag["approx_kl_mirrored"], (np.expm1(20.0) - 20 + np.expm1(-20.0) + 20) / 2, rtol=1e-4)
     assert "approx_kl_mirrored" not in clipped_surrogate(log_prob, jnp.zeros(4), adv, 0.2)[1]
@@ -82,3 +83,22 @@ def test_sample_weights_scale_the_surrogate():
                                    weight=jnp.array([1.0, 0.5, 0.0]))
     np.testing.assert_allclose(loss, -(1.2 + 0.25) / 3, rtol=1e-6)
     np.testing.assert_allclose(diag["weight_mirrored"], 0.25)
+
+
+def test_mirror_loss_zero_for_symmetric_means_and_no_gradient_through_target():
+    from toy_env import MirrorPointMass
+
+    from ppo.losses import mirror_loss
+    from ppo.symmetry import symmetry_from_env
+
+    g = symmetry_from_env(MirrorPointMass()).action
+    mu = jnp.array([[0.2, -0.4, 0.1, 0.7], [0.0, 0.3, -0.5, 0.2], [9.0, 9.0, 9.0, 9.0]])  # 2 originals + ...
+    symmetric = jnp.concatenate([mu[:2], g(mu[:1])])  # n = 2 originals, k = 1 mirror of row 0: mu(f(S)) = g(mu(S))
+    assert float(mirror_loss(symmetric, 2, g)) == 0.0
+    # hand-computed: the mirrored row [0.2, 0.4, 0.7, 0.1] + e against the target g(mu_0): ||e||^2
+    e = jnp.array([0.1, 0.0, -0.2, 0.3])
+    off = symmetric.at[2].add(e)
+    np.testing.assert_allclose(mirror_loss(off, 2, g), 0.14, rtol=1e-6)
+    grad = jax.grad(lambda m: mirror_loss(m, 2, g))(off)
+    np.testing.assert_allclose(grad[:2], 0.0)  # the target mu(S) is held fixed
+    np.testing.assert_allclose(grad[2], 2 * e, rtol=1e-6)

@@ -80,7 +80,7 @@ def test_augmentation_counts_and_content(ratio, k):
     mb = _minibatch(64)
     assert num_mirrored(64, ratio) == k
     marker = lambda o, a: jnp.full(o.shape[:1], 123.0)  # stands in for the behaviour log-prob
-    out = augment_minibatch(mb, num_mirrored(64, ratio), SYM, marker)
+    out = augment_minibatch(mb, num_mirrored(64, ratio), SYM, marker, mirror_logprob="recompute")
     assert out.size == 64 + k and out.obs.shape == (64 + k, 6) and out.action.shape == (64 + k, 4)
     jax.tree.map(lambda a, b: np.testing.assert_array_equal(a[:64], b), out.replace(weight=None), mb)  # originals
     if k:  # weight_clip 0: the plain augmentation, all weights 1 (k = 0 returns the minibatch as it was)
@@ -109,3 +109,37 @@ def test_mirrored_samples_get_the_truncated_importance_weight():
 def test_num_mirrored_rejects_bad_ratio():
     with pytest.raises(ValueError):
         num_mirrored(64, 1.5)
+
+
+def test_msi_hand_computed_and_zero_for_mirrored_actions():
+    from ppo.symmetry import mirror_symmetry_index, mirrored_residuals
+
+    # |0| + |-0.4| + |0.3| = 0.7 over 0.5 (0.6 + 0.3) = 0.45
+    np.testing.assert_allclose(mirror_symmetry_index(jnp.array([0.1, -0.2, 0.3]), jnp.array([0.1, 0.2, 0.0])),
+                               0.7 / 0.45, rtol=1e-6)
+    np.testing.assert_allclose(mirror_symmetry_index(jnp.zeros(3), jnp.zeros(3)), 0.0)  # no residuals: symmetric
+    np.testing.assert_allclose(mirror_symmetry_index(jnp.array([1.0, 0.0]), jnp.array([0.0, 1.0])), 2.0)  # maximum
+    # a policy whose action at f(S) is g(action at S) is symmetric: delta' == delta
+    a = jnp.array([[0.3, -0.5, 0.9, 2.0]])  # the last entry beyond the clip: clipped before scaling
+    scale = np.array([0.1, 0.2, 0.3, 0.4], np.float32)
+    d, d_m = mirrored_residuals(a, SYM.action(a), SYM.action, scale)
+    np.testing.assert_allclose(d, [[0.03, -0.1, 0.27, 0.4]], rtol=1e-6)
+    np.testing.assert_allclose(d_m, d, rtol=1e-6)
+    np.testing.assert_allclose(mirror_symmetry_index(d, d_m), [0.0], atol=1e-7)
+    # the same action at S and f(S) (a state-blind policy with a lateral component) is not: g(a) = [0.3, 0.5, 2, 0.9]
+    # gives delta' = [0.03, 0.1, 0.3, 0.36]; |difference| 0 + 0.2 + 0.03 + 0.04 over 0.5 (0.8 + 0.79)
+    d, d_m = mirrored_residuals(a, a, SYM.action, scale)
+    np.testing.assert_allclose(d_m, [[0.03, 0.1, 0.3, 0.36]], rtol=1e-6)
+    np.testing.assert_allclose(mirror_symmetry_index(d, d_m), [0.27 / 0.795], rtol=1e-5)
+
+
+def test_copy_keeps_the_originals_log_prob_and_recompute_does_not():
+    mb = _minibatch(8)
+    behaviour = lambda o, a: jnp.full(o.shape[:1], -7.0)
+    out = augment_minibatch(mb, 4, SYM, behaviour, mirror_logprob="copy")
+    np.testing.assert_array_equal(out.log_prob[8:], mb.log_prob[:4])
+    out = augment_minibatch(mb, 4, SYM, behaviour, mirror_logprob="recompute")
+    np.testing.assert_array_equal(out.log_prob[8:], [-7.0] * 4)
+    # the weight is the recomputed density over the original's whichever old log-prob the ratio uses
+    out = augment_minibatch(mb, 4, SYM, behaviour, weight_clip=1.0, mirror_logprob="copy")
+    np.testing.assert_allclose(out.weight[8:], np.minimum(1.0, np.exp(-7.0 - np.asarray(mb.log_prob[:4]))), rtol=1e-5)

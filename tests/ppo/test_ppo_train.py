@@ -24,8 +24,8 @@ SMALL = dict(num_envs=8, unroll_length=8, num_minibatches=2, num_epochs=2, episo
 
 @pytest.fixture(scope="module")
 def full_sym():
-    """A trainer with sym_ratio = 1, one iteration done, and an asymmetric policy (random log-std)."""
-    trainer = make_train(MirrorPointMass(), PPOConfig(sym_ratio=1.0, **SMALL))
+    """A trainer with sym_ratio = 1 and a free (untied) log-std, one iteration done."""
+    trainer = make_train(MirrorPointMass(), PPOConfig(sym_ratio=1.0, tie_log_std=False, **SMALL))
     state, env_state = trainer.init(0)
     state, env_state, metrics = trainer.train(state, env_state, 1)
     return trainer, state, env_state, jax.device_get(metrics)
@@ -50,7 +50,7 @@ def _minibatch(obs_size, action_size, m=32):
     )
 
 
-def test_mirrored_old_log_probs_are_the_behaviour_policys(full_sym):
+def test_mirrored_old_log_probs_recompute_and_copy(full_sym):
     trainer, state, _, _ = full_sym
     params = state.params.replace(policy=jax.tree.map(lambda x: x, state.params.policy))
     log_std = np.random.default_rng(0).normal(scale=0.5, size=4).astype(np.float32)
@@ -66,22 +66,36 @@ def test_mirrored_old_log_probs_are_the_behaviour_policys(full_sym):
     mb = _minibatch(trainer.obs_size, trainer.action_size)
     mb = mb.replace(log_prob=jnp.asarray(np_log_prob(mb.obs, mb.action), jnp.float32))
     behaviour = behaviour_log_prob_fn(ctx, params, state.normalizer)
-    aug = jax.jit(lambda b: sym_lib.augment_minibatch(b, 32, sym, behaviour))(mb)
-    assert aug.size == 64
     obs_m = np.asarray(mb.obs)[:, sym.obs.perm] * sym.obs.sign  # f(S)
     act_m = np.asarray(mb.action)[:, sym.action.perm] * sym.action.sign  # g(A)
+    # recompute: the behaviour policy's log pi_old(g(A) | f(S)), not a copy
+    aug = jax.jit(lambda b: sym_lib.augment_minibatch(b, 32, sym, behaviour, mirror_logprob="recompute"))(mb)
+    assert aug.size == 64
+    np.testing.assert_allclose(aug.obs[32:], obs_m, rtol=1e-6)
     np.testing.assert_allclose(aug.log_prob[32:], np_log_prob(obs_m, act_m), rtol=1e-5, atol=1e-5)
     assert np.max(np.abs(np.asarray(aug.log_prob[32:]) - np.asarray(mb.log_prob))) > 0.1  # not a copy
+    # copy: the original's log pi_old(A | S), the behaviour density of the mirrored pair; the behaviour policy is not
+    # even evaluated (weight clip off)
+    boom = lambda o, a: (_ for _ in ()).throw(AssertionError("behaviour log-prob evaluated"))
+    aug = sym_lib.augment_minibatch(mb, 32, sym, boom, mirror_logprob="copy")
+    np.testing.assert_array_equal(aug.log_prob[32:], mb.log_prob)
+    np.testing.assert_allclose(aug.action[32:], act_m, rtol=1e-6)
+    with pytest.raises(ValueError, match="mirror_logprob"):
+        sym_lib.augment_minibatch(mb, 32, sym, behaviour, mirror_logprob="copied")
 
-    # Through the real update: at the first step params == behaviour, so every ratio (mirrored ones included) is 1
-    # and the approximate KL is 0. Copying the originals' log-probs (the rsl_rl way) would not give that.
+    # Through the real update, first step (params == behaviour): every ORIGINAL ratio is 1, so approx_kl (originals
+    # only) is 0. recompute: mirrored ratios are 1 too; copy: their log-ratio is log pi(g(A)|f(S)) - log pi(A|S).
     carry = (params, trainer.optimizer.init(params))
-    one_device = dataclasses.replace(ctx, axis_name=None)
-    step = jax.jit(lambda c, b: sgd_minibatch_step(c, b, ctx=one_device, behaviour=params, normalizer=state.normalizer))
-    _, metrics = step(carry, mb)
-    assert float(metrics["approx_kl"]) < 1e-6 and float(metrics["clip_frac"]) == 0.0
-    log_ratio = np_log_prob(obs_m, act_m) - np.asarray(mb.log_prob)  # what a copied old log-prob would give
-    assert np.mean(np.exp(log_ratio) - 1 - log_ratio) > 1e-3
+    log_ratio = np_log_prob(obs_m, act_m) - np.asarray(mb.log_prob)
+    for mode, kl_mirrored in (("recompute", 0.0), ("copy", np.mean(np.expm1(log_ratio) - log_ratio))):
+        one_device = dataclasses.replace(ctx, axis_name=None,
+                                         config=dataclasses.replace(ctx.config, mirror_logprob=mode))
+        step = jax.jit(lambda c, b: sgd_minibatch_step(c, b, ctx=one_device, behaviour=params,
+                                                       normalizer=state.normalizer))
+        _, metrics = step(carry, mb)
+        assert float(metrics["approx_kl"]) < 1e-6 and float(metrics["clip_frac"]) == 0.0
+        np.testing.assert_allclose(float(metrics["approx_kl_mirrored"]), kl_mirrored, rtol=1e-3, atol=1e-6)
+    assert kl_mirrored > 1e-3
 
 
 def test_nan_guard_skips_poisoned_updates_and_no_nan_checkpoint(tmp_path, full_sym):
@@ -151,7 +165,7 @@ def test_two_devices_match_one_device():
     assert proc.returncode == 0, proc.stderr[-3000:]
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     assert result["devices_ok"] and result["replicated"]
-    assert result["env_steps"] == 72 and result["count"][0] == result["count"][1] == 144  # {s} U {f(s)}, 3 iters
+    assert result["env_steps"] == 72 and result["count"][0] == result["count"][1] == 152  # {s} U {f(s)}: 4 resets + 3 iters
     assert result["episodes"] == result["episodes_1"] > 0  # same episodes ended (resets included)
     assert result["obs_diff"] < 1e-4
     assert result["param_diff"] < 1e-5, result  # gradients averaged over devices == one-device gradient
@@ -172,3 +186,47 @@ def test_one_compiled_chunk_serves_shorter_chunks():
     for a, b in zip(jax.tree.leaves((s3, e3.obs)), jax.tree.leaves((s12, e12.obs))):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     np.testing.assert_array_equal(np.concatenate([m1["loss"], m2["loss"]]), m3["loss"])
+
+
+def test_num_seeds_matches_one_seed_runs():
+    """num_seeds=2 trains seeds 3 and 4 vmapped in one program: each equals its one-seed run to float32 round-off."""
+    cfg = PPOConfig(sym_ratio=0.5, **SMALL)
+    multi = make_train(MirrorPointMass(), dataclasses.replace(cfg, num_seeds=2))
+    state, env_state = multi.init(3)
+    assert state.iteration.shape == (2,) and env_state.obs.shape == (2, 8, 6)
+    state, env_state, metrics = multi.train(state, env_state, 2)
+    assert metrics["loss"].shape == (2, 2)  # [iterations, seeds]
+    single = make_train(MirrorPointMass(), cfg)
+    for i, seed in enumerate((3, 4)):
+        s, e, m = single.train(*single.init(seed), 2)
+        ref, got = jax.device_get((s, e.obs)), jax.device_get(multi.seed_slice((state, env_state.obs), i))
+        for a, b in zip(jax.tree.leaves(ref), jax.tree.leaves(got)):
+            np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-4, atol=1e-5)
+        np.testing.assert_allclose(np.asarray(metrics["loss"][:, i]), np.asarray(m["loss"]), rtol=1e-4, atol=1e-5)
+    a, b = multi.seed_slice(state.params.policy, 0), multi.seed_slice(state.params.policy, 1)
+    assert max(float(jnp.max(jnp.abs(x - y))) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b))) > 1e-3
+
+
+def test_normaliser_is_seeded_from_the_reset_observations():
+    """Before the first update the statistics hold the reset observations and their mirrors (8 envs -> 16 rows)."""
+    trainer = make_train(MirrorPointMass(), PPOConfig(**SMALL))
+    state, env_state = trainer.init(0)
+    assert float(state.normalizer.count) == 16
+    obs = np.asarray(env_state.obs)
+    both = np.concatenate([obs, obs[:, trainer.symmetry.obs.perm] * trainer.symmetry.obs.sign])
+    np.testing.assert_allclose(state.normalizer.mean, both.mean(0), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(normalization.std(state.normalizer), both.std(0), rtol=1e-3, atol=1e-3)
+    off = make_train(MirrorPointMass(), PPOConfig(normalize_observations=False, **SMALL))
+    assert float(off.init(0)[0].normalizer.count) == 0
+
+
+def test_separate_gradient_clip_per_network():
+    """Each of actor and critic is clipped to max_grad_norm on its own; one global norm would scale both together."""
+    from ppo.train import clip_by_part_norm
+    from ppo.networks import AgentParams
+
+    grads = AgentParams(policy={"w": jnp.array([0.3, 0.4])}, value={"w": jnp.array([30.0, 40.0])})
+    clip = clip_by_part_norm(1.0)
+    out, _ = clip.update(grads, clip.init(grads))
+    np.testing.assert_allclose(out.policy["w"], [0.3, 0.4], rtol=1e-6)  # norm 0.5: untouched
+    np.testing.assert_allclose(out.value["w"], [0.6, 0.8], rtol=1e-6)  # norm 50 -> 1

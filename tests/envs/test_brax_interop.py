@@ -1,0 +1,41 @@
+"""Our scenario envs under Brax's own training wrappers and Brax PPO with its default evaluation (issue: Brax's
+``EvalWrapper`` adds ``metrics['reward']``, which a ``step`` that rebuilt its metrics dict dropped, breaking the
+evaluation scan)."""
+
+import jax
+import numpy as np
+import pytest
+from brax.envs.wrappers import training as brax_wrappers
+
+from envs import registry
+
+
+@pytest.mark.parametrize("scenario", registry.SCENARIOS)
+def test_brax_eval_wrapper_keeps_the_state_structure(scenario):
+    """reset -> step under wrap + EvalWrapper keeps the pytree (what Brax's evaluation scan needs); traced only."""
+    env = brax_wrappers.EvalWrapper(brax_wrappers.wrap(registry.make_env(scenario), episode_length=20))
+    keys = jax.random.split(jax.random.PRNGKey(0), 2)
+    state = jax.eval_shape(env.reset, keys)
+    assert "reward" in state.metrics  # EvalWrapper's own key
+    action = jax.ShapeDtypeStruct((2, env.action_size), np.float32)
+    nstate = jax.eval_shape(env.step, state, action)
+    assert jax.tree.structure(nstate) == jax.tree.structure(state)
+    assert set(nstate.metrics) == set(state.metrics) and set(nstate.info) == set(state.info)
+
+
+def test_brax_ppo_trains_l1_with_its_default_evaluation():
+    """brax.training.agents.ppo.train on l1 with run_evals=True (its default), tiny sizes, finishes with finite
+    evaluation metrics."""
+    from brax.training.agents.ppo import train as brax_ppo
+
+    from experiments import brax_compat
+
+    brax_compat.install()  # brax 0.14.2 on jax >= 0.10
+    seen = []
+    brax_ppo.train(environment=registry.make_env("l1"), num_timesteps=2 * 8 * 8, num_envs=8, episode_length=16,
+                   unroll_length=8, batch_size=4, num_minibatches=2, num_updates_per_batch=1, num_evals=2,
+                   num_eval_envs=8, run_evals=True, max_devices_per_host=1, seed=0,
+                   progress_fn=lambda step, metrics: seen.append(dict(metrics)))
+    evals = [m for m in seen if "eval/episode_reward" in m]
+    assert len(evals) == 2
+    assert all(np.isfinite(float(m["eval/episode_reward"])) and float(m["eval/episode_reward"]) > 0 for m in evals)
