@@ -138,8 +138,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     from ppo.runner import RunOptions, run_training
 
     if jax.process_index() == 0:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        (run_dir / "config.json").write_text(json.dumps(cfg_lib.to_json_dict(config), indent=2) + "\n")
+        try:
+            run_dir.mkdir(parents=True, exist_ok=True)
+            (run_dir / "config.json").write_text(json.dumps(cfg_lib.to_json_dict(config), indent=2) + "\n")
+        except OSError as e:  # e.g. /proc, a read-only mount: the folder checks cannot see every such case
+            return _fail(f"run_dir={str(run_dir)!r} cannot be written ({e.strerror}); allowed: a path in a folder "
+                         "you can write")
     print(f"run_dir: {run_dir}  backend: {jax.default_backend()} x{jax.device_count()}  "
           f"{ppo_config.num_iterations} iterations of {ppo_config.steps_per_iteration} steps", file=sys.stderr)
     options = RunOptions(

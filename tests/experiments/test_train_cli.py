@@ -150,7 +150,7 @@ def test_every_ppo_setting_is_one_cli_key_away():
     assert set(names.values()) == fields
     for key, field in names.items():
         value = base[key]
-        new = {bool: lambda v: not v, int: lambda v: v * 2, float: lambda v: v / 2 + 0.25,
+        new = {bool: lambda v: not v, int: lambda v: v * 2, float: lambda v: v * 0.5 + 0.3,
                tuple: lambda v: v + (7,), str: lambda v: [c for c in ("copy", "recompute", "relu") if c != v][0]
                }[type(value)](value)
         changed = cfg_lib.ppo_config(cfg_lib.apply_overrides(base, [(key, str(new).strip("()") if
@@ -178,7 +178,7 @@ def test_several_seeds_log_per_seed_and_evaluate_by_index(toy_registry, capsys):
 
 
 def test_unwritable_run_dir_and_resume_shorthand(toy_registry, capsys):
-    assert train_cli.main(["run_dir=/proc/x/run"]) == 2
+    assert train_cli.main(["scenario=toy", "run_dir=/proc/x/run"]) == 2
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert len(err) == 1 and "run_dir='/proc/x/run' cannot be written" in err[0]
     assert train_cli._resume_shorthand([("resume", "runs/a"), ("seed", "1")]) == [
