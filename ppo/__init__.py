@@ -4,14 +4,14 @@ Modules (each a set of pure functions joined by ``lax.scan``):
 
 * ``networks``      actor (diagonal Gaussian, state-independent log-std, env-side clip to [-1, 1]) and critic MLPs.
 * ``normalization`` running observation statistics shared between mirrored pairs: normalise(f(s)) == f(normalise(s)).
-* ``symmetry``      mirror maps f, g and minibatch augmentation u(W) = {f(S), g(A), Ad, V} with behaviour log-probs.
+* ``symmetry``      mirror maps f, g, minibatch augmentation u(W) = {f(S), g(A), Ad, V}, the MSI (paper eq. MSI).
 * ``gae``           GAE / lambda-returns, termination and truncation kept apart.
 * ``losses``        clipped surrogate (dual-clipped for negative advantages) + value loss + entropy bonus.
 * ``rollout``       ``lax.scan`` over ``unroll_length`` steps of vmapped envs, true terminal observations.
 * ``train``         ``PPOConfig``, ``TrainingState``, the pure ``training_step``, ``make_train`` -> ``Trainer``
                     (shard_map over all devices, several iterations per jitted host call, donated buffers, NaN guard).
 * ``checkpoint``    orbax checkpoints: full state (exact resume) and a template-free policy for evaluation.
-* ``evaluation``    deterministic-policy episodes.
+* ``evaluation``    deterministic- or stochastic-policy episodes, with the paper's MSI.
 * ``runner`` / ``logger``  the impure host loop (progress bar, CSV, tensorboard, PNG, checkpoints) used by the CLI.
 
 Minimal use::
@@ -30,3 +30,7 @@ the same calls. Example with two 8-GPU hosts::
 
 (on SLURM / Open MPI the three values are detected and may be left out).
 """
+
+from envs.quiet_mjx import import_mjx as _import_mjx  # before brax imports MJX (ppo.train)
+
+_import_mjx()
