@@ -86,7 +86,7 @@ def default_config(backend: str | None = None) -> ml_collections.ConfigDict:
     c.resume = False
     c.stop_after_steps = 0
     c.progress = True
-    # float32 matmuls at full precision (no TF32 on GPUs, for the MJX solver and the networks alike: anchors.md)
+    # float32 matmuls at full precision (no TF32 on GPUs, for the MJX solver and the networks alike: google-deepmind/mujoco_playground README)
     c.matmul_precision = "highest"
     # --- multi-host (jax.distributed.initialize; empty/-1: auto-detect from the cluster environment) ---
     c.distributed = False

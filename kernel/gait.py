@@ -43,7 +43,7 @@ CONTROL_DT = 0.005  # control period of the kernel [s] (200 Hz)
 STEP_TIME_BOUNDS = (0.15, 0.6)  # [s]
 COM_HEIGHT_BOUNDS = (0.40, 0.52)  # [m] (pelvis 0.368-0.488 above the sole; leg reach 0.517)
 # Controller output saturations.
-TORSO_U_MAX = np.array([0.1, 0.3])  # (roll, pitch) [rad] (anchors.md: roll 0.1, pitch 0.3)
+TORSO_U_MAX = np.array([0.1, 0.3])  # (roll, pitch) [rad] (GitHub MohammadKasaei/HumanoidWalking: roll 0.1, pitch 0.3)
 DCM_U_MAX = 0.04  # per axis [m]
 # Eq. (1) step adjustment acts on the DCM error beyond this dead band [m], i.e. when the DCM tracker (output
 # saturated at DCM_U_MAX) is taken to be unable to absorb it. Measured in MJX (32 pushes of 600-750 N, 25 ms,
@@ -96,7 +96,7 @@ class State(NamedTuple):
 
 
 def default_params() -> Params:
-    """COMAN defaults that walk in place (anchors.md: T 0.30 s, swing 0.03 m, feet 0.17 m, hip-ankle 0.365 m)."""
+    """COMAN defaults that walk in place (GitHub MohammadKasaei/HumanoidWalking: T 0.30 s, swing 0.03 m, feet 0.17 m, hip-ankle 0.365 m)."""
     f32 = jnp.float32
     return Params(
         step_length=jnp.zeros(2, f32),

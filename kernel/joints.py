@@ -2,7 +2,7 @@
 
 This is the order of ``qpos[7:]``, ``qvel[6:]`` and ``ctrl`` in ``xml/coman.xml`` (the MJCF body tree is
 written in this order), of the gait kernel's joint targets, and of the policy's residual actions.
-Names are the IIT URDF's (``../shared/reference/coman/coman_summary.md`` section 3).
+Names are the IIT URDF's (the IIT COMAN URDF, ``xml/source/``).
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@
     python xml/build_coman.py            # rewrites xml/coman.xml and xml/scene_*.xml
     python xml/build_coman.py --out DIR  # writes them into DIR instead (the test compares the two)
 
-Inputs (all in ``xml/source/``, copied unmodified from ``../shared/reference/coman/``, BSD-3-Clause, see
+Inputs (all in ``xml/source/``, copied unmodified from the IIT COMAN URDF package, BSD-3-Clause, see
 ``xml/source/LICENSE_SOURCE.txt``):
 
 * ``coman_no_xtion.urdf``: the IIT xacro output with forearms, wrists and SoftHands, without the Xtion staff.
@@ -78,7 +78,7 @@ SITES = {
     "LSoftHand": "l_hand", "RSoftHand": "r_hand",
 }
 
-# Walking crouch of the kernel (anchors.md: hip-to-ankle height 0.365 m), used as the "home" keyframe.
+# Walking crouch of the kernel (the paper author's public COMAN code, GitHub MohammadKasaei/HumanoidWalking: hip-to-ankle height 0.365 m), used as the "home" keyframe.
 THIGH, SHANK, ANKLE_TO_SOLE = 0.2258, 0.2010, 0.090
 HIP_TO_ANKLE = 0.365
 
