@@ -22,7 +22,7 @@ import ml_collections
 RESUME_MUTABLE: frozenset[str] = frozenset(
     {"resume", "run_dir", "total_steps", "stop_after_steps", "eval_every", "eval_envs", "checkpoint_every",
      "keep_checkpoints", "iters_per_call", "progress", "distributed", "coordinator_address", "num_processes",
-     "process_id"}
+     "process_id", "compilation_cache"}
 )
 ACTIVATIONS = ("tanh", "relu", "elu", "swish")
 MATMUL_PRECISIONS = ("default", "high", "highest")
@@ -46,6 +46,22 @@ def _ppo_default(field: str) -> Any:
     from ppo.train import PPOConfig
 
     return {f.name: f.default for f in dataclasses.fields(PPOConfig)}[field]
+
+
+DEFAULT_COMPILATION_CACHE = "~/.cache/hybrid-locomotion/jax"
+
+
+def enable_compilation_cache(path: str) -> None:
+    """Points JAX's persistent compilation cache at ``path`` (``~`` expanded; "" leaves it off). Compiles of at least
+    1 s are stored, so a repeated command loads its executables instead of compiling them."""
+    if not path:
+        return
+    import os
+
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", os.path.expanduser(path))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
 class ConfigError(ValueError):
@@ -88,6 +104,8 @@ def default_config(backend: str | None = None) -> ml_collections.ConfigDict:
     c.progress = True
     # float32 matmuls at full precision (no TF32 on GPUs, for the MJX solver and the networks alike: google-deepmind/mujoco_playground README)
     c.matmul_precision = "highest"
+    # JAX's persistent compilation cache: a second run of the same configuration skips most of its compile ("": off)
+    c.compilation_cache = DEFAULT_COMPILATION_CACHE
     # --- multi-host (jax.distributed.initialize; empty/-1: auto-detect from the cluster environment) ---
     c.distributed = False
     c.coordinator_address = ""

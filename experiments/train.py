@@ -124,6 +124,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         import jax
 
         jax.config.update("jax_default_matmul_precision", config.matmul_precision)
+        cfg_lib.enable_compilation_cache(config.compilation_cache)
         ppo_config = cfg_lib.ppo_config(config)
         from ppo.train import make_train
 
