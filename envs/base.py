@@ -192,8 +192,10 @@ class ComanEnv(Env):
             "sensors": sensors,
             "push": pushes.init_push(k_push, self.config.push, self.dt),
             "scene": scene_info,
+            # N of the observation noise, per env: traced, so an experiment can set it after a reset (experiments.noise)
+            "obs_noise": jnp.asarray(self.config.obs_noise, jnp.float32),
         }
-        obs = self._obs(data, sensors, cop, linvel, k_obs)
+        obs = self._obs(data, sensors, cop, linvel, k_obs, info["obs_noise"])
         zero = jnp.zeros(())
         metrics = {"nni": zero, "nni_legs": zero, "nni_arms": zero, "nni_waist": zero, "push_active": zero,
                    "pushes": zero, "fell": zero, "nonfinite": zero, "torso_height": data.qpos[2]}
@@ -223,7 +225,7 @@ class ComanEnv(Env):
         # a non-finite physics state never reaches the observation or the learner: keep the last finite one
         data = jax.tree.map(lambda new, old: jnp.where(finite, new, old), data, data0)
         sensors, cop, linvel = measure(self.mjx_model, data, self.ids)
-        obs = self._obs(data, sensors, cop, linvel, k_obs)
+        obs = self._obs(data, sensors, cop, linvel, k_obs, info["obs_noise"])
 
         nni_joint = jnp.abs(a[:23])  # |delta_i| / S_i
         nni = nni_joint.mean()
@@ -257,16 +259,15 @@ class ComanEnv(Env):
         return self.base_params._replace(**fields)
 
     def _obs(self, data: mjx.Data, sensors: kernel.Sensors, cop: jax.Array, linvel: jax.Array,
-             rng: jax.Array) -> jax.Array:
-        """The paper's 38 observations (layout in envs/mirror.py), with optional U(1, N) multiplicative noise."""
+             rng: jax.Array, noise: jax.Array) -> jax.Array:
+        """The paper's 38 observations (layout in envs/mirror.py) times z ~ U(1, N), N = ``noise`` (N = 1: exactly
+        the noiseless observation)."""
         feet = jnp.concatenate([cop, sensors.foot_force[:, None]], axis=1).ravel()  # [r cop x, y, F, l ...]
         obs = jnp.concatenate([
             sensors.joint_pos, feet, linvel, sensors.torso_gyro,
             data.qpos[2:3], sensors.torso_rpy[1:2], sensors.torso_rpy[0:1],
         ])
-        n = self.config.obs_noise
-        if n > 1.0:
-            obs = obs * jax.random.uniform(rng, obs.shape, minval=1.0, maxval=n)
+        obs = obs * jax.random.uniform(rng, obs.shape, minval=1.0, maxval=noise)
         return jnp.where(jnp.isfinite(obs), obs, 0.0)
 
     # ---- scenario hooks -------------------------------------------------------------------------------------------

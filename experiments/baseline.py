@@ -20,7 +20,6 @@ import sys
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 
@@ -40,38 +39,20 @@ class BaselineConfig:
 
 def run_baseline(cfg: BaselineConfig, progress: bool = True) -> np.ndarray:
     """Run ``cfg.episodes`` episodes of the scenario env with zero actions in parallel; returns durations [s]."""
-    from tqdm import tqdm
-
     from envs.registry import make_env
+    from ppo import evaluation
 
     # the push keys act only where the scenario enables pushes (l1, l2, walk); elsewhere they are inert
     env = make_env(cfg.scenario, **{"push.interval": (cfg.push_interval_lo, cfg.push_interval_hi),
                                     "push.force": (cfg.push_force_lo, cfg.push_force_hi),
                                     "push.duration": cfg.push_duration})
     chunk = max(1, int(round(cfg.chunk_seconds / env.dt)))
-    n_total = int(round(cfg.max_seconds / env.dt))
-    zeros = jnp.zeros(env.action_size)
-
-    def rollout(state, alive, steps):
-        def body(c, _):
-            s, alive, steps = c
-            s = env.step(s, zeros)
-            alive = alive & (s.done == 0)
-            return (s, alive, steps + alive.astype(jnp.int32)), None
-        return jax.lax.scan(body, (state, alive, steps), None, length=chunk)[0]
-
-    rollout = jax.jit(jax.vmap(rollout))
-    state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(cfg.seed), cfg.episodes))
-    alive = jnp.ones(cfg.episodes, bool)
-    steps = jnp.zeros(cfg.episodes, jnp.int32)
-    done = 0
-    with tqdm(total=n_total * env.dt, unit="sim s", disable=not progress, file=sys.stderr) as bar:
-        while done < n_total and bool(np.any(np.asarray(alive))):
-            state, alive, steps = rollout(state, alive, steps)
-            done += chunk
-            bar.update(chunk * env.dt)
-            bar.set_postfix(alive=int(np.sum(np.asarray(alive))))
-    return np.minimum(np.asarray(steps) * env.dt, cfg.max_seconds)
+    max_steps = int(round(cfg.max_seconds / env.dt))
+    # the same episode accounting as every evaluation (ppo.evaluation): the falling step counts
+    runner = evaluation.make_runner(env, evaluation.zero_act(env), cfg.episodes, chunk)
+    result = evaluation.run_episodes(runner, (), cfg.episodes, max_steps, cfg.seed, progress=progress,
+                                     desc=f"baseline {cfg.scenario}")
+    return np.asarray(result["length"]) * env.dt
 
 
 def parse_args(argv: list[str]) -> BaselineConfig:

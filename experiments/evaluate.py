@@ -1,15 +1,19 @@
-"""Evaluate a trained policy: mean episode duration, NNI and MSI over N episodes (paper Table I).
+"""Evaluate a trained policy or the kernel alone: mean episode duration, NNI and MSI over N episodes (paper Table I).
 
     python -m experiments.evaluate path=runs/l1_sym0.5_seed0_... episodes=1000
     python -m experiments.evaluate path=runs/.../checkpoints/700 scenario=t1      # an L1 policy on the T1 test
     python -m experiments.evaluate path=runs/l1_k2 seed_index=1                   # seed 1 of a num_seeds=2 run
-    python -m experiments.evaluate path=... stochastic=true                       # play the stochastic policy
+    python -m experiments.evaluate path=baseline scenario=l2                      # the gait kernel alone
+    python -m experiments.evaluate path=... stochastic=true max_seconds=20        # the stochastic policy, 20 s cap
 
-``path`` is a run dir, its ``checkpoints/`` dir (latest step) or one step dir. ``scenario``, ``episode_length`` and
-``env.<name>=<value>`` default to the training run's. The deterministic policy is played unless ``stochastic=true``;
-MSI (paper eq. MSI) is reported both for the mean actions and for sampled ones (``ppo.evaluation``). Prints a summary
-and one JSON line on stdout: mean, std and a 95 % interval (normal approximation) of the episode duration, the
-fraction of episodes that reached the cap, NNI, MSI. Bad input prints one line to stderr and exits with code 2.
+``path`` is a run dir, its ``checkpoints/`` dir (latest step), one step dir, or ``baseline`` (zero actions: the kernel
+alone). ``scenario`` and ``env.<name>=<value>`` default to the training run's (l1 for the baseline). Episodes last
+until the robot falls or ``max_seconds`` (default 1000 s, the paper's cap) and run ``eval_envs`` at a time in
+parallel (one compiled function, chunks of ``chunk_seconds`` with a progress bar). The deterministic policy is
+played unless ``stochastic=true``; MSI (paper eq. MSI) is reported both for the mean actions and for sampled ones
+(``ppo.evaluation``). Prints a summary and one JSON line on stdout: mean, std and a 95 % interval (normal
+approximation) of the episode duration, the fraction of episodes that reached the cap, NNI, MSI. Bad input prints one
+line to stderr and exits with code 2.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from typing import Sequence
 import ml_collections
 
 from experiments import config as cfg_lib
+from experiments import policies
 from experiments.config import ConfigError
 
 
@@ -29,13 +34,39 @@ def eval_defaults() -> ml_collections.ConfigDict:
     c.path = ""
     c.episodes = 1000
     c.eval_envs = 0  # 0: min(episodes, 8 on CPU / 1000 otherwise)
-    c.scenario = ""  # "": the training run's
-    c.episode_length = 0  # 0: the training run's
+    c.scenario = ""  # "": the training run's (l1 for the baseline)
+    c.max_seconds = 1000.0  # episode cap [s] (the paper's 1000 s)
+    c.chunk_seconds = 1.0  # simulated per jitted call (progress granularity; the run stops once every episode ended)
     c.seed = 0
     c.seed_index = 0  # which seed of a num_seeds > 1 run
     c.stochastic = False  # play the stochastic policy instead of the deterministic one
+    c.progress = True
     c.env = ml_collections.ConfigDict()
     return c
+
+
+def check_counts(args: ml_collections.ConfigDict) -> None:
+    """The shared range checks of the episode keys (``episodes``, ``eval_envs``, ``max_seconds``, ...)."""
+    for key, ok, allowed in (("episodes", args.episodes >= 1, "an int >= 1"),
+                             ("eval_envs", args.eval_envs >= 0, "an int >= 0 (0: automatic)"),
+                             ("max_seconds", args.max_seconds > 0, "a float > 0"),
+                             ("chunk_seconds", args.chunk_seconds > 0, "a float > 0"),
+                             ("seed", args.seed >= 0, "an int >= 0")):
+        if not ok:
+            raise ConfigError(f"{key}={args[key]!r} is out of range; allowed: {allowed}")
+
+
+def evaluate_model(model: policies.Model, env, args: ml_collections.ConfigDict, desc: str = "evaluate") -> dict:
+    """Plays ``args.episodes`` episodes of ``model`` in ``env``; returns the summary dict (``summarize_episodes``)."""
+    from ppo import evaluation
+
+    num_envs = args.eval_envs or min(args.episodes, policies.default_envs())
+    chunk = max(1, int(round(args.chunk_seconds / env.dt)))
+    max_steps = int(round(args.max_seconds / env.dt))
+    runner = evaluation.make_runner(env, model.act(env, args.stochastic), num_envs, chunk)
+    result = evaluation.run_episodes(runner, model.act_args, args.episodes, max_steps, args.seed,
+                                     progress=args.progress, desc=desc)
+    return summarize_episodes(result, max_steps, env.dt)
 
 
 def summarize_episodes(result: dict, episode_length: int, dt: float | None) -> dict:
@@ -70,63 +101,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     try:
         args = cfg_lib.apply_overrides(eval_defaults(), cfg_lib.split_args(argv))
-        if not args.path:
-            raise ConfigError("path=<run dir or checkpoint> is required")
-        if args.episodes < 1 or args.eval_envs < 0 or args.episode_length < 0:
-            raise ConfigError("episodes must be >= 1, eval_envs and episode_length >= 0")
-        from ppo import checkpoint as ckpt_lib
-
-        try:
-            policy, normalizer, meta = ckpt_lib.load_policy(args.path)
-        except FileNotFoundError as e:
-            raise ConfigError(str(e)) from None
-        train_cfg = meta["config"]
-        num_seeds = int(train_cfg.get("num_seeds", 1))
-        if not 0 <= args.seed_index < num_seeds:
-            raise ConfigError(f"seed_index={args.seed_index} is out of range; allowed: 0..{num_seeds - 1} "
-                              f"(the run trained num_seeds={num_seeds})")
-        if num_seeds > 1:
-            import jax
-
-            policy, normalizer = jax.tree.map(lambda x: x[args.seed_index], (policy, normalizer))
-        scenario = args.scenario or train_cfg["scenario"]
-        given = cfg_lib.env_overrides(args)
-        env_overrides = {**cfg_lib.flatten_env(train_cfg.get("env", {})), **given} if not args.scenario else given
-        registry = cfg_lib.load_registry()
-        if scenario not in registry.SCENARIOS:
-            raise ConfigError(f"scenario={scenario!r} is unknown; allowed: {', '.join(registry.SCENARIOS)}")
-        try:
-            env = registry.make_env(scenario, **env_overrides)
-        except (TypeError, ValueError, KeyError) as e:
-            raise ConfigError(f"make_env({scenario!r}) rejected {env_overrides}: {str(e).splitlines()[0]}") from None
+        check_counts(args)
+        model = policies.load(args.path, args.seed_index)
+        env = model.env(args.scenario, cfg_lib.env_overrides(args))
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
 
-    import jax
-    import numpy as np
-
-    from ppo import evaluation
-    from ppo import symmetry as sym_lib
-    from ppo.train import make_networks
-
-    episode_length = args.episode_length or int(train_cfg["episode_length"])
-    num_envs = args.eval_envs or min(args.episodes, 8 if jax.default_backend() == "cpu" else 1000)
-    ppo_cfg = cfg_lib.ppo_config(cfg_lib.from_saved(train_cfg))
-    networks = make_networks(ppo_cfg, int(meta["action_size"]), sym_lib.symmetry_from_env(env))
-    evaluator = evaluation.make_evaluator(env, networks, episode_length, num_envs, ppo_cfg.obs_clip, args.stochastic)
-    result = evaluation.evaluate_episodes(evaluator, policy, normalizer, args.episodes, num_envs, args.seed)
-    dt = getattr(env, "dt", None)
+    scenario = args.scenario or model.scenario
     summary = {"path": str(args.path), "scenario": scenario, "seed_index": args.seed_index,
-               "iteration": meta.get("iteration"), "env_steps": meta.get("env_steps"),
-               "policy": "stochastic" if args.stochastic else "deterministic",
-               **summarize_episodes(result, episode_length, dt)}
-    dur = (f"{summary['mean_episode_duration_s']:.3f} s" if dt is not None
-           else f"{summary['mean_episode_length']:.1f} steps")
+               "iteration": model.meta.get("iteration"), "env_steps": model.meta.get("env_steps"),
+               "policy": "baseline" if model.is_baseline else ("stochastic" if args.stochastic else "deterministic"),
+               **evaluate_model(model, env, args)}
     msi = (f", MSI {summary['msi_deterministic']:.3f} (mean actions) / {summary['msi_stochastic']:.3f} (sampled)"
            if "msi_deterministic" in summary else "")
-    print(f"{scenario}: {summary['policy']} policy, {summary['episodes']} episodes: mean episode duration {dur} "
-          f"({100 * summary['truncated_fraction']:.0f}% reached the {episode_length}-step cap){msi}")
+    print(f"{scenario}: {summary['policy']} policy, {summary['episodes']} episodes: mean episode duration "
+          f"{summary['mean_episode_duration_s']:.3f} s ({100 * summary['truncated_fraction']:.0f}% reached the "
+          f"{args.max_seconds:g} s cap), NNI {summary['nni']:.3f}{msi}")
     print(json.dumps(summary))
     return 0
 

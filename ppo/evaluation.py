@@ -1,31 +1,124 @@
-"""Policy evaluation: each of ``num_envs`` envs plays one episode of at most ``episode_length`` steps.
+"""Policy evaluation: rounds of ``num_envs`` parallel episodes played by one compiled function.
 
 The deterministic policy acts with ``clip(mean(normalize(s)), -1, 1)`` (``ppo.networks``), the stochastic one with a
-sample of the Gaussian. The paper (Sec. V-A) reports the mean episode duration of the deterministic policy over 1000
-episodes; ``evaluate_episodes`` runs as many rounds of ``num_envs`` parallel episodes as needed, with one compiled
-function.
+sample of the Gaussian; the kernel alone (``zero_act``) sends zero actions. The paper (Sec. V-A) reports the mean
+episode duration of the deterministic policy over 1000 episodes.
 
-With the env's mirror maps, every step also gives the paper's MSI (eq. MSI, Sec. V-C; ``ppo.symmetry``), averaged over
-each trajectory: ``msi_deterministic`` compares the mean residuals at S_t with the mean residuals at f(S_t) mapped
-back; ``msi_stochastic`` does the same with actions sampled from the stochastic policy at S_t and at f(S_t)
-(independent samples), as the paper's text defines it. Both are computed on the states of the episode being played
-(deterministic or stochastic, ``stochastic``).
+Two drivers share one step (``_episode_step``; an episode's length counts every step up to and including the one
+that terminates it, so an episode that falls at its k-th step lasts k steps):
+
+* ``make_evaluator`` / ``evaluate_episodes``: a whole episode of at most ``episode_length`` steps in one jitted
+  ``lax.scan`` (the periodic evaluation during training);
+* ``make_runner`` / ``run_episodes``: episodes of up to any length (the paper's 1000 s) advanced by jitted chunks of
+  ``chunk_steps`` steps, with a host check between chunks that stops as soon as every episode has ended, a progress
+  bar, per-env ``overrides`` of the reset state's ``info`` (a fixed push schedule, an observation-noise level: traced
+  values, so one compiled function serves every force, direction and noise level), and optional per-step records
+  (``record(state, action) -> {name: [B, ...]}``). The experiments (``experiments.evaluate``, ``.radial``, ``.noise``,
+  ``.behaviour``) all run on it.
+
+With the env's mirror maps, a network policy also gives the paper's MSI (eq. MSI, Sec. V-C; ``ppo.symmetry``) at every
+step, averaged over each trajectory: ``msi_deterministic`` compares the mean residuals at S_t with the mean residuals
+at f(S_t) mapped back; ``msi_stochastic`` does the same with actions sampled at S_t and at f(S_t) (independent
+samples), as the paper's text defines it. Both are computed on the states of the episode being played.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Callable
+import sys
+from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from brax.envs.base import Env
 
-from envs.wrappers import wrap_for_eval
+from envs.wrappers import VmapWrapper, wrap_for_eval
 from ppo import networks as nets
 from ppo import normalization
 from ppo import symmetry as sym_lib
+
+# act(act_args, obs [B, D], key) -> (env action [B, A], {metric: [B]}); act_args is a traced pytree (for a network
+# policy: (policy params, normaliser)), so one compiled function serves every model of the same architecture.
+Act = Callable[[Any, jax.Array, jax.Array], tuple[jax.Array, dict[str, jax.Array]]]
+
+
+def network_act(env: Env, networks: nets.Networks, obs_clip: float = 5.0, stochastic: bool = False) -> Act:
+    """The trained policy; ``act_args = (policy_params, normalizer)``. Adds ``msi_deterministic`` and
+    ``msi_stochastic`` where the env has mirror maps."""
+    symmetry = sym_lib.symmetry_from_env(env)
+    scale = sym_lib.residual_scale_of(env)
+
+    def act(act_args, obs, key):
+        policy_params, normalizer = act_args
+        both = obs[None] if symmetry is None else jnp.stack([obs, symmetry.obs(obs)])
+        mean, log_std = networks.policy.apply(policy_params, normalization.normalize(normalizer, both, obs_clip))
+        sample = nets.sample_action(key, mean, log_std)
+        extra = {}
+        if symmetry is not None:
+            for name, a in (("msi_deterministic", mean), ("msi_stochastic", sample)):
+                d, d_m = sym_lib.mirrored_residuals(a[0], a[1], symmetry.action, scale)
+                extra[name] = sym_lib.mirror_symmetry_index(d, d_m)
+        return nets.env_action(sample[0] if stochastic else mean[0]), extra
+
+    return act
+
+
+def zero_act(env: Env) -> Act:
+    """The kernel alone: zero residuals and the kernel's default parameters (``act_args`` is ignored; pass ())."""
+    size = int(env.action_size)
+
+    def act(act_args, obs, key):
+        del act_args, key
+        return jnp.zeros((obs.shape[0], size), jnp.float32), {}
+
+    return act
+
+
+class EpisodeCarry(NamedTuple):
+    """Per-env bookkeeping of a round of episodes ([B] each, ``state`` batched)."""
+
+    state: Any
+    alive: jax.Array  # 1 until the episode has ended (terminated or reached the cap)
+    length: jax.Array  # steps taken, the terminating step included
+    ret: jax.Array  # undiscounted return
+    sums: dict  # per-metric sums over the episode's steps
+    t: jax.Array  # () steps advanced so far
+    max_steps: jax.Array  # () the cap (traced: a new cap does not recompile)
+    key: jax.Array
+
+
+def _episode_step(step_env, act: Act, act_args, carry: EpisodeCarry, record=None):
+    """One control step of every env; a finished env keeps stepping but no longer counts."""
+    key = jax.random.fold_in(carry.key, carry.t)
+    action, extra = act(act_args, carry.state.obs, key)
+    nstate = step_env(carry.state, action)
+    live = (carry.alive > 0) & (carry.t < carry.max_steps)  # where, not a product: an ended env may step into NaN
+    length = carry.length + live
+    ret = jnp.where(live, carry.ret + nstate.reward, carry.ret)
+    values = {**nstate.metrics, **extra}
+    sums = {k: jnp.where(live, carry.sums[k] + values[k], carry.sums[k]) for k in carry.sums}
+    alive = jnp.where(live, 1.0 - nstate.done, 0.0)
+    out = (record(carry.state, action) if record is not None else None)
+    return carry._replace(state=nstate, alive=alive, length=length, ret=ret, sums=sums, t=carry.t + 1), out
+
+
+def _init_carry(env_reset, act: Act, act_args, key: jax.Array, num_envs: int, max_steps, overrides) -> EpisodeCarry:
+    key_reset, key_act = jax.random.split(key)
+    state = env_reset(jax.random.split(key_reset, num_envs))
+    if overrides:
+        state = state.replace(info={**state.info, **overrides})
+    zeros = jnp.zeros((num_envs,), jnp.float32)
+    _, extra = act(act_args, state.obs, key_act)
+    sums = {name: zeros for name in (*state.metrics, *extra)}
+    return EpisodeCarry(state=state, alive=jnp.ones((num_envs,), jnp.float32), length=zeros, ret=zeros, sums=sums,
+                        t=jnp.zeros((), jnp.int32), max_steps=jnp.asarray(max_steps, jnp.int32), key=key_act)
+
+
+def _results(carry: EpisodeCarry) -> dict[str, jax.Array]:
+    out = {"length": carry.length, "return": carry.ret}
+    out.update({f"metric/{k}": v / jnp.maximum(carry.length, 1.0) for k, v in carry.sums.items()})
+    return out
 
 
 def make_evaluator(
@@ -34,47 +127,16 @@ def make_evaluator(
 ) -> Callable[[dict, normalization.RunningStats, jax.Array], dict[str, jax.Array]]:
     """Returns jitted ``evaluate(policy_params, normalizer, key) -> {'length', 'return', 'metric/<name>'}`` ([num_envs]
     each: episode length in steps, undiscounted return, per-step mean of each env metric over the episode; with mirror
-    maps also 'metric/msi_deterministic' and 'metric/msi_stochastic')."""
+    maps also 'metric/msi_deterministic' and 'metric/msi_stochastic'). One episode per env, one ``lax.scan``."""
     eval_env = wrap_for_eval(env, episode_length)
-    symmetry = sym_lib.symmetry_from_env(env)
-    scale = sym_lib.residual_scale_of(env)
-
-    def policy_step(policy_params, normalizer, obs, key):
-        """(applied action [B, A], {msi_*: [B]}) at observations [B, D]."""
-        both = obs[None] if symmetry is None else jnp.stack([obs, symmetry.obs(obs)])
-        mean, log_std = networks.policy.apply(policy_params, normalization.normalize(normalizer, both, obs_clip))
-        sample = nets.sample_action(key, mean, log_std)
-        extra = {}
-        if symmetry is not None:
-            for name, act in (("msi_deterministic", mean), ("msi_stochastic", sample)):
-                d, d_m = sym_lib.mirrored_residuals(act[0], act[1], symmetry.action, scale)
-                extra[name] = sym_lib.mirror_symmetry_index(d, d_m)
-        return nets.env_action(sample[0] if stochastic else mean[0]), extra
+    act = network_act(env, networks, obs_clip, stochastic)
 
     def evaluate(policy_params: dict, normalizer: normalization.RunningStats, key: jax.Array) -> dict[str, jax.Array]:
-        key_reset, key_act = jax.random.split(key)
-        state = eval_env.reset(jax.random.split(key_reset, num_envs))
-        zeros = jnp.zeros((num_envs,), jnp.float32)
-        _, extra0 = policy_step(policy_params, normalizer, state.obs, key_act)
-        sums0 = {name: zeros for name in (*state.metrics, *extra0)}
-
-        def step(carry, t):
-            state, alive, length, ret, sums = carry
-            action, extra = policy_step(policy_params, normalizer, state.obs, jax.random.fold_in(key_act, t))
-            nstate = eval_env.step(state, action)
-            live = alive > 0  # where, not a product: a finished env may keep stepping into NaN
-            length = length + alive
-            ret = jnp.where(live, ret + nstate.reward, ret)
-            values = {**nstate.metrics, **extra}
-            sums = {k: jnp.where(live, sums[k] + values[k], sums[k]) for k in sums}
-            alive = alive * (1.0 - nstate.done)
-            return (nstate, alive, length, ret, sums), None
-
-        carry = (state, jnp.ones((num_envs,), jnp.float32), zeros, zeros, sums0)
-        (_, _, length, ret, sums), _ = jax.lax.scan(step, carry, jnp.arange(episode_length))
-        out = {"length": length, "return": ret}
-        out.update({f"metric/{k}": v / jnp.maximum(length, 1.0) for k, v in sums.items()})
-        return out
+        args = (policy_params, normalizer)
+        carry = _init_carry(eval_env.reset, act, args, key, num_envs, episode_length, None)
+        carry, _ = jax.lax.scan(lambda c, _: _episode_step(eval_env.step, act, args, c), carry, None,
+                                length=episode_length)
+        return _results(carry)
 
     return jax.jit(evaluate)
 
@@ -83,9 +145,86 @@ def evaluate_episodes(
     evaluator: Callable, policy_params: dict, normalizer: normalization.RunningStats, num_episodes: int,
     num_envs: int, seed: int = 0,
 ) -> dict[str, np.ndarray]:
-    """Runs ``ceil(num_episodes / num_envs)`` rounds; returns per-episode arrays [num_episodes]."""
+    """Runs ``ceil(num_episodes / num_envs)`` rounds of ``make_evaluator``; returns per-episode arrays [num_episodes]."""
     rounds = math.ceil(num_episodes / num_envs)
     key_eval = jax.random.PRNGKey(seed)
     results = [jax.device_get(evaluator(policy_params, normalizer, jax.random.fold_in(key_eval, r)))
                for r in range(rounds)]
     return {k: np.concatenate([r[k] for r in results])[:num_episodes] for k in results[0]}
+
+
+class Runner(NamedTuple):
+    """Jitted pieces of ``make_runner``: ``init(act_args, key, max_steps, overrides) -> carry``,
+    ``advance(act_args, carry) -> (carry, records [chunk_steps, B, ...] or None)``."""
+
+    init: Callable
+    advance: Callable
+    results: Callable
+    num_envs: int
+    chunk_steps: int
+    dt: float | None
+
+
+def make_runner(env: Env, act: Act, num_envs: int, chunk_steps: int = 200,
+                record: Callable[[Any, jax.Array], dict[str, jax.Array]] | None = None) -> Runner:
+    """Chunked episodes of the raw scenario env ``env`` (no length cap but the traced ``max_steps``).
+
+    ``record(state, action)`` (optional) gives per-step values of the state an action was taken in, e.g. the torso
+    gravity vector for the behaviour figure; ``advance`` then returns them stacked over the chunk's steps."""
+    batched = VmapWrapper(env)
+
+    def init(act_args, key, max_steps, overrides=None):
+        return _init_carry(batched.reset, act, act_args, key, num_envs, max_steps, overrides)
+
+    def advance(act_args, carry):
+        return jax.lax.scan(lambda c, _: _episode_step(batched.step, act, act_args, c, record), carry, None,
+                            length=chunk_steps)
+
+    return Runner(init=jax.jit(init), advance=jax.jit(advance, donate_argnums=1), results=jax.jit(_results),
+                  num_envs=num_envs, chunk_steps=chunk_steps, dt=getattr(env, "dt", None))
+
+
+def run_episodes(runner: Runner, act_args: Any, num_episodes: int, max_steps: int, seed: int = 0,
+                 overrides: Callable[[int], dict] | None = None, progress: bool = False,
+                 desc: str = "episodes") -> dict[str, np.ndarray]:
+    """Plays ``num_episodes`` episodes of at most ``max_steps`` steps in rounds of ``runner.num_envs``; returns
+    per-episode arrays [num_episodes] (``length``, ``return``, ``metric/<name>``; with ``record``, ``records`` holds
+    {name: [T, num_episodes, ...]} for the steps played, T the longest episode rounded up to whole chunks).
+
+    ``overrides(round) -> {info key: [num_envs, ...] value}`` replaces entries of the reset state's ``info`` (traced).
+    """
+    from tqdm import tqdm
+
+    rounds = math.ceil(num_episodes / runner.num_envs)
+    key_eval = jax.random.PRNGKey(seed)
+    results, records = [], []
+    total = rounds * max_steps * (runner.dt or 1.0)
+    unit = "sim s" if runner.dt else "step"
+    with tqdm(total=total, unit=unit, desc=desc, disable=not progress, file=sys.stderr, dynamic_ncols=True,
+              bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} {unit} [{elapsed}<{remaining}{postfix}]") as bar:
+        for r in range(rounds):
+            carry = runner.init(act_args, jax.random.fold_in(key_eval, r), max_steps,
+                                overrides(r) if overrides is not None else None)
+            chunks, done_steps = [], 0
+            while done_steps < max_steps:
+                carry, rec = runner.advance(act_args, carry)
+                done_steps += runner.chunk_steps
+                if rec is not None:
+                    chunks.append(jax.device_get(rec))
+                alive = int(np.sum(np.asarray(jax.device_get(carry.alive)) > 0))
+                bar.n = (r * max_steps + min(done_steps, max_steps)) * (runner.dt or 1.0)
+                bar.set_postfix(round=f"{r + 1}/{rounds}", alive=alive)
+                if alive == 0:
+                    break
+            bar.n = (r + 1) * max_steps * (runner.dt or 1.0)
+            bar.refresh()
+            results.append(jax.device_get(runner.results(carry)))
+            if chunks:
+                records.append({k: np.concatenate([c[k] for c in chunks]) for k in chunks[0]})
+    out = {k: np.concatenate([r[k] for r in results])[:num_episodes] for k in results[0]}
+    if records:
+        steps = max(r[next(iter(r))].shape[0] for r in records)
+        pad = lambda x: np.concatenate([x, np.repeat(x[-1:], steps - x.shape[0], axis=0)]) if x.shape[0] < steps else x
+        out["records"] = {k: np.concatenate([pad(r[k]) for r in records], axis=1)[:, :num_episodes]
+                          for k in records[0]}
+    return out

@@ -1,0 +1,97 @@
+"""What the experiment commands play: a trained run (any checkpoint, any seed of a ``num_seeds`` run) or the kernel
+alone (``path=baseline``), in a scenario env built from the run's own env options plus the command's.
+
+``load(path, seed_index)`` reads a checkpoint once; ``Model.env(scenario, overrides)`` builds the env (a scenario other
+than the training one starts from that scenario's defaults); ``Model.act(env, stochastic)`` gives the
+``ppo.evaluation.Act`` and ``Model.act_args`` its traced arguments. Every bad input raises ``ConfigError`` (one line).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from experiments import config as cfg_lib
+from experiments.config import ConfigError
+
+BASELINE = "baseline"
+
+
+@dataclasses.dataclass
+class Model:
+    path: str
+    label: str  # "baseline", or the run dir's name (with the seed for num_seeds > 1)
+    train_cfg: dict | None  # the run's config.json (None: the kernel alone)
+    act_args: Any  # (policy params, normaliser) or () for the kernel alone
+    meta: dict
+
+    @property
+    def is_baseline(self) -> bool:
+        return self.train_cfg is None
+
+    @property
+    def scenario(self) -> str:
+        return "l1" if self.train_cfg is None else self.train_cfg["scenario"]
+
+    def env(self, scenario: str = "", overrides: dict[str, Any] | None = None):
+        """The scenario env (default: the training one, with the run's env options) with ``overrides`` on top."""
+        scenario = scenario or self.scenario
+        base = {}
+        if self.train_cfg is not None and scenario == self.train_cfg["scenario"]:
+            base = cfg_lib.flatten_env(self.train_cfg.get("env", {}))
+        options = {**base, **(overrides or {})}
+        registry = cfg_lib.load_registry()
+        if scenario not in registry.SCENARIOS:
+            raise ConfigError(f"scenario={scenario!r} is unknown; allowed: {', '.join(registry.SCENARIOS)}")
+        try:
+            return registry.make_env(scenario, **options)
+        except (TypeError, ValueError, KeyError) as e:
+            raise ConfigError(f"make_env({scenario!r}) rejected {options}: {str(e).splitlines()[0]}") from None
+
+    def act(self, env, stochastic: bool = False):
+        from ppo import evaluation
+
+        if self.is_baseline:
+            return evaluation.zero_act(env)
+        from ppo import symmetry as sym_lib
+        from ppo.train import make_networks
+
+        ppo_cfg = cfg_lib.ppo_config(cfg_lib.from_saved(self.train_cfg))
+        networks = make_networks(ppo_cfg, int(self.meta["action_size"]), sym_lib.symmetry_from_env(env))
+        return evaluation.network_act(env, networks, ppo_cfg.obs_clip, stochastic)
+
+
+def load(path: str, seed_index: int = 0) -> Model:
+    """A run dir / checkpoints dir / step dir, or ``baseline``."""
+    if not path:
+        raise ConfigError("path=<run dir, checkpoint or 'baseline'> is required")
+    if path == BASELINE:
+        return Model(path=path, label=BASELINE, train_cfg=None, act_args=(), meta={})
+    from ppo import checkpoint as ckpt_lib
+
+    try:
+        policy, normalizer, meta = ckpt_lib.load_policy(path)
+    except FileNotFoundError as e:
+        raise ConfigError(f"path={path!r}: {e}; allowed: a run dir, a checkpoint or 'baseline'") from None
+    train_cfg = meta["config"]
+    num_seeds = int(train_cfg.get("num_seeds", 1))
+    if not 0 <= seed_index < num_seeds:
+        raise ConfigError(f"seed_index={seed_index} is out of range; allowed: 0..{num_seeds - 1} "
+                          f"(the run trained num_seeds={num_seeds})")
+    if num_seeds > 1:
+        import jax
+
+        policy, normalizer = jax.tree.map(lambda x: x[seed_index], (policy, normalizer))
+    from pathlib import Path
+
+    p = Path(path).absolute()
+    run = p if (p / "checkpoints").is_dir() else next((q for q in p.parents if (q / "checkpoints").is_dir()), p)
+    label = run.name + (f"/seed{seed_index}" if num_seeds > 1 else "")
+    return Model(path=str(path), label=label, train_cfg=train_cfg, act_args=(policy, normalizer), meta=meta)
+
+
+def default_envs() -> int:
+    """Parallel episodes of one round: 8 on CPU, 1000 on an accelerator."""
+    import jax
+
+    return 8 if jax.default_backend() == "cpu" else 1000
