@@ -84,3 +84,9 @@ def update_push(push: PushState, step: jax.Array, rng: jax.Array, cfg, dt: float
     )
     active = (step >= push.start) & (step < push.end)
     return push, jnp.where(active, push.force, 0.0)
+
+
+def scheduled_pushes(time_s: float, forces, cfg, dt: float) -> PushState:
+    """``scheduled_push`` for a batch of forces ``[B, 3]`` [N]: every field gets a leading env axis (the radial test
+    pushes each env with its own force and direction)."""
+    return jax.vmap(lambda f: scheduled_push(time_s, f, cfg, dt))(jnp.asarray(forces, jnp.float32))

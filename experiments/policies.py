@@ -95,3 +95,28 @@ def default_envs() -> int:
     import jax
 
     return 8 if jax.default_backend() == "cpu" else 1000
+
+
+ARCH_KEYS = ("hidden_sizes", "activation", "obs_clip", "tie_log_std", "min_std", "init_std", "action_size")
+_RUNNERS: dict[str, Any] = {}
+
+
+def runner(model: Model, scenario: str, overrides: dict[str, Any] | None, num_envs: int, chunk_seconds: float,
+           stochastic: bool = False, record: Any = None, record_name: str = ""):
+    """(env, ``ppo.evaluation.Runner``) for ``model`` in ``scenario``; models of one architecture in the same env
+    share one runner (one compile per process: the params are traced arguments)."""
+    import json
+
+    from ppo import evaluation
+
+    env = model.env(scenario, overrides)
+    arch = "baseline" if model.is_baseline else json.dumps(
+        {k: (model.train_cfg | {"action_size": model.meta.get("action_size")}).get(k) for k in ARCH_KEYS})
+    options = {**({} if model.train_cfg is None or (scenario or model.scenario) != model.scenario
+                  else cfg_lib.flatten_env(model.train_cfg.get("env", {}))), **(overrides or {})}
+    key = json.dumps([scenario or model.scenario, sorted(options.items(), key=str), arch, num_envs, chunk_seconds,
+                      stochastic, record_name], default=str)
+    if key not in _RUNNERS:
+        chunk = max(1, int(round(chunk_seconds / env.dt)))
+        _RUNNERS[key] = (env, evaluation.make_runner(env, model.act(env, stochastic), num_envs, chunk, record))
+    return _RUNNERS[key]

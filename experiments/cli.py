@@ -1,0 +1,150 @@
+"""The shared frame of the paper's experiment commands (``experiments.radial``, ``.noise``, ``.behaviour``, ``.table``,
+``.walk``): ``key=value`` arguments parsed by ``experiments.config`` (the same parser as ``experiments.train``), bad
+input reported in one line with exit code 2 before anything is written, an output folder, CSV / PNG / JSON writers.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import ml_collections
+
+from experiments import config as cfg_lib
+from experiments import policies
+from experiments.config import ConfigError
+
+
+def run(doc: str, defaults: ml_collections.ConfigDict, prepare: Callable[[ml_collections.ConfigDict], Any],
+        execute: Callable[[ml_collections.ConfigDict, Any], int], argv: Sequence[str] | None = None) -> int:
+    """``--help`` prints ``doc``; ``prepare(args)`` checks everything (raising ``ConfigError``) and writes nothing;
+    ``execute(args, prepared)`` does the work."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if any(a in ("-h", "--help") for a in argv):
+        print(doc)
+        return 0
+    try:
+        args = cfg_lib.apply_overrides(defaults, cfg_lib.split_args(argv))
+        prepared = prepare(args)
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return execute(args, prepared)
+
+
+def add_common(c: ml_collections.ConfigDict, out: str) -> ml_collections.ConfigDict:
+    """Keys every experiment command has: where it writes, parallel episodes, seeds, progress, compile cache."""
+    c.out = out
+    c.eval_envs = 0  # parallel episodes of one round; 0: 8 on CPU, 1000 on an accelerator
+    c.chunk_seconds = 1.0  # simulated per jitted call (the progress granularity)
+    c.seed = 0
+    c.seed_index = 0  # the seed of a num_seeds > 1 run to play
+    c.progress = True
+    c.compilation_cache = cfg_lib.DEFAULT_COMPILATION_CACHE  # "": off (experiments.train's key)
+    c.env = ml_collections.ConfigDict()  # env.<option>=<value> on top of each scenario's config
+    return c
+
+
+def check_common(args: ml_collections.ConfigDict) -> Path:
+    """Range checks of ``add_common``'s keys; returns the output folder (not created yet)."""
+    positive(args, "chunk_seconds")
+    positive(args, "eval_envs", "seed", "seed_index", allow_zero=("eval_envs", "seed", "seed_index"))
+    return out_dir(args.out)
+
+
+def start(args: ml_collections.ConfigDict, out: Path) -> Path:
+    """After ``prepare``: the compilation cache on, the output folder created."""
+    cfg_lib.enable_compilation_cache(args.compilation_cache)
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def out_dir(path: str, key: str = "out") -> Path:
+    """The output folder (created by ``execute``, not here); it, or the nearest folder above it that exists, must be
+    writable."""
+    if not path:
+        raise ConfigError(f"{key}=<folder> is required")
+    target = Path(path).absolute()
+    probe = target
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+        raise ConfigError(f"{key}={path!r} cannot be written ({probe} is not a writable folder); "
+                          "allowed: a path in a folder you can write")
+    if target.exists() and not target.is_dir():
+        raise ConfigError(f"{key}={path!r} is a file; allowed: a folder")
+    return target
+
+
+def split_list(key: str, raw: str, allowed: Sequence[str] | None = None) -> list[str]:
+    """``a,b,c`` -> ['a', 'b', 'c'] (at least one item; each in ``allowed`` where given)."""
+    items = [p.strip() for p in str(raw).split(",") if p.strip()]
+    if not items:
+        raise ConfigError(f"{key}={raw!r} is empty; allowed: a comma-separated list")
+    for item in items:
+        if allowed is not None and item not in allowed:
+            raise ConfigError(f"{key}: {item!r} is unknown; allowed: {', '.join(allowed)}")
+    return items
+
+
+def float_list(key: str, raw: str) -> list[float]:
+    try:
+        return [float(p) for p in split_list(key, raw)]
+    except ValueError:
+        raise ConfigError(f"{key}={raw!r} is not a comma-separated list of numbers") from None
+
+
+def positive(args: ml_collections.ConfigDict, *keys: str, allow_zero: Sequence[str] = ()) -> None:
+    """Each key > 0 (>= 0 for those in ``allow_zero``)."""
+    for key in keys:
+        value = args[key]
+        ok = value >= 0 if key in allow_zero else value > 0
+        if not ok:
+            raise ConfigError(f"{key}={value!r} is out of range; allowed: "
+                              f"{'a number >= 0' if key in allow_zero else 'a number > 0'}")
+
+
+def load_models(args: ml_collections.ConfigDict, key: str = "paths") -> list[policies.Model]:
+    """The comma-separated ``paths`` (runs or ``baseline``), each with ``seed_index`` where it has several seeds."""
+    return [policies.load(p, args.seed_index) for p in split_list(key, args[key])]
+
+
+def scenarios(key: str, raw: str) -> list[str]:
+    return split_list(key, raw, cfg_lib.load_registry().SCENARIOS)
+
+
+def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    keys: list[str] = []
+    for row in rows:
+        keys += [k for k in row if k not in keys]
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def emit(summary: dict[str, Any], out: Path | None = None, name: str = "summary.json") -> None:
+    """One JSON line on stdout (and the same in ``out/name``)."""
+    line = json.dumps(summary)
+    if out is not None:
+        (out / name).write_text(line + "\n")
+    print(line)
+
+
+def pyplot():
+    """matplotlib with the Agg backend (no display needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
