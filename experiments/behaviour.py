@@ -12,7 +12,8 @@ of each joint group (legs, arms, waist).
 
 Writes ``out/behaviour.csv`` (one row per step), ``out/behaviour.png`` (four panels against time, the push shaded;
 the groups' NNI as stacked bars of ``bar_steps``-step means, as in the paper's figure) and one JSON line (also
-``out/summary.json``): whether the robot stood, the peak NNI during and after the push, the mean NNI before it.
+``out/summary.json``): whether the robot stood, the peak NNI during and after the push, the mean NNI before it;
+with ``video=true`` (default) also ``out/behaviour.mp4`` (``experiments.render``).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from typing import Sequence
 import ml_collections
 import numpy as np
 
-from experiments import cli
+from experiments import cli, render
 
 GROUPS = ("legs", "arms", "waist")
 
@@ -38,6 +39,8 @@ def defaults() -> ml_collections.ConfigDict:
     c.direction_deg = 0.0
     c.stochastic = False
     c.bar_steps = 10
+    c.video = True  # also out/behaviour.mp4 of the episode (experiments.render)
+    render.add_video_keys(c)
     return cli.add_common(c, "results/behaviour")
 
 
@@ -45,6 +48,7 @@ def prepare(args):
     out = cli.check_common(args)
     cli.positive(args, "seconds", "push_time", "bar_steps")
     cli.positive(args, "force", allow_zero=("force",))
+    render.check_video_keys(args)
     from experiments import policies
 
     return out, policies.load(args.path, args.seed_index), cli.scenarios("scenario", args.scenario)[0]
@@ -63,7 +67,7 @@ def make_record(env):
         rot = state.pipeline_state.xmat[:, torso]  # [B, 3, 3] torso to world
         gravity = jnp.einsum("bji,j->bi", rot, jnp.array([0.0, 0.0, -1.0]))  # world -z in the torso frame
         nni_joint = jnp.abs(jnp.clip(action[:, :23], -1.0, 1.0))
-        out = {"gravity": gravity, "nni": nni_joint.mean(axis=1),
+        out = {"gravity": gravity, "nni": nni_joint.mean(axis=1), "qpos": state.pipeline_state.qpos,
                "foot_force": state.info["sensors"].foot_force / weight}
         out.update({f"nni_{g}": nni_joint[:, jnp.asarray(idx)].mean(axis=1) for g, idx in JOINT_GROUPS.items()})
         return out
@@ -71,8 +75,8 @@ def make_record(env):
     return record
 
 
-def record_episode(model, scenario: str, args) -> tuple[dict, dict, float]:
-    """(records {name: [T, ...]}, per-episode results, dt) of the one pushed episode."""
+def record_episode(model, scenario: str, args) -> tuple[dict, dict, object]:
+    """(records {name: [T, ...]}, per-episode results, env) of the one pushed episode."""
     import jax
 
     from envs import pushes
@@ -91,7 +95,7 @@ def record_episode(model, scenario: str, args) -> tuple[dict, dict, float]:
                                      progress=args.progress, desc=f"behaviour {model.label}")
     steps = int(result["length"][0])
     records = {k: np.asarray(jax.device_get(v))[:steps, 0] for k, v in result.pop("records").items()}
-    return records, result, env.dt
+    return records, result, env
 
 
 def bar_means(x: np.ndarray, n: int) -> np.ndarray:
@@ -133,7 +137,10 @@ def plot(path, rec: dict, dt: float, args, title: str) -> None:
 def execute(args, prepared) -> int:
     out, model, scenario = prepared
     cli.start(args, out)
-    rec, result, dt = record_episode(model, scenario, args)
+    rec, result, env = record_episode(model, scenario, args)
+    dt = env.dt
+    if args.video:
+        render.write_video(env, rec["qpos"], out / "behaviour.mp4", args)
     steps = len(rec["nni"])
     rows = [{"t_s": i * dt, **{f"gravity_{a}": rec["gravity"][i, j] for j, a in enumerate("xyz")},
              "nni": rec["nni"][i], "foot_force_right": rec["foot_force"][i, 0], "foot_force_left": rec["foot_force"][i, 1],

@@ -6,8 +6,8 @@
 # physics: the flat scene at 1024-16384; scenes: the other scenes at 8192 (compiles cost about 20 s each).
 # Knobs (environment): PHYS_BATCHES PHYS_SCENES SCENE_BATCHES ENV_BATCHES KERNEL_BATCHES TRAIN_ENVS TRAIN_SYM LEARN_STEPS
 #                      LEARN_S (seconds for each learning run), LEARN_SYMS (its ratios, default "0.5 0"), LEARN_ARGS
-#                      (extra key=value for experiments.train, e.g. num_seeds=2), EVAL_EPISODES and EVAL_S (the
-#                      deterministic evaluation of every seed after each run).
+#                      (extra key=value for experiments.train, e.g. num_seeds=2), EVAL_EPISODES, EVAL_MAX_S (episode
+#                      cap, default 20 s) and EVAL_S (the deterministic evaluation of every seed after each run).
 set -uo pipefail
 out=${1:?usage: gpu_bench.sh OUTDIR [part ...]}; shift
 parts=${*:-physics env kernel}
@@ -40,7 +40,8 @@ for part in $parts; do
                seeds=$(python3 -c "import json,sys; print(json.load(open('$run/config.json')).get('num_seeds', 1))")
                for i in $(seq 0 $((seeds - 1))); do
                  timeout "${EVAL_S:-100}" python3 -m experiments.evaluate path=$run seed_index=$i \
-                   episodes="${EVAL_EPISODES:-256}" 2>&1 | grep -v 'it/s\]$' | tee -a $run.eval.jsonl
+                   episodes="${EVAL_EPISODES:-256}" \
+                   max_seconds="${EVAL_MAX_S:-20}" progress=false 2>&1 | grep -v 'it/s\]$' | tee -a $run.eval.jsonl
                done
              done
              (cd /tmp/learn && tar czf "$out/learn.tgz" --exclude='env_state' --exclude='train_state' .) ;;

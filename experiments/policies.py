@@ -62,9 +62,13 @@ class Model:
 
 
 def load(path: str, seed_index: int = 0) -> Model:
-    """A run dir / checkpoints dir / step dir, or ``baseline``."""
+    """A run dir / checkpoints dir / step dir, or ``baseline``; ``<path>@<i>`` picks seed i of a num_seeds run
+    (over ``seed_index``)."""
     if not path:
         raise ConfigError("path=<run dir, checkpoint or 'baseline'> is required")
+    head, sep, tail = path.rpartition("@")
+    if sep and tail.isdigit():
+        path, seed_index = head, int(tail)
     if path == BASELINE:
         return Model(path=path, label=BASELINE, train_cfg=None, act_args=(), meta={})
     from ppo import checkpoint as ckpt_lib

@@ -1,0 +1,155 @@
+"""Videos of deterministic episodes, rendered with ``mujoco.Renderer`` from the MJX states.
+
+    python -m experiments.render path=runs/l2_sym0.5 scenario=l2 seconds=10 out=results/videos/l2_sym.mp4
+    python -m experiments.render path=baseline scenario=t1 seconds=5 width=320 height=240
+
+The episode (deterministic policy, the scenario's pushes) runs through the same compiled episode runner as the
+evaluations, recording the MJX ``qpos`` of every control step; frames at ``fps`` are then rendered on the host from a
+``mujoco.MjData`` with that ``qpos``, with a camera that follows the pelvis, and written as H.264 mp4 through the
+ffmpeg of ``imageio-ffmpeg``. The episode stops when the robot falls (plus ``tail_seconds`` of the fall).
+
+Rendering needs an OpenGL backend: ``MUJOCO_GL=egl`` on an NVIDIA GPU machine (the driver's EGL) or a Linux machine with
+Mesa's EGL (``apt-get install libegl1``), ``MUJOCO_GL=osmesa`` on a CPU machine without EGL
+(``apt-get install libosmesa6``); unset, the first of the two this machine has is used (``envs.quiet_mjx``). Writes the mp4 and one JSON line (frames, seconds played,
+whether the robot fell).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Sequence
+
+import ml_collections
+import numpy as np
+
+from experiments import cli
+from experiments.config import ConfigError
+
+
+def defaults() -> ml_collections.ConfigDict:
+    c = ml_collections.ConfigDict()
+    c.path = "baseline"
+    c.scenario = ""  # "": the run's training scenario (l1 for the baseline)
+    c.seconds = 10.0
+    c.tail_seconds = 0.5  # [s] shown after a fall
+    c.stochastic = False
+    add_video_keys(c)
+    c = cli.add_common(c, "")
+    c.out = ""  # "": results/videos/<model>_<scenario>.mp4
+    return c
+
+
+def add_video_keys(c: ml_collections.ConfigDict) -> ml_collections.ConfigDict:
+    """The frame and camera keys of every command that writes a video."""
+    c.fps = 30
+    c.width = 640
+    c.height = 480
+    c.distance = 2.2  # [m] camera distance from the pelvis
+    c.azimuth = 150.0  # [deg]
+    c.elevation = -15.0  # [deg]
+    return c
+
+
+def check_video_keys(args) -> None:
+    cli.positive(args, "fps", "width", "height", "distance")
+
+
+def video_path(args, model, scenario: str) -> Path:
+    if args.out:
+        path = Path(args.out)
+        if path.suffix != ".mp4":
+            raise ConfigError(f"out={args.out!r} does not end in .mp4; allowed: a path/to/file.mp4")
+    else:
+        path = Path("results/videos") / f"{model.label.replace('/', '_')}_{scenario}.mp4"
+    cli.out_dir(str(path.parent) if str(path.parent) else ".")
+    return path
+
+
+def prepare(args):
+    from experiments import policies
+
+    cli.positive(args, "seconds", "chunk_seconds")
+    check_video_keys(args)
+    cli.positive(args, "tail_seconds", allow_zero=("tail_seconds",))
+    model = policies.load(args.path, args.seed_index)
+    scenario = cli.scenarios("scenario", args.scenario)[0] if args.scenario else model.scenario
+    return model, scenario, video_path(args, model, scenario)
+
+
+def qpos_record(state, action):
+    del action
+    return {"qpos": state.pipeline_state.qpos}
+
+
+def play(model, scenario: str, args, overrides: dict | None = None, push=None) -> tuple[object, np.ndarray, int, int]:
+    """(env, qpos [T, nq], steps lived, cap in steps) of one deterministic episode, ``tail_seconds`` past a fall."""
+    import jax
+
+    from experiments import policies
+    from ppo import evaluation
+
+    env, runner = policies.runner(model, scenario, {**cli.cfg_lib.env_overrides(args), **(overrides or {})}, 1,
+                                  args.chunk_seconds, args.stochastic, record=qpos_record, record_name="qpos")
+    max_steps = int(round(args.seconds / env.dt))
+    extra = int(round(args.tail_seconds / env.dt))
+    result = evaluation.run_episodes(runner, model.act_args, 1, max_steps, args.seed,
+                                     overrides=(lambda r: {"push": push}) if push is not None else None,
+                                     progress=args.progress, desc=f"play {model.label} on {scenario}")
+    lived = int(result["length"][0])
+    qpos = np.asarray(jax.device_get(result["records"]["qpos"]))[:, 0]
+    return env, qpos[: min(len(qpos), lived + extra, max_steps)], lived, max_steps
+
+
+def write_video(env, qpos: np.ndarray, path: Path, args) -> int:
+    """Renders ``qpos`` [T, nq] (one row per control step) at ``args.fps``; returns the number of frames."""
+    import warnings
+
+    import imageio_ffmpeg
+    import mujoco
+
+    # imageio-ffmpeg starts ffmpeg with subprocess (fork + exec at once), which Python warns about under JAX's threads
+    warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning)
+
+    model = env.mj_model
+    data = mujoco.MjData(model)
+    every = max(1, int(round(1.0 / (args.fps * env.dt))))
+    fps = 1.0 / (every * env.dt)
+    renderer = mujoco.Renderer(model, args.height, args.width)
+    camera = mujoco.MjvCamera()
+    camera.distance, camera.azimuth, camera.elevation = args.distance, args.azimuth, args.elevation
+    path.parent.mkdir(parents=True, exist_ok=True)
+    writer = imageio_ffmpeg.write_frames(str(path), (args.width, args.height), fps=fps, codec="libx264",
+                                         pix_fmt_out="yuv420p", quality=7, macro_block_size=1)
+    writer.send(None)
+    frames = 0
+    try:
+        for q in qpos[::every]:
+            data.qpos[:] = q
+            mujoco.mj_forward(model, data)
+            camera.lookat[:] = [data.qpos[0], data.qpos[1], 0.45]
+            renderer.update_scene(data, camera)
+            writer.send(np.ascontiguousarray(renderer.render()))
+            frames += 1
+    finally:
+        writer.close()
+        renderer.close()
+    return frames
+
+
+def execute(args, prepared) -> int:
+    model, scenario, path = prepared
+    cli.cfg_lib.enable_compilation_cache(args.compilation_cache)
+    env, qpos, lived, cap = play(model, scenario, args)
+    frames = write_video(env, qpos, path, args)
+    cli.emit({"video": str(path), "model": model.label, "scenario": scenario, "frames": frames,
+              "seconds_lived": lived * env.dt, "fell": bool(lived < cap)})
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return cli.run(__doc__, defaults(), prepare, execute, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
