@@ -72,7 +72,15 @@ def out_dir(path: str, key: str = "out") -> Path:
     probe = target
     while not probe.exists() and probe != probe.parent:
         probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+    writable = probe.is_dir() and os.access(probe, os.W_OK | os.X_OK)
+    if writable:  # os.access cannot see every case (/proc, read-only mounts): make and remove an empty folder
+        import tempfile
+
+        try:
+            os.rmdir(tempfile.mkdtemp(dir=probe))
+        except OSError:
+            writable = False
+    if not writable:
         raise ConfigError(f"{key}={path!r} cannot be written ({probe} is not a writable folder); "
                           "allowed: a path in a folder you can write")
     if target.exists() and not target.is_dir():

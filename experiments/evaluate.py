@@ -56,14 +56,15 @@ def check_counts(args: ml_collections.ConfigDict) -> None:
             raise ConfigError(f"{key}={args[key]!r} is out of range; allowed: {allowed}")
 
 
-def evaluate_model(model: policies.Model, env, args: ml_collections.ConfigDict, desc: str = "evaluate") -> dict:
-    """Plays ``args.episodes`` episodes of ``model`` in ``env``; returns the summary dict (``summarize_episodes``)."""
+def evaluate_model(model: policies.Model, scenario: str, overrides: dict, args: ml_collections.ConfigDict,
+                   desc: str = "evaluate") -> dict:
+    """Plays ``args.episodes`` episodes of ``model`` in ``scenario`` with env ``overrides`` (on top of the run's own
+    where it is the training scenario); returns the summary dict (``summarize_episodes``)."""
     from ppo import evaluation
 
     num_envs = args.eval_envs or min(args.episodes, policies.default_envs())
-    chunk = max(1, int(round(args.chunk_seconds / env.dt)))
+    env, runner = policies.runner(model, scenario, overrides, num_envs, args.chunk_seconds, args.stochastic)
     max_steps = int(round(args.max_seconds / env.dt))
-    runner = evaluation.make_runner(env, model.act(env, args.stochastic), num_envs, chunk)
     result = evaluation.run_episodes(runner, model.act_args, args.episodes, max_steps, args.seed,
                                      progress=args.progress, desc=desc)
     return summarize_episodes(result, max_steps, env.dt)
@@ -103,7 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = cfg_lib.apply_overrides(eval_defaults(), cfg_lib.split_args(argv))
         check_counts(args)
         model = policies.load(args.path, args.seed_index)
-        env = model.env(args.scenario, cfg_lib.env_overrides(args))
+        model.env(args.scenario, cfg_lib.env_overrides(args))  # checks the scenario and env options
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -112,7 +113,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     summary = {"path": str(args.path), "scenario": scenario, "seed_index": args.seed_index,
                "iteration": model.meta.get("iteration"), "env_steps": model.meta.get("env_steps"),
                "policy": "baseline" if model.is_baseline else ("stochastic" if args.stochastic else "deterministic"),
-               **evaluate_model(model, env, args)}
+               **evaluate_model(model, args.scenario, cfg_lib.env_overrides(args), args)}
     msi = (f", MSI {summary['msi_deterministic']:.3f} (mean actions) / {summary['msi_stochastic']:.3f} (sampled)"
            if "msi_deterministic" in summary else "")
     print(f"{scenario}: {summary['policy']} policy, {summary['episodes']} episodes: mean episode duration "

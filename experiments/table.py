@@ -123,10 +123,10 @@ def execute(args, prepared) -> int:
         for sc in scenarios:
             key = json.dumps([model.path, model.label, sc, protocol], sort_keys=True, default=str)
             if key not in done:
-                env = model.env(sc, cli.cfg_lib.env_overrides(args))
                 evargs = ml_collections.ConfigDict({**protocol, "eval_envs": args.eval_envs, "stochastic": False,
                                                     "chunk_seconds": args.chunk_seconds, "progress": args.progress})
-                summary = evaluate_model(model, env, evargs, desc=f"{ROW_NAMES[row]} on {sc}")
+                summary = evaluate_model(model, sc, cli.cfg_lib.env_overrides(args), evargs,
+                                         desc=f"{ROW_NAMES[row]} on {sc}")
                 done[key] = {"key": key, "row": row, "scenario": sc, **summary}
                 with open(store, "a") as f:
                     f.write(json.dumps(done[key]) + "\n")

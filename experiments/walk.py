@@ -54,8 +54,7 @@ def execute(args, prepared) -> int:
     rows = []
     for model in models:
         for sc in scenarios:
-            env = model.env(sc, cli.cfg_lib.env_overrides(args))
-            s = evaluate_model(model, env, args, desc=f"{model.label} {sc}")
+            s = evaluate_model(model, sc, cli.cfg_lib.env_overrides(args), args, desc=f"{model.label} {sc}")
             row = {"model": model.label, "scenario": sc, "episodes": s["episodes"],
                    "mean_duration_s": s["mean_episode_duration_s"], "ci95_lo_s": s["ci95_episode_duration_s"][0],
                    "ci95_hi_s": s["ci95_episode_duration_s"][1], "truncated_fraction": s["truncated_fraction"],

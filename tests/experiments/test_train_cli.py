@@ -124,7 +124,7 @@ def test_train_checkpoint_resume_is_bit_identical(toy_registry, capsys):
 
     # the policy loads from the run dir for evaluation
     capsys.readouterr()
-    assert evaluate_cli.main(["path=A", "episodes=10", "eval_envs=5"]) == 0
+    assert evaluate_cli.main(["path=A", "episodes=10", "eval_envs=5", "max_seconds=0.5", "progress=false"]) == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert summary["episodes"] == 10 and summary["iteration"] == 2
     assert 0 < summary["mean_episode_length"] <= 10
@@ -169,7 +169,8 @@ def test_several_seeds_log_per_seed_and_evaluate_by_index(toy_registry, capsys):
     capsys.readouterr()
     summaries = []
     for i in (0, 1):
-        assert evaluate_cli.main(["path=K", "episodes=8", f"seed_index={i}"]) == 0
+        assert evaluate_cli.main(["path=K", "episodes=8", f"seed_index={i}", "max_seconds=0.5",
+                                  "progress=false"]) == 0
         summaries.append(json.loads(capsys.readouterr().out.strip().splitlines()[-1]))
         assert 0.0 <= summaries[-1]["msi_deterministic"] <= 2.0 and "msi_stochastic" in summaries[-1]
     assert summaries[0]["mean_return"] != summaries[1]["mean_return"]  # two different policies
