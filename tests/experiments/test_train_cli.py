@@ -27,16 +27,6 @@ COMMON = ["scenario=toy", "num_envs=8", "unroll_length=8", "minibatches=2", "epo
           "total_steps=128", "seed=3", "sym_ratio=0.5", "progress=false", "iters_per_call=2", "checkpoint_every=0"]
 
 
-@pytest.fixture
-def toy_registry(monkeypatch, tmp_path):
-    registry = types.ModuleType("envs.registry")
-    registry.SCENARIOS = toy_env.ToyRegistry.SCENARIOS
-    registry.make_env = toy_env.ToyRegistry.make_env
-    monkeypatch.setitem(sys.modules, "envs.registry", registry)
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
-
-
 def _files(root: Path) -> set[str]:
     return {str(p.relative_to(root)) for p in root.rglob("*")}
 

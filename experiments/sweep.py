@@ -1,0 +1,158 @@
+"""The symmetry-ratio sweep (paper Sec. V-A, Fig. 5): every ratio times K seeds on L1 and L2, learning curves, the
+best model of each configuration.
+
+    python -m experiments.sweep out=runs/sweep                                  # 5 ratios x 5 seeds x {L1, L2}
+    python -m experiments.sweep scenarios=l1 ratios=0,0.5 seeds=2 train_args="num_envs=32 total_steps=1536000"
+
+For each scenario and ratio (default 0, 1/8, 1/4, 1/2, 1) ``experiments.train`` trains ``seeds`` seeds vmapped in one
+program (``num_seeds``) into ``out/<scenario>_sym<ratio>``, one configuration after the other in this process;
+``train_args`` (space-separated ``key=value``) go to every training run. A configuration whose run dir already holds
+a config.json is resumed (``resume=<dir>``), so an interrupted sweep continues where it stopped and a finished one is
+only re-plotted.
+
+The best model of a configuration is the seed with the largest mean training episode duration over the last tenth of
+its logged iterations (the stochastic policy's curve of Fig. 5, read at its end; the paper keeps the best of its five
+runs without saying how it chose). Writes ``out/best.json`` ({config: {"path": "<run dir>@<seed>", "seed", "score"}},
+read by ``experiments.table sweep=<out>``), ``out/curves.csv`` (scenario, ratio, env steps, mean / min / max over
+seeds of the training episode duration) and ``out/learning_curves.png`` (one panel per scenario, mean and spread per
+ratio against million steps).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shlex
+import sys
+from pathlib import Path
+from typing import Sequence
+
+import ml_collections
+import numpy as np
+
+from experiments import cli
+from experiments.config import RESUME_MUTABLE, ConfigError
+
+RATIO_NAMES = {0.0: "0 (asym)", 0.125: "1/8", 0.25: "1/4", 0.5: "1/2", 1.0: "1/1"}
+
+
+def defaults() -> ml_collections.ConfigDict:
+    c = ml_collections.ConfigDict()
+    c.out = "runs/sweep"
+    c.scenarios = "l1,l2"
+    c.ratios = "0,0.125,0.25,0.5,1"
+    c.seeds = 5
+    c.train_args = ""  # e.g. "num_envs=32 total_steps=1536000"
+    c.progress = True
+    return c
+
+
+def config_name(scenario: str, ratio: float) -> str:
+    return f"{scenario}_sym{ratio:g}"
+
+
+def prepare(args):
+    out = cli.out_dir(args.out)
+    cli.positive(args, "seeds")
+    scenarios = cli.scenarios("scenarios", args.scenarios)
+    ratios = cli.float_list("ratios", args.ratios)
+    if any(not 0.0 <= r <= 1.0 for r in ratios):
+        raise ConfigError(f"ratios={args.ratios!r} has a ratio outside [0, 1]; allowed: floats in [0, 1]")
+    extra = shlex.split(args.train_args)
+    owned = {"scenario", "sym_ratio", "num_seeds", "run_dir", "resume", "progress"}
+    for item in extra:
+        key = item.partition("=")[0]
+        if key in owned:
+            raise ConfigError(f"train_args: {key!r} is set by the sweep; allowed: any other experiments.train key")
+    # every training configuration is checked before the first one starts
+    from experiments import train as train_cli
+
+    for sc in scenarios:
+        for r in ratios:
+            train_cli.resolve(train_argv(out, sc, r, args, extra))
+    return out, scenarios, ratios, extra
+
+
+def train_argv(out: Path, scenario: str, ratio: float, args, extra: list[str]) -> list[str]:
+    """The ``experiments.train`` arguments of one configuration: a fresh run, or ``resume=<dir>`` (with only the
+    ``train_args`` a resume may change) where the run dir holds one."""
+    run = out / config_name(scenario, ratio)
+    progress = [f"progress={str(args.progress).lower()}"]
+    if (run / "config.json").is_file():
+        return [f"resume={run}", *[a for a in extra if a.partition("=")[0] in RESUME_MUTABLE], *progress]
+    return [f"scenario={scenario}", f"sym_ratio={ratio:g}", f"num_seeds={args.seeds}", f"run_dir={run}", *extra,
+            *progress]
+
+
+def seed_curves(run: Path, seeds: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """[(env steps, training episode duration)] per seed, rows without a finished episode left out."""
+    curves = []
+    for i in range(seeds):
+        path = (run / "metrics.csv") if seeds == 1 else (run / f"seed_{i}" / "metrics.csv")
+        rows = [r for r in cli.read_csv(path) if r.get("episode_duration_s", "") not in ("", "nan")]
+        curves.append((np.array([float(r["env_steps"]) for r in rows]),
+                       np.array([float(r["episode_duration_s"]) for r in rows])))
+    return curves
+
+
+def best_seed(curves: list[tuple[np.ndarray, np.ndarray]]) -> tuple[int, float]:
+    """(seed, score): the largest mean duration over the last tenth (at least one row) of each seed's curve."""
+    scores = [float(np.mean(y[-max(1, math.ceil(len(y) / 10)):])) if len(y) else -np.inf for _, y in curves]
+    i = int(np.argmax(scores))
+    return i, scores[i]
+
+
+def plot(path: Path, curves_rows: list[dict], scenarios: list[str]) -> None:
+    plt = cli.pyplot()
+    fig, axes = plt.subplots(len(scenarios), 1, figsize=(7, 3.2 * len(scenarios)), squeeze=False)
+    for ax, sc in zip(axes[:, 0], scenarios):
+        for ratio in dict.fromkeys(r["ratio"] for r in curves_rows if r["scenario"] == sc):
+            mine = [r for r in curves_rows if r["scenario"] == sc and r["ratio"] == ratio]
+            x = np.array([r["env_steps"] for r in mine]) / 1e6
+            ax.plot(x, [r["mean_duration_s"] for r in mine], label=f"sym {RATIO_NAMES.get(ratio, f'{ratio:g}')}")
+            ax.fill_between(x, [r["min_duration_s"] for r in mine], [r["max_duration_s"] for r in mine], alpha=0.2)
+        ax.set_title(sc.upper(), fontsize=10)
+        ax.set_ylabel("episode duration (s)")
+        ax.legend(fontsize=8)
+    axes[-1, 0].set_xlabel("million steps")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def execute(args, prepared) -> int:
+    from experiments import train as train_cli
+
+    out, scenarios, ratios, extra = prepared
+    out.mkdir(parents=True, exist_ok=True)
+    best, curves_rows = {}, []
+    for sc in scenarios:
+        for ratio in ratios:
+            name = config_name(sc, ratio)
+            print(f"== {name}: {' '.join(train_argv(out, sc, ratio, args, extra))}", file=sys.stderr)
+            rc = train_cli.main(train_argv(out, sc, ratio, args, extra))
+            if rc != 0:
+                print(f"error: training {name} failed (exit {rc})", file=sys.stderr)
+                return rc
+            seeds = int(json.loads((out / name / "config.json").read_text()).get("num_seeds", 1))
+            curves = seed_curves(out / name, seeds)
+            i, score = best_seed(curves)
+            best[name] = {"path": f"{out / name}@{i}", "seed": i, "score": score, "scenario": sc, "ratio": ratio}
+            steps = sorted(set.intersection(*(set(x.tolist()) for x, _ in curves))) if curves else []
+            for s in steps:
+                ys = [y[np.flatnonzero(x == s)[0]] for x, y in curves]
+                curves_rows.append({"scenario": sc, "ratio": ratio, "env_steps": s, "mean_duration_s": float(np.mean(ys)),
+                                    "min_duration_s": float(np.min(ys)), "max_duration_s": float(np.max(ys))})
+    (out / "best.json").write_text(json.dumps(best, indent=2) + "\n")
+    cli.write_csv(out / "curves.csv", curves_rows)
+    plot(out / "learning_curves.png", curves_rows, scenarios)
+    cli.emit({"best": best}, out, "sweep_summary.json")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return cli.run(__doc__, defaults(), prepare, execute, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
