@@ -116,6 +116,8 @@ class Minibatch:
       target_value: [M] lambda-returns V, the value targets.
       weight: [M] weight of each sample's policy surrogate (1 for originals; the truncated importance weight of a
         mirrored sample), or None for all ones.
+      mirror_log_prob: [M] behaviour log pi_old(g(A) | f(S)) of each sample's mirror, computed once per iteration
+        for the whole batch (``mirror_log_probs``), or None (then ``augment_minibatch`` computes it where needed).
     """
 
     obs: jax.Array
@@ -124,6 +126,7 @@ class Minibatch:
     advantage: jax.Array
     target_value: jax.Array
     weight: jax.Array | None = None
+    mirror_log_prob: jax.Array | None = None
 
     @property
     def size(self) -> int:
@@ -168,8 +171,10 @@ def augment_minibatch(
         raise ValueError(f"cannot mirror {k} of {minibatch.size} samples")
     obs_m = symmetry.obs(minibatch.obs[:k])
     action_m = symmetry.action(minibatch.action[:k])
-    needs_behaviour = mirror_logprob == "recompute" or weight_clip > 0.0
-    recomputed = behaviour_log_prob(obs_m, action_m) if needs_behaviour else None
+    recomputed = None
+    if needs_behaviour_log_prob(mirror_logprob, weight_clip):
+        recomputed = (minibatch.mirror_log_prob[:k] if minibatch.mirror_log_prob is not None
+                      else behaviour_log_prob(obs_m, action_m))
     log_prob_m = minibatch.log_prob[:k] if mirror_logprob == "copy" else recomputed
     if weight_clip > 0.0:
         log_w = jnp.minimum(recomputed - minibatch.log_prob[:k], jnp.log(weight_clip))
@@ -185,7 +190,21 @@ def augment_minibatch(
         target_value=minibatch.target_value[:k],
         weight=weight_m,
     )
-    return jax.tree.map(lambda a, b: jnp.concatenate([a, b], axis=0), minibatch.replace(weight=originals), mirrored)
+    return jax.tree.map(lambda a, b: jnp.concatenate([a, b], axis=0),
+                        minibatch.replace(weight=originals, mirror_log_prob=None), mirrored)
+
+
+def needs_behaviour_log_prob(mirror_logprob: str, weight_clip: float) -> bool:
+    """Whether mirrored samples need log pi_old(g(A) | f(S)): for ``recompute`` and for the truncated weight."""
+    return mirror_logprob == "recompute" or weight_clip > 0.0
+
+
+def mirror_log_probs(batch: Minibatch, symmetry: Symmetry,
+                     behaviour_log_prob: Callable[[jax.Array, jax.Array], jax.Array]) -> Minibatch:
+    """``batch`` with ``mirror_log_prob`` = log pi_old(g(A) | f(S)) of every sample [N]: one batched forward pass of
+    the behaviour policy per iteration, instead of one per minibatch and epoch (the value depends only on the
+    rollout's params, so every epoch would recompute the same numbers)."""
+    return batch.replace(mirror_log_prob=behaviour_log_prob(symmetry.obs(batch.obs), symmetry.action(batch.action)))
 
 
 def mirror_symmetry_index(delta: jax.Array, delta_mirror: jax.Array, eps: float = 1e-8) -> jax.Array:

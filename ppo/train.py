@@ -360,6 +360,8 @@ def training_step(state: TrainingState, env_state: State, *, ctx: StepContext) -
         obs=flat(traj.obs), action=flat(traj.action), log_prob=flat(traj.log_prob),
         advantage=flat(advantages), target_value=flat(returns),
     )
+    if ctx.num_mirrored > 0 and sym_lib.needs_behaviour_log_prob(config.mirror_logprob, config.mirror_weight_clip):
+        batch = sym_lib.mirror_log_probs(batch, ctx.symmetry, behaviour_log_prob_fn(ctx, behaviour, state.normalizer))
     # ---- epochs of minibatch SGD --------------------------------------------------------------------------------
     key_sgd_local = jax.random.fold_in(key_sgd, _device_index(ctx.axis_name))
     keys_shuffle = jax.random.split(key_sgd_local, config.num_epochs)

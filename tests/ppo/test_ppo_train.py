@@ -82,6 +82,13 @@ def test_mirrored_old_log_probs_recompute_and_copy(full_sym):
     np.testing.assert_allclose(aug.action[32:], act_m, rtol=1e-6)
     with pytest.raises(ValueError, match="mirror_logprob"):
         sym_lib.augment_minibatch(mb, 32, sym, behaviour, mirror_logprob="copied")
+    # once per iteration (the whole batch, one forward pass): the same numbers, and the minibatch step no longer
+    # evaluates the behaviour policy
+    pre = jax.jit(lambda b: sym_lib.mirror_log_probs(b, sym, behaviour))(mb)
+    np.testing.assert_allclose(pre.mirror_log_prob, np_log_prob(obs_m, act_m), rtol=1e-5, atol=1e-5)
+    aug = sym_lib.augment_minibatch(pre, 32, sym, boom, mirror_logprob="recompute", weight_clip=1.0)
+    np.testing.assert_array_equal(aug.log_prob[32:], pre.mirror_log_prob[:32])
+    assert aug.mirror_log_prob is None and aug.size == 64
 
     # Through the real update, first step (params == behaviour): every ORIGINAL ratio is 1, so approx_kl (originals
     # only) is 0. recompute: mirrored ratios are 1 too; copy: their log-ratio is log pi(g(A)|f(S)) - log pi(A|S).
