@@ -14,6 +14,10 @@ its first two epochs; their excess over the timed epoch is reported as its compi
 no augmentation, so ``sym_ratio = 0`` is the matched row; ``sym_ratio > 0`` rows show the cost of mirrored samples.
 Brax's auto-reset reuses each env's first state; ours takes a pooled reset state redrawn every ``reset_refresh``
 (16) steps (one batched ``reset`` per 16 steps), so env-side work is close but not identical.
+
+Beside each of our rows: the rollout-only throughput of the same trainer (``bench_rollout``: the env stack, kernel and
+policy inference of ``--iters`` rollouts, no update), the training figure as a fraction of it, and the learner's
+share of the iteration time (1 - training / rollout-only).
 """
 
 from __future__ import annotations
@@ -43,7 +47,7 @@ def load_env(scenario: str, episode_length: int):
     return registry.make_env(scenario)
 
 
-def bench_ours(env, num_envs: int, args, sym_ratio: float) -> dict:
+def bench_ours(env, num_envs: int, args, sym_ratio: float, rollout_sps: float | None = None) -> dict:
     from ppo.train import PPOConfig, make_train
 
     config = PPOConfig(num_envs=num_envs, unroll_length=args.unroll, num_minibatches=args.minibatches,
@@ -62,9 +66,43 @@ def bench_ours(env, num_envs: int, args, sym_ratio: float) -> dict:
     jax.block_until_ready((state, metrics))
     wall = time.perf_counter() - t0
     steps = args.iters * config.steps_per_iteration
-    return {"impl": "ours", "sym_ratio": sym_ratio, "num_envs": num_envs, "compile_s": compile_s + init_s,
-            "steps_per_s": steps / wall, "ms_per_iter": 1e3 * wall / args.iters,
-            "nan_skips": int(jax.device_get(metrics["nan_skips"]).sum())}
+    row = {"impl": "ours", "sym_ratio": sym_ratio, "num_envs": num_envs, "compile_s": compile_s + init_s,
+           "steps_per_s": steps / wall, "ms_per_iter": 1e3 * wall / args.iters,
+           "nan_skips": int(jax.device_get(metrics["nan_skips"]).sum())}
+    if rollout_sps is None:
+        rollout_sps = bench_rollout(trainer, state, env_state, args.iters)
+    row["rollout_steps_per_s"] = rollout_sps
+    row["learner_share"] = 1.0 - row["steps_per_s"] / rollout_sps  # of the iteration time
+    return row
+
+
+def bench_rollout(trainer, state, env_state, iters: int) -> float:
+    """Env steps per second of the rollout alone (env, gait kernel, policy inference and sampling; no GAE, no
+    update) with the trainer's own env stack, params and sizes: the ceiling of the training loop."""
+    import jax.numpy as jnp
+
+    from ppo import rollout as rollout_lib
+    from ppo.train import local_env_ids
+
+    ctx = trainer.ctx
+    env_ids = local_env_ids(ctx.num_local_envs, None)
+
+    def run(state, env_state):
+        def body(carry, _):
+            env_state, key = carry
+            key, k = jax.random.split(key)
+            env_state, traj, _ = rollout_lib.collect_rollout(
+                ctx.env, ctx.networks, state.params, state.normalizer, env_state, k, ctx.config.unroll_length,
+                env_ids, ctx.config.obs_clip)
+            return (env_state, key), jnp.sum(traj.reward)
+        (env_state, _), rewards = jax.lax.scan(body, (env_state, state.rng), None, length=iters)
+        return env_state, rewards
+
+    run = jax.jit(run)
+    env_state, _ = jax.block_until_ready(run(state, env_state))  # compile and warm up
+    t0 = time.perf_counter()
+    jax.block_until_ready(run(state, env_state))
+    return iters * ctx.config.unroll_length * ctx.num_local_envs / (time.perf_counter() - t0)
 
 
 BRAX_EPOCHS = 4  # training epochs of ``--iters`` iterations each; the steadier of the last two is timed
@@ -124,8 +162,9 @@ def main(argv=None) -> int:
     rows = []
     for n in env_counts:
         runs = [lambda: bench_ours(env, n, args, 0.0)]
-        if args.sym_ratio > 0:
-            runs.append(lambda: bench_ours(env, n, args, args.sym_ratio))
+        if args.sym_ratio > 0:  # the same rollout: its ceiling is measured once per size
+            runs.append(lambda: bench_ours(env, n, args, args.sym_ratio, rows[-1].get("rollout_steps_per_s")
+                                           if rows and rows[-1]["num_envs"] == n else None))
         if not args.no_brax:
             runs.append(lambda: bench_brax(env, n, args))
         for run in runs:
@@ -136,12 +175,16 @@ def main(argv=None) -> int:
                       file=sys.stderr, flush=True)
                 continue
             print(json.dumps(rows[-1]), flush=True)
-    header = f"{'impl':<6}{'sym':>6}{'envs':>8}{'compile_s':>11}{'env steps/s':>14}{'ms/iter':>10}"
+    header = (f"{'impl':<6}{'sym':>6}{'envs':>8}{'compile_s':>11}{'env steps/s':>14}{'ms/iter':>10}"
+              f"{'rollout-only steps/s':>22}{'of rollout':>12}{'learner share':>15}")
     print(header)
     print("-" * len(header))
     for r in rows:
+        ceiling = r.get("rollout_steps_per_s")
+        extra = (f"{ceiling:>22,.0f}{r['steps_per_s'] / ceiling:>12.0%}{r['learner_share']:>15.0%}" if ceiling
+                 else f"{'':>22}{'':>12}{'':>15}")
         print(f"{r['impl']:<6}{r['sym_ratio']:>6.3g}{r['num_envs']:>8}{r['compile_s']:>11.1f}"
-              f"{r['steps_per_s']:>14,.0f}{r['ms_per_iter']:>10.1f}")
+              f"{r['steps_per_s']:>14,.0f}{r['ms_per_iter']:>10.1f}" + extra)
     return 0
 
 
