@@ -1,0 +1,33 @@
+"""Every range rule of ``experiments.config.RULES`` rejects an out-of-range value through the training CLI: exit 2,
+one line naming the key (generated from the table, so a new key cannot skip it); nothing is written."""
+
+import pytest
+
+from experiments import config as cfg_lib
+from experiments import train as train_cli
+
+CANDIDATES = (-1, 0, -0.5, 0.5, 1.5, 2**40, "zzz", "0,0", "")
+
+
+def _bad_value(key: str) -> str:
+    """The first candidate of the key's type that its rule rejects."""
+    ok, _ = cfg_lib.RULES[key]
+    default = cfg_lib.default_config("cpu")[key]
+    for raw in CANDIDATES:
+        try:
+            value = cfg_lib.parse_value(key, str(raw), default)
+        except cfg_lib.ConfigError:
+            continue
+        if not ok(value):
+            return str(raw)
+    raise AssertionError(f"no candidate violates the rule of {key}")
+
+
+@pytest.mark.parametrize("key", sorted(cfg_lib.RULES))
+def test_each_rule_rejects_an_out_of_range_value(key, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    raw = _bad_value(key)
+    assert train_cli.main([f"{key}={raw}", "progress=false"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"{key}=" in err, err
+    assert not any(tmp_path.iterdir())
