@@ -5,7 +5,8 @@
 #   bash experiments/gpu_bench.sh OUTDIR [part ...]      parts: physics env kernel scenes train learn
 # physics: the flat scene at 1024-16384; scenes: the other scenes at 8192 (compiles cost about 20 s each).
 # Knobs (environment): PHYS_BATCHES PHYS_SCENES SCENE_BATCHES ENV_BATCHES KERNEL_BATCHES TRAIN_ENVS TRAIN_SYM LEARN_STEPS
-#                      LEARN_S (seconds for each learning run), LEARN_SYMS (its ratios, default "0.5 0"), LEARN_ARGS
+#                      LEARN_S (seconds for each learning run), LEARN_SYMS (its ratios, default "0.5 0"), LEARN_SCENARIO
+#                      (default l1), LEARN_ARGS
 #                      (extra key=value for experiments.train, e.g. num_seeds=2), EVAL_EPISODES, EVAL_MAX_S (episode
 #                      cap, default 20 s) and EVAL_S (the deterministic evaluation of every seed after each run).
 set -uo pipefail
@@ -30,11 +31,12 @@ for part in $parts; do
     train)   timeout 420 python3 -m experiments.bench_train --envs "${TRAIN_ENVS:-1024,4096,8192,16384}" \
                --sym-ratio "${TRAIN_SYM:-0.5}" 2>&1 | tee "$out/train.log" ;;
     learn)   # per ratio of LEARN_SYMS: train (LEARN_ARGS, e.g. num_seeds=2) for LEARN_S seconds, evaluate every seed's
-             # deterministic policy on EVAL_EPISODES L1 episodes; the runs' logs, CSVs and policies in one learn.tgz
+             # deterministic policy on EVAL_EPISODES episodes of its scenario; the runs' logs, CSVs and policies in one learn.tgz
              rm -rf /tmp/learn; mkdir -p /tmp/learn
              for sym in ${LEARN_SYMS:-0.5 0}; do
-               run=/tmp/learn/l1_sym$sym
-               timeout -s INT -k 90 "${LEARN_S:-240}" python3 -m experiments.train scenario=l1 sym_ratio=$sym run_dir=$run \
+               run=/tmp/learn/${LEARN_SCENARIO:-l1}_sym$sym
+               timeout -s INT -k 90 "${LEARN_S:-240}" python3 -m experiments.train scenario=${LEARN_SCENARIO:-l1} \
+                 sym_ratio=$sym run_dir=$run \
                  stop_after_steps="${LEARN_STEPS:-50000000}" progress=false ${LEARN_ARGS:-} > $run.log 2>&1
                tail -3 $run.log
                seeds=$(python3 -c "import json,sys; print(json.load(open('$run/config.json')).get('num_seeds', 1))")
