@@ -147,6 +147,38 @@ class Checkpointer:
         env_state = _data_to_keys(env_state, abstract_env_state)
         return train_state, env_state, dict(restored["meta"])
 
+    def restore_latest_good(self, abstract_train_state: Any, abstract_env_state: Any,
+                            warn=lambda message: None) -> tuple[Any, Any, dict]:
+        """The newest step that restores completely. A step that cannot be read (a truncated or missing file, a
+        missing item) is moved to ``<run dir>/damaged_checkpoints/<step>`` (kept for inspection, out of the way of
+        the step the resumed run will write again) with a one-line ``warn``. Raises FileNotFoundError when none
+        restores."""
+        import shutil
+
+        steps = sorted(self.all_steps(), reverse=True)
+        if not steps:
+            raise FileNotFoundError(f"no checkpoint in {self.directory}")
+        aside = self.directory.parent / "damaged_checkpoints"
+        for i, step in enumerate(steps):
+            try:
+                restored = self.restore(step, abstract_train_state, abstract_env_state)
+            except Exception as e:  # noqa: BLE001 -- orbax / tensorstore raise many kinds for a damaged step
+                reason = (str(e).strip().splitlines() or [type(e).__name__])[0][:160]
+                after = f"trying step {steps[i + 1]}" if i + 1 < len(steps) else "no older step left"
+                aside.mkdir(exist_ok=True)
+                target = aside / f"{step}"
+                if target.exists():
+                    shutil.rmtree(target)
+                shutil.move(str(self.directory / str(step)), str(target))
+                warn(f"WARNING: checkpoint step {step} cannot be restored ({type(e).__name__}: {reason}); moved to "
+                     f"{target}; {after}")
+                continue
+            if i > 0:
+                self._manager.reload()
+            return restored
+        self._manager.reload()
+        raise FileNotFoundError(f"no checkpoint in {self.directory} can be restored")
+
     def close(self) -> None:
         self._manager.close()
 

@@ -93,7 +93,7 @@ def run_training(
     checkpointer = ckpt_lib.Checkpointer(options.run_dir / "checkpoints", options.keep_checkpoints)
 
     if options.resume:
-        state, env_state, saved_meta = checkpointer.restore(None, *trainer.abstract_state())
+        state, env_state, saved_meta = checkpointer.restore_latest_good(*trainer.abstract_state(), warn=log)
         log(f"resumed from iteration {saved_meta.get('iteration')} ({saved_meta.get('env_steps')} env steps)")
     else:
         state, env_state = trainer.init(options.seed)

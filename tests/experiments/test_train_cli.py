@@ -183,3 +183,30 @@ def test_nested_env_overrides_reach_make_env():
     config = cfg_lib.apply_overrides(cfg_lib.default_config("cpu"), [("env.push.force", "(900,900)"),
                                                                       ("env.obs_noise", "1.2")])
     assert cfg_lib.env_overrides(config) == {"push.force": (900, 900), "obs_noise": 1.2}
+
+
+def test_resume_passes_over_a_damaged_latest_checkpoint(toy_registry, capsys):
+    """keep_checkpoints retention; a truncated latest step: resume warns in one line, continues from the step before,
+    ends bit-identical to an undamaged run, and the CSV has no stale or duplicate rows."""
+    root = toy_registry
+    args = [a for a in COMMON if not a.startswith(("total_steps", "checkpoint_every", "iters_per_call"))]
+    args += ["total_steps=256", "checkpoint_every=1", "iters_per_call=1", "keep_checkpoints=2"]
+    for name in ("A", "B"):
+        assert train_cli.main(args + [f"run_dir={name}"]) == 0
+    steps = sorted(int(p.name) for p in (root / "B" / "checkpoints").iterdir() if p.name.isdigit())
+    assert steps == [3, 4]  # two kept
+    damaged = max((p for p in (root / "B" / "checkpoints" / "4" / "train_state").rglob("*") if p.is_file()),
+                  key=lambda p: p.stat().st_size)
+    damaged.write_bytes(damaged.read_bytes()[: damaged.stat().st_size // 3])
+    capsys.readouterr()
+    assert train_cli.main(["resume=B"]) == 0
+    err = capsys.readouterr().err
+    warnings = [line for line in err.splitlines() if line.startswith("WARNING: checkpoint step 4")]
+    assert len(warnings) == 1 and "trying step 3" in warnings[0], err
+    assert "resumed from iteration 3" in err
+    state_a, env_a, _ = _restore(root / "A")
+    state_b, env_b, _ = _restore(root / "B")
+    for x, y in zip(jax.tree.leaves((state_a, env_a)), jax.tree.leaves((state_b, env_b))):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    rows = list(csv.DictReader((root / "B" / "metrics.csv").open()))
+    assert [int(r["iteration"]) for r in rows] == [1, 2, 3, 4]
