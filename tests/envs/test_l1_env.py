@@ -136,6 +136,13 @@ def test_mirrored_twin_follows_mirrored_physics(l1):
     assert err[:, [23, 24, 26, 27]].mean() < 0.015  # CoP [m]
     for cols, reduce in ((slice(0, 23), np.max), ([25, 28], np.mean), (slice(29, 35), np.mean)):
         assert reduce(err[:, cols]) < 0.3 * reduce(plain[:, cols])
+    # channel by channel, so that one sign error in a small channel (CoP y, lateral velocity, roll) cannot average
+    # away: every channel the mirror map moves or negates is matched at least 3x better than unmirrored (measured,
+    # seed 3: 0.01-0.17; a channel the map leaves alone has err == plain by construction)
+    ratio = err.mean(axis=0) / np.maximum(plain.mean(axis=0), 1e-12)
+    mapped = (mirror.OBS_PERM != np.arange(38)) | (mirror.OBS_SIGN != 1.0)
+    assert mapped.sum() == 32
+    assert np.all(ratio[mapped] < 0.34), {i: round(float(r), 3) for i, r in enumerate(ratio) if mapped[i] and r >= 0.34}
 
 
 def test_registry_rejects_unknown_names_and_keys():
@@ -144,3 +151,23 @@ def test_registry_rejects_unknown_names_and_keys():
     with pytest.raises(ValueError, match="unknown env option 'push.strength'"):
         make_env("l1", **{"push.strength": 3})
     assert set(SCENARIOS) >= {"l1", "l2", "t1", "walk", "rotate"}
+
+
+def test_joint_mirror_signs_follow_from_the_model_joint_axes():
+    """For the sagittal reflection M = diag(1, -1, 1), a rotation by q about axis a mirrors to a rotation by -q about
+    M a; so joint i's mirror partner j = perm[i] must have sign_i = -(axis_j . M axis_i) (world axes at the home pose,
+    from MuJoCo), independently of the hand-written table in kernel.coman."""
+    import mujoco
+
+    from envs import constants
+    from kernel import coman, joints
+
+    model = mujoco.MjModel.from_xml_path(str(constants.ROBOT_XML))
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    axes = np.array([data.xaxis[model.joint(n).id] for n in joints.JOINT_NAMES])
+    reflected = axes * np.array([1.0, -1.0, 1.0])
+    for i, j in enumerate(coman.MIRROR_PERM):
+        dot = float(axes[j] @ reflected[i])
+        assert abs(abs(dot) - 1.0) < 1e-6, (joints.JOINT_NAMES[i], dot)  # partner axes are mirror images
+        assert coman.MIRROR_SIGN[i] == -np.sign(dot), joints.JOINT_NAMES[i]
