@@ -16,3 +16,44 @@ def test_quat_to_rpy_matches_scipy_zyx_euler():
     # a +0.1 rad roll (left side up about +x) reads +0.1 in roll and nothing else
     np.testing.assert_allclose(np.asarray(quat_to_rpy(Rotation.from_euler("x", 0.1).as_quat(scalar_first=True))),
                                [0.1, 0.0, 0.0], atol=1e-6)
+
+
+def test_foot_forces_and_cop_against_c_mujoco_on_the_same_standing_state():
+    """Standing still (the home posture held by the position actuators, settled 1 s in C MuJoCo): MJX's foot forces
+    (through its contact API, ``foot_contacts``) agree with C MuJoCo's ``mj_contactForce`` on the same state, sum to
+    the robot's weight m g, and each CoP lies inside its sole box."""
+    import jax
+    import mujoco
+    from mujoco import mjx
+
+    from envs.registry import make_env
+    from envs.sensors import foot_contacts
+
+    env = make_env("l1")
+    m = env.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:] = env.home_qpos
+    d.ctrl[:23] = env.home_qpos[7:30]
+    for _ in range(int(round(1.0 / m.opt.timestep))):
+        mujoco.mj_step(m, d)
+    mujoco.mj_forward(m, d)
+    weight = float(m.body_subtreemass[env.ids.root_body]) * 9.81
+    c_force = np.zeros(2)
+    for i in range(d.ncon):
+        con, f = d.contact[i], np.zeros(6)
+        mujoco.mj_contactForce(m, d, i, f)
+        for side, geoms in enumerate(env.ids.foot_geoms):
+            if (con.geom1 in geoms and con.geom2 in env.ids.ground_geoms) or (
+                    con.geom2 in geoms and con.geom1 in env.ids.ground_geoms):
+                c_force[side] += f[0]
+    dx = jax.jit(mjx.forward)(env.mjx_model, mjx.put_data(m, d))
+    force, cop = jax.jit(lambda dd: foot_contacts(env.mjx_model, dd, env.ids))(dx)
+    force, cop = np.asarray(force), np.asarray(cop)
+    assert abs(c_force.sum() - weight) < 0.03 * weight and abs(force.sum() - weight) < 0.03 * weight
+    np.testing.assert_allclose(force, c_force, rtol=0.05)
+    assert np.all(force > 0.3 * weight)  # both feet carry a share standing still
+    for side, (site, box) in enumerate(zip(env.ids.sole_sites, (g[0] for g in env.ids.foot_geoms))):
+        # the sole box in the sole-site frame: its centre and half extents (x, y)
+        centre = d.site_xmat[site].reshape(3, 3).T @ (d.geom_xpos[box] - d.site_xpos[site])
+        half = m.geom_size[box][:2]
+        assert np.all(np.abs(cop[side] - centre[:2]) <= half), (side, cop[side], centre, half)
