@@ -326,23 +326,18 @@ def sgd_epoch(
     return jax.lax.scan(step, carry, shuffled)
 
 
-def training_step(state: TrainingState, env_state: State, *, ctx: StepContext) -> tuple[TrainingState, State, Metrics]:
-    """One PPO iteration (rollout, GAE, all epochs, normaliser update) on this device's envs [B_local].
+def advantage_batch(ctx: StepContext, behaviour: nets.AgentParams, normalizer: normalization.RunningStats,
+                    traj: rollout_lib.Transition) -> tuple[sym_lib.Minibatch, jax.Array]:
+    """The rollout [T, B] -> the SGD batch [T * B] (obs, action, old log-prob, advantage, value target; the mirrored
+    behaviour log-probs where the config needs them) and the behaviour values V(s_t) [T, B].
 
-    Pure; call under ``shard_map`` over ``ctx.axis_name`` (or with ``axis_name=None`` on one device).
+    Values of s_t and of the TRUE next state s'_t (``traj.next_obs``, the terminal observation where an episode
+    ended) under the behaviour critic, GAE with termination and truncation kept apart (``ppo.gae``), advantages
+    normalised over all devices' samples.
     """
     config = ctx.config
-    key_rollout, key_sgd, key_next = jax.random.split(state.rng, 3)
-    behaviour = state.params
-    env_ids = local_env_ids(ctx.num_local_envs, ctx.axis_name)
-
-    env_state, traj, episodes = rollout_lib.collect_rollout(
-        ctx.env, ctx.networks, behaviour, state.normalizer, env_state, key_rollout, config.unroll_length, env_ids,
-        config.obs_clip,
-    )
-    # ---- advantages and value targets with the behaviour critic ------------------------------------------------
-    obs_norm = normalization.normalize(state.normalizer, traj.obs, clip=config.obs_clip)
-    next_obs_norm = normalization.normalize(state.normalizer, traj.next_obs, clip=config.obs_clip)
+    obs_norm = normalization.normalize(normalizer, traj.obs, clip=config.obs_clip)
+    next_obs_norm = normalization.normalize(normalizer, traj.next_obs, clip=config.obs_clip)
     values = ctx.networks.value.apply(behaviour.value, obs_norm)  # [T, B]
     next_values = ctx.networks.value.apply(behaviour.value, next_obs_norm)  # [T, B]
     advantages, returns = gae_lib.compute_gae(
@@ -361,7 +356,25 @@ def training_step(state: TrainingState, env_state: State, *, ctx: StepContext) -
         advantage=flat(advantages), target_value=flat(returns),
     )
     if ctx.num_mirrored > 0 and sym_lib.needs_behaviour_log_prob(config.mirror_logprob, config.mirror_weight_clip):
-        batch = sym_lib.mirror_log_probs(batch, ctx.symmetry, behaviour_log_prob_fn(ctx, behaviour, state.normalizer))
+        batch = sym_lib.mirror_log_probs(batch, ctx.symmetry, behaviour_log_prob_fn(ctx, behaviour, normalizer))
+    return batch, values
+
+
+def training_step(state: TrainingState, env_state: State, *, ctx: StepContext) -> tuple[TrainingState, State, Metrics]:
+    """One PPO iteration (rollout, GAE, all epochs, normaliser update) on this device's envs [B_local].
+
+    Pure; call under ``shard_map`` over ``ctx.axis_name`` (or with ``axis_name=None`` on one device).
+    """
+    config = ctx.config
+    key_rollout, key_sgd, key_next = jax.random.split(state.rng, 3)
+    behaviour = state.params
+    env_ids = local_env_ids(ctx.num_local_envs, ctx.axis_name)
+
+    env_state, traj, episodes = rollout_lib.collect_rollout(
+        ctx.env, ctx.networks, behaviour, state.normalizer, env_state, key_rollout, config.unroll_length, env_ids,
+        config.obs_clip,
+    )
+    batch, values = advantage_batch(ctx, behaviour, state.normalizer, traj)
     # ---- epochs of minibatch SGD --------------------------------------------------------------------------------
     key_sgd_local = jax.random.fold_in(key_sgd, _device_index(ctx.axis_name))
     keys_shuffle = jax.random.split(key_sgd_local, config.num_epochs)

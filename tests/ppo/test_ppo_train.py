@@ -237,3 +237,65 @@ def test_separate_gradient_clip_per_network():
     out, _ = clip.update(grads, clip.init(grads))
     np.testing.assert_allclose(out.policy["w"], [0.3, 0.4], rtol=1e-6)  # norm 0.5: untouched
     np.testing.assert_allclose(out.value["w"], [0.6, 0.8], rtol=1e-6)  # norm 50 -> 1
+
+
+def test_rollout_to_gae_wiring_with_a_known_termination_and_truncation(full_sym):
+    """advantage_batch (what training_step feeds the epochs) on a hand-built rollout: a termination does not
+    bootstrap, a truncation bootstraps from the TRUE next obs (not the following reset obs), both cut the trace, the
+    reward is scaled; against a numpy forward-view reference. Swapping the two flags changes the result."""
+    from ppo.rollout import Transition
+    from ppo.train import advantage_batch
+
+    trainer, state, _, _ = full_sym
+    t_len, b, gamma, lam, scale = 5, 2, 0.9, 0.8, 2.0
+    rng = np.random.default_rng(4)
+    obs = rng.normal(size=(t_len, b, trainer.obs_size)).astype(np.float32)
+    next_obs = rng.normal(size=(t_len, b, trainer.obs_size)).astype(np.float32)  # never the following obs
+    term, trunc = np.zeros((t_len, b), np.float32), np.zeros((t_len, b), np.float32)
+    term[1, 0], trunc[2, 1] = 1.0, 1.0
+    traj = Transition(obs=jnp.asarray(obs), action=jnp.zeros((t_len, b, trainer.action_size)),
+                      log_prob=jnp.zeros((t_len, b)), reward=jnp.asarray(rng.normal(size=(t_len, b)), jnp.float32),
+                      next_obs=jnp.asarray(next_obs), termination=jnp.asarray(term), truncation=jnp.asarray(trunc))
+    config = dataclasses.replace(trainer.config, discount=gamma, gae_lambda=lam, reward_scaling=scale,
+                                 normalize_advantage=False)
+    ctx = dataclasses.replace(trainer.ctx, axis_name=None, config=config)
+    value = lambda o: np.asarray(ctx.networks.value.apply(
+        state.params.value, normalization.normalize(state.normalizer, jnp.asarray(o), clip=config.obs_clip)))
+    v, v_next = value(obs), value(next_obs)
+    r = np.asarray(traj.reward) * scale
+    ref = np.zeros((t_len, b))
+    for e in range(b):
+        for t in range(t_len):  # forward view: sum_l (gamma lambda)^l delta_{t+l} until the episode ends
+            total, w = 0.0, 1.0
+            for u in range(t, t_len):
+                total += w * (r[u, e] + gamma * (1 - term[u, e]) * v_next[u, e] - v[u, e])
+                if term[u, e] or trunc[u, e]:
+                    break
+                w *= gamma * lam
+            ref[t, e] = total
+    batch, values = jax.jit(lambda tr: advantage_batch(ctx, state.params, state.normalizer, tr))(traj)
+    np.testing.assert_allclose(np.asarray(values), v, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(batch.advantage).reshape(t_len, b), ref, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(batch.target_value).reshape(t_len, b), ref + v, rtol=1e-4, atol=1e-5)
+    swapped = traj.replace(termination=traj.truncation, truncation=traj.termination)
+    other, _ = jax.jit(lambda tr: advantage_batch(ctx, state.params, state.normalizer, tr))(swapped)
+    assert np.max(np.abs(np.asarray(other.advantage) - np.asarray(batch.advantage))) > 1e-2
+
+
+def test_collect_rollout_keeps_the_terminal_obs_and_the_flags_apart(full_sym):
+    """In a real rollout past the episode cap: where an episode ended, next_obs is the state reached (not the reset
+    obs that follows), elsewhere it is the following obs; a truncation is never a termination."""
+    from ppo import rollout as rollout_lib
+    from ppo.train import local_env_ids
+
+    trainer, state, env_state, _ = full_sym
+    ctx = trainer.ctx
+    run = jax.jit(lambda s, e: rollout_lib.collect_rollout(ctx.env, ctx.networks, s.params, s.normalizer, e,
+                                                           jax.random.PRNGKey(0), 30, local_env_ids(8, None)))
+    _, traj, _ = run(state, env_state)
+    obs, nxt = np.asarray(traj.obs), np.asarray(traj.next_obs)
+    term, trunc = np.asarray(traj.termination), np.asarray(traj.truncation)
+    done = np.maximum(term, trunc)[:-1] > 0
+    assert trunc.sum() >= 8 and np.all(term * trunc == 0)  # every env reaches the 20-step cap within 30 steps
+    same = np.all(np.isclose(nxt[:-1], obs[1:]), axis=-1)
+    assert np.all(same[~done]) and not np.any(same[done])
