@@ -299,3 +299,63 @@ def test_collect_rollout_keeps_the_terminal_obs_and_the_flags_apart(full_sym):
     assert trunc.sum() >= 8 and np.all(term * trunc == 0)  # every env reaches the 20-step cap within 30 steps
     same = np.all(np.isclose(nxt[:-1], obs[1:]), axis=-1)
     assert np.all(same[~done]) and not np.any(same[done])
+
+
+def test_augmented_update_equals_the_loss_on_the_explicit_batch(full_sym):
+    """sgd_minibatch_step at sym_ratio 1/2 on M = 16 samples: its loss is ppo_loss on the batch built by hand from
+    numpy (the 16 originals, then f(S), g(A), Ad, V of the first k = 8), and its update is one Adam step on that
+    batch's gradient."""
+    import optax
+
+    from ppo import losses
+    from ppo.train import loss_config
+
+    trainer, state, _, _ = full_sym
+    config = dataclasses.replace(trainer.config, sym_ratio=0.5)
+    sym = trainer.symmetry
+    ctx = dataclasses.replace(trainer.ctx, axis_name=None, config=config)
+    mb = _minibatch(trainer.obs_size, trainer.action_size, m=16)
+    k = sym_lib.num_mirrored(16, 0.5)
+    assert k == 8
+    o, a = np.asarray(mb.obs), np.asarray(mb.action)
+    explicit = sym_lib.Minibatch(
+        obs=jnp.asarray(np.concatenate([o, o[:k][:, sym.obs.perm] * sym.obs.sign])),
+        action=jnp.asarray(np.concatenate([a, a[:k][:, sym.action.perm] * sym.action.sign])),
+        log_prob=jnp.concatenate([mb.log_prob, mb.log_prob[:k]]),  # copy: the original's old log-prob
+        advantage=jnp.concatenate([mb.advantage, mb.advantage[:k]]),
+        target_value=jnp.concatenate([mb.target_value, mb.target_value[:k]]),
+        weight=jnp.ones(16 + k))
+    loss_fn = lambda p, batch: losses.ppo_loss(p, batch, ctx.networks, state.normalizer, loss_config(config), 16,
+                                               sym.action)
+    (loss_ref, _), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params, explicit)
+
+    # the step's static sizes for M = 16: 16 originals, 8 mirrored
+    step_ctx = dataclasses.replace(ctx, config=dataclasses.replace(config, num_envs=16, unroll_length=1,
+                                                                    num_minibatches=1), num_local_envs=16)
+    assert step_ctx.local_minibatch_size == 16 and step_ctx.num_mirrored == k
+    opt_state = step_ctx.optimizer.init(state.params)
+    (params, _), metrics = jax.jit(lambda c, b: sgd_minibatch_step(c, b, ctx=step_ctx, behaviour=state.params,
+                                                                   normalizer=state.normalizer))(
+        (state.params, opt_state), mb)
+    np.testing.assert_allclose(float(metrics["loss"]), float(loss_ref), rtol=1e-5)
+    updates, _ = step_ctx.optimizer.update(grads, opt_state, state.params)
+    expected = optax.apply_updates(state.params, updates)
+    for x, y in zip(jax.tree.leaves(params), jax.tree.leaves(expected)):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-5, atol=1e-7)
+
+
+def test_first_minibatch_ratio_is_one_and_lr_follows_the_schedule(full_sym):
+    """One minibatch, one epoch: the update's samples were collected with exactly the params and normaliser the
+    loss uses (the normaliser is updated after the epochs), so approx_kl and clip_frac are 0. The LR logged after an
+    iteration is the linear schedule at the number of updates taken."""
+    trainer, state, env_state, metrics = full_sym
+    cfg = trainer.config
+    updates = cfg.num_epochs * cfg.num_minibatches
+    np.testing.assert_allclose(float(np.asarray(metrics["learning_rate"]).reshape(-1)[0]),
+                               cfg.learning_rate * (1 - updates / cfg.num_updates), rtol=1e-5)
+    one = make_train(MirrorPointMass(), PPOConfig(**{**SMALL, "num_minibatches": 1, "num_epochs": 1}))
+    s, e = one.init(1)
+    _, _, m = one.train(s, e, 1)
+    m = jax.device_get(m)
+    assert float(np.asarray(m["approx_kl"]).reshape(-1)[0]) < 1e-7
+    assert float(np.asarray(m["clip_frac"]).reshape(-1)[0]) == 0.0
