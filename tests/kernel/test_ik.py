@@ -91,8 +91,8 @@ def test_ik_then_mujoco_fk_reproduces_the_target(mj, rng, side_name):
         max_p = max(max_p, float(np.max(np.abs(p_mj - pos[i]))))
         max_r = max(max_r, _rot_angle(r_mj, rot[i]))
     print(f"{side_name}: {len(pos)} poses, max position error {max_p:.2e} m, max rotation error {max_r:.2e} rad")
-    assert max_p < 1e-5
-    assert max_r < 1e-4
+    assert max_p < 1e-9  # float64 IK against MuJoCo's float64 FK: measured 3e-16 m, 1e-15 rad
+    assert max_r < 1e-9
 
 
 def test_jnp_fk_matches_mujoco(mj, rng):
