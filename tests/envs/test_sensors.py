@@ -57,3 +57,32 @@ def test_foot_forces_and_cop_against_c_mujoco_on_the_same_standing_state():
         centre = d.site_xmat[site].reshape(3, 3).T @ (d.geom_xpos[box] - d.site_xpos[site])
         half = m.geom_size[box][:2]
         assert np.all(np.abs(cop[side] - centre[:2]) <= half), (side, cop[side], centre, half)
+
+
+def test_observation_blocks_against_a_hand_set_state():
+    """reset_to from a hand-set state: joint i in obs[i], a +0.1 rad roll of the pelvis in obs[37] (pitch obs[36]
+    unchanged), a 0.3 m/s world-lateral velocity in obs[30] as the pelvis-frame y velocity, the height in obs[35]."""
+    import jax
+    import jax.numpy as jnp
+
+    from envs.registry import make_env
+
+    env = make_env("l1")
+    qpos = np.array(env.home_qpos, np.float32)
+    offsets = 0.01 * (np.arange(23) + 1) / 23  # distinct, small, inside every joint range
+    qpos[7:30] += offsets
+    roll = 0.1
+    qpos[3:7] = [np.cos(roll / 2), np.sin(roll / 2), 0.0, 0.0]  # a rotation about +x (w, x, y, z)
+    qpos[2] += 0.2  # in the air: no contact, so the foot blocks read 0
+    qvel = np.zeros(env.mj_model.nv, np.float32)
+    qvel[1] = 0.3
+    key = jax.random.PRNGKey(0)
+    k1, k2, k3 = jax.random.split(key, 3)
+    state = jax.jit(lambda q, v: env.reset_to(q, v, jnp.asarray(True), {}, k1, k2, k3))(qpos, qvel)
+    obs = np.asarray(state.obs)
+    np.testing.assert_allclose(obs[:23], qpos[7:30], atol=1e-6)
+    np.testing.assert_allclose(obs[37], roll, atol=1e-5)
+    np.testing.assert_allclose(obs[36], 0.0, atol=1e-5)
+    np.testing.assert_allclose(obs[29:32], [0.0, 0.3 * np.cos(roll), -0.3 * np.sin(roll)], atol=1e-4)
+    np.testing.assert_allclose(obs[35], qpos[2], atol=1e-6)
+    np.testing.assert_array_equal(obs[23:29], 0.0)  # no contact: forces and CoPs 0
