@@ -13,8 +13,8 @@ One control step (200 Hz) of ``ComanEnv.step``:
 Residual saturations S_i (rad), ``default_config().residual_limits``: hips 0.30, knees 0.30, ankles 0.20,
 waist 0.20, shoulders 0.50, elbows 0.50: large enough to change a step (hip/knee ~17 deg), to tilt the feet, and to
 swing the arms for balance, small next to the joint ranges. The kernel parameters' ranges are
-``kernel.policy_param_ranges()``; the env maps a[23:] piecewise linearly so that a = -1, 0, +1 give low, default
-(or the scenario's command), high.
+``kernel.policy_param_ranges()``; ``kernel.params_from_action`` maps a[23:] piecewise linearly so that a = -1, 0,
++1 give low, default (or the scenario's command), high.
 """
 
 from __future__ import annotations
@@ -125,6 +125,9 @@ class ComanEnv(Env):
         self.mjx_model = mjx.put_model(self.mj_model)
         self.ids = SceneIds.from_model(self.mj_model)
         self.dt = float(cfg.control_dt)
+        if abs(self.dt - kernel.CONTROL_DT) > 1e-12:
+            raise ValueError(f"control_dt={self.dt!r} differs from the gait kernel's period kernel.CONTROL_DT="
+                             f"{kernel.CONTROL_DT} (its planners and filters assume it)")
         self.n_substeps = int(round(self.dt / self.mj_model.opt.timestep))
         if abs(self.n_substeps * self.mj_model.opt.timestep - self.dt) > 1e-9:
             raise ValueError(f"control_dt {self.dt} is not a multiple of the timestep {self.mj_model.opt.timestep}")
@@ -132,17 +135,8 @@ class ComanEnv(Env):
         self.ctrl_lo = jnp.asarray(self.mj_model.actuator_ctrlrange[:23, 0])
         self.ctrl_hi = jnp.asarray(self.mj_model.actuator_ctrlrange[:23, 1])
         self.residual_scale = jnp.asarray(_residual_scale(cfg.residual_limits))
-        base = kernel.default_params()
-        self.base_params = base._replace(step_length=jnp.asarray(cfg.step_length_command, jnp.float32))
-        ranges = kernel.policy_param_ranges()
-        lo = [np.ravel(ranges[f][0]) for f in kernel.MODULATED_FIELDS]
-        hi = [np.ravel(ranges[f][1]) for f in kernel.MODULATED_FIELDS]
-        mid = [np.ravel(np.asarray(getattr(base, f))) for f in kernel.MODULATED_FIELDS]
-        lo, hi, mid = (np.concatenate(v).astype(np.float32) for v in (lo, hi, mid))
-        # the step-length command shifts its range; the other fields keep their absolute bounds
-        cmd = np.zeros_like(mid)
-        cmd[:2] = np.asarray(cfg.step_length_command)
-        self._param_lo, self._param_mid, self._param_hi = lo + cmd, mid + cmd, hi + cmd
+        self.base_params = kernel.default_params()._replace(
+            step_length=jnp.asarray(cfg.step_length_command, jnp.float32))
         self.obs_mirror_perm, self.obs_mirror_sign = mirror.OBS_PERM, mirror.OBS_SIGN
         self.action_mirror_perm, self.action_mirror_sign = mirror.ACT_PERM, mirror.ACT_SIGN
 
@@ -158,12 +152,6 @@ class ComanEnv(Env):
     @property
     def backend(self) -> str:
         return "mjx"
-
-    def mirror_obs(self, obs: jax.Array) -> jax.Array:
-        return mirror.mirror_obs(obs)
-
-    def mirror_action(self, action: jax.Array) -> jax.Array:
-        return mirror.mirror_action(action)
 
     def reset(self, rng: jax.Array) -> State:
         """A new episode: the kernel's standing posture with U(-0.02, 0.02) rad joint and small root-velocity noise,
@@ -247,16 +235,9 @@ class ComanEnv(Env):
 
     # ---- pieces ---------------------------------------------------------------------------------------------------
     def kernel_params(self, a: jax.Array) -> kernel.Params:
-        """Piecewise-linear map of the 12 parameter actions: -1 -> low, 0 -> default (or command), +1 -> high."""
-        lo, mid, hi = (jnp.asarray(v) for v in (self._param_lo, self._param_mid, self._param_hi))
-        flat = jnp.where(a >= 0, mid + a * (hi - mid), mid + a * (mid - lo))
-        fields, i = {}, 0
-        for name in kernel.MODULATED_FIELDS:
-            shape = jnp.shape(getattr(self.base_params, name))
-            n = int(np.prod(shape))
-            fields[name] = flat[i : i + n].reshape(shape)
-            i += n
-        return self.base_params._replace(**fields)
+        """The 12 parameter actions -> kernel parameters (``kernel.params_from_action``: -1 low, 0 the default or
+        the scenario's command, +1 high)."""
+        return kernel.params_from_action(a, self.base_params)
 
     def _obs(self, data: mjx.Data, sensors: kernel.Sensors, cop: jax.Array, linvel: jax.Array,
              rng: jax.Array, noise: jax.Array) -> jax.Array:

@@ -21,4 +21,4 @@ FOOT_GEOMS = ("r_foot", "l_foot")  # sole boxes (flat ground, platforms, foot-fo
 SOLE_SPHERES = (tuple(f"r_sole{i}" for i in range(6)), tuple(f"l_sole{i}" for i in range(6)))  # on the heightfield
 GROUND_GEOMS = ("floor", "platform")  # those present in a scene are the ground
 HOME_KEY = "home"
-CONTROL_DT = 0.005  # [s] 200 Hz, the paper's control period
+from kernel.gait import CONTROL_DT  # noqa: E402,F401 -- [s] 200 Hz, the paper's control period; the kernel's

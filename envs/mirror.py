@@ -26,11 +26,12 @@ from __future__ import annotations
 import jax
 import numpy as np
 
+import kernel
 from kernel import coman
 
 NUM_OBS = 38
 NUM_RESIDUALS = 23
-NUM_PARAMS = 12
+NUM_PARAMS = kernel.num_modulated()  # 12, in kernel.MODULATED_FIELDS order
 NUM_ACTIONS = NUM_RESIDUALS + NUM_PARAMS
 
 
@@ -45,8 +46,8 @@ def _obs_tables() -> tuple[np.ndarray, np.ndarray]:
 
 
 def _action_tables() -> tuple[np.ndarray, np.ndarray]:
-    perm = list(coman.MIRROR_PERM) + list(range(23, 35))
-    sign = list(coman.MIRROR_SIGN) + [1.0, -1.0] + [1.0] * 10  # step length y inverted
+    perm = list(coman.MIRROR_PERM) + list(range(NUM_RESIDUALS, NUM_RESIDUALS + NUM_PARAMS))
+    sign = list(coman.MIRROR_SIGN) + list(kernel.param_mirror_signs())  # step length y inverted
     return np.asarray(perm), np.asarray(sign, np.float32)
 
 

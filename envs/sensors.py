@@ -117,8 +117,3 @@ def measure(m: mjx.Model, d: mjx.Data, ids: SceneIds) -> tuple[Sensors, jax.Arra
         joint_pos=d.qpos[7:30],
     )
     return sensors, cop, sd[ids.imu_linvel_adr : ids.imu_linvel_adr + 3]
-
-
-def read_sensors(m: mjx.Model, d: mjx.Data, ids: SceneIds) -> Sensors:
-    """The kernel's ``Sensors`` from a forwarded ``mjx.Data`` (see ``measure``)."""
-    return measure(m, d, ids)[0]

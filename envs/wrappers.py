@@ -26,7 +26,7 @@ Training stack (``wrap_for_training``)::
   this is rare. ``refresh_every = 0`` resets on demand: a fresh draw at every end, one batched ``reset`` in each
   step where any env ended (``lax.cond``). Brax's own ``AutoResetWrapper`` reuses each env's first state forever.
 
-The raw env may expose ``mirror_obs`` / ``obs_mirror_perm`` ...; ``brax.envs.base.Wrapper.__getattr__`` forwards them.
+The raw env may expose ``obs_mirror_perm`` / ``action_mirror_sign`` ...; ``brax.envs.base.Wrapper.__getattr__`` forwards them.
 """
 
 from __future__ import annotations

@@ -117,7 +117,7 @@ MODULATED_FIELDS = ("step_length", "com_height", "k_torso", "k_dcm", "step_time"
 def policy_param_ranges() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """(low, high) of every policy-modulated field, around ``default_params()``.
 
-    The env maps a policy action ``a`` in [-1, 1] to ``low + (a + 1) / 2 (high - low)`` (``params_from_action``).
+    ``params_from_action`` maps a policy action ``a`` in [-1, 1] onto them piecewise linearly through the default.
     Every value in these boxes keeps the legs inside the IK workspace and the joint limits for walking in place
     (checked in tests/kernel/test_gait.py):
 
@@ -126,7 +126,8 @@ def policy_param_ranges() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     - ``k_torso``, ``k_dcm``: each gain in [0, 2 x default] (rate gains whose default is 0 or small: [0, 0.1] s);
     - ``step_time``: [0.2, 0.5] s (the author's COMAN clamp).
     """
-    d = default_params()
+    with jax.ensure_compile_time_eval():  # concrete numbers even when called while tracing
+        d = default_params()
     ch = float(d.com_height)
     k_torso_hi = np.maximum(2.0 * np.asarray(d.k_torso), [0.0, 0.1, 0.0, 0.1])
     k_dcm_hi = np.maximum(2.0 * np.asarray(d.k_dcm), [0.0, 0.1, 0.0, 0.1])
@@ -147,24 +148,40 @@ def num_modulated() -> int:
 def params_from_action(action: jax.Array, base: Params | None = None) -> Params:
     """Map a flat policy action (..., 12) in [-1, 1] to kernel parameters (fields in ``MODULATED_FIELDS`` order).
 
-    Each entry is clipped to [-1, 1] and mapped affinely onto ``policy_param_ranges()``; the other fields come from
-    ``base`` (default ``default_params()``).
+    Piecewise linear per entry: a = -1 gives the low end of ``policy_param_ranges()``, a = 0 the ``base`` value
+    (default ``default_params()``), a = +1 the high end, so a policy that outputs 0 runs the kernel unchanged. A
+    ``base`` step length other than the default (a walking command) shifts the step-length range with it; the other
+    ranges are absolute. Fields outside ``MODULATED_FIELDS`` come from ``base``. The one map from actions to
+    parameters: the envs call it.
     """
-    base = default_params() if base is None else base
+    with jax.ensure_compile_time_eval():
+        default = jax.tree.map(np.asarray, default_params())
+    base = default if base is None else base
     a = jnp.clip(action, -1.0, 1.0)
     batch = a.shape[:-1]
     fields = base._asdict()
     i = 0
     for name, (lo, hi) in policy_param_ranges().items():
         n = int(np.size(lo))
+        mid = jnp.asarray(getattr(base, name), jnp.float32).reshape(-1)
+        shift = (mid - jnp.asarray(getattr(default, name)).reshape(-1)) if name == "step_length" else 0.0
+        lo_, hi_ = jnp.asarray(lo).reshape(-1) + shift, jnp.asarray(hi).reshape(-1) + shift
         x = a[..., i : i + n]
-        v = jnp.asarray(lo) + (x + 1.0) * 0.5 * jnp.asarray(hi - lo)
+        v = jnp.where(x >= 0, mid + x * (hi_ - mid), mid + x * (mid - lo_))
         fields[name] = v.reshape(batch + np.shape(lo))
         i += n
     for name in fields:
         if name not in MODULATED_FIELDS:
             fields[name] = jnp.broadcast_to(fields[name], batch + jnp.shape(fields[name]))
     return Params(**fields)
+
+
+def param_mirror_signs() -> np.ndarray:
+    """(12,) sign of each parameter action under the sagittal mirror, in ``params_from_action`` order: the lateral
+    step length flips, every other parameter (forward step, COM height, gains, step time) is its own mirror."""
+    signs = {"step_length": np.array([1.0, -1.0])}
+    return np.concatenate([signs.get(name, np.ones(int(np.size(lo))))
+                           for name, (lo, _) in policy_param_ranges().items()]).astype(np.float32)
 
 
 def _upper_body_targets(dtype) -> jax.Array:

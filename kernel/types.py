@@ -1,6 +1,6 @@
 """Sensor interface between a simulator (``envs/``) and the gait kernel.
 
-The kernel never reads simulator state directly: ``envs.sensors.read_sensors`` fills this pytree from an
+The kernel never reads simulator state directly: ``envs.sensors.measure`` fills this pytree from an
 ``mjx.Data``; a real robot would fill it from its IMU, joint encoders and foot F/T sensors.
 Leading batch dimensions are allowed everywhere (the kernel is vmapped).
 """

@@ -587,8 +587,3 @@ class Trainer:
 def make_train(env: Env, config: PPOConfig, devices: Sequence[jax.Device] | None = None) -> Trainer:
     """Builds a ``Trainer``: ``state, env_state = t.init(seed)``; ``state, env_state, metrics = t.train(...)``."""
     return Trainer(env, config, devices)
-
-
-def policy_params(state: TrainingState) -> dict[str, Any]:
-    """Host copy of what a deployed policy needs: ``{'policy': ..., 'normalizer': RunningStats}``."""
-    return jax.device_get({"policy": state.params.policy, "normalizer": state.normalizer})

@@ -121,8 +121,8 @@ def test_params_from_action_maps_onto_the_ranges():
     for name, (r_lo, r_hi) in ranges.items():
         np.testing.assert_allclose(np.asarray(getattr(lo, name)), r_lo, atol=1e-6)
         np.testing.assert_allclose(np.asarray(getattr(hi, name)), r_hi, atol=1e-6)
-        np.testing.assert_allclose(np.asarray(getattr(mid, name)), 0.5 * (r_lo + r_hi), atol=1e-6)
         default = np.asarray(getattr(kernel.default_params(), name))
+        np.testing.assert_allclose(np.asarray(getattr(mid, name)), default, atol=1e-6)  # a = 0: the kernel unchanged
         assert np.all(r_lo <= default + 1e-7) and np.all(default <= r_hi + 1e-7), name
     batch = kernel.params_from_action(jnp.zeros((7, 3, n)))
     assert batch.k_dcm.shape == (7, 3, 4) and batch.foot_separation.shape == (7, 3)
