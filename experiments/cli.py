@@ -26,6 +26,9 @@ def run(doc: str, defaults: ml_collections.ConfigDict, prepare: Callable[[ml_col
     argv = list(sys.argv[1:] if argv is None else argv)
     if any(a in ("-h", "--help") for a in argv):
         print(doc)
+        print("keys (key=default):")
+        for key, value in help_keys(defaults):
+            print(f"  {key}={value}")
         return 0
     try:
         args = cfg_lib.apply_overrides(defaults, cfg_lib.split_args(argv))
@@ -34,6 +37,21 @@ def run(doc: str, defaults: ml_collections.ConfigDict, prepare: Callable[[ml_col
         print(f"error: {e}", file=sys.stderr)
         return 2
     return execute(args, prepared)
+
+
+def help_keys(defaults: ml_collections.ConfigDict) -> list[tuple[str, str]]:
+    """(key, default as typed on the command line) of every key, ``env.<option>`` last."""
+    out = []
+    for key, value in defaults.items():
+        if key == "env":
+            out.append(("env.<option>", "<value> (the scenario's default_config())"))
+        elif isinstance(value, bool):
+            out.append((key, str(value).lower()))
+        elif isinstance(value, tuple):
+            out.append((key, ",".join(str(v) for v in value)))
+        else:
+            out.append((key, str(value)))
+    return out
 
 
 def add_common(c: ml_collections.ConfigDict, out: str) -> ml_collections.ConfigDict:
