@@ -9,9 +9,9 @@ evaluations, recording the MJX ``qpos`` of every control step; frames at ``fps``
 ffmpeg of ``imageio-ffmpeg``. The episode stops when the robot falls (plus ``tail_seconds`` of the fall).
 
 Rendering needs an OpenGL backend: ``MUJOCO_GL=egl`` on an NVIDIA GPU machine (the driver's EGL) or a Linux machine with
-Mesa's EGL (``apt-get install libegl1``), ``MUJOCO_GL=osmesa`` on a CPU machine without EGL
-(``apt-get install libosmesa6``); unset, the first of the two this machine has is used (``envs.quiet_mjx``). Writes the mp4 and one JSON line (frames, seconds played,
-whether the robot fell).
+Mesa's EGL (``apt-get install libegl1 libegl-mesa0``), ``MUJOCO_GL=osmesa`` on a CPU machine without EGL
+(``apt-get install libosmesa6``); unset, the first of the two this machine has is used. Frames are rendered in a child
+process (``experiments.video``). Writes the mp4 and one JSON line (frames, seconds played, whether the robot fell).
 """
 
 from __future__ import annotations
@@ -102,39 +102,11 @@ def play(model, scenario: str, args, overrides: dict | None = None, push=None) -
 
 
 def write_video(env, qpos: np.ndarray, path: Path, args) -> int:
-    """Renders ``qpos`` [T, nq] (one row per control step) at ``args.fps``; returns the number of frames."""
-    import warnings
+    """Renders ``qpos`` [T, nq] (one row per control step) at ``args.fps``; returns the number of frames.
+    The rendering runs in a child process (``experiments.video`` says why)."""
+    from experiments import video
 
-    import imageio_ffmpeg
-    import mujoco
-
-    # imageio-ffmpeg starts ffmpeg with subprocess (fork + exec at once), which Python warns about under JAX's threads
-    warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning)
-
-    model = env.mj_model
-    data = mujoco.MjData(model)
-    every = max(1, int(round(1.0 / (args.fps * env.dt))))
-    fps = 1.0 / (every * env.dt)
-    renderer = mujoco.Renderer(model, args.height, args.width)
-    camera = mujoco.MjvCamera()
-    camera.distance, camera.azimuth, camera.elevation = args.distance, args.azimuth, args.elevation
-    path.parent.mkdir(parents=True, exist_ok=True)
-    writer = imageio_ffmpeg.write_frames(str(path), (args.width, args.height), fps=fps, codec="libx264",
-                                         pix_fmt_out="yuv420p", quality=7, macro_block_size=1)
-    writer.send(None)
-    frames = 0
-    try:
-        for q in qpos[::every]:
-            data.qpos[:] = q
-            mujoco.mj_forward(model, data)
-            camera.lookat[:] = [data.qpos[0], data.qpos[1], 0.45]
-            renderer.update_scene(data, camera)
-            writer.send(np.ascontiguousarray(renderer.render()))
-            frames += 1
-    finally:
-        writer.close()
-        renderer.close()
-    return frames
+    return video.write_video(env.mj_model, qpos, env.dt, path, args)
 
 
 def execute(args, prepared) -> int:

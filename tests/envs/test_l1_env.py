@@ -73,15 +73,24 @@ def test_push_schedule_fixed_interval_force_direction():
 
 
 def test_termination_below_035_and_nonfinite_guard(l1, started):
+    """fell <=> pelvis height < 0.35 m at every step, checked on heights that straddle 0.35 m within 5 mm (so a
+    threshold off by more than that fails); a NaN velocity ends its episode with finite obs and reward."""
     data = started.pipeline_state
-    qpos = data.qpos.at[0, 2].set(0.30)
+    heights = {0: 0.30, 2: 0.346, 3: 0.354, 4: 0.36, 5: 0.40}  # env -> pelvis height it is dropped to
+    qpos = data.qpos
+    for b, z in heights.items():
+        qpos = qpos.at[b, 2].set(z)
     qvel = data.qvel.at[1, 6].set(jnp.nan)
     state = started.replace(pipeline_state=data.replace(qpos=qpos, qvel=qvel))
     _, rec = l1.rollout(state, l1.zeros())
-    done = np.asarray(rec["done"])
-    assert done[0, 0] == 1.0 and done[1, 0] == 1.0 and done[2:, 0].sum() == 0
-    assert np.asarray(rec["metrics"]["nonfinite"])[1, 0] == 1.0
-    assert np.asarray(rec["metrics"]["fell"])[0, 0] == 1.0
+    done, fell = np.asarray(rec["done"]), np.asarray(rec["metrics"]["fell"])
+    z = np.asarray(rec["qpos"])[..., 2]  # after each step, what termination reads
+    finite = [b for b in range(NUM_ENVS) if b != 1]
+    np.testing.assert_array_equal(fell[finite], (z[finite] < 0.35).astype(np.float32))
+    np.testing.assert_array_equal(done[finite], fell[finite])
+    assert ((z > 0.35) & (z < 0.355)).any() and ((z < 0.35) & (z > 0.345)).any(), np.sort(z[:, 0])
+    assert done[0, 0] == 1.0 and done[[3, 4, 5, 6, 7], 0].sum() == 0
+    assert done[1, 0] == 1.0 and np.asarray(rec["metrics"]["nonfinite"])[1, 0] == 1.0
     assert np.isfinite(np.asarray(rec["obs"])).all() and np.isfinite(np.asarray(rec["reward"])).all()
 
 

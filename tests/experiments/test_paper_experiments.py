@@ -6,20 +6,15 @@ noise compile once, as do table and evaluate.
 
 from __future__ import annotations
 
-import ctypes.util
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from experiments import behaviour, cli, noise, radial, render, table, walk
+from experiments import behaviour, cli, noise, radial, render, table, video, walk
 from experiments import evaluate as evaluate_cli
 
 FAST = ["progress=false", "eval_envs=8"]
-REPO = Path(__file__).resolve().parents[2]
 
 
 def _last_json(capsys) -> dict:
@@ -113,18 +108,9 @@ def test_table_and_evaluate_agree_on_one_protocol(tmp_path, capsys):
     assert (out / "evaluations.jsonl").read_text().splitlines() == lines
 
 
-def _gl_works() -> bool:
-    """Whether a headless OpenGL context can be made here (the backend ``envs.quiet_mjx`` picks): the video part
-    of the behaviour test runs only where one can (CI installs Mesa's EGL / OSMesa in .ci/run)."""
-    code = ("from envs import quiet_mjx; quiet_mjx.default_gl(); import mujoco; "
-            "c = mujoco.GLContext(64, 48); c.make_current(); c.free()")
-    try:
-        return subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, timeout=120).returncode == 0
-    except subprocess.TimeoutExpired:
-        return False
-
-
-HAVE_GL = bool(ctypes.util.find_library("EGL") or ctypes.util.find_library("OSMesa")) and _gl_works()
+# the video part of the behaviour test runs where a headless OpenGL context can be made (CI installs Mesa's EGL and
+# OSMesa in .ci/run)
+HAVE_GL = video.gl_backend() is not None and video.gl_works()
 
 
 def test_behaviour_records_physics_of_one_episode(tmp_path, capsys):

@@ -135,6 +135,50 @@ def test_nan_guard_skips_poisoned_updates_and_no_nan_checkpoint(tmp_path, full_s
     ckpt.close()
 
 
+
+def test_long_run_with_injected_nan_physics_and_observations(tmp_path, full_sym):
+    """300 iterations with faults injected between iterations into random envs: NaN physics states (the env's guard
+    must end those episodes before anything reaches the learner) every 3rd iteration, and NaN observations (which
+    reach the learner) every 7th. Ends with finite params; every checkpoint written restores finite; the trainer's
+    counters equal what was injected: one left-out observation row per poisoned observation, all updates of an
+    iteration with a poisoned observation skipped, none otherwise."""
+    trainer, state, env_state, _ = full_sym
+    state, env_state = jax.tree.map(jnp.copy, (state, env_state))
+    rng = np.random.default_rng(0)
+    updates = trainer.config.num_epochs * trainer.config.num_minibatches
+    num_envs = trainer.config.num_envs
+    ckpt = ckpt_lib.Checkpointer(tmp_path / "ckpt", max_to_keep=None)
+    injected_obs = poisoned_iterations = 0
+    skips = nonfinite_rows = 0
+    skips_before = int(state.nan_skips)
+    for it in range(1, 301):
+        if it % 3 == 0:
+            envs = rng.choice(num_envs, size=rng.integers(1, 4), replace=False)
+            pos = env_state.pipeline_state["pos"].at[envs, rng.integers(0, 2)].set(jnp.nan)
+            env_state = env_state.replace(pipeline_state={**env_state.pipeline_state, "pos": pos})
+        if it % 7 == 0:
+            envs = rng.choice(num_envs, size=rng.integers(1, 3), replace=False)
+            env_state = env_state.replace(obs=env_state.obs.at[envs, rng.integers(0, 6)].set(jnp.nan))
+            injected_obs += len(envs)
+            poisoned_iterations += 1
+        state, env_state, m = trainer.train(state, env_state, 1)
+        skips += int(m["nan_skips"][0])
+        nonfinite_rows += int(m["obs_nonfinite"][0])
+        # a NaN physics state never reaches the learner: the env ends that episode and the auto-reset replaces it
+        assert ckpt_lib.all_finite(env_state), it
+        if it % 25 == 0:
+            assert ckpt.save(it, state, env_state, {"iteration": it})
+    assert nonfinite_rows == injected_obs and injected_obs >= poisoned_iterations == 42
+    assert skips == poisoned_iterations * updates and int(state.nan_skips) - skips_before == skips
+    assert int(state.iteration) == 301 and ckpt_lib.all_finite(state.params)
+    abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), (state, env_state))
+    assert ckpt.all_steps() == list(range(25, 301, 25))
+    for step in ckpt.all_steps():
+        restored_state, restored_env, meta = ckpt.restore(step, *abstract)
+        assert meta["iteration"] == step and int(restored_state.iteration) == step + 1
+        assert ckpt_lib.all_finite(restored_state) and ckpt_lib.all_finite(restored_env)
+    ckpt.close()
+
 MULTI_DEVICE_SCRIPT = r"""
 import json, sys
 import jax, numpy as np
