@@ -1,7 +1,11 @@
-"""Suite-wide: no persistent JAX compilation cache. The commands turn it on by default (experiments.config); in the
-suite, many tests compile identical programs in one process, and reading such an entry back crashed XLA:CPU once in
-executable deserialization (a segfault in ``compilation_cache.get_executable_and_time``, 2026-12-15, a cache shared
-with a concurrent run). Tests compile fresh instead, as on a clean CI machine."""
+"""Suite-wide settings.
+
+* No persistent JAX compilation cache. The commands turn it on by default (experiments.config); tests compile fresh,
+  as on a clean CI machine, and no two test processes share cache entries.
+* Test placement for ``pytest -n 2`` (pytest-xdist, ``--dist loadgroup``): a test that uses a session-scoped fixture
+  (a compiled env or kernel) runs in the worker that owns that fixture, so each is compiled once; every other test
+  stays with the rest of its file (module fixtures compiled once).
+"""
 
 import pytest
 
@@ -14,3 +18,11 @@ def _no_persistent_compilation_cache():
     cfg_lib.DEFAULT_COMPILATION_CACHE = ""
     yield
     cfg_lib.DEFAULT_COMPILATION_CACHE = saved
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        shared = sorted(name for name, defs in (info.name2fixturedefs.items() if info else ())
+                        if defs and defs[-1].scope == "session" and not name.startswith("_"))
+        item.add_marker(pytest.mark.xdist_group(shared[0] if shared else item.nodeid.split("::")[0]))
