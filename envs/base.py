@@ -86,7 +86,7 @@ def standing_qpos(model: mujoco.MjModel, params: kernel.Params | None = None) ->
     data = mujoco.MjData(model)
     qpos = model.qpos0.copy()
     qpos[0:7] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
-    qpos[7:30] = np.asarray(kernel.standing_targets(params))
+    qpos[C.JOINT_QPOS] = np.asarray(kernel.standing_targets(params))
     data.qpos[:] = qpos
     mujoco.mj_kinematics(model, data)
     qpos[2] = -min(data.site_xpos[model.site(s).id][2] for s in C.SOLE_SITES)
@@ -132,8 +132,8 @@ class ComanEnv(Env):
         if abs(self.n_substeps * self.mj_model.opt.timestep - self.dt) > 1e-9:
             raise ValueError(f"control_dt {self.dt} is not a multiple of the timestep {self.mj_model.opt.timestep}")
         self.home_qpos = standing_qpos(self.mj_model)
-        self.ctrl_lo = jnp.asarray(self.mj_model.actuator_ctrlrange[:23, 0])
-        self.ctrl_hi = jnp.asarray(self.mj_model.actuator_ctrlrange[:23, 1])
+        self.ctrl_lo = jnp.asarray(self.mj_model.actuator_ctrlrange[C.JOINT_CTRL, 0])
+        self.ctrl_hi = jnp.asarray(self.mj_model.actuator_ctrlrange[C.JOINT_CTRL, 1])
         self.residual_scale = jnp.asarray(_residual_scale(cfg.residual_limits))
         self.base_params = kernel.default_params()._replace(
             step_length=jnp.asarray(cfg.step_length_command, jnp.float32))
@@ -159,7 +159,8 @@ class ComanEnv(Env):
         k_q, k_v, k_side, k_push, k_scene, k_obs, rng = jax.random.split(rng, 7)
         cfg = self.config
         qpos = jnp.asarray(self.home_qpos, jnp.float32)
-        qpos = qpos.at[7:30].add(jax.random.uniform(k_q, (23,), minval=-1.0, maxval=1.0) * cfg.init_joint_noise)
+        qpos = qpos.at[C.JOINT_QPOS].add(jax.random.uniform(k_q, (C.NUM_JOINTS,), minval=-1.0, maxval=1.0)
+                                         * cfg.init_joint_noise)
         qvel = jnp.zeros(self.mj_model.nv).at[0:6].set(
             jax.random.uniform(k_v, (6,), minval=-1.0, maxval=1.0) * cfg.init_vel_noise)
         qpos, scene_info = self._scene_reset(k_scene, qpos)
@@ -168,7 +169,7 @@ class ComanEnv(Env):
 
     def reset_to(self, qpos, qvel, first_swing_left, scene_info, k_push, k_obs, rng) -> State:
         """Reset to a given robot state (the mirror test builds a mirrored twin through this)."""
-        ctrl = jnp.zeros(self.mj_model.nu).at[:23].set(qpos[7:30])
+        ctrl = jnp.zeros(self.mj_model.nu).at[C.JOINT_CTRL].set(qpos[C.JOINT_QPOS])
         data = mjx.make_data(self.mjx_model).replace(qpos=qpos, qvel=qvel, ctrl=ctrl)
         data = mjx.forward(self.mjx_model, data)
         sensors, cop, linvel = measure(self.mjx_model, data, self.ids)
@@ -193,17 +194,17 @@ class ComanEnv(Env):
         info = dict(state.info)
         rng, k_push, k_scene, k_obs = jax.random.split(info["rng"], 4)
         a = jnp.clip(action, -1.0, 1.0)
-        residual = a[:23] * self.residual_scale
-        params = self.kernel_params(a[23:])
+        residual = a[mirror.RESIDUALS] * self.residual_scale
+        params = self.kernel_params(a[mirror.PARAMS])
         targets, kstate = kernel.step(params, info["kernel"], info["sensors"])
         q_des = jnp.clip(targets + residual, self.ctrl_lo, self.ctrl_hi)
 
         data0 = state.pipeline_state
         push, force = pushes.update_push(info["push"], info["step"], k_push, self.config.push, self.dt)
         scene_ctrl, scene_info = self._scene_ctrl(k_scene, info["scene"], data0, info["step"])
-        ctrl = data0.ctrl.at[:23].set(q_des)
+        ctrl = data0.ctrl.at[C.JOINT_CTRL].set(q_des)
         if scene_ctrl is not None:
-            ctrl = ctrl.at[23:].set(scene_ctrl)
+            ctrl = ctrl.at[C.JOINT_CTRL.stop:].set(scene_ctrl)
         xfrc = data0.xfrc_applied.at[self.ids.torso_body, :3].set(force)
         data = data0.replace(ctrl=ctrl, xfrc_applied=xfrc)
         for _ in range(self.n_substeps):
@@ -215,7 +216,7 @@ class ComanEnv(Env):
         sensors, cop, linvel = measure(self.mjx_model, data, self.ids)
         obs = self._obs(data, sensors, cop, linvel, k_obs, info["obs_noise"])
 
-        nni_joint = jnp.abs(a[:23])  # |delta_i| / S_i
+        nni_joint = jnp.abs(a[mirror.RESIDUALS])  # |delta_i| / S_i
         nni = nni_joint.mean()
         reward = jnp.where(finite, 1.0 - nni, 0.0)
         fell = data.qpos[2] < self.config.termination_height
@@ -241,13 +242,18 @@ class ComanEnv(Env):
 
     def _obs(self, data: mjx.Data, sensors: kernel.Sensors, cop: jax.Array, linvel: jax.Array,
              rng: jax.Array, noise: jax.Array) -> jax.Array:
-        """The paper's 38 observations (layout in envs/mirror.py) times z ~ U(1, N), N = ``noise`` (N = 1: exactly
+        """The paper's 38 observations (layout: ``envs.mirror.OBS_BLOCKS``) times z ~ U(1, N), N = ``noise`` (N = 1: exactly
         the noiseless observation)."""
-        feet = jnp.concatenate([cop, sensors.foot_force[:, None]], axis=1).ravel()  # [r cop x, y, F, l ...]
-        obs = jnp.concatenate([
-            sensors.joint_pos, feet, linvel, sensors.torso_gyro,
-            data.qpos[2:3], sensors.torso_rpy[1:2], sensors.torso_rpy[0:1],
-        ])
+        obs = mirror.assemble_obs({  # the blocks of mirror.OBS_BLOCKS, in its order
+            "joint_pos": sensors.joint_pos,  # [rad], kernel.joints order
+            "right_foot": jnp.append(cop[0], sensors.foot_force[0]),  # CoP x, y in the sole frame [m], force [N]
+            "left_foot": jnp.append(cop[1], sensors.foot_force[1]),
+            "torso_linvel": linvel,  # IMU (pelvis) frame [m/s]
+            "torso_gyro": sensors.torso_gyro,  # IMU (pelvis) frame [rad/s]
+            "torso_height": data.qpos[2:3],  # pelvis height [m]
+            "torso_pitch": sensors.torso_rpy[1:2],
+            "torso_roll": sensors.torso_rpy[0:1],
+        })
         obs = obs * jax.random.uniform(rng, obs.shape, minval=1.0, maxval=noise)
         return jnp.where(jnp.isfinite(obs), obs, 0.0)
 

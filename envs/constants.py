@@ -21,4 +21,12 @@ FOOT_GEOMS = ("r_foot", "l_foot")  # sole boxes (flat ground, platforms, foot-fo
 SOLE_SPHERES = (tuple(f"r_sole{i}" for i in range(6)), tuple(f"l_sole{i}" for i in range(6)))  # on the heightfield
 GROUND_GEOMS = ("floor", "platform")  # those present in a scene are the ground
 HOME_KEY = "home"
+
+# Where the 23 actuated joints (kernel.joints order) sit in the robot's qpos, qvel and ctrl (xml/coman.xml writes its
+# body tree in that order, after the floating base: 7 qpos and 6 qvel entries); a scene's own actuators come after.
+from kernel.joints import NUM_JOINTS  # noqa: E402
+
+JOINT_QPOS = slice(7, 7 + NUM_JOINTS)  # qpos[7:30]
+JOINT_QVEL = slice(6, 6 + NUM_JOINTS)  # qvel[6:29]
+JOINT_CTRL = slice(0, NUM_JOINTS)  # ctrl[:23]; ctrl[23:] are the scene's actuators
 from kernel.gait import CONTROL_DT  # noqa: E402,F401 -- [s] 200 Hz, the paper's control period; the kernel's

@@ -27,22 +27,65 @@ import jax
 import numpy as np
 
 import kernel
+from envs import constants as C
 from kernel import coman
 
-NUM_OBS = 38
-NUM_RESIDUALS = 23
+# The observation's blocks in order: (name, size). The one statement of the layout; ``assemble_obs`` builds the
+# observation from named blocks in this order, ``OBS`` gives each block's slice, the mirror table is built from it.
+OBS_BLOCKS: tuple[tuple[str, int], ...] = (
+    ("joint_pos", 23),  # kernel.joints order [rad]
+    ("right_foot", 3),  # CoP x, CoP y in the sole frame [m], normal force [N]
+    ("left_foot", 3),
+    ("torso_linvel", 3),  # pelvis frame [m/s]
+    ("torso_gyro", 3),  # pelvis frame [rad/s]
+    ("torso_height", 1),  # pelvis height [m]
+    ("torso_pitch", 1),  # [rad]
+    ("torso_roll", 1),  # [rad]
+)
+
+
+def _slices() -> dict[str, slice]:
+    out, start = {}, 0
+    for name, size in OBS_BLOCKS:
+        out[name] = slice(start, start + size)
+        start += size
+    return out
+
+
+OBS: dict[str, slice] = _slices()
+NUM_OBS = OBS["torso_roll"].stop  # 38
+NUM_RESIDUALS = len(coman.MIRROR_PERM)  # 23, one per joint
 NUM_PARAMS = kernel.num_modulated()  # 12, in kernel.MODULATED_FIELDS order
 NUM_ACTIONS = NUM_RESIDUALS + NUM_PARAMS
+RESIDUALS = slice(0, NUM_RESIDUALS)  # a[:23]: joint residuals, kernel.joints order
+PARAMS = slice(NUM_RESIDUALS, NUM_ACTIONS)  # a[23:]: kernel parameters, kernel.MODULATED_FIELDS order
+
+
+def assemble_obs(blocks: dict[str, jax.Array]) -> jax.Array:
+    """The observation vector from its named blocks (each (size,)), checked against ``OBS_BLOCKS`` at trace time."""
+    if tuple(blocks) != tuple(name for name, _ in OBS_BLOCKS):
+        raise ValueError(f"observation blocks {tuple(blocks)} are not OBS_BLOCKS' {tuple(n for n, _ in OBS_BLOCKS)}")
+    for name, size in OBS_BLOCKS:
+        if blocks[name].shape != (size,):
+            raise ValueError(f"observation block {name!r} has shape {blocks[name].shape}; expected ({size},)")
+    return jax.numpy.concatenate(list(blocks.values()))
 
 
 def _obs_tables() -> tuple[np.ndarray, np.ndarray]:
-    perm = list(coman.MIRROR_PERM)
-    sign = list(coman.MIRROR_SIGN)
-    perm += [26, 27, 28, 23, 24, 25]  # feet swapped
-    sign += [1.0, -1.0, 1.0, 1.0, -1.0, 1.0]  # CoP y inverted
-    perm += list(range(29, 38))
-    sign += [1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, 1.0, -1.0]  # vel y; roll rate, yaw rate; roll
-    return np.asarray(perm), np.asarray(sign, np.float32)
+    perm, sign = np.arange(NUM_OBS), np.ones(NUM_OBS, np.float32)
+
+    def block(name: str) -> np.ndarray:
+        return np.arange(NUM_OBS)[OBS[name]]
+
+    j = block("joint_pos")
+    perm[j], sign[j] = j[coman.MIRROR_PERM], coman.MIRROR_SIGN
+    right, left = block("right_foot"), block("left_foot")
+    perm[right], perm[left] = left, right  # feet swapped ...
+    sign[[right[1], left[1]]] = -1.0  # ... CoP y inverted
+    sign[block("torso_linvel")[1]] = -1.0  # lateral velocity
+    sign[block("torso_gyro")[[0, 2]]] = -1.0  # roll rate, yaw rate
+    sign[block("torso_roll")] = -1.0  # roll; height and pitch unchanged
+    return perm, sign
 
 
 def _action_tables() -> tuple[np.ndarray, np.ndarray]:
@@ -71,7 +114,7 @@ def mirror_qpos(qpos: jax.Array) -> jax.Array:
     """Mirror of the robot's generalised position (30,): root y negated, quaternion (w, -x, y, -z), joints mirrored."""
     pos = qpos[..., 0:3] * np.array([1.0, -1.0, 1.0], np.float32)
     quat = qpos[..., 3:7] * np.array([1.0, -1.0, 1.0, -1.0], np.float32)
-    joints = qpos[..., 7:30][..., coman.MIRROR_PERM] * coman.MIRROR_SIGN.astype(np.float32)
+    joints = qpos[..., C.JOINT_QPOS][..., coman.MIRROR_PERM] * coman.MIRROR_SIGN.astype(np.float32)
     return jax.numpy.concatenate([pos, quat, joints, qpos[..., 30:]], axis=-1)
 
 
@@ -79,5 +122,5 @@ def mirror_qvel(qvel: jax.Array) -> jax.Array:
     """Mirror of the robot's generalised velocity (29,): linear (x, -y, z), angular (-x, y, -z), joints mirrored."""
     lin = qvel[..., 0:3] * np.array([1.0, -1.0, 1.0], np.float32)
     ang = qvel[..., 3:6] * np.array([-1.0, 1.0, -1.0], np.float32)
-    joints = qvel[..., 6:29][..., coman.MIRROR_PERM] * coman.MIRROR_SIGN.astype(np.float32)
+    joints = qvel[..., C.JOINT_QVEL][..., coman.MIRROR_PERM] * coman.MIRROR_SIGN.astype(np.float32)
     return jax.numpy.concatenate([lin, ang, joints, qvel[..., 29:]], axis=-1)

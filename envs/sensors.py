@@ -13,7 +13,6 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 import mujoco
-import numpy as np
 from mujoco import mjx
 
 from envs import constants as C
@@ -69,6 +68,22 @@ def quat_to_rpy(quat: jax.Array) -> jax.Array:
     return jnp.stack([roll, pitch, yaw], axis=-1)
 
 
+def contact_normal_forces(m: mjx.Model, d: mjx.Data) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+    """Normal force [N], geom ids and world point of every condim-3 contact slot of the MJX-JAX backend.
+
+    The one place that uses MJX's private API (mujoco-mjx 3.17 has no public contact-force function): the contact
+    slots ``d._impl.contact`` and ``mujoco.mjx._src.support.contact_force_dim``, the function behind MJX's own
+    ``mj_contactForce``. ``tests/envs/test_sensors.py`` checks it against C MuJoCo's ``mj_contactForce``, so an MJX
+    upgrade that moves either fails there. Inactive slots (distance > 0) carry zero force.
+
+    Returns: fn [C] (>= 0), geom1 [C], geom2 [C], pos [C, 3].
+    """
+    contact = d._impl.contact  # fixed-size contact slots of the JAX backend
+    force6, slots = mjx._src.support.contact_force_dim(m, d, 3)  # every contact of these scenes has condim 3
+    fn = jnp.maximum(force6[:, 0], 0.0) * (contact.dist[slots] <= 0)
+    return fn, contact.geom1[slots], contact.geom2[slots], contact.pos[slots]
+
+
 def foot_contacts(m: mjx.Model, d: mjx.Data, ids: SceneIds) -> tuple[jax.Array, jax.Array]:
     """Normal ground force on each sole and the sole-relative centre of pressure.
 
@@ -76,10 +91,7 @@ def foot_contacts(m: mjx.Model, d: mjx.Data, ids: SceneIds) -> tuple[jax.Array, 
       force: (2,) [right, left] total normal force from the ground [N].
       cop: (2, 2) [right, left] x, y of the CoP in the sole frame [m]; 0 for an unloaded foot.
     """
-    contact = d._impl.contact  # MJX-JAX contact slots (fixed size, inactive slots carry zero force)
-    force6, slots = mjx._src.support.contact_force_dim(m, d, 3)  # every contact here has condim 3
-    fn = jnp.maximum(force6[:, 0], 0.0) * (contact.dist[slots] <= 0)
-    g1, g2, pos = contact.geom1[slots], contact.geom2[slots], contact.pos[slots]
+    fn, g1, g2, pos = contact_normal_forces(m, d)
     ground = jnp.zeros_like(g1, dtype=bool)
     for g in ids.ground_geoms:
         ground = ground | (g1 == g) | (g2 == g)
@@ -114,6 +126,6 @@ def measure(m: mjx.Model, d: mjx.Data, ids: SceneIds) -> tuple[Sensors, jax.Arra
         com_vel=sd[ids.com_vel_adr : ids.com_vel_adr + 3],
         foot_pos=d.site_xpos[jnp.array(ids.sole_sites)],
         foot_force=force,
-        joint_pos=d.qpos[7:30],
+        joint_pos=d.qpos[C.JOINT_QPOS],
     )
     return sensors, cop, sd[ids.imu_linvel_adr : ids.imu_linvel_adr + 3]

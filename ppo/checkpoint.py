@@ -77,10 +77,7 @@ def _unpack(packed: dict[str, Any], template: Any) -> Any:
     return jax.tree.unflatten(treedef, out)
 
 
-@jax.jit
-def _finite(tree: Any) -> jax.Array:
-    leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree) if jnp.issubdtype(x.dtype, jnp.inexact)]
-    return jnp.all(jnp.stack(leaves)) if leaves else jnp.array(True)
+_finite = jax.jit(normalization.tree_all_finite)
 
 
 def all_finite(tree: Any) -> bool:

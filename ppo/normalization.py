@@ -16,6 +16,8 @@ poison the statistics for the rest of training.
 
 from __future__ import annotations
 
+from typing import Any
+
 import jax
 import jax.numpy as jnp
 from flax import struct
@@ -103,3 +105,10 @@ def normalize(stats: RunningStats, obs: jax.Array, clip: float = 5.0, var_eps: f
     if clip > 0:
         z = jnp.clip(z, -clip, clip)
     return z
+
+
+def tree_all_finite(tree: Any) -> jax.Array:
+    """() bool: every floating-point leaf of ``tree`` is finite (the NaN guard of an update, the checkpoint's check).
+    Integer leaves (counters, keys as data) are always finite."""
+    leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree) if jnp.issubdtype(x.dtype, jnp.inexact)]
+    return jnp.all(jnp.stack(leaves)) if leaves else jnp.array(True)

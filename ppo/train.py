@@ -223,11 +223,6 @@ def _device_index(axis_name: str | None) -> jax.Array:
     return jnp.zeros((), jnp.int32) if axis_name is None else jax.lax.axis_index(axis_name)
 
 
-def _all_finite(tree: Any) -> jax.Array:
-    leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree) if jnp.issubdtype(x.dtype, jnp.inexact)]
-    return jnp.all(jnp.stack(leaves)) if leaves else jnp.array(True)
-
-
 def local_env_ids(num_local_envs: int, axis_name: str | None) -> jax.Array:
     """[B_local] global ids of this device's envs."""
     return _device_index(axis_name) * num_local_envs + jnp.arange(num_local_envs, dtype=jnp.int32)
@@ -295,7 +290,7 @@ def sgd_minibatch_step(
     (loss, metrics), grads = grad_fn(params, minibatch, ctx.networks, normalizer, loss_config(ctx.config),
                                      ctx.local_minibatch_size, None if ctx.symmetry is None else ctx.symmetry.action)
     grads, metrics = _pmean((grads, metrics), ctx.axis_name)
-    ok = jnp.isfinite(metrics["loss"]) & _all_finite(grads)
+    ok = jnp.isfinite(metrics["loss"]) & normalization.tree_all_finite(grads)
     updates, new_opt_state = ctx.optimizer.update(grads, opt_state, params)
     new_params = optax.apply_updates(params, updates)
     params = jax.tree.map(lambda new, old: jnp.where(ok, new, old), new_params, params)
