@@ -17,7 +17,6 @@ import sys
 import time
 
 import jax
-import jax.numpy as jnp
 
 from envs.registry import SCENARIOS, make_env
 from experiments import bench_physics

@@ -89,8 +89,8 @@ def main(argv: list[str] | None = None) -> int:
         with open(a.json, "w") as f:
             json.dump(rows, f, indent=1)
     print(f"\nRaw MJX physics, device: {rows[0]['device']}, jax {jax.__version__}, mujoco {mujoco.__version__}")
-    print(f"| scene | batch | physics steps/s | realtime factor | compile (s) | finite |")
-    print(f"|---|---:|---:|---:|---:|---|")
+    print("| scene | batch | physics steps/s | realtime factor | compile (s) | finite |")
+    print("|---|---:|---:|---:|---:|---|")
     for r in rows:
         print(f"| {r['scene']} | {r['batch']} | {r['physics_steps_per_s']:,.0f} | {r['realtime_factor']:,.0f} | "
               f"{r['compile_s']:.1f} | {r['finite']} |")

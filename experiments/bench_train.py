@@ -1,7 +1,7 @@
 """Full-training throughput on one device: this repo's PPO against Brax PPO on the same env, matched settings.
 
     python -m experiments.bench_train                                  # l1, 1024/4096/8192/16384 envs
-    python -m experiments.bench_train --envs 8 --iters 2 --scenario toy  # CPU smoke check (toy env from tests/ppo)
+    python -m experiments.bench_train --envs 8 --iters 2 --scenario toy  # CPU smoke check (the point-mass env of envs.toy)
 
 Throughput counts everything a training iteration does (rollout, GAE, all epochs of minibatch updates, normaliser
 update): env steps per second of wall time after compilation, measured over ``--iters`` iterations in one host call.
@@ -24,24 +24,17 @@ from __future__ import annotations
 
 import argparse
 import functools
-import importlib.util
 import json
 import sys
 import time
-from pathlib import Path
 
 import jax
 
 from experiments import brax_compat
 
 
-def load_env(scenario: str, episode_length: int):
-    if scenario == "toy":  # the test fixture, for a smoke run without MJX
-        path = Path(__file__).resolve().parents[1] / "tests" / "ppo" / "toy_env.py"
-        spec = importlib.util.spec_from_file_location("toy_env", path)
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        return module.MirrorPointMass()
+def load_env(scenario: str):
+    """The scenario's env (``toy``: the point-mass env of ``envs.toy``, for a smoke run in seconds)."""
     from envs import registry
 
     return registry.make_env(scenario)
@@ -154,7 +147,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     jax.config.update("jax_default_matmul_precision", args.matmul_precision)
     env_counts = [int(n) for n in args.envs.split(",") if n]
-    env = load_env(args.scenario, args.episode_length)
+    env = load_env(args.scenario)
     device = jax.devices()[0]
     print(f"device: {device.device_kind} ({jax.default_backend()}), scenario {args.scenario}, unroll {args.unroll}, "
           f"{args.minibatches} minibatches, {args.epochs} epochs, {args.iters} timed iterations, matmul precision "

@@ -140,7 +140,9 @@ def load_models(args: ml_collections.ConfigDict, key: str = "paths") -> list[pol
 
 
 def scenarios(key: str, raw: str) -> list[str]:
-    return split_list(key, raw, cfg_lib.load_registry().SCENARIOS)
+    from envs import registry
+
+    return split_list(key, raw, registry.SCENARIOS)
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:

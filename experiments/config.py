@@ -11,7 +11,6 @@ override layer with one-line errors.
 from __future__ import annotations
 
 import ast
-import importlib
 import json
 import math
 from typing import Any, Callable, Sequence
@@ -327,16 +326,6 @@ def to_json_dict(config: ml_collections.ConfigDict) -> dict[str, Any]:
     d["hidden_sizes"] = list(d["hidden_sizes"])
     d["value_hidden_sizes"] = list(d["value_hidden_sizes"])
     return d
-
-
-def load_registry() -> Any:
-    """Imports ``envs.registry`` lazily (it is written elsewhere); raises ``ConfigError`` if it is missing."""
-    try:
-        return importlib.import_module("envs.registry")
-    except ModuleNotFoundError as e:
-        if e.name in ("envs.registry", "envs"):
-            raise ConfigError("scenario lookup needs envs/registry.py, which does not exist yet") from None
-        raise
 
 
 def ppo_config(config: ml_collections.ConfigDict):

@@ -40,7 +40,8 @@ class Model:
         if self.train_cfg is not None and scenario == self.train_cfg["scenario"]:
             base = cfg_lib.flatten_env(self.train_cfg.get("env", {}))
         options = {**base, **(overrides or {})}
-        registry = cfg_lib.load_registry()
+        from envs import registry
+
         if scenario not in registry.SCENARIOS:
             raise ConfigError(f"scenario={scenario!r} is unknown; allowed: {', '.join(registry.SCENARIOS)}")
         try:

@@ -64,7 +64,7 @@ def resolve(argv: Sequence[str]):
         config = cfg_lib.apply_overrides(saved, pairs)
         cfg_lib.check_resume(saved, config)
     cfg_lib.validate(config, None)  # ranges first: no env import for a plain typo
-    registry = cfg_lib.load_registry()
+    from envs import registry
     cfg_lib.validate(config, tuple(registry.SCENARIOS))
     try:
         env = registry.make_env(config.scenario, **cfg_lib.env_overrides(config))

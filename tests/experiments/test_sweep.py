@@ -12,8 +12,8 @@ TRAIN = ("num_envs=8 unroll_length=8 minibatches=2 epochs=1 episode_length=10 to
          "checkpoint_every=0 seed=1")
 
 
-def test_sweep_trains_every_configuration_and_picks_the_best_seed(toy_registry, capsys):
-    root = toy_registry
+def test_sweep_trains_every_configuration_and_picks_the_best_seed(workdir, capsys):
+    root = workdir
     argv = ["out=sw", "scenarios=toy", "ratios=0,0.5", "seeds=2", f"train_args={TRAIN}", "progress=false"]
     assert sweep.main(argv) == 0
     best = json.loads((root / "sw" / "best.json").read_text())
@@ -43,8 +43,8 @@ def test_sweep_trains_every_configuration_and_picks_the_best_seed(toy_registry, 
     (["scenarios=toy", "train_args=num_envs=x"], "num_envs='x' is not an int"),
     (["scenarios=mars"], "scenarios: 'mars' is unknown"),
 ])
-def test_bad_input_exits_2_before_training(toy_registry, capsys, argv, needle):
+def test_bad_input_exits_2_before_training(workdir, capsys, argv, needle):
     assert sweep.main(["out=sw", *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert needle in err and len(err.splitlines()) == 1, err
-    assert not (toy_registry / "sw").exists()
+    assert not (workdir / "sw").exists()

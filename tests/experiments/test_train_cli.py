@@ -1,4 +1,4 @@
-"""The training CLI end to end on the toy env (monkeypatched ``envs.registry``): outputs, checkpoint, exact resume,
+"""The training CLI end to end on the ``toy`` scenario (``envs.toy``): outputs, checkpoint, exact resume,
 evaluation from a run dir, and bad input (exit 2, one line, nothing written)."""
 
 import csv
@@ -6,21 +6,19 @@ import json
 import os
 import subprocess
 import sys
-import types
 from pathlib import Path
 
 import jax
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "ppo"))
-import toy_env  # noqa: E402
-
-from experiments import config as cfg_lib  # noqa: E402
-from experiments import evaluate as evaluate_cli  # noqa: E402
-from experiments import train as train_cli  # noqa: E402
-from ppo.checkpoint import Checkpointer, all_finite  # noqa: E402
-from ppo.train import make_train  # noqa: E402
+from envs import toy
+from envs.toy import MirrorPointMass
+from experiments import config as cfg_lib
+from experiments import evaluate as evaluate_cli
+from experiments import train as train_cli
+from ppo.checkpoint import Checkpointer, all_finite
+from ppo.train import make_train
 
 REPO = Path(__file__).resolve().parents[2]
 COMMON = ["scenario=toy", "num_envs=8", "unroll_length=8", "minibatches=2", "epochs=2", "episode_length=10",
@@ -34,7 +32,7 @@ def _files(root: Path) -> set[str]:
 def _restore(run_dir: Path):
     """(train_state, env_state, meta) of the run's latest checkpoint, restored into the trainer's own structure."""
     config = cfg_lib.from_saved(json.loads((run_dir / "config.json").read_text()))
-    trainer = make_train(toy_env.MirrorPointMass(), cfg_lib.ppo_config(config))
+    trainer = make_train(MirrorPointMass(), cfg_lib.ppo_config(config))
     checkpointer = Checkpointer(run_dir / "checkpoints")
     out = checkpointer.restore(None, *trainer.abstract_state())
     checkpointer.close()
@@ -47,7 +45,7 @@ def _restore(run_dir: Path):
     (["sym_ratio=1.5"], "sym_ratio=1.5 is out of range; allowed: a float in [0, 1]"),
     (["sym_ratio=-0.1"], "sym_ratio"),
     (["dual_clip=0.5"], "dual_clip=0.5 is out of range; allowed: 0 (off) or a float > 1"),
-    (["scenario=mars"], "scenario='mars' is unknown; allowed: toy, toy_nan"),
+    (["scenario=mars"], "scenario='mars' is unknown; allowed: l1, l2, t1, walk, rotate, toy"),
     (["progress=maybe"], "progress"),
     (["minibatches=3"], "minibatches=3 does not divide"),
     (["nokey"], "is not key=value"),
@@ -58,13 +56,13 @@ def _restore(run_dir: Path):
     (["min_std=0.9"], "min_std=0.9 is above init_std"),
     (["num_seeds=0"], "num_seeds=0 is out of range"),
 ])
-def test_bad_input_exits_2_with_one_line_and_writes_nothing(toy_registry, capsys, argv, needle):
-    before = _files(toy_registry)
+def test_bad_input_exits_2_with_one_line_and_writes_nothing(workdir, capsys, argv, needle):
+    before = _files(workdir)
     rc = train_cli.main(argv + ["run_dir=out"] if argv != ["resume=true"] else argv)
     err = capsys.readouterr().err
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert rc == 2 and len(lines) == 1 and needle in lines[0], err
-    assert _files(toy_registry) == before
+    assert _files(workdir) == before
 
 
 def test_bad_input_through_the_real_entry_point(tmp_path):
@@ -75,8 +73,8 @@ def test_bad_input_through_the_real_entry_point(tmp_path):
     assert not (tmp_path / "r").exists()
 
 
-def test_train_checkpoint_resume_is_bit_identical(toy_registry, capsys):
-    root = toy_registry
+def test_train_checkpoint_resume_is_bit_identical(workdir, capsys):
+    root = workdir
     # A: uninterrupted, 2 iterations in one host call, evaluation at the end
     assert train_cli.main(COMMON + ["run_dir=A", "eval_every=2"]) == 0
     # B: stopped after the first iteration (checkpointed there), then resumed
@@ -118,7 +116,7 @@ def test_train_checkpoint_resume_is_bit_identical(toy_registry, capsys):
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert summary["episodes"] == 10 and summary["iteration"] == 2
     assert 0 < summary["mean_episode_length"] <= 10
-    np.testing.assert_allclose(summary["mean_episode_duration_s"], summary["mean_episode_length"] * toy_env.DT)
+    np.testing.assert_allclose(summary["mean_episode_duration_s"], summary["mean_episode_length"] * toy.DT)
     assert evaluate_cli.main(["path=nowhere"]) == 2
 
 
@@ -149,8 +147,8 @@ def test_every_ppo_setting_is_one_cli_key_away():
         assert diff == {field}, (key, diff)
 
 
-def test_several_seeds_log_per_seed_and_evaluate_by_index(toy_registry, capsys):
-    root = toy_registry
+def test_several_seeds_log_per_seed_and_evaluate_by_index(workdir, capsys):
+    root = workdir
     assert train_cli.main(COMMON + ["run_dir=K", "num_seeds=2", "eval_every=2"]) == 0
     for i in (0, 1):
         rows = list(csv.DictReader((root / "K" / f"seed_{i}" / "metrics.csv").open()))
@@ -168,7 +166,7 @@ def test_several_seeds_log_per_seed_and_evaluate_by_index(toy_registry, capsys):
     assert "seed_index=2 is out of range" in capsys.readouterr().err
 
 
-def test_unwritable_run_dir_and_resume_shorthand(toy_registry, capsys):
+def test_unwritable_run_dir_and_resume_shorthand(workdir, capsys):
     assert train_cli.main(["scenario=toy", "run_dir=/proc/x/run"]) == 2
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert len(err) == 1 and "run_dir='/proc/x/run' cannot be written" in err[0]
@@ -185,7 +183,7 @@ def test_nested_env_overrides_reach_make_env():
     assert cfg_lib.env_overrides(config) == {"push.force": (900, 900), "obs_noise": 1.2}
 
 
-def test_resume_passes_over_a_damaged_latest_checkpoint(toy_registry, capsys):
+def test_resume_passes_over_a_damaged_latest_checkpoint(workdir, capsys):
     """keep_checkpoints retention; a truncated latest step: resume warns in one line, continues from the step before,
     ends bit-identical to an undamaged run, and the CSV has no stale or duplicate rows.
 
@@ -198,7 +196,7 @@ def test_resume_passes_over_a_damaged_latest_checkpoint(toy_registry, capsys):
                               text=True, timeout=900)
         assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
         return
-    root = toy_registry
+    root = workdir
     args = [a for a in COMMON if not a.startswith(("total_steps", "checkpoint_every", "iters_per_call"))]
     args += ["total_steps=256", "checkpoint_every=1", "iters_per_call=1", "keep_checkpoints=2"]
     for name in ("A", "B"):

@@ -1,20 +1,13 @@
-"""Shared fixtures of the kernel tests: repo root on sys.path, compiled kernel functions, nominal sensors."""
+"""Shared fixtures of the kernel tests: compiled kernel functions, nominal sensors."""
 
 from __future__ import annotations
-
-import pathlib
-import sys
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-import kernel  # noqa: E402
+import kernel
 
 
 def nominal_sensors(com_xy=(0.0246, 0.0), com_vel=(0.0, 0.0), rpy=(0.0, 0.0, 0.0), gyro=(0.0, 0.0, 0.0)):

@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from toy_env import MirrorPointMass
+from envs.toy import MirrorPointMass
 
 from envs.wrappers import EpisodeWrapper, wrap_for_training
 

@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from toy_env import MirrorPointMass
+from envs.toy import MirrorPointMass
 
 from ppo import evaluation
 from ppo import normalization

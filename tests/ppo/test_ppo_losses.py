@@ -86,7 +86,7 @@ def test_sample_weights_scale_the_surrogate():
 
 
 def test_mirror_loss_zero_for_symmetric_means_and_no_gradient_through_target():
-    from toy_env import MirrorPointMass
+    from envs.toy import MirrorPointMass
 
     from ppo.losses import mirror_loss
     from ppo.symmetry import symmetry_from_env

@@ -5,7 +5,7 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
-from toy_env import MirrorPointMass
+from envs.toy import MirrorPointMass
 
 from ppo import networks as nets
 from ppo.symmetry import symmetry_from_env

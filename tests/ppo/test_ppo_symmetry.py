@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from toy_env import MirrorPointMass
+from envs.toy import MirrorPointMass
 
 from ppo import normalization
 from ppo.symmetry import Minibatch, augment_minibatch, make_mirror_map, num_mirrored, symmetry_from_env

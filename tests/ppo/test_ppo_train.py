@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from toy_env import MirrorPointMass
+from envs.toy import MirrorPointMass
 
 from ppo import checkpoint as ckpt_lib
 from ppo import normalization
@@ -179,11 +179,11 @@ def test_long_run_with_injected_nan_physics_and_observations(tmp_path, full_sym)
         assert ckpt_lib.all_finite(restored_state) and ckpt_lib.all_finite(restored_env)
     ckpt.close()
 
+
 MULTI_DEVICE_SCRIPT = r"""
-import json, sys
+import json
 import jax, numpy as np
-sys.path.insert(0, sys.argv[1])
-from toy_env import MirrorPointMass
+from envs.toy import MirrorPointMass
 from ppo.train import PPOConfig, make_train
 assert jax.device_count() == 2, jax.devices()
 # one minibatch per epoch so that the per-device shuffles do not matter; rollout noise is keyed by global env id
@@ -211,7 +211,7 @@ print(json.dumps({"param_diff": diff, "obs_diff": float(np.max(np.abs(o1 - o2)))
 
 def test_two_devices_match_one_device():
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
-    proc = subprocess.run([sys.executable, "-c", MULTI_DEVICE_SCRIPT, str(Path(__file__).parent)], env=env,
+    proc = subprocess.run([sys.executable, "-c", MULTI_DEVICE_SCRIPT], env=env,
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     result = json.loads(proc.stdout.strip().splitlines()[-1])

@@ -1,4 +1,7 @@
-"""A small, real, mirror-symmetric Brax env used as a test fixture (not a product).
+"""``toy``: a small, real, mirror-symmetric Brax env for smoke runs, benchmarks and tests of the PPO stack.
+
+Like Brax's ``fast`` env, it lets the whole trainer (symmetry, NaN guard, checkpoints, CLIs) run on a CPU in seconds:
+``python -m experiments.train scenario=toy``. It has nothing to do with the robot.
 
 ``MirrorPointMass`` is an unstable 2-D point mass (an inverted-pendulum-like drift ``k * p`` pushes it away from the
 origin) that the policy must keep inside a square arena, with a reward ``1 - NNI`` shaped like the paper's eq. (reward).
@@ -29,7 +32,7 @@ class MirrorPointMass(Env):
     """Point mass p = (x, y) with obs (6,) = [x, y, vx, vy, d_left, d_right] and action (4,) = [fx, fy, f_l, f_r].
 
     Args:
-      nan_reward: poison every reward with NaN (used by the NaN-guard test).
+      nan_reward: poison every reward with NaN (``env.nan_reward=true``: exercises the trainer's NaN guard).
     """
 
     obs_mirror_perm = np.array([0, 1, 2, 3, 5, 4])
@@ -39,7 +42,7 @@ class MirrorPointMass(Env):
     dt = DT
 
     def __init__(self, nan_reward: bool = False):
-        self._nan_reward = nan_reward
+        self._nan_reward = bool(nan_reward)
 
     @property
     def observation_size(self) -> int:
@@ -104,14 +107,3 @@ class MirrorPointMass(Env):
             info={**state.info, "rng": key_next},
         )
 
-
-class ToyRegistry:
-    """Stand-in for ``envs.registry`` (``SCENARIOS`` and ``make_env``) used by the CLI tests."""
-
-    SCENARIOS: tuple[str, ...] = ("toy", "toy_nan")
-
-    @staticmethod
-    def make_env(name: str, **overrides) -> Env:
-        if name not in ToyRegistry.SCENARIOS:
-            raise ValueError(f"unknown scenario {name!r}")
-        return MirrorPointMass(nan_reward=(name == "toy_nan"), **overrides)
