@@ -310,6 +310,126 @@ def mirror_joints(q: jax.Array) -> jax.Array:
     return q[..., coman.MIRROR_PERM] * jnp.asarray(coman.MIRROR_SIGN, q.dtype)
 
 
+class _Support(NamedTuple):
+    """Stage 1 output: the support after a possible switch and the step's phase."""
+
+    switch: jax.Array  # [...] bool: a new step starts now
+    support: jax.Array  # [...] 0 right, 1 left
+    t: jax.Array  # [...] time in the step [s]
+    support_pos: jax.Array  # [..., 3] support sole, measured at touchdown
+    swing_start: jax.Array  # [..., 3] swing sole at lift-off
+    com_start: jax.Array  # [..., 2] the COM plan's start (the previous plan's end)
+    step_count: jax.Array  # [...] int32
+
+
+def _switch_support(params: Params, state: State, sensors: Sensors, heading: jax.Array, step_time: jax.Array,
+                    dtype) -> _Support:
+    """Stage 1: support switching; the previous plan's end point is the new plan's start (a continuous COM
+    reference)."""
+    old_f_sup = state.support_pos[..., :2]
+    old_nominal = next_footstep(old_f_sup, state.support, params.step_length, params.foot_separation, heading)
+    old_nominal = clamp_footstep(old_nominal, old_f_sup, state.support, heading, STEP_LIMITS)
+    old_com_end = 0.5 * (old_f_sup + old_nominal) + _zmp_offset(heading, dtype)
+    switch, support, t, sup_meas, swing_meas = support_switch(
+        state.phase_time, step_time, state.support, sensors.foot_pos, CONTROL_DT
+    )
+    sw = switch[..., None]
+    return _Support(
+        switch=switch, support=support, t=t,
+        support_pos=jnp.where(sw, sup_meas, state.support_pos),
+        swing_start=jnp.where(sw, swing_meas, state.swing_start),
+        com_start=jnp.where(sw, old_com_end, state.com_start),
+        step_count=state.step_count + switch.astype(jnp.int32),
+    )
+
+
+def _plan(params: Params, sup: _Support, heading: jax.Array, omega: jax.Array, step_time: jax.Array, dtype):
+    """Stages 2-3: the nominal next foothold (footstep planner) and the COM plan (LIP BVP from ``com_start`` to the
+    midpoint of support and next foothold) with its DCM ``zeta_d = c_d + c_d'/omega`` and rate.
+
+    Returns (f_sup, f_nom, zmp, c_d, dcm_d, dcm_rate_d)."""
+    f_sup = sup.support_pos[..., :2]
+    f_nom = next_footstep(f_sup, sup.support, params.step_length, params.foot_separation, heading)
+    f_nom = clamp_footstep(f_nom, f_sup, sup.support, heading, STEP_LIMITS)
+    zmp = f_sup + _zmp_offset(heading, dtype)
+    com_end = 0.5 * (f_sup + f_nom) + _zmp_offset(heading, dtype)
+    c_d, cd_d, cdd_d = lip_bvp(sup.com_start, com_end, zmp, omega, sup.t, step_time)
+    return f_sup, f_nom, zmp, c_d, dcm_of(c_d, cd_d, omega), dcm_rate_of(cd_d, cdd_d, omega)
+
+
+def _feedback(params: Params, state: State, sensors: Sensors, omega: jax.Array, dcm_d: jax.Array,
+              dcm_rate_d: jax.Array, dtype):
+    """Stage 4: the measured DCM and its filtered rate; DCM tracker eq. (4) and torso PD eq. (2), saturated.
+
+    Returns (dcm, dcm_rate, u_dcm, u_torso)."""
+    dcm = measured_dcm(sensors.com_pos, sensors.com_vel, omega)
+    alpha = float(np.exp(-CONTROL_DT / DCM_RATE_FILTER_TAU))
+    dcm_rate = alpha * state.dcm_rate + (1.0 - alpha) * (dcm - state.dcm_prev) / CONTROL_DT
+    u_dcm = saturate(dcm_tracker(params.k_dcm, dcm_d, dcm_rate_d, dcm, dcm_rate), DCM_U_MAX)
+    u_torso = saturate(
+        torso_pd(params.k_torso, sensors.torso_rpy, sensors.torso_gyro), jnp.asarray(TORSO_U_MAX, dtype)
+    )
+    return dcm, dcm_rate, u_dcm, u_torso
+
+
+def _adjust_next_step(params: Params, state: State, sup: _Support, f_sup, f_nom, zmp, dcm, dcm_d, omega,
+                      step_time, heading):
+    """Stage 5: eq. (1) next-step adjustment from the second step on (on the DCM deviation beyond
+    ``DCM_STEP_DEADBAND``), clamped to ``STEP_LIMITS``, frozen after ``SWING_FREEZE`` of the swing.
+
+    Returns (swing_target [..., 2], t_lift, t_land)."""
+    t_lift, t_land = step_timing(step_time, params.ds_ratio)
+    adjusted = adjust_footstep(f_nom, zmp, dcm, dcm_d, omega, step_time, sup.t, DCM_STEP_DEADBAND)
+    adjusted = jnp.where((sup.step_count > 0)[..., None], adjusted, f_nom)
+    adjusted = clamp_footstep(adjusted, f_sup, sup.support, heading, STEP_LIMITS)
+    swing_s = (sup.t - t_lift) / jnp.maximum(t_land - t_lift, 1e-6)
+    frozen = (swing_s > SWING_FREEZE) & ~sup.switch
+    return jnp.where(frozen[..., None], state.swing_target, adjusted), t_lift, t_land
+
+
+def _pelvis_command(state: State, sensors: Sensors, sup: _Support, c_d, u_dcm, u_torso, com_height, heading, dtype):
+    """Stage 6a: the commanded pelvis: position from the COM plan minus the tracker's correction and the slow
+    COM-offset estimate; orientation (roll, pitch) = Phi_d - u_Phi with Phi_d = 0, in the heading frame.
+
+    Returns (pelvis_pos [..., 3], r_pelvis [..., 3, 3], com_bias [..., 2])."""
+    com_cmd = c_d - u_dcm
+    com_err = rotate_z_2d(sensors.com_pos[..., :2] - c_d, -heading)  # heading frame [m]
+    com_bias = jnp.clip(state.com_bias + (CONTROL_DT / COM_BIAS_TAU) * com_err, -COM_BIAS_MAX, COM_BIAS_MAX)
+    pelvis_xy = com_cmd - rotate_z_2d(jnp.asarray(coman.COM_OFFSET_XY, dtype) + com_bias, heading)
+    pelvis_z = sup.support_pos[..., 2] + com_height - coman.COM_ABOVE_PELVIS
+    pelvis_pos = jnp.concatenate([pelvis_xy, pelvis_z[..., None]], axis=-1)
+    r_pelvis = rot_y(-u_torso[..., 1]) @ rot_x(-u_torso[..., 0])
+    return pelvis_pos, r_pelvis, com_bias
+
+
+def _leg_joint_targets(sensors: Sensors, support: jax.Array, support_pos, swing_pos, pelvis_pos, r_pelvis, heading):
+    """Stage 6b: closed-form IK of both legs. The support foot stays where it was measured at touchdown, relative
+    to the commanded pelvis; the swing target is taken relative to the *measured* pelvis (IMU attitude; position
+    from the measured support sole and the support leg's forward kinematics), so that compliance or a push tilting
+    the robot does not move the landing point.
+
+    Returns (q_right [..., 6], q_left [..., 6], ik_clamped [..., 2])."""
+    to_pelvis = jnp.swapaxes(r_pelvis, -1, -2) @ rot_z(-heading)  # world -> commanded pelvis frame
+    right_is_support = (support == 0)[..., None]
+    support_rel = jnp.einsum("...ij,...j->...i", to_pelvis, support_pos - pelvis_pos)
+    support_rot = jnp.swapaxes(r_pelvis, -1, -2)  # flat foot aligned with the heading, in the commanded pelvis frame
+    r_meas_t = jnp.swapaxes(rpy_to_matrix(sensors.torso_rpy), -1, -2)
+    fk_right, _ = leg_fk(sensors.joint_pos[..., 0:6], RIGHT)
+    fk_left, _ = leg_fk(sensors.joint_pos[..., 6:12], LEFT)
+    support_fk = jnp.where(right_is_support, fk_right, fk_left)
+    support_meas = jnp.where(right_is_support, sensors.foot_pos[..., 0, :], sensors.foot_pos[..., 1, :])
+    swing_rel = jnp.einsum("...ij,...j->...i", r_meas_t, swing_pos - support_meas) + support_fk
+    swing_rot = r_meas_t @ rot_z(heading)
+    rs = right_is_support[..., None]
+    q_right, clamp_r = leg_ik(
+        jnp.where(right_is_support, support_rel, swing_rel), jnp.where(rs, support_rot, swing_rot), RIGHT
+    )
+    q_left, clamp_l = leg_ik(
+        jnp.where(right_is_support, swing_rel, support_rel), jnp.where(rs, swing_rot, support_rot), LEFT
+    )
+    return q_right, q_left, jnp.stack([clamp_r, clamp_l], axis=-1)
+
+
 def step(params: Params, state: State, sensors: Sensors) -> tuple[jax.Array, State]:
     """One control cycle of the gait kernel (paper Section II, Fig. 2).
 
@@ -341,100 +461,32 @@ def step(params: Params, state: State, sensors: Sensors) -> tuple[jax.Array, Sta
     omega = lip_omega(com_height)
     heading = sensors.torso_rpy[..., 2]
 
-    # 1. support switching (the previous plan's end point is the new plan's start: a continuous COM reference)
-    old_f_sup = state.support_pos[..., :2]
-    old_nominal = next_footstep(old_f_sup, state.support, params.step_length, params.foot_separation, heading)
-    old_nominal = clamp_footstep(old_nominal, old_f_sup, state.support, heading, STEP_LIMITS)
-    old_com_end = 0.5 * (old_f_sup + old_nominal) + _zmp_offset(heading, dtype)
-    switch, support, t, sup_meas, swing_meas = support_switch(
-        state.phase_time, step_time, state.support, sensors.foot_pos, CONTROL_DT
-    )
-    sw = switch[..., None]
-    support_pos = jnp.where(sw, sup_meas, state.support_pos)
-    swing_start = jnp.where(sw, swing_meas, state.swing_start)
-    com_start = jnp.where(sw, old_com_end, state.com_start)
-    step_count = state.step_count + switch.astype(jnp.int32)
-
-    # 2. footstep planner
-    f_sup = support_pos[..., :2]
-    f_nom = next_footstep(f_sup, support, params.step_length, params.foot_separation, heading)
-    f_nom = clamp_footstep(f_nom, f_sup, support, heading, STEP_LIMITS)
-
-    # 3. COM planner (LIP BVP) and DCM plan
-    zmp = f_sup + _zmp_offset(heading, dtype)
-    com_end = 0.5 * (f_sup + f_nom) + _zmp_offset(heading, dtype)
-    c_d, cd_d, cdd_d = lip_bvp(com_start, com_end, zmp, omega, t, step_time)
-    dcm_d = dcm_of(c_d, cd_d, omega)
-    dcm_rate_d = dcm_rate_of(cd_d, cdd_d, omega)
-
-    # 4. measurements and PD controllers
-    dcm = measured_dcm(sensors.com_pos, sensors.com_vel, omega)
-    alpha = float(np.exp(-CONTROL_DT / DCM_RATE_FILTER_TAU))
-    dcm_rate = alpha * state.dcm_rate + (1.0 - alpha) * (dcm - state.dcm_prev) / CONTROL_DT
-    u_dcm = saturate(dcm_tracker(params.k_dcm, dcm_d, dcm_rate_d, dcm, dcm_rate), DCM_U_MAX)
-    u_torso = saturate(
-        torso_pd(params.k_torso, sensors.torso_rpy, sensors.torso_gyro), jnp.asarray(TORSO_U_MAX, dtype)
-    )
-
-    # 5. eq. (1) next-step adjustment, clamped; frozen late in the swing
-    t_lift, t_land = step_timing(step_time, params.ds_ratio)
-    adjusted = adjust_footstep(f_nom, zmp, dcm, dcm_d, omega, step_time, t, DCM_STEP_DEADBAND)
-    adjusted = jnp.where((step_count > 0)[..., None], adjusted, f_nom)
-    adjusted = clamp_footstep(adjusted, f_sup, support, heading, STEP_LIMITS)
-    swing_s = (t - t_lift) / jnp.maximum(t_land - t_lift, 1e-6)
-    frozen = (swing_s > SWING_FREEZE) & ~switch
-    swing_target = jnp.where(frozen[..., None], state.swing_target, adjusted)
-
-    # 6. swing foot, pelvis command, IK
-    landing = jnp.concatenate([swing_target, support_pos[..., 2:]], axis=-1)
-    swing_pos, _ = swing_foot_trajectory(swing_start, landing, params.swing_height, t, t_lift, t_land)
-    com_cmd = c_d - u_dcm
-    com_err = rotate_z_2d(sensors.com_pos[..., :2] - c_d, -heading)  # heading frame [m]
-    com_bias = jnp.clip(state.com_bias + (CONTROL_DT / COM_BIAS_TAU) * com_err, -COM_BIAS_MAX, COM_BIAS_MAX)
-    pelvis_xy = com_cmd - rotate_z_2d(jnp.asarray(coman.COM_OFFSET_XY, dtype) + com_bias, heading)
-    pelvis_z = support_pos[..., 2] + com_height - coman.COM_ABOVE_PELVIS
-    pelvis_pos = jnp.concatenate([pelvis_xy, pelvis_z[..., None]], axis=-1)
-    # pelvis orientation in the heading frame: (roll, pitch) = Phi_d - u_Phi with Phi_d = 0
-    r_pelvis = rot_y(-u_torso[..., 1]) @ rot_x(-u_torso[..., 0])
-    to_pelvis = jnp.swapaxes(r_pelvis, -1, -2) @ rot_z(-heading)  # world -> commanded pelvis frame
-
-    right_is_support = (support == 0)[..., None]
-    # support leg: foot where it was measured at touchdown, relative to the commanded pelvis
-    support_rel = jnp.einsum("...ij,...j->...i", to_pelvis, support_pos - pelvis_pos)
-    support_rot = jnp.swapaxes(r_pelvis, -1, -2)  # flat foot aligned with the heading, in the commanded pelvis frame
-    # swing leg: world-frame target relative to the *measured* pelvis (IMU attitude; position from the measured
-    # support sole and the support leg's forward kinematics), so that compliance or a push tilting the robot does
-    # not move the landing point
-    r_meas = rpy_to_matrix(sensors.torso_rpy)
-    r_meas_t = jnp.swapaxes(r_meas, -1, -2)
-    fk_right, _ = leg_fk(sensors.joint_pos[..., 0:6], RIGHT)
-    fk_left, _ = leg_fk(sensors.joint_pos[..., 6:12], LEFT)
-    support_fk = jnp.where(right_is_support, fk_right, fk_left)
-    support_meas = jnp.where(right_is_support, sensors.foot_pos[..., 0, :], sensors.foot_pos[..., 1, :])
-    swing_rel = jnp.einsum("...ij,...j->...i", r_meas_t, swing_pos - support_meas) + support_fk
-    swing_rot = r_meas_t @ rot_z(heading)
-    rs = right_is_support[..., None]
-    q_right, clamp_r = leg_ik(
-        jnp.where(right_is_support, support_rel, swing_rel), jnp.where(rs, support_rot, swing_rot), RIGHT
-    )
-    q_left, clamp_l = leg_ik(
-        jnp.where(right_is_support, swing_rel, support_rel), jnp.where(rs, swing_rot, support_rot), LEFT
-    )
+    sup = _switch_support(params, state, sensors, heading, step_time, dtype)  # 1
+    f_sup, f_nom, zmp, c_d, dcm_d, dcm_rate_d = _plan(params, sup, heading, omega, step_time, dtype)  # 2, 3
+    dcm, dcm_rate, u_dcm, u_torso = _feedback(params, state, sensors, omega, dcm_d, dcm_rate_d, dtype)  # 4
+    swing_target, t_lift, t_land = _adjust_next_step(params, state, sup, f_sup, f_nom, zmp, dcm, dcm_d, omega,
+                                                     step_time, heading)  # 5
+    landing = jnp.concatenate([swing_target, sup.support_pos[..., 2:]], axis=-1)  # 6
+    swing_pos, _ = swing_foot_trajectory(sup.swing_start, landing, params.swing_height, sup.t, t_lift, t_land)
+    pelvis_pos, r_pelvis, com_bias = _pelvis_command(state, sensors, sup, c_d, u_dcm, u_torso, com_height, heading,
+                                                     dtype)
+    q_right, q_left, ik_clamped = _leg_joint_targets(sensors, sup.support, sup.support_pos, swing_pos, pelvis_pos,
+                                                     r_pelvis, heading)
     upper = jnp.broadcast_to(_upper_body_targets(dtype), q_right.shape[:-1] + (11,))
     targets = jnp.concatenate([q_right, q_left, upper], axis=-1)
 
     new_state = State(
-        phase_time=t + CONTROL_DT,
-        support=support,
-        step_count=step_count,
+        phase_time=sup.t + CONTROL_DT,
+        support=sup.support,
+        step_count=sup.step_count,
         anchored=jnp.ones_like(state.anchored),
-        support_pos=support_pos,
-        swing_start=swing_start,
+        support_pos=sup.support_pos,
+        swing_start=sup.swing_start,
         swing_target=swing_target,
-        com_start=com_start,
+        com_start=sup.com_start,
         dcm_prev=dcm,
         dcm_rate=dcm_rate,
-        ik_clamped=jnp.stack([clamp_r, clamp_l], axis=-1),
+        ik_clamped=ik_clamped,
         com_bias=com_bias,
     )
     return targets, new_state
