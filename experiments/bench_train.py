@@ -17,7 +17,8 @@ Brax's auto-reset reuses each env's first state; ours takes a pooled reset state
 
 Beside each of our rows: the rollout-only throughput of the same trainer (``bench_rollout``: the env stack, kernel and
 policy inference of ``--iters`` rollouts, no update), the training figure as a fraction of it, and the learner's
-share of the iteration time (1 - training / rollout-only).
+share of the iteration time (1 - training / rollout-only). Our compile is split into tracing + lowering (``trace``)
+and XLA's compile (``xla``); ``compile_s`` also counts the jitted ``init`` (a reset of every env).
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ def bench_ours(env, num_envs: int, args, sym_ratio: float, rollout_sps: float | 
     wall = time.perf_counter() - t0
     steps = args.iters * config.steps_per_iteration
     row = {"impl": "ours", "sym_ratio": sym_ratio, "num_envs": num_envs, "compile_s": compile_s + init_s,
+           "init_s": init_s, **trainer.compile_times,
            "steps_per_s": steps / wall, "ms_per_iter": 1e3 * wall / args.iters,
            "nan_skips": int(jax.device_get(metrics["nan_skips"]).sum())}
     if rollout_sps is None:
@@ -168,7 +170,8 @@ def main(argv=None) -> int:
                       file=sys.stderr, flush=True)
                 continue
             print(json.dumps(rows[-1]), flush=True)
-    header = (f"{'impl':<6}{'sym':>6}{'envs':>8}{'compile_s':>11}{'env steps/s':>14}{'ms/iter':>10}"
+    header = (f"{'impl':<6}{'sym':>6}{'envs':>8}{'compile_s':>11}{'(trace':>8}{'xla)':>7}{'env steps/s':>14}"
+              f"{'ms/iter':>10}"
               f"{'rollout-only steps/s':>22}{'of rollout':>12}{'learner share':>15}")
     print(header)
     print("-" * len(header))
@@ -176,8 +179,9 @@ def main(argv=None) -> int:
         ceiling = r.get("rollout_steps_per_s")
         extra = (f"{ceiling:>22,.0f}{r['steps_per_s'] / ceiling:>12.0%}{r['learner_share']:>15.0%}" if ceiling
                  else f"{'':>22}{'':>12}{'':>15}")
-        print(f"{r['impl']:<6}{r['sym_ratio']:>6.3g}{r['num_envs']:>8}{r['compile_s']:>11.1f}"
-              f"{r['steps_per_s']:>14,.0f}{r['ms_per_iter']:>10.1f}" + extra)
+        split = (f"{r['trace_s']:>8.1f}{r['xla_s']:>7.1f}" if "trace_s" in r else f"{'':>8}{'':>7}")
+        print(f"{r['impl']:<6}{r['sym_ratio']:>6.3g}{r['num_envs']:>8}{r['compile_s']:>11.1f}" + split
+              + f"{r['steps_per_s']:>14,.0f}{r['ms_per_iter']:>10.1f}" + extra)
     return 0
 
 

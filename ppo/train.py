@@ -460,6 +460,7 @@ class Trainer:
                                            check_vma=CHECK_VMA))
         self._chunks: dict[int, Callable] = {}
         self._compiled: dict[int, Any] = {}
+        self.compile_times: dict[str, float] = {}  # of the last ``compile``: trace_s (tracing + lowering), xla_s
 
     # ---- state ------------------------------------------------------------------------------------------------
     def _seed_normalizer(self, obs: jax.Array) -> normalization.RunningStats:
@@ -560,8 +561,12 @@ class Trainer:
         if any(c >= n for c in self._compiled):
             return 0.0
         t0 = time.perf_counter()
-        self._compiled[n] = self._chunk_fn(n).lower(state, env_state, np.int32(n)).compile()
-        return time.perf_counter() - t0
+        lowered = self._chunk_fn(n).lower(state, env_state, np.int32(n))
+        t1 = time.perf_counter()
+        self._compiled[n] = lowered.compile()
+        t2 = time.perf_counter()
+        self.compile_times = {"trace_s": t1 - t0, "xla_s": t2 - t1}  # tracing + lowering, XLA's compile
+        return t2 - t0
 
     def train(
         self, state: TrainingState, env_state: State, num_iterations: int
