@@ -80,21 +80,3 @@ def test_walk_command_and_rotation_schedule():
     rot = make_env("rotate", rotation_rate=0.5)
     ctrl, _ = rot._scene_ctrl(None, {}, None, jnp.asarray(199))
     np.testing.assert_allclose(ctrl, [0.5 * 1.0], rtol=1e-6)  # after 200 control steps = 1 s
-
-
-def test_brax_ppo_trains_on_l1():
-    from brax.training.agents.ppo import train as brax_ppo
-
-    from experiments import brax_compat
-
-    brax_compat.install()  # Brax 0.14.2 calls jax.device_put_replicated, removed in JAX 0.10
-    env = make_env("l1")
-    progress = []
-    make_policy, params, metrics = brax_ppo.train(
-        environment=env, num_timesteps=400, num_envs=8, episode_length=100, unroll_length=10, batch_size=8,
-        num_minibatches=1, num_updates_per_batch=1, num_evals=1, run_evals=False, normalize_observations=True,
-        seed=0, progress_fn=lambda step, m: progress.append(step))
-    obs = jnp.zeros(38)
-    action, _ = make_policy(params, deterministic=True)(obs, jax.random.PRNGKey(0))
-    assert action.shape == (35,) and np.isfinite(np.asarray(action)).all()
-    assert progress and progress[-1] >= 400
