@@ -135,6 +135,11 @@ def test_behaviour_records_physics_of_one_episode(tmp_path, capsys):
         frames = imageio_ffmpeg.read_frames(str(out / "behaviour.mp4"))
         meta = next(frames)
         assert tuple(meta["size"]) == (64, 48) and sum(1 for _ in frames) == 30  # 300 steps, every 10th
+    # rendering left no OpenGL driver (Mesa's software rasteriser brings its own LLVM, which crashed XLA:CPU's
+    # later compiles) in this process: it ran in a child (experiments.video)
+    with open("/proc/self/maps") as maps:
+        loaded = {line.split()[-1] for line in maps if "/" in line}
+    assert not [lib for lib in loaded if any(k in lib for k in ("libLLVM", "swrast", "libEGL_mesa", "OSMesa"))]
 
 
 def test_walk_forward_matches_evaluate(tmp_path, capsys):
