@@ -53,10 +53,11 @@ def default_config() -> config_dict.ConfigDict:
     })
 
 
-def apply_overrides(cfg: config_dict.ConfigDict, overrides: dict[str, Any]) -> config_dict.ConfigDict:
-    """Copy ``cfg`` and set dotted keys (``push.force=(800, 800)``); an unknown key raises ValueError naming it."""
+def with_options(cfg: config_dict.ConfigDict, overrides: dict[str, Any]) -> config_dict.ConfigDict:
+    """Copy ``cfg`` and set typed dotted keys (``{"push.force": (800, 800)}``); an unknown key raises ValueError
+    naming it. (The command line's strings are parsed by ``experiments.config``; this takes values.)"""
     cfg = config_dict.ConfigDict(cfg.to_dict())  # a copy: defaults are never mutated
-    flat = _flatten(cfg.to_dict())
+    flat = flatten_options(cfg.to_dict())
     for key, value in overrides.items():
         if key not in flat:
             raise ValueError(f"unknown env option {key!r}; allowed: {', '.join(sorted(flat))}")
@@ -68,13 +69,11 @@ def apply_overrides(cfg: config_dict.ConfigDict, overrides: dict[str, Any]) -> c
     return cfg
 
 
-def _flatten(d: dict, prefix: str = "") -> dict:
-    out = {}
+def flatten_options(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested options (a config, or the ``env`` part of a saved run config) -> flat dotted keys."""
+    out: dict[str, Any] = {}
     for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flatten(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
+        out.update(flatten_options(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
     return out
 
 
@@ -117,7 +116,7 @@ class ComanEnv(Env):
     """COMAN + gait kernel in an MJX scene, Brax ``Env`` API; scenarios override the ``_scene_*`` hooks."""
 
     def __init__(self, config: config_dict.ConfigDict | None = None, **overrides: Any):
-        self.config = apply_overrides(config if config is not None else default_config(), overrides)
+        self.config = with_options(config if config is not None else default_config(), overrides)
         cfg = self.config
         if not cfg.obs_noise >= 1.0:
             raise ValueError(f"obs_noise={cfg.obs_noise!r} must be >= 1 (N of the noise z ~ U(1, N); 1 = off)")

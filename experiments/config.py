@@ -221,17 +221,11 @@ def _parse_env_value(raw: str) -> Any:
         return raw
 
 
-def flatten_env(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested env overrides (as saved in config.json) -> the flat dotted keys ``envs.registry.make_env`` takes."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        out.update(flatten_env(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
-    return out
-
-
 def env_overrides(config: ml_collections.ConfigDict) -> dict[str, Any]:
     """The ``env.*`` overrides of a config as flat dotted keys (``{'push.force': (900, 900)}``)."""
-    return flatten_env(config.env.to_dict())
+    from envs.base import flatten_options
+
+    return flatten_options(config.env.to_dict())
 
 
 def split_args(argv: Sequence[str]) -> list[tuple[str, str]]:

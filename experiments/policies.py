@@ -35,10 +35,12 @@ class Model:
 
     def env(self, scenario: str = "", overrides: dict[str, Any] | None = None):
         """The scenario env (default: the training one, with the run's env options) with ``overrides`` on top."""
+        from envs.base import flatten_options
+
         scenario = scenario or self.scenario
         base = {}
         if self.train_cfg is not None and scenario == self.train_cfg["scenario"]:
-            base = cfg_lib.flatten_env(self.train_cfg.get("env", {}))
+            base = flatten_options(self.train_cfg.get("env", {}))
         options = {**base, **(overrides or {})}
         from envs import registry
 
@@ -112,13 +114,14 @@ def runner(model: Model, scenario: str, overrides: dict[str, Any] | None, num_en
     share one runner (one compile per process: the params are traced arguments)."""
     import json
 
+    from envs.base import flatten_options
     from ppo import evaluation
 
     env = model.env(scenario, overrides)
     arch = "baseline" if model.is_baseline else json.dumps(
         {k: (model.train_cfg | {"action_size": model.meta.get("action_size")}).get(k) for k in ARCH_KEYS})
     options = {**({} if model.train_cfg is None or (scenario or model.scenario) != model.scenario
-                  else cfg_lib.flatten_env(model.train_cfg.get("env", {}))), **(overrides or {})}
+                  else flatten_options(model.train_cfg.get("env", {}))), **(overrides or {})}
     key = json.dumps([scenario or model.scenario, sorted(options.items(), key=str), arch, num_envs, chunk_seconds,
                       stochastic, record_name], default=str)
     if key not in _RUNNERS:
