@@ -46,10 +46,8 @@ COM_HEIGHT_BOUNDS = (0.40, 0.52)  # [m] (pelvis 0.368-0.488 above the sole; leg 
 TORSO_U_MAX = np.array([0.1, 0.3])  # (roll, pitch) [rad] (GitHub MohammadKasaei/HumanoidWalking: roll 0.1, pitch 0.3)
 DCM_U_MAX = 0.04  # per axis [m]
 # Eq. (1) step adjustment acts on the DCM error beyond this dead band [m], i.e. when the DCM tracker (output
-# saturated at DCM_U_MAX) is taken to be unable to absorb it. Measured in MJX (32 pushes of 600-750 N, 25 ms,
-# 8 directions, 2 phases): dead band 0.02 m: 26/32 survived, walking in place drifts ~0.5 cm/s and keeps its yaw;
-# dead band 0 (eq. 1 always on): 29/32, but the small constant adjustments turn the robot (-0.77 rad in 25 s);
-# no adjustment at all: 2/32.
+# saturated at DCM_U_MAX) is taken to be unable to absorb it; without a dead band the small constant adjustments
+# turn the robot while walking in place (the push measurements behind 0.02 m: docs/kernel_notes.md).
 DCM_STEP_DEADBAND = 0.02
 DCM_RATE_FILTER_TAU = 0.02  # first-order filter on the finite-difference DCM rate [s]
 SWING_FREEZE = 0.9  # after this fraction of the swing the landing foothold is frozen [-]

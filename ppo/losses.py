@@ -16,12 +16,9 @@ Why the dual clip (Ye et al. 2020, "Mastering Complex Control in MOBA Games with
 objective is unbounded for a negative advantage once the ratio exceeds 1 + eps (the min then picks ratio * Ad). The
 mirrored samples of the symmetric augmentation make this bite: a mirrored pair (f(S), g(A)) is in general far from
 the behaviour policy's mean (until the policy is symmetric), so its log-probability is very sensitive to the
-parameters and its ratio can leave [1 - eps, 1 + eps] by orders of magnitude within one epoch. Measured on CPU (L1,
-sym_ratio 0.5, 32 envs x 32 steps, 4 x 4 minibatches, no dual clip): approx KL 0.04 for the first 700 iterations,
-then 5, 441, 4e5 and losses up to 3e33 with 5,111 of 24,000 updates skipped as non-finite by iteration 1500, and the
-policy collapsed (mean episode 3.4 -> 1.0 s). The same run with the dual clip: largest loss 9.6, no update skipped,
-episodes of 3.5-5.9 s, although the mirrored samples' approx KL still reaches 1e7 (their clip fraction 0.8: those
-samples are inert, which the dual clip makes them: such a sample's term is c Ad, with no gradient).
+parameters and its ratio can leave [1 - eps, 1 + eps] by orders of magnitude within one epoch. Without the dual
+clip such a run diverged on CPU (losses up to 3e33, the policy collapsed); with it the largest loss stayed below 10
+(docs/benchmarks.md, "PPO stability"): such a sample's term is c Ad, with no gradient.
 """
 
 from __future__ import annotations

@@ -18,9 +18,8 @@ Old log-probability of a mirrored sample (``mirror_logprob``), used in its PPO r
 * ``recompute`` (the paper read literally): the behaviour policy's own log pi_old(g(A) | f(S)). For an asymmetric
   policy this is not the density the pair was drawn from: the pair lies delta / sigma standard deviations from the
   behaviour mean (delta = g(mu(S)) - mu(f(S))), and its gradient carries a zero-mean term of size |Ad delta| / sigma^2
-  that is pure noise. Measured on CPU (L1, sym_ratio 0.5, 32 envs; docs/benchmarks.md) it diverged without the dual
-  clip and std floor; with them it stays finite but does not make the policy symmetric (MSI about 1.2 after 1.5M
-  steps, like no augmentation; docs/learning.md). The paper-literal configuration is
+  that is pure noise. On CPU it diverged without the dual clip and std floor, and with them it did not make the
+  policy symmetric (docs/benchmarks.md, docs/learning.md). The paper-literal configuration is
   ``mirror_logprob=recompute mirror_weight_clip=0 mirror_loss_coef=0 tie_log_std=false``.
 
 Off-policy weight of a mirrored sample (``mirror_weight_clip`` = c_w > 0; 0: off, every weight 1): the surrogate of
