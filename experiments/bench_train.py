@@ -17,8 +17,10 @@ Brax's auto-reset reuses each env's first state; ours takes a pooled reset state
 
 Beside each of our rows: the rollout-only throughput of the same trainer (``bench_rollout``: the env stack, kernel and
 policy inference of ``--iters`` rollouts, no update), the training figure as a fraction of it, and the learner's
-share of the iteration time (1 - training / rollout-only). Our compile is split into tracing + lowering (``trace``)
-and XLA's compile (``xla``); ``compile_s`` also counts the jitted ``init`` (a reset of every env).
+share of the iteration time (1 - training / rollout-only). Both are medians of ``REPS`` calls from the same states
+(physics cost depends on the state: MJX's solver stops at its tolerance). Our compile of the training chunk is split
+into tracing + lowering (``trace``) and XLA's compile (``xla``); ``init_s``, the jitted ``init`` (a reset of every env
+and the normaliser's seed), is shown apart, as Brax's figure (the excess of its first two epochs) has no reset.
 """
 
 from __future__ import annotations
@@ -41,7 +43,14 @@ def load_env(scenario: str):
     return registry.make_env(scenario)
 
 
-def bench_ours(env, num_envs: int, args, sym_ratio: float, rollout_sps: float | None = None) -> dict:
+REPS = 3  # timed calls of --iters iterations each; the median is reported (single calls varied by 10-20 % on CPU)
+
+
+def bench_ours(env, num_envs: int, args, sym_ratio: float) -> dict:
+    import statistics
+
+    import jax.numpy as jnp
+
     from ppo.train import PPOConfig, make_train
 
     config = PPOConfig(num_envs=num_envs, unroll_length=args.unroll, num_minibatches=args.minibatches,
@@ -55,25 +64,29 @@ def bench_ours(env, num_envs: int, args, sym_ratio: float, rollout_sps: float | 
     compile_s = trainer.compile(args.iters, state, env_state)
     state, env_state, _ = trainer.train(state, env_state, args.iters)  # warm-up (first execution)
     jax.block_until_ready(state)
-    t0 = time.perf_counter()
-    state, env_state, metrics = trainer.train(state, env_state, args.iters)
-    jax.block_until_ready((state, metrics))
-    wall = time.perf_counter() - t0
+    start = jax.tree.map(jnp.copy, (state, env_state))  # the rollout-only ceiling starts from the same states
+    walls, skips = [], 0
+    for _ in range(REPS):
+        t0 = time.perf_counter()
+        state, env_state, metrics = trainer.train(state, env_state, args.iters)
+        jax.block_until_ready((state, metrics))
+        walls.append(time.perf_counter() - t0)
+        skips += int(jax.device_get(metrics["nan_skips"]).sum())
+    wall = statistics.median(walls)
     steps = args.iters * config.steps_per_iteration
-    row = {"impl": "ours", "sym_ratio": sym_ratio, "num_envs": num_envs, "compile_s": compile_s + init_s,
-           "init_s": init_s, **trainer.compile_times,
-           "steps_per_s": steps / wall, "ms_per_iter": 1e3 * wall / args.iters,
-           "nan_skips": int(jax.device_get(metrics["nan_skips"]).sum())}
-    if rollout_sps is None:
-        rollout_sps = bench_rollout(trainer, state, env_state, args.iters)
-    row["rollout_steps_per_s"] = rollout_sps
-    row["learner_share"] = 1.0 - row["steps_per_s"] / rollout_sps  # of the iteration time
-    return row
+    rollout_sps = bench_rollout(trainer, *start, args.iters)
+    return {"impl": "ours", "sym_ratio": sym_ratio, "num_envs": num_envs, "compile_s": compile_s,
+            "init_s": init_s, **trainer.compile_times, "steps_per_s": steps / wall,
+            "ms_per_iter": 1e3 * wall / args.iters, "nan_skips": skips, "rollout_steps_per_s": rollout_sps,
+            "learner_share": 1.0 - steps / wall / rollout_sps}  # of the iteration time
 
 
 def bench_rollout(trainer, state, env_state, iters: int) -> float:
     """Env steps per second of the rollout alone (env, gait kernel, policy inference and sampling; no GAE, no
-    update) with the trainer's own env stack, params and sizes: the ceiling of the training loop."""
+    update) with the trainer's own env stack, params and sizes, from the same states as the timed training calls,
+    env state donated and chained over ``REPS`` calls like training's (median): the ceiling of the training loop."""
+    import statistics
+
     import jax.numpy as jnp
 
     from ppo import rollout as rollout_lib
@@ -82,7 +95,7 @@ def bench_rollout(trainer, state, env_state, iters: int) -> float:
     ctx = trainer.ctx
     env_ids = local_env_ids(ctx.num_local_envs, None)
 
-    def run(state, env_state):
+    def run(state, env_state, key):
         def body(carry, _):
             env_state, key = carry
             key, k = jax.random.split(key)
@@ -90,14 +103,19 @@ def bench_rollout(trainer, state, env_state, iters: int) -> float:
                 ctx.env, ctx.networks, state.params, state.normalizer, env_state, k, ctx.config.unroll_length,
                 env_ids, ctx.config.obs_clip)
             return (env_state, key), jnp.sum(traj.reward)
-        (env_state, _), rewards = jax.lax.scan(body, (env_state, state.rng), None, length=iters)
-        return env_state, rewards
+        (env_state, key), rewards = jax.lax.scan(body, (env_state, key), None, length=iters)
+        return env_state, key, rewards
 
-    run = jax.jit(run)
-    env_state, _ = jax.block_until_ready(run(state, env_state))  # compile and warm up
-    t0 = time.perf_counter()
-    jax.block_until_ready(run(state, env_state))
-    return iters * ctx.config.unroll_length * ctx.num_local_envs / (time.perf_counter() - t0)
+    run = jax.jit(run, donate_argnums=(1,))
+    key = state.rng
+    jax.block_until_ready(run(state, jax.tree.map(jnp.copy, env_state), key))  # compile and warm up
+    walls = []
+    for _ in range(REPS):
+        t0 = time.perf_counter()
+        env_state, key, rewards = run(state, env_state, key)
+        jax.block_until_ready(rewards)
+        walls.append(time.perf_counter() - t0)
+    return iters * ctx.config.unroll_length * ctx.num_local_envs / statistics.median(walls)
 
 
 BRAX_EPOCHS = 4  # training epochs of ``--iters`` iterations each; the steadier of the last two is timed
@@ -157,9 +175,8 @@ def main(argv=None) -> int:
     rows = []
     for n in env_counts:
         runs = [lambda: bench_ours(env, n, args, 0.0)]
-        if args.sym_ratio > 0:  # the same rollout: its ceiling is measured once per size
-            runs.append(lambda: bench_ours(env, n, args, args.sym_ratio, rows[-1].get("rollout_steps_per_s")
-                                           if rows and rows[-1]["num_envs"] == n else None))
+        if args.sym_ratio > 0:
+            runs.append(lambda: bench_ours(env, n, args, args.sym_ratio))
         if not args.no_brax:
             runs.append(lambda: bench_brax(env, n, args))
         for run in runs:
@@ -170,8 +187,8 @@ def main(argv=None) -> int:
                       file=sys.stderr, flush=True)
                 continue
             print(json.dumps(rows[-1]), flush=True)
-    header = (f"{'impl':<6}{'sym':>6}{'envs':>8}{'compile_s':>11}{'(trace':>8}{'xla)':>7}{'env steps/s':>14}"
-              f"{'ms/iter':>10}"
+    header = (f"{'impl':<6}{'sym':>6}{'envs':>8}{'init_s':>8}{'compile_s':>11}{'(trace':>8}{'xla)':>7}"
+              f"{'env steps/s':>14}{'ms/iter':>10}"
               f"{'rollout-only steps/s':>22}{'of rollout':>12}{'learner share':>15}")
     print(header)
     print("-" * len(header))
@@ -180,7 +197,8 @@ def main(argv=None) -> int:
         extra = (f"{ceiling:>22,.0f}{r['steps_per_s'] / ceiling:>12.0%}{r['learner_share']:>15.0%}" if ceiling
                  else f"{'':>22}{'':>12}{'':>15}")
         split = (f"{r['trace_s']:>8.1f}{r['xla_s']:>7.1f}" if "trace_s" in r else f"{'':>8}{'':>7}")
-        print(f"{r['impl']:<6}{r['sym_ratio']:>6.3g}{r['num_envs']:>8}{r['compile_s']:>11.1f}" + split
+        init = f"{r['init_s']:>8.1f}" if "init_s" in r else f"{'':>8}"
+        print(f"{r['impl']:<6}{r['sym_ratio']:>6.3g}{r['num_envs']:>8}" + init + f"{r['compile_s']:>11.1f}" + split
               + f"{r['steps_per_s']:>14,.0f}{r['ms_per_iter']:>10.1f}" + extra)
     return 0
 

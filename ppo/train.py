@@ -531,14 +531,21 @@ class Trainer:
                 step = jax.vmap(step)
 
             def chunk(state: TrainingState, env_state: State, num_active: jax.Array):
-                def run(carry):
+                def iteration(carry):
                     s, e, m = step(*carry)
                     return (s, e), m
 
-                shapes = jax.eval_shape(run, (state, env_state))[1]
+                # one trace of the iteration: its jaxpr is the run branch and gives the skip branch's shapes (an
+                # eval_shape for the shapes would trace the whole training step, MJX included, a second time)
+                closed, out_shapes = jax.make_jaxpr(iteration, return_shape=True)((state, env_state))
+                out_tree = jax.tree.structure(out_shapes)
+
+                def run(carry):
+                    out = jax.core.eval_jaxpr(closed.jaxpr, closed.consts, *jax.tree.leaves(carry))
+                    return jax.tree.unflatten(out_tree, out)
 
                 def skip(carry):
-                    return carry, jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), shapes)
+                    return carry, jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), out_shapes[1])
 
                 def body(carry, i):
                     return jax.lax.cond(i < num_active, run, skip, carry)
