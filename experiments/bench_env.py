@@ -1,25 +1,25 @@
 """Env step cost (physics + gait kernel + sensors + observation) beside the raw physics of the same scene.
 
-    python -m experiments.bench_env                          # l1, batch 4096 8192
-    python -m experiments.bench_env --batches 8 --steps 10   # CPU smoke run
+    python -m experiments.bench_env                      # l1, batch 4096 8192
+    python -m experiments.bench_env batches=8 steps=10   # CPU smoke run
 
-For each batch: one jitted ``vmap(scan(env.step))`` over ``--steps`` control steps with random actions in [-1, 1]
-(so pushes, residuals and modulated parameters are all exercised), compile apart, median of ``--repeats``; and in
+For each batch: one jitted ``vmap(scan(env.step))`` over ``steps`` control steps with random actions in [-1, 1]
+(so pushes, residuals and modulated parameters are all exercised), compile apart, median of ``repeats``; and in
 the same process the raw ``mjx.step`` throughput of the same scene and batch (experiments.bench_physics), converted
 to the same unit: one env step = control_dt / timestep physics steps. Prints a table.
 """
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import sys
 import time
 
 import jax
+import ml_collections
 
 from envs.registry import SCENARIOS, make_env
-from experiments import bench_physics
+from experiments import bench_physics, cli
 
 
 def bench_env(scenario: str, batch: int, steps: int, repeats: int) -> dict:
@@ -50,18 +50,26 @@ def bench_env(scenario: str, batch: int, steps: int, repeats: int) -> dict:
             "scene": env.config.scene}
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description="Env step cost beside raw physics.")
-    p.add_argument("--scenario", default="l1", help=f"one of {SCENARIOS}")
-    p.add_argument("--batches", default="4096,8192")
-    p.add_argument("--steps", type=int, default=50, help="control steps per timed call")
-    p.add_argument("--repeats", type=int, default=3)
-    a = p.parse_args(argv)
-    if a.scenario not in SCENARIOS:
-        print(f"bench_env: unknown scenario {a.scenario!r}; allowed: {', '.join(SCENARIOS)}", file=sys.stderr)
-        return 2
+def defaults() -> ml_collections.ConfigDict:
+    c = ml_collections.ConfigDict()
+    c.scenario = "l1"
+    c.batches = (4096, 8192)
+    c.steps = 50  # control steps per timed call
+    c.repeats = 3
+    return c
+
+
+def prepare(args):
+    cli.positive(args, "steps", "repeats")
+    robots = tuple(s for s in SCENARIOS if s != "toy")  # physics of a COMAN scene beside the env step
+    if args.scenario not in robots:
+        raise cli.ConfigError(f"scenario={args.scenario!r} is unknown; allowed: {', '.join(robots)}")
+    return cli.positive_ints(args, "batches")
+
+
+def execute(a, batches) -> int:
     rows = []
-    for batch in (int(b) for b in a.batches.split(",")):
+    for batch in batches:
         e = bench_env(a.scenario, batch, a.steps, a.repeats)
         ph = bench_physics.bench(e["scene"], batch, a.steps * e["substeps"], a.repeats)
         e["raw_us_per_env_step"] = e["substeps"] / ph["physics_steps_per_s"] * 1e6
@@ -76,6 +84,10 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['raw_us_per_env_step']:.3f} | {r['us_per_env_step'] / r['raw_us_per_env_step']:.2f}x | "
               f"{r['compile_s']:.1f} |")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return cli.run(__doc__, defaults(), prepare, execute, argv)
 
 
 if __name__ == "__main__":

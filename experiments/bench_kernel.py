@@ -2,25 +2,26 @@
 
 Usage::
 
-    python -m experiments.bench_kernel [--batches 1024,4096,8192] [--repeats 20] [--steps 10]
+    python -m experiments.bench_kernel [batches=1024,4096,8192] [repeats=20] [steps=10]
 
-For each batch size: jit a ``lax.scan`` of ``--steps`` kernel steps over a vmapped batch (random sensors around the
-standing pose, random phases), warm up, then time ``--repeats`` calls with ``block_until_ready`` and report the
+For each batch size: jit a ``lax.scan`` of ``steps`` kernel steps over a vmapped batch (random sensors around the
+standing pose, random phases), warm up, then time ``repeats`` calls with ``block_until_ready`` and report the
 median. Prints the device, and per batch the microseconds per env step and per batched kernel call.
-On CPU use a small batch, e.g. ``--batches 64``.
+On CPU use a small batch, e.g. ``batches=64``.
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
 import jax
 import jax.numpy as jnp
+import ml_collections
 import numpy as np
 
 import kernel
+from experiments import cli
 
 
 def random_inputs(batch: int, key: jax.Array) -> tuple[kernel.Params, kernel.State, kernel.Sensors]:
@@ -67,19 +68,20 @@ def bench(batch: int, steps: int, repeats: int) -> tuple[float, float]:
     return per_call, per_call / batch
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--batches", default="1024,4096,8192", help="comma-separated batch sizes")
-    parser.add_argument("--repeats", type=int, default=20)
-    parser.add_argument("--steps", type=int, default=10, help="kernel steps per timed call (lax.scan)")
-    args = parser.parse_args(argv)
-    try:
-        batches = [int(b) for b in args.batches.split(",") if b]
-        if not batches or min(batches) < 1 or args.repeats < 1 or args.steps < 1:
-            raise ValueError
-    except ValueError:
-        print(f"bench_kernel: bad --batches {args.batches!r} (or non-positive repeats/steps)", file=sys.stderr)
-        return 2
+def defaults() -> ml_collections.ConfigDict:
+    c = ml_collections.ConfigDict()
+    c.batches = (1024, 4096, 8192)
+    c.repeats = 20
+    c.steps = 10  # kernel steps per timed call (lax.scan)
+    return c
+
+
+def prepare(args):
+    cli.positive(args, "repeats", "steps")
+    return cli.positive_ints(args, "batches")
+
+
+def execute(args, batches) -> int:
     dev = jax.devices()[0]
     print(f"device: {dev.platform} {dev.device_kind}  (median of {args.repeats}, {args.steps} steps per call)")
     print(f"{'batch':>8} {'us/env step':>12} {'ms/batch call':>14} {'env steps/s':>12}")
@@ -87,6 +89,10 @@ def main(argv: list[str] | None = None) -> int:
         per_call, per_env = bench(b, args.steps, args.repeats)
         print(f"{b:>8} {per_env * 1e6:>12.3f} {per_call * 1e3:>14.3f} {1.0 / per_env:>12.3g}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return cli.run(__doc__, defaults(), prepare, execute, argv)
 
 
 if __name__ == "__main__":

@@ -1,17 +1,16 @@
 """Raw MJX physics throughput of each scene (no controller, no policy).
 
-    python -m experiments.bench_physics                       # all scenes, batch 1024 4096 8192 16384
-    python -m experiments.bench_physics --batches 8 --steps 20  # CPU smoke run
+    python -m experiments.bench_physics                     # all scenes, batch 1024 4096 8192 16384
+    python -m experiments.bench_physics batches=8 steps=20  # CPU smoke run
 
-For each scene and batch size: one jitted ``vmap(scan(mjx.step))`` over ``--steps`` physics steps from the
-home pose (small random joint offsets), compile time measured apart, then the median of ``--repeats`` timed
+For each scene and batch size: one jitted ``vmap(scan(mjx.step))`` over ``steps`` physics steps from the
+home pose (small random joint offsets), compile time measured apart, then the median of ``repeats`` timed
 calls. Prints a table: physics steps/s, realtime factor (simulated seconds per wall second, summed over the
-batch), compile time and the device. ``--json`` also writes the rows to a file.
+batch), compile time and the device. ``json=<file>`` also writes the rows to a file.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import statistics
 import sys
@@ -19,12 +18,14 @@ import time
 
 import jax
 import jax.numpy as jnp
+import ml_collections
 import mujoco
 import numpy as np
 from mujoco import mjx
 
 from envs import constants as C
 from envs.base import home_pose
+from experiments import cli
 
 SCENES = tuple(C.SCENE_XML)
 
@@ -65,22 +66,26 @@ def bench(scene: str, batch: int, steps: int, repeats: int) -> dict:
             "device": jax.devices()[0].device_kind}
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description="Raw MJX physics throughput per scene.")
-    p.add_argument("--scenes", default=",".join(SCENES), help=f"comma list of {SCENES}")
-    p.add_argument("--batches", default="1024,4096,8192,16384")
-    p.add_argument("--steps", type=int, default=200, help="physics steps per timed call")
-    p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--json", default=None, help="also write the rows to this file")
-    a = p.parse_args(argv)
-    scenes = a.scenes.split(",")
-    bad = [s for s in scenes if s not in SCENES]
-    if bad:
-        print(f"bench_physics: unknown scene {bad[0]!r}; allowed: {', '.join(SCENES)}", file=sys.stderr)
-        return 2
+def defaults() -> ml_collections.ConfigDict:
+    c = ml_collections.ConfigDict()
+    c.scenes = ",".join(SCENES)
+    c.batches = (1024, 4096, 8192, 16384)
+    c.steps = 200  # physics steps per timed call
+    c.repeats = 3
+    c.json = ""  # also write the rows to this file
+    return c
+
+
+def prepare(args):
+    cli.positive(args, "steps", "repeats")
+    return cli.split_list("scenes", args.scenes, SCENES), cli.positive_ints(args, "batches")
+
+
+def execute(a, prepared) -> int:
+    scenes, batches = prepared
     rows = []
     for scene in scenes:
-        for batch in (int(b) for b in a.batches.split(",")):
+        for batch in batches:
             rows.append(bench(scene, batch, a.steps, a.repeats))
             r = rows[-1]
             print(f"  {scene:7s} batch {batch:6d}: {r['physics_steps_per_s']:12,.0f} steps/s "
@@ -95,6 +100,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {r['scene']} | {r['batch']} | {r['physics_steps_per_s']:,.0f} | {r['realtime_factor']:,.0f} | "
               f"{r['compile_s']:.1f} | {r['finite']} |")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return cli.run(__doc__, defaults(), prepare, execute, argv)
 
 
 if __name__ == "__main__":

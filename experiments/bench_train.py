@@ -1,22 +1,22 @@
 """Full-training throughput on one device: this repo's PPO against Brax PPO on the same env, matched settings.
 
     python -m experiments.bench_train                                  # l1, 1024/4096/8192/16384 envs
-    python -m experiments.bench_train --envs 8 --iters 2 --scenario toy  # CPU smoke check (the point-mass env of envs.toy)
+    python -m experiments.bench_train envs=8 iters=2 scenario=toy   # CPU smoke check (the point-mass env of envs.toy)
 
 Throughput counts everything a training iteration does (rollout, GAE, all epochs of minibatch updates, normaliser
-update): env steps per second of wall time after compilation, measured over ``--iters`` iterations in one host call.
+update): env steps per second of wall time after compilation, measured over ``iters`` iterations in one host call.
 Brax PPO (``brax.training.agents.ppo.train``) gets the same num_envs, unroll_length, minibatch size
 (``batch_size * num_minibatches = num_envs``, so one unroll per env per iteration), num_minibatches, epochs
 (``num_updates_per_batch``), network sizes, observation normalisation; its figure is from its own per-epoch
 ``training/walltime``:
-4 epochs of ``--iters`` iterations, the faster of the last two timed (under jax 0.10 brax 0.14.2 compiles in both of
+4 epochs of ``iters`` iterations, the faster of the last two timed (under jax 0.10 brax 0.14.2 compiles in both of
 its first two epochs; their excess over the timed epoch is reported as its compile time). Brax has
 no augmentation, so ``sym_ratio = 0`` is the matched row; ``sym_ratio > 0`` rows show the cost of mirrored samples.
 Brax's auto-reset reuses each env's first state; ours takes a pooled reset state redrawn every ``reset_refresh``
 (16) steps (one batched ``reset`` per 16 steps), so env-side work is close but not identical.
 
 Beside each of our rows: the rollout-only throughput of the same trainer (``bench_rollout``: the env stack, kernel and
-policy inference of ``--iters`` rollouts, no update), the training figure as a fraction of it, and the learner's
+policy inference of ``iters`` rollouts, no update), the training figure as a fraction of it, and the learner's
 share of the iteration time (1 - training / rollout-only). Both are medians of ``REPS`` calls from the same states
 (physics cost depends on the state: MJX's solver stops at its tolerance). Our compile of the training chunk is split
 into tracing + lowering (``trace``) and XLA's compile (``xla``); ``init_s``, the jitted ``init`` (a reset of every env
@@ -25,15 +25,16 @@ and the normaliser's seed), is shown apart, as Brax's figure (the excess of its 
 
 from __future__ import annotations
 
-import argparse
 import functools
 import json
 import sys
 import time
 
 import jax
+import ml_collections
 
-from experiments import brax_compat
+from experiments import brax_compat, cli
+from experiments import config as cfg_lib
 
 
 def load_env(scenario: str):
@@ -43,7 +44,7 @@ def load_env(scenario: str):
     return registry.make_env(scenario)
 
 
-REPS = 3  # timed calls of --iters iterations each; the median is reported (single calls varied by 10-20 % on CPU)
+REPS = 3  # timed calls of ``iters`` iterations each; the median is reported (single calls varied by 10-20 % on CPU)
 
 
 def bench_ours(env, num_envs: int, args, sym_ratio: float) -> dict:
@@ -118,7 +119,7 @@ def bench_rollout(trainer, state, env_state, iters: int) -> float:
     return iters * ctx.config.unroll_length * ctx.num_local_envs / statistics.median(walls)
 
 
-BRAX_EPOCHS = 4  # training epochs of ``--iters`` iterations each; the steadier of the last two is timed
+BRAX_EPOCHS = 4  # training epochs of ``iters`` iterations each; the steadier of the last two is timed
 
 
 def bench_brax(env, num_envs: int, args) -> dict:
@@ -151,22 +152,41 @@ def bench_brax(env, num_envs: int, args) -> dict:
             "total_s": total}
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--scenario", default="l1")
-    parser.add_argument("--envs", default="1024,4096,8192,16384", help="comma-separated num_envs")
-    parser.add_argument("--iters", type=int, default=5, help="timed iterations per configuration")
-    parser.add_argument("--unroll", type=int, default=16)
-    parser.add_argument("--minibatches", type=int, default=8)
-    parser.add_argument("--epochs", type=int, default=4)
-    parser.add_argument("--episode-length", type=int, default=1000)
-    parser.add_argument("--sym-ratio", type=float, default=0.5, help="also time ours with this ratio (<0: skip)")
-    parser.add_argument("--no-brax", action="store_true")
-    parser.add_argument("--matmul-precision", default="highest", choices=("default", "high", "highest"),
-                        help="jax_default_matmul_precision for both implementations (as the training CLI sets it)")
-    args = parser.parse_args(argv)
+def defaults() -> ml_collections.ConfigDict:
+    c = ml_collections.ConfigDict()
+    c.scenario = "l1"
+    c.envs = (1024, 4096, 8192, 16384)  # num_envs of each row
+    c.iters = 5  # timed iterations per call
+    c.unroll = 16
+    c.minibatches = 8
+    c.epochs = 4
+    c.episode_length = 1000
+    c.sym_ratio = 0.5  # also time ours with this ratio (0: only the sym 0 row)
+    c.brax = True  # Brax PPO in the same call
+    c.matmul_precision = "highest"  # for both implementations, as the training CLI sets it
+    return c
+
+
+def prepare(args):
+    from envs.registry import SCENARIOS
+
+    cli.positive(args, "iters", "unroll", "minibatches", "epochs", "episode_length")
+    cli.positive(args, "sym_ratio", allow_zero=("sym_ratio",))
+    if args.sym_ratio > 1:
+        raise cli.ConfigError(f"sym_ratio={args.sym_ratio} is out of range; allowed: a float in [0, 1]")
+    if args.matmul_precision not in cfg_lib.MATMUL_PRECISIONS:
+        raise cli.ConfigError(f"matmul_precision={args.matmul_precision!r} is out of range; allowed: one of "
+                              + ", ".join(cfg_lib.MATMUL_PRECISIONS))
+    cli.split_list("scenario", args.scenario, SCENARIOS)
+    env_counts = cli.positive_ints(args, "envs")
+    bad = [n for n in env_counts if n % args.minibatches]
+    if bad:
+        raise cli.ConfigError(f"minibatches={args.minibatches} does not divide envs={bad[0]}")
+    return env_counts
+
+
+def execute(args, env_counts) -> int:
     jax.config.update("jax_default_matmul_precision", args.matmul_precision)
-    env_counts = [int(n) for n in args.envs.split(",") if n]
     env = load_env(args.scenario)
     device = jax.devices()[0]
     print(f"device: {device.device_kind} ({jax.default_backend()}), scenario {args.scenario}, unroll {args.unroll}, "
@@ -177,7 +197,7 @@ def main(argv=None) -> int:
         runs = [lambda: bench_ours(env, n, args, 0.0)]
         if args.sym_ratio > 0:
             runs.append(lambda: bench_ours(env, n, args, args.sym_ratio))
-        if not args.no_brax:
+        if args.brax:
             runs.append(lambda: bench_brax(env, n, args))
         for run in runs:
             try:
@@ -201,6 +221,10 @@ def main(argv=None) -> int:
         print(f"{r['impl']:<6}{r['sym_ratio']:>6.3g}{r['num_envs']:>8}" + init + f"{r['compile_s']:>11.1f}" + split
               + f"{r['steps_per_s']:>14,.0f}{r['ms_per_iter']:>10.1f}" + extra)
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return cli.run(__doc__, defaults(), prepare, execute, argv)
 
 
 if __name__ == "__main__":

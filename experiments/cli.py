@@ -1,5 +1,5 @@
 """The shared frame of the paper's experiment commands (``experiments.radial``, ``.noise``, ``.behaviour``, ``.table``,
-``.walk``): ``key=value`` arguments parsed by ``experiments.config`` (the same parser as ``experiments.train``), bad
+``.walk``) and the benchmarks (``experiments.bench_*``): ``key=value`` arguments parsed by ``experiments.config`` (the same parser as ``experiments.train``), bad
 input reported in one line with exit code 2 before anything is written, an output folder, CSV / PNG / JSON writers.
 """
 
@@ -132,6 +132,15 @@ def positive(args: ml_collections.ConfigDict, *keys: str, allow_zero: Sequence[s
         if not ok:
             raise ConfigError(f"{key}={value!r} is out of range; allowed: "
                               f"{'a number >= 0' if key in allow_zero else 'a number > 0'}")
+
+
+def positive_ints(args: ml_collections.ConfigDict, key: str) -> tuple[int, ...]:
+    """A non-empty comma-separated list of ints >= 1 (a tuple key such as ``batches``)."""
+    values = tuple(args[key])
+    if not values or min(values) < 1:
+        raise ConfigError(f"{key}={','.join(map(str, values))!r} is out of range; allowed: a comma-separated list "
+                          "of ints >= 1")
+    return values
 
 
 def load_models(args: ml_collections.ConfigDict, key: str = "paths") -> list[policies.Model]:

@@ -20,16 +20,16 @@ export XLA_FLAGS=${XLA_FLAGS:---xla_gpu_triton_gemm_any=true} PYTHONUNBUFFERED=1
 for part in $parts; do
   echo "== $part $(date -u +%T)"
   case $part in
-    physics) timeout 200 python3 -m experiments.bench_physics --scenes "${PHYS_SCENES:-flat}" --steps 100 \
-               --batches "${PHYS_BATCHES:-1024,4096,8192,16384}" 2>&1 | tee "$out/physics.log" ;;
-    scenes)  timeout 120 python3 -m experiments.bench_physics --scenes uneven,tilt,rotate --steps 100 \
-               --batches "${SCENE_BATCHES:-8192}" 2>&1 | tee "$out/scenes.log" ;;
-    env)     timeout 150 python3 -m experiments.bench_env --batches "${ENV_BATCHES:-4096,8192}" --steps 50 \
+    physics) timeout 200 python3 -m experiments.bench_physics scenes="${PHYS_SCENES:-flat}" steps=100 \
+               batches="${PHYS_BATCHES:-1024,4096,8192,16384}" 2>&1 | tee "$out/physics.log" ;;
+    scenes)  timeout 120 python3 -m experiments.bench_physics scenes=uneven,tilt,rotate steps=100 \
+               batches="${SCENE_BATCHES:-8192}" 2>&1 | tee "$out/scenes.log" ;;
+    env)     timeout 150 python3 -m experiments.bench_env batches="${ENV_BATCHES:-4096,8192}" steps=50 \
                2>&1 | tee "$out/env.log" ;;
-    kernel)  timeout 60 python3 -m experiments.bench_kernel --batches "${KERNEL_BATCHES:-1024,4096,8192}" \
+    kernel)  timeout 60 python3 -m experiments.bench_kernel batches="${KERNEL_BATCHES:-1024,4096,8192}" \
                2>&1 | tee "$out/kernel.log" ;;
-    train)   timeout 420 python3 -m experiments.bench_train --envs "${TRAIN_ENVS:-1024,4096,8192,16384}" \
-               --sym-ratio "${TRAIN_SYM:-0.5}" 2>&1 | tee "$out/train.log" ;;
+    train)   timeout 420 python3 -m experiments.bench_train envs="${TRAIN_ENVS:-1024,4096,8192,16384}" \
+               sym_ratio="${TRAIN_SYM:-0.5}" 2>&1 | tee "$out/train.log" ;;
     learn)   # per ratio of LEARN_SYMS: train (LEARN_ARGS, e.g. num_seeds=2) for LEARN_S seconds, evaluate every seed's
              # deterministic policy on EVAL_EPISODES episodes of its scenario; the runs' logs, CSVs and policies in one learn.tgz
              rm -rf /tmp/learn; mkdir -p /tmp/learn
