@@ -83,40 +83,22 @@ def bench_ours(env, num_envs: int, args, sym_ratio: float) -> dict:
 
 
 def bench_rollout(trainer, state, env_state, iters: int) -> float:
-    """Env steps per second of the rollout alone (env, gait kernel, policy inference and sampling; no GAE, no
-    update) with the trainer's own env stack, params and sizes, from the same states as the timed training calls,
-    env state donated and chained over ``REPS`` calls like training's (median): the ceiling of the training loop."""
+    """Env steps per second of the rollout alone (``Trainer.rollout_only_fn``: env, gait kernel, policy inference
+    and sampling; no GAE, no update; run like ``train``), from the same states as the timed training calls, env
+    state chained over ``REPS`` calls like training's (median): the ceiling of the training loop."""
     import statistics
 
     import jax.numpy as jnp
 
-    from ppo import rollout as rollout_lib
-    from ppo.train import local_env_ids
-
-    ctx = trainer.ctx
-    env_ids = local_env_ids(ctx.num_local_envs, None)
-
-    def run(state, env_state, key):
-        def body(carry, _):
-            env_state, key = carry
-            key, k = jax.random.split(key)
-            env_state, traj, _ = rollout_lib.collect_rollout(
-                ctx.env, ctx.networks, state.params, state.normalizer, env_state, k, ctx.config.unroll_length,
-                env_ids, ctx.config.obs_clip)
-            return (env_state, key), jnp.sum(traj.reward)
-        (env_state, key), rewards = jax.lax.scan(body, (env_state, key), None, length=iters)
-        return env_state, key, rewards
-
-    run = jax.jit(run, donate_argnums=(1,))
-    key = state.rng
-    jax.block_until_ready(run(state, jax.tree.map(jnp.copy, env_state), key))  # compile and warm up
+    run = trainer.rollout_only_fn(iters)
+    jax.block_until_ready(run(state, jax.tree.map(jnp.copy, env_state)))  # compile and warm up
     walls = []
     for _ in range(REPS):
         t0 = time.perf_counter()
-        env_state, key, rewards = run(state, env_state, key)
-        jax.block_until_ready(rewards)
+        env_state, reward = run(state, env_state)
+        jax.block_until_ready(reward)
         walls.append(time.perf_counter() - t0)
-    return iters * ctx.config.unroll_length * ctx.num_local_envs / statistics.median(walls)
+    return iters * trainer.config.steps_per_iteration / statistics.median(walls)
 
 
 BRAX_EPOCHS = 4  # training epochs of ``iters`` iterations each; the steadier of the last two is timed

@@ -558,6 +558,33 @@ class Trainer:
             self._chunks[capacity] = jax.jit(mapped, donate_argnums=(0, 1))
         return self._chunks[capacity]
 
+    def rollout_only_fn(self, num_iterations: int) -> Callable:
+        """Jitted ``f(state, env_state) -> (env_state, reward_sum)``: ``num_iterations`` rollouts of this trainer
+        (env, kernel, policy inference and sampling) with no GAE and no update, run the way ``train`` runs them
+        (``shard_map`` over the same mesh, env state donated): the ceiling the training loop is measured against
+        (``experiments.bench_train``)."""
+        ctx = self.ctx
+
+        def local(state: TrainingState, env_state: State):
+            env_ids = local_env_ids(ctx.num_local_envs, ctx.axis_name)
+
+            def body(carry, _):
+                env_state, key = carry
+                key, k = jax.random.split(key)
+                env_state, traj, _ = rollout_lib.collect_rollout(
+                    ctx.env, ctx.networks, state.params, state.normalizer, env_state, k, ctx.config.unroll_length,
+                    env_ids, ctx.config.obs_clip)
+                return (env_state, key), jnp.sum(traj.reward)
+
+            (env_state, _), rewards = jax.lax.scan(body, (env_state, state.rng), None, length=num_iterations)
+            return env_state, _psum(jnp.sum(rewards), ctx.axis_name)
+
+        if self.num_seeds > 1:
+            local = jax.vmap(local)
+        mapped = jax.shard_map(local, mesh=self.mesh, in_specs=(P(), self._env_spec),
+                               out_specs=(self._env_spec, P()), check_vma=CHECK_VMA)
+        return jax.jit(mapped, donate_argnums=(1,))
+
     def compile(self, num_iterations: int, state: TrainingState, env_state: State) -> float:
         """Ahead-of-time compiles a chunk of capacity ``num_iterations`` for these inputs (it then also serves any
         shorter chunk); returns the seconds it took (0 when one of at least that capacity exists).

@@ -414,3 +414,14 @@ def test_first_minibatch_ratio_is_one_and_lr_follows_the_schedule(full_sym):
     m = jax.device_get(m)
     assert float(np.asarray(m["approx_kl"]).reshape(-1)[0]) < 1e-7
     assert float(np.asarray(m["clip_frac"]).reshape(-1)[0]) == 0.0
+
+
+def test_rollout_only_fn_collects_the_trainers_rollouts_without_updating(full_sym):
+    """The benchmarks' ceiling: num_iterations rollouts of the trainer's env and policy, params untouched."""
+    trainer, state, env_state, _ = full_sym
+    run = trainer.rollout_only_fn(2)
+    env_after, reward = run(state, jax.tree.map(jnp.copy, env_state))
+    steps = 2 * trainer.config.steps_per_iteration  # 2 x 8 envs x 8 steps
+    # the toy's reward 1 - NNI / 2 lies in [0.5, 1] per step (0 on a non-finite step: none here)
+    assert 0.5 * steps <= float(reward) <= steps
+    assert not np.array_equal(np.asarray(env_after.obs), np.asarray(env_state.obs))
