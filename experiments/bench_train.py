@@ -54,8 +54,8 @@ def bench_ours(env, num_envs: int, args, sym_ratio: float) -> dict:
 
     from ppo.train import PPOConfig, make_train
 
-    config = PPOConfig(num_envs=num_envs, unroll_length=args.unroll, num_minibatches=args.minibatches,
-                       num_epochs=args.epochs, total_steps=10**9, sym_ratio=sym_ratio,
+    config = PPOConfig(num_envs=num_envs, unroll_length=args.unroll, num_minibatches=args.num_minibatches,
+                       num_epochs=args.num_epochs, total_steps=10**9, sym_ratio=sym_ratio,
                        episode_length=args.episode_length)
     trainer = make_train(env, config, devices=jax.devices()[:1])
     t0 = time.perf_counter()
@@ -117,7 +117,8 @@ def bench_brax(env, num_envs: int, args) -> dict:
     brax_ppo.train(
         environment=env, num_timesteps=BRAX_EPOCHS * args.iters * steps_per_iter, max_devices_per_host=1,
         num_envs=num_envs, episode_length=args.episode_length, unroll_length=args.unroll,
-        batch_size=num_envs // args.minibatches, num_minibatches=args.minibatches, num_updates_per_batch=args.epochs,
+        batch_size=num_envs // args.num_minibatches, num_minibatches=args.num_minibatches,
+        num_updates_per_batch=args.num_epochs,
         learning_rate=3e-4, entropy_cost=0.0, discounting=0.99, gae_lambda=0.95, clipping_epsilon=0.2,
         max_grad_norm=1.0, normalize_observations=True, network_factory=factory, num_evals=BRAX_EPOCHS + 1,
         run_evals=False, num_eval_envs=num_envs, seed=0,
@@ -140,8 +141,8 @@ def defaults() -> ml_collections.ConfigDict:
     c.envs = (1024, 4096, 8192, 16384)  # num_envs of each row
     c.iters = 5  # timed iterations per call
     c.unroll = 16
-    c.minibatches = 8
-    c.epochs = 4
+    c.num_minibatches = 8
+    c.num_epochs = 4
     c.episode_length = 1000
     c.sym_ratio = 0.5  # also time ours with this ratio (0: only the sym 0 row)
     c.brax = True  # Brax PPO in the same call
@@ -152,7 +153,7 @@ def defaults() -> ml_collections.ConfigDict:
 def prepare(args):
     from envs.registry import SCENARIOS
 
-    cli.positive(args, "iters", "unroll", "minibatches", "epochs", "episode_length")
+    cli.positive(args, "iters", "unroll", "num_minibatches", "num_epochs", "episode_length")
     cli.positive(args, "sym_ratio", allow_zero=("sym_ratio",))
     if args.sym_ratio > 1:
         raise cli.ConfigError(f"sym_ratio={args.sym_ratio} is out of range; allowed: a float in [0, 1]")
@@ -161,9 +162,9 @@ def prepare(args):
                               + ", ".join(cfg_lib.MATMUL_PRECISIONS))
     cli.split_list("scenario", args.scenario, SCENARIOS)
     env_counts = cli.positive_ints(args, "envs")
-    bad = [n for n in env_counts if n % args.minibatches]
+    bad = [n for n in env_counts if n % args.num_minibatches]
     if bad:
-        raise cli.ConfigError(f"minibatches={args.minibatches} does not divide envs={bad[0]}")
+        raise cli.ConfigError(f"num_minibatches={args.num_minibatches} does not divide envs={bad[0]}")
     return env_counts
 
 
@@ -172,7 +173,7 @@ def execute(args, env_counts) -> int:
     env = load_env(args.scenario)
     device = jax.devices()[0]
     print(f"device: {device.device_kind} ({jax.default_backend()}), scenario {args.scenario}, unroll {args.unroll}, "
-          f"{args.minibatches} minibatches, {args.epochs} epochs, {args.iters} timed iterations, matmul precision "
+          f"{args.num_minibatches} minibatches, {args.num_epochs} epochs, {args.iters} timed iterations, matmul precision "
           f"{args.matmul_precision}", file=sys.stderr)
     rows = []
     for n in env_counts:

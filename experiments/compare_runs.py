@@ -19,10 +19,11 @@ from typing import Sequence
 
 import numpy as np
 
+from experiments import config as cfg_lib
 from ppo import logger as log_lib
 
 DEFAULT_METRICS = ("episode_duration_s", "eval_episode_duration_s", "nni", "entropy", "approx_kl")
-LABEL_KEYS = ("mirror_weight_clip", "dual_clip", "num_envs", "lr")  # shown when they differ between runs
+LABEL_KEYS = ("mirror_weight_clip", "dual_clip", "num_envs", "learning_rate")  # shown when they differ between runs
 
 
 def _fail(message: str) -> int:
@@ -36,6 +37,13 @@ def _smooth(x: np.ndarray, y: np.ndarray, window: int) -> tuple[np.ndarray, np.n
     if window <= 1:
         return x, y
     return x[window - 1:], np.convolve(y, np.ones(window) / window, mode="valid")
+
+
+def _saved_config(path: Path) -> dict:
+    """A run's saved config with today's key names (``experiments.config.RENAMED``); {} without one."""
+    if not path.is_file():
+        return {}
+    return {cfg_lib.RENAMED.get(k, k): v for k, v in json.loads(path.read_text()).items()}
 
 
 def _labels(configs: list[dict]) -> list[str]:
@@ -94,8 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     missing = [m for m in metrics if m not in columns]
     if missing:  # a column only some runs have (e.g. *_mirrored of augmented runs) is drawn for those
         return _fail(f"{missing[0]!r} is not a column of any run's metrics.csv; allowed: " + ", ".join(sorted(columns)))
-    configs = [json.loads((run / "config.json").read_text()) if (run / "config.json").is_file() else {}
-               for run in runs]
+    configs = [_saved_config(run / "config.json") for run in runs]
     labels = labels or _labels(configs)
 
     import matplotlib

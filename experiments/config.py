@@ -28,14 +28,19 @@ MATMUL_PRECISIONS = ("default", "high", "highest")
 MAX_STEPS = 2**31 - 1  # env step counter is int32
 
 
-# CLI keys passed to ppo.train.PPOConfig under the same name, and CLI aliases of PPOConfig fields
+# CLI keys that are ppo.train.PPOConfig fields, under the field's own name (the scale keys num_envs ... reset_refresh
+# too, whose defaults here depend on the device)
+SCALE_KEYS: tuple[str, ...] = ("num_envs", "total_steps", "unroll_length", "num_minibatches", "num_epochs",
+                               "episode_length", "reset_refresh")
 PPO_KEYS: tuple[str, ...] = (
-    "max_grad_norm", "separate_grad_clip", "discount", "gae_lambda", "clip_eps", "dual_clip", "mirror_logprob",
+    "learning_rate", "final_learning_rate", "max_grad_norm", "separate_grad_clip", "discount", "gae_lambda", "clip_eps", "dual_clip", "mirror_logprob",
     "mirror_weight_clip", "mirror_loss_coef", "tie_log_std", "min_std", "vf_coef", "ent_coef", "reward_scaling",
     "normalize_advantage", "normalize_observations", "sym_normalization", "obs_clip", "hidden_sizes",
     "value_hidden_sizes", "activation", "init_std", "num_seeds", "sym_ratio",
 )
-PPO_ALIASES: dict[str, str] = {"lr": "learning_rate", "lr_end": "final_learning_rate"}
+# keys that runs saved before 2026-12-15 (sixth session) used for PPOConfig fields; from_saved reads them
+RENAMED: dict[str, str] = {"lr": "learning_rate", "lr_end": "final_learning_rate", "minibatches": "num_minibatches",
+                           "epochs": "num_epochs"}
 MIRROR_LOGPROB = ("copy", "recompute")  # ppo.symmetry.MIRROR_LOGPROB (checked equal in the tests)
 
 
@@ -81,13 +86,11 @@ def default_config(backend: str | None = None) -> ml_collections.ConfigDict:
     c.num_envs = 8 if cpu else 4096
     c.total_steps = 16_384 if cpu else 50_000_000
     c.unroll_length = 32 if cpu else 16
-    c.minibatches = 4 if cpu else 8
-    c.epochs = 4
+    c.num_minibatches = 4 if cpu else 8
+    c.num_epochs = 4
     c.episode_length = 1000 if cpu else 4000  # control steps before truncation (200 Hz: 5 s / 20 s)
     c.reset_refresh = 16  # redraw the auto-reset pool every this many steps (0: a fresh reset whenever an env ends)
-    # --- PPO: defaults are ppo.train.PPOConfig's (the one source), under its field names unless aliased ---
-    for key, field in PPO_ALIASES.items():
-        c[key] = _ppo_default(field)
+    # --- PPO: defaults are ppo.train.PPOConfig's (the one source), under its field names ---
     for key in PPO_KEYS:
         c[key] = _ppo_default(key)
     c.sym_ratio = 0.5  # the paper's preferred ratio (1/2), the CLI's default (PPOConfig's is 0: no augmentation)
@@ -129,12 +132,12 @@ RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "num_envs": (_range(1, None), "an int >= 1"),
     "total_steps": (_range(1, MAX_STEPS), f"an int in [1, {MAX_STEPS}]"),
     "unroll_length": (_range(1, None), "an int >= 1"),
-    "minibatches": (_range(1, None), "an int >= 1"),
-    "epochs": (_range(1, None), "an int >= 1"),
+    "num_minibatches": (_range(1, None), "an int >= 1"),
+    "num_epochs": (_range(1, None), "an int >= 1"),
     "episode_length": (_range(1, None), "an int >= 1"),
     "reset_refresh": (_range(0, None), "an int >= 0 (0: reset on demand)"),
-    "lr": (_range(0.0, None, lo_open=True), "a float > 0"),
-    "lr_end": (_range(0.0, None), "a float >= 0"),
+    "learning_rate": (_range(0.0, None, lo_open=True), "a float > 0"),
+    "final_learning_rate": (_range(0.0, None), "a float >= 0"),
     "max_grad_norm": (_range(0.0, None, lo_open=True), "a float > 0"),
     "discount": (_range(0.0, 1.0, lo_open=True), "a float in (0, 1]"),
     "gae_lambda": (_range(0.0, 1.0), "a float in [0, 1]"),
@@ -272,10 +275,9 @@ def validate(config: ml_collections.ConfigDict, scenarios: Sequence[str] | None)
     if config.min_std > config.init_std:
         raise ConfigError(f"min_std={config.min_std!r} is above init_std={config.init_std!r}; allowed: min_std <= init_std")
     samples = config.num_envs * config.unroll_length
-    if samples % config.minibatches:
-        raise ConfigError(
-            f"minibatches={config.minibatches} does not divide num_envs*unroll_length={samples}; allowed: a divisor"
-        )
+    if samples % config.num_minibatches:
+        raise ConfigError(f"num_minibatches={config.num_minibatches} does not divide num_envs*unroll_length={samples}; "
+                          "allowed: a divisor")
 
 
 def check_resume(saved: ml_collections.ConfigDict, resolved: ml_collections.ConfigDict) -> None:
@@ -299,8 +301,9 @@ LEGACY_VALUES: dict[str, Any] = {
 
 
 def from_saved(saved: dict[str, Any], backend: str | None = None) -> ml_collections.ConfigDict:
-    """Rebuilds a ConfigDict from a saved ``config.json`` (lists back to tuples; keys it predates get
-    ``LEGACY_VALUES``, the values such a run trained with)."""
+    """Rebuilds a ConfigDict from a saved ``config.json`` (lists back to tuples; ``RENAMED`` keys read under their
+    new names; keys it predates get ``LEGACY_VALUES``, the values such a run trained with)."""
+    saved = {RENAMED.get(key, key): value for key, value in saved.items()}
     config = default_config(backend)
     for key, value in LEGACY_VALUES.items():
         if key not in saved:
@@ -326,12 +329,7 @@ def ppo_config(config: ml_collections.ConfigDict):
     """The ``ppo.train.PPOConfig`` of a resolved config."""
     from ppo.train import PPOConfig
 
-    fields = {key: config[key] for key in PPO_KEYS}
-    fields.update({field: config[key] for key, field in PPO_ALIASES.items()})
+    fields = {key: config[key] for key in SCALE_KEYS + PPO_KEYS}
     fields["hidden_sizes"] = tuple(config.hidden_sizes)
     fields["value_hidden_sizes"] = tuple(config.value_hidden_sizes)
-    return PPOConfig(
-        num_envs=config.num_envs, unroll_length=config.unroll_length, num_minibatches=config.minibatches,
-        num_epochs=config.epochs, total_steps=config.total_steps, episode_length=config.episode_length,
-        reset_refresh=config.reset_refresh, **fields,
-    )
+    return PPOConfig(**fields)

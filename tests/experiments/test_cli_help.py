@@ -32,7 +32,7 @@ def test_help_lists_every_key_and_each_listed_default_is_accepted(module, capsys
     (bench_physics, ["scenes=flat,moon"], "scenes: 'moon' is unknown"),
     (bench_env, ["scenario=toy"], "scenario='toy' is unknown; allowed: l1, l2, t1, walk, rotate"),
     (bench_train, ["sym_ratio=2"], "sym_ratio=2.0 is out of range"),
-    (bench_train, ["envs=8,12", "minibatches=8"], "minibatches=8 does not divide envs=12"),
+    (bench_train, ["envs=8,12", "num_minibatches=8"], "num_minibatches=8 does not divide envs=12"),
     (bench_train, ["--envs", "8"], "is not key=value"),
 ], ids=lambda v: getattr(v, "__name__", None))
 def test_benchmarks_refuse_bad_input_in_one_line(module, argv, needle, capsys):

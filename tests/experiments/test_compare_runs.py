@@ -30,8 +30,9 @@ def test_writes_one_png_for_several_runs(tmp_path, capsys):
     assert compare_runs.main([str(a), str(b), f"out={out}", "smooth=5", "labels=plain,augmented"]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
     assert "2 runs, 5 panels" in capsys.readouterr().out
-    assert compare_runs._labels([{"scenario": "l1", "sym_ratio": 0.5, "seed": 0, "lr": 1e-4},
-                                 {"scenario": "l1", "sym_ratio": 0.5, "seed": 0, "lr": 3e-4}])[1].endswith("lr=0.0003")
+    assert compare_runs._labels([{"scenario": "l1", "sym_ratio": 0.5, "seed": 0, "learning_rate": 1e-4},
+                                 {"scenario": "l1", "sym_ratio": 0.5, "seed": 0, "learning_rate": 3e-4}]
+                                )[1].endswith("learning_rate=0.0003")
 
 
 @pytest.mark.parametrize("extra, needle", [

@@ -31,3 +31,17 @@ def test_each_rule_rejects_an_out_of_range_value(key, capsys, tmp_path, monkeypa
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and f"{key}=" in err, err
     assert not any(tmp_path.iterdir())
+
+
+def test_a_config_saved_under_the_old_key_names_reads_back():
+    """Runs saved before the CLI used PPOConfig's field names (``lr``, ``lr_end``, ``minibatches``, ``epochs``)
+    resume and evaluate with those values, and a run saved before ``mirror_logprob`` existed gets the value it
+    trained with."""
+    old = {"scenario": "l1", "lr": 1e-4, "lr_end": 2e-5, "minibatches": 2, "epochs": 3, "num_envs": 16}
+    config = cfg_lib.from_saved(old, backend="cpu")
+    assert (config.learning_rate, config.final_learning_rate, config.num_minibatches, config.num_epochs) == (
+        1e-4, 2e-5, 2, 3)
+    assert config.mirror_logprob == cfg_lib.LEGACY_VALUES["mirror_logprob"]
+    ppo = cfg_lib.ppo_config(config)
+    assert (ppo.learning_rate, ppo.num_minibatches, ppo.num_epochs, ppo.num_envs) == (1e-4, 2, 3, 16)
+    assert not {"lr", "lr_end", "minibatches", "epochs"} & set(config.keys())

@@ -8,7 +8,7 @@ import pytest
 
 from experiments import cli, sweep
 
-TRAIN = ("num_envs=8 unroll_length=8 minibatches=2 epochs=1 episode_length=10 total_steps=256 iters_per_call=2 "
+TRAIN = ("num_envs=8 unroll_length=8 num_minibatches=2 num_epochs=1 episode_length=10 total_steps=256 iters_per_call=2 "
          "checkpoint_every=0 seed=1")
 
 

@@ -21,7 +21,7 @@ from ppo.checkpoint import Checkpointer, all_finite
 from ppo.train import make_train
 
 REPO = Path(__file__).resolve().parents[2]
-COMMON = ["scenario=toy", "num_envs=8", "unroll_length=8", "minibatches=2", "epochs=2", "episode_length=10",
+COMMON = ["scenario=toy", "num_envs=8", "unroll_length=8", "num_minibatches=2", "num_epochs=2", "episode_length=10",
           "total_steps=128", "seed=3", "sym_ratio=0.5", "progress=false", "iters_per_call=2", "checkpoint_every=0"]
 
 
@@ -47,7 +47,7 @@ def _restore(run_dir: Path):
     (["dual_clip=0.5"], "dual_clip=0.5 is out of range; allowed: 0 (off) or a float > 1"),
     (["scenario=mars"], "scenario='mars' is unknown; allowed: l1, l2, t1, walk, rotate, toy"),
     (["progress=maybe"], "progress"),
-    (["minibatches=3"], "minibatches=3 does not divide"),
+    (["num_minibatches=3"], "num_minibatches=3 does not divide"),
     (["nokey"], "is not key=value"),
     (["resume=true"], "resume=true needs run_dir"),
     (["scenario=toy", "env.bogus=1"], "rejected by make_env"),
@@ -121,8 +121,8 @@ def test_train_checkpoint_resume_is_bit_identical(workdir, capsys):
 
 
 def test_every_ppo_setting_is_one_cli_key_away():
-    """Each PPOConfig field is set from the CLI config: a changed key changes exactly its field (no key is dropped
-    on the way, as sym_ratio once was)."""
+    """Each PPOConfig field is set from the CLI config under its own name: a changed key changes exactly its field
+    (no key is dropped on the way, as sym_ratio once was)."""
     import dataclasses
 
     from ppo.symmetry import MIRROR_LOGPROB
@@ -131,12 +131,11 @@ def test_every_ppo_setting_is_one_cli_key_away():
     assert cfg_lib.MIRROR_LOGPROB == MIRROR_LOGPROB
     base = cfg_lib.default_config("cpu")
     ref = cfg_lib.ppo_config(base)
-    names = {**{k: k for k in cfg_lib.PPO_KEYS}, **cfg_lib.PPO_ALIASES, "num_envs": "num_envs",
-             "unroll_length": "unroll_length", "minibatches": "num_minibatches", "epochs": "num_epochs",
-             "total_steps": "total_steps", "episode_length": "episode_length", "reset_refresh": "reset_refresh"}
+    names = cfg_lib.SCALE_KEYS + cfg_lib.PPO_KEYS  # every one a PPOConfig field under its own name
     fields = {f.name for f in dataclasses.fields(PPOConfig)} - {"adam_eps"}
-    assert set(names.values()) == fields
-    for key, field in names.items():
+    assert set(names) == fields and len(names) == len(fields)
+    for key in names:
+        field = key
         value = base[key]
         new = {bool: lambda v: not v, int: lambda v: v * 2, float: lambda v: v * 0.5 + 0.3,
                tuple: lambda v: v + (7,), str: lambda v: [c for c in ("copy", "recompute", "relu") if c != v][0]
