@@ -19,6 +19,7 @@ from envs.walk import WalkForward
 _ENVS = {"l1": L1Flat, "l2": L2Uneven, "t1": T1Tilt, "walk": WalkForward, "rotate": RotatingPlatform,
          "toy": MirrorPointMass}
 SCENARIOS: tuple[str, ...] = tuple(_ENVS)
+ROBOT_SCENARIOS: tuple[str, ...] = tuple(s for s in SCENARIOS if s != "toy")  # the COMAN scenes
 
 
 def make_env(name: str, **overrides: Any) -> ComanEnv | MirrorPointMass:

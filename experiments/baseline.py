@@ -15,29 +15,33 @@ config (scenarios with pushes: l1, l2, walk). Episodes run in parallel (vmap); t
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 import time
 
-import jax
+import ml_collections
 import numpy as np
 
-
-@dataclasses.dataclass(frozen=True)
-class BaselineConfig:
-    scenario: str = "l1"
-    episodes: int = 8
-    max_seconds: float = 60.0  # [s] maximum episode length
-    seed: int = 0
-    push_interval_lo: float = 2.5
-    push_interval_hi: float = 3.0
-    push_force_lo: float = 500.0
-    push_force_hi: float = 850.0
-    push_duration: float = 0.025
-    chunk_seconds: float = 1.0  # [s] simulated per jitted call (progress-bar granularity)
+from experiments import cli
+from experiments.config import ConfigError
 
 
-def run_baseline(cfg: BaselineConfig, progress: bool = True) -> np.ndarray:
+def defaults() -> ml_collections.ConfigDict:
+    c = ml_collections.ConfigDict()
+    c.scenario = "l1"
+    c.episodes = 8
+    c.max_seconds = 60.0  # [s] maximum episode length
+    c.seed = 0
+    c.push_interval_lo = 2.5
+    c.push_interval_hi = 3.0
+    c.push_force_lo = 500.0
+    c.push_force_hi = 850.0
+    c.push_duration = 0.025
+    c.chunk_seconds = 1.0  # [s] simulated per jitted call (progress-bar granularity)
+    c.progress = True
+    return c
+
+
+def run_baseline(cfg: ml_collections.ConfigDict, progress: bool = True) -> np.ndarray:
     """Run ``cfg.episodes`` episodes of the scenario env with zero actions in parallel; returns durations [s]."""
     from envs.registry import make_env
     from ppo import evaluation
@@ -55,47 +59,29 @@ def run_baseline(cfg: BaselineConfig, progress: bool = True) -> np.ndarray:
     return np.asarray(result["length"]) * env.dt
 
 
-def parse_args(argv: list[str]) -> BaselineConfig:
-    """Parse ``key=value`` arguments into a BaselineConfig; raises ValueError naming the bad item."""
-    fields = {f.name: f for f in dataclasses.fields(BaselineConfig)}
-    values = {}
-    for item in argv:
-        if "=" not in item:
-            raise ValueError(f"bad argument {item!r}: expected key=value")
-        key, val = item.split("=", 1)
-        if key not in fields:
-            raise ValueError(f"unknown key {key!r} (known: {', '.join(fields)})")
-        typ = type(getattr(BaselineConfig(), key))
-        try:
-            values[key] = typ(val)
-        except ValueError:
-            raise ValueError(f"bad value for {key}: {val!r} (expected {typ.__name__})") from None
-    cfg = BaselineConfig(**values)
-    from envs.registry import SCENARIOS
-
-    if cfg.scenario not in SCENARIOS:
-        raise ValueError(f"bad value for scenario: {cfg.scenario!r} (expected one of {', '.join(SCENARIOS)})")
-    if cfg.episodes < 1 or cfg.max_seconds <= 0 or cfg.chunk_seconds <= 0:
-        raise ValueError("episodes, max_seconds and chunk_seconds must be positive")
-    if cfg.push_force_lo > cfg.push_force_hi or cfg.push_interval_lo > cfg.push_interval_hi:
-        raise ValueError("push ranges must have lo <= hi")
-    return cfg
+def prepare(args: ml_collections.ConfigDict) -> None:
+    cli.scenarios("scenario", args.scenario)
+    cli.positive(args, "episodes", "max_seconds", "chunk_seconds", "push_duration", "push_force_lo",
+                 "push_interval_lo", "seed", allow_zero=("seed", "push_force_lo", "push_interval_lo"))
+    if args.push_force_lo > args.push_force_hi or args.push_interval_lo > args.push_interval_hi:
+        raise ConfigError("push ranges must have lo <= hi (push_force_lo <= push_force_hi, "
+                          "push_interval_lo <= push_interval_hi)")
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    try:
-        cfg = parse_args(argv)
-    except ValueError as err:
-        print(f"experiments.baseline: {err}", file=sys.stderr)
-        return 2
+def execute(args: ml_collections.ConfigDict, _) -> int:
+    import jax
+
     t0 = time.time()
-    durations = run_baseline(cfg)
-    print(f"device: {jax.devices()[0].device_kind}; scenario {cfg.scenario}; {cfg.episodes} episodes; "
-          f"max {cfg.max_seconds:g} s; wall {time.time() - t0:.1f} s")
+    durations = run_baseline(args, progress=args.progress)
+    print(f"device: {jax.devices()[0].device_kind}; scenario {args.scenario}; {args.episodes} episodes; "
+          f"max {args.max_seconds:g} s; wall {time.time() - t0:.1f} s")
     print("episode durations [s]: " + " ".join(f"{d:.2f}" for d in durations))
     print(f"mean episode duration: {durations.mean():.2f} s")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return cli.run(__doc__, defaults(), prepare, execute, argv)
 
 
 if __name__ == "__main__":

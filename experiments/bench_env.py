@@ -18,7 +18,7 @@ import time
 import jax
 import ml_collections
 
-from envs.registry import SCENARIOS, make_env
+from envs.registry import ROBOT_SCENARIOS, make_env
 from experiments import bench_physics, cli
 
 
@@ -61,9 +61,8 @@ def defaults() -> ml_collections.ConfigDict:
 
 def prepare(args):
     cli.positive(args, "steps", "repeats")
-    robots = tuple(s for s in SCENARIOS if s != "toy")  # physics of a COMAN scene beside the env step
-    if args.scenario not in robots:
-        raise cli.ConfigError(f"scenario={args.scenario!r} is unknown; allowed: {', '.join(robots)}")
+    if args.scenario not in ROBOT_SCENARIOS:  # the physics of a COMAN scene beside the env step
+        raise cli.ConfigError(f"scenario={args.scenario!r} is unknown; allowed: {', '.join(ROBOT_SCENARIOS)}")
     return cli.positive_ints(args, "batches")
 
 

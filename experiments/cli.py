@@ -148,10 +148,12 @@ def load_models(args: ml_collections.ConfigDict, key: str = "paths") -> list[pol
     return [policies.load(p, args.seed_index) for p in split_list(key, args[key])]
 
 
-def scenarios(key: str, raw: str) -> list[str]:
+def scenarios(key: str, raw: str, allowed: Sequence[str] | None = None) -> list[str]:
+    """The comma-separated scenario names of ``key``, each one of ``allowed`` (default: the robot's scenarios,
+    ``envs.registry.ROBOT_SCENARIOS``: the paper's experiments, videos and the kernel baseline need the robot)."""
     from envs import registry
 
-    return split_list(key, raw, registry.SCENARIOS)
+    return split_list(key, raw, registry.ROBOT_SCENARIOS if allowed is None else allowed)
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:

@@ -1,6 +1,6 @@
 """Learning curves of several training runs in one figure (e.g. the sym_ratio sweep of the paper's Sec. V).
 
-    python -m experiments.compare_runs RUN_DIR [RUN_DIR ...] [out=compare.png] [metrics=a,b,...] [smooth=10]
+    python -m experiments.compare_runs runs=RUN_DIR,RUN_DIR,... [out=compare.png] [metrics=a,b,...] [smooth=10]
                                        [labels=name1,name2,...]
 
 Each run directory is one written by ``experiments.train`` (its ``metrics.csv`` and ``config.json``; a column missing from a run is left out for it); the label of a
@@ -17,18 +17,16 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+import ml_collections
 import numpy as np
 
+from experiments import cli
 from experiments import config as cfg_lib
+from experiments.config import ConfigError
 from ppo import logger as log_lib
 
 DEFAULT_METRICS = ("episode_duration_s", "eval_episode_duration_s", "nni", "entropy", "approx_kl")
 LABEL_KEYS = ("mirror_weight_clip", "dual_clip", "num_envs", "learning_rate")  # shown when they differ between runs
-
-
-def _fail(message: str) -> int:
-    print(f"error: {message}", file=sys.stderr)
-    return 2
 
 
 def _smooth(x: np.ndarray, y: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
@@ -55,53 +53,42 @@ def _labels(configs: list[dict]) -> list[str]:
     return out
 
 
-def parse(argv: Sequence[str]) -> tuple[list[Path], Path, list[str], int, list[str] | None]:
-    """argv -> (run dirs, output PNG, metrics, smoothing window, labels); raises ValueError with the one-line message."""
-    runs, out, metrics, smooth, labels = [], Path("compare.png"), list(DEFAULT_METRICS), 10, None
-    for arg in argv:
-        key, sep, value = arg.partition("=")
-        if not sep:
-            runs.append(Path(arg))
-        elif key == "out":
-            out = Path(value)
-        elif key == "metrics":
-            metrics = [m for m in value.split(",") if m]
-        elif key == "labels":
-            labels = value.split(",")
-        elif key == "smooth":
-            if not value.isdigit() or int(value) < 1:
-                raise ValueError(f"smooth={value!r} is not an int >= 1")
-            smooth = int(value)
-        else:
-            raise ValueError(f"unknown key {key!r}; allowed: out, metrics, smooth, labels (and run directories)")
-    if not runs:
-        raise ValueError("no run directory given; usage: compare_runs RUN_DIR [RUN_DIR ...] [out=...] [metrics=...]")
+def defaults() -> ml_collections.ConfigDict:
+    c = ml_collections.ConfigDict()
+    c.runs = ""  # comma-separated run directories of experiments.train
+    c.out = "compare.png"
+    c.metrics = ",".join(DEFAULT_METRICS)  # CSV columns, one panel each
+    c.smooth = 10  # moving average over this many rows (1: raw)
+    c.labels = ""  # comma-separated, one per run ("": scenario, sym_ratio, seed and the keys that differ)
+    return c
+
+
+def prepare(args: ml_collections.ConfigDict) -> tuple:
+    if not args.runs:
+        raise ConfigError("runs= is empty; allowed: comma-separated run directories, e.g. runs=runs/a,runs/b")
+    runs = [Path(r) for r in cli.split_list("runs", args.runs)]
     for run in runs:
         if not (run / "metrics.csv").is_file():
-            raise ValueError(f"{str(run)!r} has no metrics.csv (not a run directory of experiments.train)")
+            raise ConfigError(f"{str(run)!r} has no metrics.csv (not a run directory of experiments.train)")
+    labels = cli.split_list("labels", args.labels) if args.labels else None
     if labels is not None and len(labels) != len(runs):
-        raise ValueError(f"labels= has {len(labels)} names for {len(runs)} run directories")
+        raise ConfigError(f"labels= has {len(labels)} names for {len(runs)} run directories")
+    out = Path(args.out)
     if out.suffix.lower() != ".png":
-        raise ValueError(f"out={str(out)!r} must end in .png")
-    if not metrics:
-        raise ValueError("metrics= is empty; give CSV columns, e.g. metrics=episode_duration_s,entropy")
-    return runs, out, metrics, smooth, labels
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] in ("-h", "--help"):
-        print(__doc__)
-        return 0
-    try:
-        runs, out, metrics, smooth, labels = parse(argv)
-    except ValueError as e:
-        return _fail(str(e))
+        raise ConfigError(f"out={str(out)!r} must end in .png")
+    cli.positive(args, "smooth")
+    metrics = cli.split_list("metrics", args.metrics)
     tables = [log_lib.read_rows(run / "metrics.csv") for run in runs]
     columns = set().union(*(set(rows[0]) if rows else set() for rows in tables))
     missing = [m for m in metrics if m not in columns]
     if missing:  # a column only some runs have (e.g. *_mirrored of augmented runs) is drawn for those
-        return _fail(f"{missing[0]!r} is not a column of any run's metrics.csv; allowed: " + ", ".join(sorted(columns)))
+        raise ConfigError(f"{missing[0]!r} is not a column of any run's metrics.csv; allowed: "
+                          + ", ".join(sorted(columns)))
+    return runs, out, metrics, args.smooth, labels, tables
+
+
+def execute(args: ml_collections.ConfigDict, prepared) -> int:
+    runs, out, metrics, smooth, labels, tables = prepared
     configs = [_saved_config(run / "config.json") for run in runs]
     labels = labels or _labels(configs)
 
@@ -137,6 +124,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     plt.close(fig)
     print(f"wrote {out} ({len(runs)} runs, {len(metrics)} panels)")
     return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return cli.run(__doc__, defaults(), prepare, execute, argv)
 
 
 if __name__ == "__main__":

@@ -54,7 +54,9 @@ def config_name(scenario: str, ratio: float) -> str:
 def prepare(args):
     out = cli.out_dir(args.out)
     cli.positive(args, "seeds")
-    scenarios = cli.scenarios("scenarios", args.scenarios)
+    from envs import registry
+
+    scenarios = cli.scenarios("scenarios", args.scenarios, registry.SCENARIOS)  # toy included
     ratios = cli.float_list("ratios", args.ratios)
     if any(not 0.0 <= r <= 1.0 for r in ratios):
         raise ConfigError(f"ratios={args.ratios!r} has a ratio outside [0, 1]; allowed: floats in [0, 1]")

@@ -2,15 +2,16 @@
 
 import pytest
 
-from experiments import baseline
+from experiments import baseline, cli
 
 
 @pytest.mark.parametrize("argv, needle", [
-    (["scenario=moon"], "bad value for scenario: 'moon' (expected one of l1, l2, t1, walk, rotate)"),
-    (["episodes=two"], "bad value for episodes: 'two' (expected int)"),
+    (["scenario=moon"], "scenario: 'moon' is unknown; allowed: l1, l2, t1, walk, rotate"),
+    (["episodes=two"], "episodes='two' is not an int"),
     (["speed=3"], "unknown key 'speed'"),
-    (["l1"], "bad argument 'l1': expected key=value"),
+    (["l1"], "argument 'l1' is not key=value"),
     (["push_force_lo=900", "push_force_hi=800"], "push ranges must have lo <= hi"),
+    (["max_seconds=0"], "max_seconds=0.0 is out of range"),
 ])
 def test_bad_input_exits_2_with_one_line(argv, needle, capsys):
     assert baseline.main(argv) == 2
@@ -18,6 +19,7 @@ def test_bad_input_exits_2_with_one_line(argv, needle, capsys):
     assert needle in err and len(err.splitlines()) == 1, err
 
 
-def test_parse_args_resolves_types():
-    cfg = baseline.parse_args(["scenario=t1", "episodes=3", "max_seconds=2.5"])
-    assert (cfg.scenario, cfg.episodes, cfg.max_seconds) == ("t1", 3, 2.5)
+def test_keys_are_parsed_with_their_types():
+    args = cli.cfg_lib.apply_overrides(baseline.defaults(), cli.cfg_lib.split_args(
+        ["scenario=t1", "episodes=3", "max_seconds=2.5"]))
+    assert (args.scenario, args.episodes, args.max_seconds) == ("t1", 3, 2.5)

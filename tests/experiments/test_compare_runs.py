@@ -27,7 +27,7 @@ def _run_dir(path, sym_ratio, n=30):
 def test_writes_one_png_for_several_runs(tmp_path, capsys):
     a, b = _run_dir(tmp_path / "a", 0.0), _run_dir(tmp_path / "b", 0.5)
     out = tmp_path / "fig" / "cmp.png"
-    assert compare_runs.main([str(a), str(b), f"out={out}", "smooth=5", "labels=plain,augmented"]) == 0
+    assert compare_runs.main([f"runs={a},{b}", f"out={out}", "smooth=5", "labels=plain,augmented"]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
     assert "2 runs, 5 panels" in capsys.readouterr().out
     assert compare_runs._labels([{"scenario": "l1", "sym_ratio": 0.5, "seed": 0, "learning_rate": 1e-4},
@@ -37,16 +37,18 @@ def test_writes_one_png_for_several_runs(tmp_path, capsys):
 
 @pytest.mark.parametrize("extra, needle", [
     (["metrics=bogus"], "'bogus' is not a column of any run"),
-    (["smooth=0"], "smooth='0' is not an int >= 1"),
+    (["smooth=0"], "smooth=0 is out of range"),
     (["colour=red"], "unknown key 'colour'"),
     (["out=cmp.svg"], "must end in .png"),
     (["labels=one,two"], "labels= has 2 names for 1 run directories"),
     (["MISSING"], "has no metrics.csv"),
+    (["runs="], "runs= is empty"),
+    (["a_path_without_a_key"], "is not key=value"),
 ])
 def test_bad_input_exits_2_with_one_line(tmp_path, capsys, extra, needle):
     a = _run_dir(tmp_path / "a", 0.0)
-    extra = [str(tmp_path / "nope") if e == "MISSING" else e for e in extra]
-    rc = compare_runs.main([str(a), f"out={tmp_path / 'x.png'}"] + extra)  # a later out= replaces the first
+    extra = [f"runs={a},{tmp_path / 'nope'}" if e == "MISSING" else e for e in extra]
+    rc = compare_runs.main([f"runs={a}", f"out={tmp_path / 'x.png'}"] + extra)  # a later key replaces the first
     lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert rc == 2 and len(lines) == 1 and needle in lines[0], lines
     assert not (tmp_path / "x.png").exists() and not list(tmp_path.glob("*.png"))
