@@ -17,15 +17,19 @@ from typing import Any, Callable, Sequence
 
 import ml_collections
 
+from ppo import networks as _networks
+from ppo import symmetry as _symmetry
+from ppo import train as _train
+
 # keys that may differ from the saved config when resuming (everything else must match, so resume is exact)
 RESUME_MUTABLE: frozenset[str] = frozenset(
     {"resume", "run_dir", "total_steps", "stop_after_steps", "eval_every", "eval_envs", "checkpoint_every",
      "keep_checkpoints", "iters_per_call", "progress", "distributed", "coordinator_address", "num_processes",
      "process_id", "compilation_cache"}
 )
-ACTIVATIONS = ("tanh", "relu", "elu", "swish")
+ACTIVATIONS: tuple[str, ...] = tuple(_networks.ACTIVATIONS)  # the networks' own table
 MATMUL_PRECISIONS = ("default", "high", "highest")
-MAX_STEPS = 2**31 - 1  # env step counter is int32
+MAX_STEPS = _train.MAX_STEPS
 
 
 # CLI keys that are ppo.train.PPOConfig fields, under the field's own name (the scale keys num_envs ... reset_refresh
@@ -41,7 +45,7 @@ PPO_KEYS: tuple[str, ...] = (
 # keys that runs saved before 2026-12-15 (sixth session) used for PPOConfig fields; from_saved reads them
 RENAMED: dict[str, str] = {"lr": "learning_rate", "lr_end": "final_learning_rate", "minibatches": "num_minibatches",
                            "epochs": "num_epochs"}
-MIRROR_LOGPROB = ("copy", "recompute")  # ppo.symmetry.MIRROR_LOGPROB (checked equal in the tests)
+MIRROR_LOGPROB: tuple[str, ...] = _symmetry.MIRROR_LOGPROB
 
 
 def _ppo_default(field: str) -> Any:
@@ -118,53 +122,18 @@ def default_config(backend: str | None = None) -> ml_collections.ConfigDict:
 
 
 # ---- validation: key -> (predicate, what is allowed) ------------------------------------------------------------
-def _range(lo: float | None, hi: float | None, lo_open: bool = False) -> Callable[[Any], bool]:
-    def ok(v: Any) -> bool:
-        if lo is not None and (v <= lo if lo_open else v < lo):
-            return False
-        return hi is None or v <= hi
-
-    return ok
-
-
-RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
-    "sym_ratio": (_range(0.0, 1.0), "a float in [0, 1]"),
-    "num_envs": (_range(1, None), "an int >= 1"),
-    "total_steps": (_range(1, MAX_STEPS), f"an int in [1, {MAX_STEPS}]"),
-    "unroll_length": (_range(1, None), "an int >= 1"),
-    "num_minibatches": (_range(1, None), "an int >= 1"),
-    "num_epochs": (_range(1, None), "an int >= 1"),
-    "episode_length": (_range(1, None), "an int >= 1"),
-    "reset_refresh": (_range(0, None), "an int >= 0 (0: reset on demand)"),
-    "learning_rate": (_range(0.0, None, lo_open=True), "a float > 0"),
-    "final_learning_rate": (_range(0.0, None), "a float >= 0"),
-    "max_grad_norm": (_range(0.0, None, lo_open=True), "a float > 0"),
-    "discount": (_range(0.0, 1.0, lo_open=True), "a float in (0, 1]"),
-    "gae_lambda": (_range(0.0, 1.0), "a float in [0, 1]"),
-    "clip_eps": (_range(0.0, None, lo_open=True), "a float > 0"),
-    "dual_clip": (lambda v: v == 0.0 or v > 1.0, "0 (off) or a float > 1"),
-    "mirror_weight_clip": (_range(0.0, None), "a float >= 0 (0: off)"),
-    "mirror_logprob": (lambda v: v in MIRROR_LOGPROB, "one of " + ", ".join(MIRROR_LOGPROB)),
-    "mirror_loss_coef": (_range(0.0, None), "a float >= 0 (0: off)"),
-    "min_std": (_range(0.0, None, lo_open=True), "a float > 0 (and <= init_std)"),
-    "value_hidden_sizes": (lambda v: len(v) >= 1 and all(h >= 1 for h in v), "a comma-separated list of ints >= 1"),
-    "num_seeds": (_range(1, 1024), "an int in [1, 1024]"),
-    "vf_coef": (_range(0.0, None), "a float >= 0"),
-    "ent_coef": (_range(0.0, None), "a float >= 0"),
-    "reward_scaling": (_range(0.0, None, lo_open=True), "a float > 0"),
-    "obs_clip": (_range(0.0, None), "a float >= 0 (0: no clipping)"),
-    "hidden_sizes": (lambda v: len(v) >= 1 and all(h >= 1 for h in v), "a comma-separated list of ints >= 1"),
-    "activation": (lambda v: v in ACTIVATIONS, "one of " + ", ".join(ACTIVATIONS)),
+# PPOConfig's fields are checked by ppo.train.FIELD_RULES (the dataclass checks them too); the run keys here.
+RUN_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "matmul_precision": (lambda v: v in MATMUL_PRECISIONS, "one of " + ", ".join(MATMUL_PRECISIONS)),
-    "init_std": (_range(0.0, None, lo_open=True), "a float > 0"),
-    "iters_per_call": (_range(1, None), "an int >= 1"),
-    "eval_every": (_range(0, None), "an int >= 0 (iterations; 0: off)"),
-    "eval_envs": (_range(1, None), "an int >= 1"),
-    "checkpoint_every": (_range(0, None), "an int >= 0 (iterations; 0: only at the end)"),
-    "keep_checkpoints": (_range(1, None), "an int >= 1"),
-    "stop_after_steps": (_range(0, MAX_STEPS), "an int >= 0 (0: run to total_steps)"),
-    "seed": (_range(0, 2**31 - 1), "an int >= 0"),
+    "iters_per_call": (_train.in_range(1, None), "an int >= 1"),
+    "eval_every": (_train.in_range(0, None), "an int >= 0 (iterations; 0: off)"),
+    "eval_envs": (_train.in_range(1, None), "an int >= 1"),
+    "checkpoint_every": (_train.in_range(0, None), "an int >= 0 (iterations; 0: only at the end)"),
+    "keep_checkpoints": (_train.in_range(1, None), "an int >= 1"),
+    "stop_after_steps": (_train.in_range(0, MAX_STEPS), "an int >= 0 (0: run to total_steps)"),
+    "seed": (_train.in_range(0, 2**31 - 1), "an int >= 0"),
 }
+RULES: dict[str, tuple[Callable[[Any], bool], str]] = {**_train.FIELD_RULES, **RUN_RULES}
 
 
 def _type_name(default: Any) -> str:

@@ -67,6 +67,53 @@ CHECK_VMA = False
 Metrics = dict[str, jax.Array]
 
 
+MAX_STEPS = 2**31 - 1  # the env step counter is int32
+
+
+def in_range(lo: float | None, hi: float | None, lo_open: bool = False) -> Callable[[Any], bool]:
+    """A predicate: lo <= v <= hi (lo < v with ``lo_open``); None: unbounded."""
+    def ok(v: Any) -> bool:
+        if lo is not None and (v <= lo if lo_open else v < lo):
+            return False
+        return hi is None or v <= hi
+
+    return ok
+
+
+# PPOConfig field -> (predicate, what is allowed): the one statement of each field's range, checked by the dataclass
+# itself and, with the same words, by the command line (experiments.config.RULES)
+FIELD_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
+    "sym_ratio": (in_range(0.0, 1.0), "a float in [0, 1]"),
+    "num_envs": (in_range(1, None), "an int >= 1"),
+    "total_steps": (in_range(1, MAX_STEPS), f"an int in [1, {MAX_STEPS}]"),
+    "unroll_length": (in_range(1, None), "an int >= 1"),
+    "num_minibatches": (in_range(1, None), "an int >= 1"),
+    "num_epochs": (in_range(1, None), "an int >= 1"),
+    "episode_length": (in_range(1, None), "an int >= 1"),
+    "reset_refresh": (in_range(0, None), "an int >= 0 (0: reset on demand)"),
+    "learning_rate": (in_range(0.0, None, lo_open=True), "a float > 0"),
+    "final_learning_rate": (in_range(0.0, None), "a float >= 0"),
+    "max_grad_norm": (in_range(0.0, None, lo_open=True), "a float > 0"),
+    "discount": (in_range(0.0, 1.0, lo_open=True), "a float in (0, 1]"),
+    "gae_lambda": (in_range(0.0, 1.0), "a float in [0, 1]"),
+    "clip_eps": (in_range(0.0, None, lo_open=True), "a float > 0"),
+    "dual_clip": (lambda v: v == 0.0 or v > 1.0, "0 (off) or a float > 1"),
+    "mirror_weight_clip": (in_range(0.0, None), "a float >= 0 (0: off)"),
+    "mirror_logprob": (lambda v: v in sym_lib.MIRROR_LOGPROB, "one of " + ", ".join(sym_lib.MIRROR_LOGPROB)),
+    "mirror_loss_coef": (in_range(0.0, None), "a float >= 0 (0: off)"),
+    "min_std": (in_range(0.0, None, lo_open=True), "a float > 0 (and <= init_std)"),
+    "value_hidden_sizes": (lambda v: len(v) >= 1 and all(h >= 1 for h in v), "a comma-separated list of ints >= 1"),
+    "num_seeds": (in_range(1, 1024), "an int in [1, 1024]"),
+    "vf_coef": (in_range(0.0, None), "a float >= 0"),
+    "ent_coef": (in_range(0.0, None), "a float >= 0"),
+    "reward_scaling": (in_range(0.0, None, lo_open=True), "a float > 0"),
+    "obs_clip": (in_range(0.0, None), "a float >= 0 (0: no clipping)"),
+    "hidden_sizes": (lambda v: len(v) >= 1 and all(h >= 1 for h in v), "a comma-separated list of ints >= 1"),
+    "activation": (lambda v: v in nets.ACTIVATIONS, "one of " + ", ".join(nets.ACTIVATIONS)),
+    "init_std": (in_range(0.0, None, lo_open=True), "a float > 0"),
+}
+
+
 @dataclasses.dataclass(frozen=True)
 class PPOConfig:
     """PPO hyper-parameters (static). Sizes are global (all devices together)."""
@@ -105,6 +152,17 @@ class PPOConfig:
     episode_length: int = 1000
     reset_refresh: int = 16  # envs.wrappers.AutoResetWrapper refresh_every (0: fresh reset on demand)
     num_seeds: int = 1  # independent seeds trained together, vmapped inside one jitted iteration
+
+    def __post_init__(self):
+        for name, (ok, allowed) in FIELD_RULES.items():
+            if not ok(getattr(self, name)):
+                raise ValueError(f"{name}={getattr(self, name)!r} is out of range; allowed: {allowed}")
+        if self.min_std > self.init_std:
+            raise ValueError(f"min_std={self.min_std!r} is above init_std={self.init_std!r}; allowed: "
+                             "min_std <= init_std")
+        if self.steps_per_iteration % self.num_minibatches:
+            raise ValueError(f"num_minibatches={self.num_minibatches} does not divide num_envs*unroll_length="
+                             f"{self.steps_per_iteration}; allowed: a divisor")
 
     @property
     def steps_per_iteration(self) -> int:

@@ -5,6 +5,7 @@ import pytest
 
 from experiments import config as cfg_lib
 from experiments import train as train_cli
+from ppo import train as _train
 
 CANDIDATES = (-1, 0, -0.5, 0.5, 1.5, 2**40, "zzz", "0,0", "")
 
@@ -31,6 +32,14 @@ def test_each_rule_rejects_an_out_of_range_value(key, capsys, tmp_path, monkeypa
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and f"{key}=" in err, err
     assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("key", sorted(_train.FIELD_RULES))
+def test_the_dataclass_refuses_the_same_values(key):
+    """PPOConfig checks its own fields with the same table (a library user gets the CLI's message)."""
+    value = cfg_lib.parse_value(key, _bad_value(key), cfg_lib.default_config("cpu")[key])
+    with pytest.raises(ValueError, match=f"^{key}="):
+        _train.PPOConfig(**{key: value})
 
 
 def test_a_config_saved_under_the_old_key_names_reads_back():
