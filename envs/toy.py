@@ -103,7 +103,7 @@ class MirrorPointMass(Env):
             obs=obs,
             reward=reward,
             done=jnp.maximum(out, nonfinite),
-            metrics={"nni": nni, "nonfinite": nonfinite},
+            metrics={**state.metrics, "nni": nni, "nonfinite": nonfinite},  # keys a wrapper added are kept
             info={**state.info, "rng": key_next},
         )
 

@@ -3,7 +3,6 @@ evaluation from a run dir, and bad input (exit 2, one line, nothing written)."""
 
 import csv
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -185,17 +184,7 @@ def test_nested_env_overrides_reach_make_env():
 
 def test_resume_passes_over_a_damaged_latest_checkpoint(workdir, capsys):
     """keep_checkpoints retention; a truncated latest step: resume warns in one line, continues from the step before,
-    ends bit-identical to an undamaged run, and the CSV has no stale or duplicate rows.
-
-    Runs in a fresh interpreter: late in the full suite, XLA:CPU aborted twice while compiling this test's resumed
-    training chunk in the shared process (2026-12-15; alone it passes), so the suite isolates it."""
-    if os.environ.get("DAMAGED_CKPT_SUBPROCESS") != "1":
-        proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                               f"{__file__}::test_resume_passes_over_a_damaged_latest_checkpoint"],
-                              cwd=REPO, env={**os.environ, "DAMAGED_CKPT_SUBPROCESS": "1"}, capture_output=True,
-                              text=True, timeout=900)
-        assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-        return
+    ends bit-identical to an undamaged run, and the CSV has no stale or duplicate rows."""
     root = workdir
     args = [a for a in COMMON if not a.startswith(("total_steps", "checkpoint_every", "iters_per_call"))]
     args += ["total_steps=256", "checkpoint_every=1", "iters_per_call=1", "keep_checkpoints=2"]

@@ -6,7 +6,6 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -240,18 +239,7 @@ def test_one_compiled_chunk_serves_shorter_chunks():
 
 
 def test_num_seeds_matches_one_seed_runs():
-    """num_seeds=2 trains seeds 3 and 4 vmapped in one program: each equals its one-seed run to float32 round-off.
-
-    In a fresh interpreter: late in a long suite process XLA:CPU hung in this test once (2026-12-15; alone it passes
-    in 24 s)."""
-    if os.environ.get("NUM_SEEDS_SUBPROCESS") != "1":
-        proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                               f"{__file__}::test_num_seeds_matches_one_seed_runs"],
-                              cwd=Path(__file__).resolve().parents[2],
-                              env={**os.environ, "NUM_SEEDS_SUBPROCESS": "1"}, capture_output=True, text=True,
-                              timeout=600)
-        assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-        return
+    """num_seeds=2 trains seeds 3 and 4 vmapped in one program: each equals its one-seed run to float32 round-off."""
     cfg = PPOConfig(sym_ratio=0.5, **SMALL)
     multi = make_train(MirrorPointMass(), dataclasses.replace(cfg, num_seeds=2))
     state, env_state = multi.init(3)
