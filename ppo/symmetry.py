@@ -25,8 +25,8 @@ Old log-probability of a mirrored sample (``mirror_logprob``), used in its PPO r
 Off-policy weight of a mirrored sample (``mirror_weight_clip`` = c_w > 0; 0: off, every weight 1): the surrogate of
 each mirrored sample is weighted by the truncated importance weight w = min(c_w, pi_old(g(A) | f(S)) / pi_old(A | S))
 (Retrace/ACER-style truncation; a stop-gradient constant): 1 for a symmetric policy, small for pairs the current policy
-would not produce. It was the remedy for ``recompute`` (measured: KL 0.015-0.025, nothing skipped), but it also turns
-the augmentation off as soon as the policy is asymmetric (the mean weight fell from 0.9 to 0.05 within 0.6M steps).
+would not produce. It was the remedy for ``recompute``, but it also turns the augmentation off as soon as the policy
+is asymmetric (the measurements: docs/benchmarks.md, "PPO stability", and docs/learning.md).
 
 The mirror loss (``ppo.losses.mirror_loss``, Yu et al. 2018) and the mirror-tied log-std (``ppo.networks``) act on the
 policy directly; ``mirror_symmetry_index`` is the paper's MSI (Sec. V-C) used to measure the result.

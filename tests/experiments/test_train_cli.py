@@ -54,6 +54,7 @@ def _restore(run_dir: Path):
     (["mirror_logprob=both"], "mirror_logprob='both' is out of range; allowed: one of copy, recompute"),
     (["min_std=0.9"], "min_std=0.9 is above init_std"),
     (["num_seeds=0"], "num_seeds=0 is out of range"),
+    (["scenario=l1", "env.obs_noise=0.5"], "obs_noise=0.5 must be >= 1"),
 ])
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(workdir, capsys, argv, needle):
     before = _files(workdir)
@@ -69,13 +70,14 @@ def test_bad_input_through_the_real_entry_point(tmp_path):
                           cwd=REPO, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == ["error: sym_ratio=2.0 is out of range; allowed: a float in [0, 1]"]
+    assert "Failed to import" not in proc.stdout + proc.stderr  # MJX's optional-Warp notices are filtered
     assert not (tmp_path / "r").exists()
 
 
 def test_train_checkpoint_resume_is_bit_identical(workdir, capsys):
     root = workdir
     # A: uninterrupted, 2 iterations in one host call, evaluation at the end
-    assert train_cli.main(COMMON + ["run_dir=A", "eval_every=2"]) == 0
+    assert train_cli.main(COMMON + ["run_dir=A", "eval_every=2", "env.nan_reward=false"]) == 0
     # B: stopped after the first iteration (checkpointed there), then resumed
     assert train_cli.main(COMMON + ["run_dir=B", "eval_every=0", "stop_after_steps=64"]) == 0
     assert sorted(p.name for p in (root / "B" / "checkpoints").iterdir() if p.name.isdigit()) == ["1"]
@@ -98,6 +100,7 @@ def test_train_checkpoint_resume_is_bit_identical(workdir, capsys):
     # run-dir contents
     config = json.loads((root / "A" / "config.json").read_text())
     assert config["sym_ratio"] == 0.5 and config["num_envs"] == 8 and config["scenario"] == "toy"
+    assert config["env"] == {"nan_reward": False}  # an env.<option> reached the run's config
     rows = list(csv.DictReader((root / "A" / "metrics.csv").open()))
     assert [int(r["iteration"]) for r in rows] == [2]
     for col in ("episode_duration_s", "episode_return", "nni", "loss", "value_loss", "approx_kl", "clip_frac",
