@@ -95,10 +95,18 @@ def summarize_episodes(result: dict, episode_length: int, dt: float | None) -> d
     return out
 
 
+defaults = eval_defaults  # the keys and defaults of this command (as every command's ``defaults``)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if any(a in ("-h", "--help") for a in argv):
+        from experiments import cli
+
         print(__doc__)
+        print("keys (key=default):")
+        for key, value in cli.help_keys(defaults()):
+            print(f"  {key}={value}")
         return 0
     try:
         args = cfg_lib.apply_overrides(eval_defaults(), cfg_lib.split_args(argv))

@@ -23,6 +23,8 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+import ml_collections
+
 from experiments import config as cfg_lib
 from experiments.config import ConfigError
 
@@ -112,11 +114,19 @@ def _check_writable(run_dir: Path) -> None:
                           "allowed: a path in a folder you can write")
 
 
+def defaults() -> ml_collections.ConfigDict:
+    """The keys and defaults of this command (``experiments.config.default_config`` for this backend)."""
+    return cfg_lib.default_config()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if any(a in ("-h", "--help") for a in argv):
+        from experiments import cli
+
         print(__doc__)
-        for key, value in cfg_lib.default_config().items():
+        print("keys (key=default on this machine's backend):")
+        for key, value in cli.help_keys(defaults()):
             print(f"  {key}={value}")
         return 0
     try:
