@@ -238,15 +238,13 @@ def validate(config: ml_collections.ConfigDict, scenarios: Sequence[str] | None)
     """Range and choice checks; ``scenarios``: the registry's names (None: not checked)."""
     if scenarios is not None and config.scenario not in scenarios:
         raise ConfigError(f"scenario={config.scenario!r} is unknown; allowed: {', '.join(scenarios)}")
-    for key, (ok, allowed) in RULES.items():
+    for key, (ok, allowed) in RUN_RULES.items():
         if not ok(config[key]):
             raise ConfigError(f"{key}={config[key]!r} is out of range; allowed: {allowed}")
-    if config.min_std > config.init_std:
-        raise ConfigError(f"min_std={config.min_std!r} is above init_std={config.init_std!r}; allowed: min_std <= init_std")
-    samples = config.num_envs * config.unroll_length
-    if samples % config.num_minibatches:
-        raise ConfigError(f"num_minibatches={config.num_minibatches} does not divide num_envs*unroll_length={samples}; "
-                          "allowed: a divisor")
+    try:  # PPOConfig checks its own fields (ppo.train.FIELD_RULES) and their cross-constraints, in the same words
+        ppo_config(config)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
 
 
 def check_resume(saved: ml_collections.ConfigDict, resolved: ml_collections.ConfigDict) -> None:
