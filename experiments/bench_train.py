@@ -153,13 +153,11 @@ def defaults() -> ml_collections.ConfigDict:
 def prepare(args):
     from envs.registry import SCENARIOS
 
-    cli.positive(args, "iters", "unroll", "num_minibatches", "num_epochs", "episode_length")
-    cli.positive(args, "sym_ratio", allow_zero=("sym_ratio",))
-    if args.sym_ratio > 1:
-        raise cli.ConfigError(f"sym_ratio={args.sym_ratio} is out of range; allowed: a float in [0, 1]")
-    if args.matmul_precision not in cfg_lib.MATMUL_PRECISIONS:
-        raise cli.ConfigError(f"matmul_precision={args.matmul_precision!r} is out of range; allowed: one of "
-                              + ", ".join(cfg_lib.MATMUL_PRECISIONS))
+    cli.positive(args, "iters", "unroll")
+    for key in ("sym_ratio", "matmul_precision", "num_minibatches", "num_epochs", "episode_length"):
+        ok, allowed = cfg_lib.RULES[key]  # the training CLI's ranges, in its words
+        if not ok(args[key]):
+            raise cli.ConfigError(f"{key}={args[key]!r} is out of range; allowed: {allowed}")
     cli.split_list("scenario", args.scenario, SCENARIOS)
     env_counts = cli.positive_ints(args, "envs")
     bad = [n for n in env_counts if n % args.num_minibatches]
