@@ -8,7 +8,8 @@
 #                      LEARN_S (seconds for each learning run), LEARN_SYMS (its ratios, default "0.5 0"), LEARN_SCENARIO
 #                      (default l1), LEARN_ARGS
 #                      (extra key=value for experiments.train, e.g. num_seeds=2), EVAL_EPISODES, EVAL_MAX_S (episode
-#                      cap, default 20 s) and EVAL_S (the deterministic evaluation of every seed after each run).
+#                      cap, default 20 s; 0: no evaluation) and EVAL_S (the deterministic evaluation of every seed after
+#                      each run; on an H100 an evaluation of 256 episodes needs more than 35 s, compile included).
 set -uo pipefail
 out=${1:?usage: gpu_bench.sh OUTDIR [part ...]}; shift
 parts=${*:-physics env kernel}
@@ -39,14 +40,18 @@ for part in $parts; do
                  sym_ratio=$sym run_dir=$run \
                  stop_after_steps="${LEARN_STEPS:-50000000}" progress=false ${LEARN_ARGS:-} > $run.log 2>&1
                tail -3 $run.log
+               # each run's logs, CSVs and policies come back in their own archive, written before the next run starts
+               (cd /tmp/learn && tar czf "$out/learn_sym$sym.tgz" --exclude='env_state' --exclude='train_state' \
+                  "$(basename $run)" "$(basename $run).log")
                seeds=$(python3 -c "import json,sys; print(json.load(open('$run/config.json')).get('num_seeds', 1))")
+               [ "${EVAL_EPISODES:-256}" = 0 ] && seeds=0  # EVAL_EPISODES=0: no evaluation here (done elsewhere)
                for i in $(seq 0 $((seeds - 1))); do
                  timeout "${EVAL_S:-100}" python3 -m experiments.evaluate path=$run seed_index=$i \
                    episodes="${EVAL_EPISODES:-256}" \
                    max_seconds="${EVAL_MAX_S:-20}" progress=false 2>&1 | grep -v 'it/s\]$' | tee -a $run.eval.jsonl
                done
              done
-             (cd /tmp/learn && tar czf "$out/learn.tgz" --exclude='env_state' --exclude='train_state' .) ;;
+             (cd /tmp/learn && tar czf "$out/learn.tgz" --exclude='env_state' --exclude='train_state' .) ;;  # + evaluations
     *) echo "gpu_bench.sh: unknown part '$part'; allowed: physics env kernel scenes train learn" >&2; exit 2 ;;
   esac
 done
