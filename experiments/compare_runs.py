@@ -1,7 +1,7 @@
 """Learning curves of several training runs in one figure (e.g. the sym_ratio sweep of the paper's Sec. V).
 
     python -m experiments.compare_runs runs=RUN_DIR,RUN_DIR,... [out=compare.png] [metrics=a,b,...] [smooth=10]
-                                       [labels=name1,name2,...]
+                                       [labels=name1,name2,...] [x=env_steps|iteration]
 
 Each run directory is one written by ``experiments.train`` (its ``metrics.csv`` and ``config.json``; a column missing from a run is left out for it); the label of a
 run is its scenario, sym_ratio and seed (plus the PPO keys that tell runs apart), or the given ``labels``. ``metrics`` are CSV
@@ -60,6 +60,7 @@ def defaults() -> ml_collections.ConfigDict:
     c.metrics = ",".join(DEFAULT_METRICS)  # CSV columns, one panel each
     c.smooth = 10  # moving average over this many rows (1: raw)
     c.labels = ""  # comma-separated, one per run ("": scenario, sym_ratio, seed and the keys that differ)
+    c.x = "env_steps"  # the x axis: env_steps (million) or iteration
     return c
 
 
@@ -77,6 +78,8 @@ def prepare(args: ml_collections.ConfigDict) -> tuple:
     if out.suffix.lower() != ".png":
         raise ConfigError(f"out={str(out)!r} must end in .png")
     cli.positive(args, "smooth")
+    if args.x not in log_lib.X_AXES:
+        raise ConfigError(f"x={args.x!r} is not an x axis; allowed: " + ", ".join(log_lib.X_AXES))
     metrics = cli.split_list("metrics", args.metrics)
     tables = [log_lib.read_rows(run / "metrics.csv") for run in runs]
     columns = set().union(*(set(rows[0]) if rows else set() for rows in tables))
@@ -104,14 +107,14 @@ def execute(args: ml_collections.ConfigDict, prepared) -> int:
         for i, (rows, label) in enumerate(zip(tables, labels)):
             if not rows or metric not in rows[0]:
                 continue
-            x, y = log_lib.metric_series(rows, metric)
+            x, y = log_lib.metric_series(rows, metric, args.x)
             color = f"C{i % 10}"  # one colour per run in every panel, also where some runs lack the column
             if metric.startswith("eval_"):
                 ax.plot(x, y, "o-", label=label, markersize=3, color=color)
             else:
                 ax.plot(*_smooth(x, y, smooth), label=label, color=color)
         ax.set_title(metric + ("" if metric.startswith("eval_") or smooth == 1 else f" (mean of {smooth})"))
-        ax.set_xlabel("million env steps")
+        ax.set_xlabel(log_lib.X_AXES[args.x][2])
         if metric == "approx_kl":
             ax.set_yscale("log")
         ax.grid(alpha=0.3)

@@ -61,11 +61,17 @@ def read_rows(csv_path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-def metric_series(rows: list[dict[str, str]], key: str) -> tuple[np.ndarray, np.ndarray]:
-    """(million env steps, values) of the rows where ``key`` is filled (eval columns only on eval rows)."""
-    pts = [(float(r["env_steps"]), float(r[key])) for r in rows if r.get(key) not in (None, "")]
+X_AXES = {"env_steps": ("env_steps", 1e6, "million env steps"), "iteration": ("iteration", 1.0, "training iterations")}
+
+
+def metric_series(rows: list[dict[str, str]], key: str, x: str = "env_steps") -> tuple[np.ndarray, np.ndarray]:
+    """(x, values) of the rows where ``key`` is filled (eval columns only on eval rows); x is million env steps or,
+    with ``x="iteration"``, the training iteration (one policy update each: what separates a run of 4096 envs from
+    one of 32 at equal env steps)."""
+    column, scale, _ = X_AXES[x]
+    pts = [(float(r[column]), float(r[key])) for r in rows if r.get(key) not in (None, "")]
     arr = np.array(pts, dtype=float).reshape(-1, 2)
-    return arr[:, 0] / 1e6, arr[:, 1]
+    return arr[:, 0] / scale, arr[:, 1]
 
 
 def summarize_eval(result: Mapping[str, np.ndarray], dt: float | None) -> dict[str, float]:

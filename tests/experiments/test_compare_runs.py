@@ -35,11 +35,25 @@ def test_writes_one_png_for_several_runs(tmp_path, capsys):
                                 )[1].endswith("learning_rate=0.0003")
 
 
+def test_x_axis_is_env_steps_or_iterations(tmp_path):
+    from ppo import logger as log_lib
+
+    rows = log_lib.read_rows(_run_dir(tmp_path / "a", 0.0, n=20) / "metrics.csv")
+    x, y = log_lib.metric_series(rows, "eval_episode_duration_s", "iteration")
+    assert x.tolist() == [10.0, 20.0] and y == pytest.approx([3.0, 4.0])
+    x, _ = log_lib.metric_series(rows, "eval_episode_duration_s")
+    assert x == pytest.approx([10 * 1024 / 1e6, 20 * 1024 / 1e6])
+    out = tmp_path / "it.png"
+    assert compare_runs.main([f"runs={tmp_path / 'a'}", f"out={out}", "x=iteration", "metrics=nni"]) == 0
+    assert out.stat().st_size > 5_000
+
+
 @pytest.mark.parametrize("extra, needle", [
     (["metrics=bogus"], "'bogus' is not a column of any run"),
     (["smooth=0"], "smooth=0 is out of range"),
     (["colour=red"], "unknown key 'colour'"),
     (["out=cmp.svg"], "must end in .png"),
+    (["x=wall_time"], "x='wall_time' is not an x axis; allowed: env_steps, iteration"),
     (["labels=one,two"], "labels= has 2 names for 1 run directories"),
     (["MISSING"], "has no metrics.csv"),
     (["runs="], "runs= is empty"),
