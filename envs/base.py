@@ -138,6 +138,10 @@ class ComanEnv(Env):
             step_length=jnp.asarray(cfg.step_length_command, jnp.float32))
         self.obs_mirror_perm, self.obs_mirror_sign = mirror.OBS_PERM, mirror.OBS_SIGN
         self.action_mirror_perm, self.action_mirror_sign = mirror.ACT_PERM, mirror.ACT_SIGN
+        # action indices by group: the residuals of each joint group (GROUPS) and the kernel parameters; read by the
+        # trainer for the per-group initial std (``init_std_params``) and the per-group std in the logs
+        self.action_groups = {**{g: np.asarray(idx, np.int32) for g, idx in GROUPS.items()},
+                              "params": np.arange(mirror.PARAMS.start, mirror.PARAMS.stop, dtype=np.int32)}
 
     # ---- Brax Env API ---------------------------------------------------------------------------------------------
     @property

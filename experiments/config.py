@@ -37,10 +37,11 @@ MAX_STEPS = _train.MAX_STEPS
 SCALE_KEYS: tuple[str, ...] = ("num_envs", "total_steps", "unroll_length", "num_minibatches", "num_epochs",
                                "episode_length", "reset_refresh")
 PPO_KEYS: tuple[str, ...] = (
-    "learning_rate", "final_learning_rate", "max_grad_norm", "separate_grad_clip", "discount", "gae_lambda", "clip_eps", "dual_clip", "mirror_logprob",
+    "learning_rate", "final_learning_rate", "lr_schedule", "desired_kl", "max_grad_norm", "separate_grad_clip", "discount", "gae_lambda", "clip_eps", "dual_clip", "mirror_logprob",
     "mirror_weight_clip", "mirror_loss_coef", "tie_log_std", "min_std", "vf_coef", "ent_coef", "reward_scaling",
-    "normalize_advantage", "normalize_observations", "sym_normalization", "obs_clip", "hidden_sizes",
-    "value_hidden_sizes", "activation", "init_std", "num_seeds", "sym_ratio",
+    "normalize_value", "normalize_advantage", "normalize_observations", "sym_normalization", "obs_clip", "hidden_sizes",
+    "value_hidden_sizes", "activation", "init_std", "init_std_params", "num_seeds",
+    "sym_ratio",
 )
 # keys that runs saved before 2026-12-15 (sixth session) used for PPOConfig fields; from_saved reads them
 RENAMED: dict[str, str] = {"lr": "learning_rate", "lr_end": "final_learning_rate", "minibatches": "num_minibatches",
@@ -264,6 +265,7 @@ def check_resume(saved: ml_collections.ConfigDict, resolved: ml_collections.Conf
 LEGACY_VALUES: dict[str, Any] = {
     "mirror_logprob": "recompute", "mirror_weight_clip": 1.0, "mirror_loss_coef": 0.0, "tie_log_std": False,
     "min_std": 6.7379e-3, "separate_grad_clip": False, "ent_coef": 0.0, "num_seeds": 1,
+    "lr_schedule": "linear", "init_std_params": 0.0, "normalize_value": False,
 }
 
 

@@ -57,10 +57,11 @@ class Model:
         if self.is_baseline:
             return evaluation.zero_act(env)
         from ppo import symmetry as sym_lib
-        from ppo.train import make_networks
+        from ppo.train import action_groups_of, make_networks
 
         ppo_cfg = cfg_lib.ppo_config(cfg_lib.from_saved(self.train_cfg))
-        networks = make_networks(ppo_cfg, int(self.meta["action_size"]), sym_lib.symmetry_from_env(env))
+        networks = make_networks(ppo_cfg, int(self.meta["action_size"]), sym_lib.symmetry_from_env(env),
+                                 action_groups_of(env))
         return evaluation.network_act(env, networks, ppo_cfg.obs_clip, stochastic)
 
 

@@ -18,10 +18,12 @@ BASE_COLUMNS: tuple[str, ...] = (
     "iteration", "env_steps", "wall_time_s", "steps_per_s",
     "episodes", "episode_return", "episode_length", "episode_duration_s", "nni",
     "loss", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "grad_norm", "learning_rate",
+    "explained_variance", "pushes_per_episode", "pushes_any_frac",
     "nan_skips", "nan_skips_total", "obs_nonfinite", "reward", "value", "minibatch_samples",
     "eval_episodes", "eval_episode_duration_s", "eval_episode_length", "eval_return", "eval_nni",
 )
-_MEAN_KEYS = ("loss", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "grad_norm", "reward", "value")
+_MEAN_KEYS = ("loss", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "grad_norm", "reward", "value",
+              "explained_variance")
 # present only with a symmetry (ppo.train.symmetry_diagnostics) or augmentation (mirror loss)
 _OPTIONAL_MEAN_KEYS = ("msi", "mirror_mse", "delta_sigma_sq", "policy_std", "mirror_loss")
 
@@ -38,7 +40,8 @@ def summarize_chunk(metrics: Mapping[str, np.ndarray], wall_s: float, steps: int
         "obs_nonfinite": int(np.sum(metrics["obs_nonfinite"])),
         "minibatch_samples": int(metrics["minibatch_samples"][-1]),
     }
-    optional = tuple(k for k in metrics if k.endswith("_mirrored") or k in _OPTIONAL_MEAN_KEYS)
+    optional = tuple(k for k in metrics
+                     if k.endswith("_mirrored") or k in _OPTIONAL_MEAN_KEYS or k.startswith("policy_std/"))
     for key in _MEAN_KEYS + optional:
         row[key] = float(np.mean(metrics[key]))
     episodes = float(np.sum(metrics["episode/episodes"]))
@@ -52,6 +55,10 @@ def summarize_chunk(metrics: Mapping[str, np.ndarray], wall_s: float, steps: int
             if key.startswith("episode/metric/"):
                 name = key[len("episode/metric/"):]
                 row["nni" if name == "nni" else f"env/{name}"] = float(np.sum(value) / episodes)
+            elif key.startswith("episode/count/"):  # e.g. pushes per finished episode
+                row[f"{key[len('episode/count/'):]}_per_episode"] = float(np.sum(value) / episodes)
+            elif key.startswith("episode/any/"):  # e.g. the fraction of finished episodes pushed at least once
+                row[f"{key[len('episode/any/'):]}_any_frac"] = float(np.sum(value) / episodes)
     return row
 
 

@@ -62,14 +62,15 @@ class GaussianPolicy(nn.Module):
     action_size: int
     hidden_sizes: Sequence[int] = (64, 64)
     activation: str = "tanh"
-    init_log_std: float = math.log(0.5)
+    init_log_std: float | tuple[float, ...] = math.log(0.5)  # one value, or one per action dimension
     log_std_perm: tuple[int, ...] | None = None
     min_log_std: float = LOG_STD_MIN
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
         mean = MLP(self.hidden_sizes, self.action_size, self.activation, out_scale=0.01, name="mean")(obs)
-        log_std = self.param("log_std", nn.initializers.constant(self.init_log_std), (self.action_size,))
+        init = lambda key, shape: jnp.broadcast_to(jnp.asarray(self.init_log_std, jnp.float32), shape)
+        log_std = self.param("log_std", init, (self.action_size,))
         if self.log_std_perm is not None:
             log_std = 0.5 * (log_std + log_std[jnp.asarray(self.log_std_perm)])
         log_std = jnp.clip(log_std, self.min_log_std, LOG_STD_MAX)
@@ -112,19 +113,24 @@ def make_networks(
     hidden_sizes: Sequence[int] = (64, 64),
     value_hidden_sizes: Sequence[int] | None = None,
     activation: str = "tanh",
-    init_std: float = 0.5,
+    init_std: float | Sequence[float] = 0.5,
     log_std_perm: Sequence[int] | None = None,
     min_std: float = math.exp(LOG_STD_MIN),
 ) -> Networks:
-    """Actor (Gaussian, state-independent log-std initialised to log(init_std), mirror-tied over ``log_std_perm`` if
-    given, floored at log(min_std)) and critic MLPs (``value_hidden_sizes``, default the actor's)."""
+    """Actor (Gaussian, state-independent log-std initialised to log(init_std) -- one std, or one per action
+    dimension --, mirror-tied over ``log_std_perm`` if given, floored at log(min_std)) and critic MLPs
+    (``value_hidden_sizes``, default the actor's)."""
     if activation not in ACTIVATIONS:
         raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
-    if not 0.0 < min_std <= init_std:
-        raise ValueError(f"min_std must be in (0, init_std={init_std}], got {min_std}")
+    stds = (float(init_std),) if isinstance(init_std, (int, float)) else tuple(float(v) for v in init_std)
+    if len(stds) not in (1, action_size):
+        raise ValueError(f"init_std has {len(stds)} values; allowed: 1 or action_size={action_size}")
+    if not 0.0 < min_std <= min(stds):
+        raise ValueError(f"min_std must be in (0, init_std={min(stds)}], got {min_std}")
     perm = None if log_std_perm is None else tuple(int(i) for i in log_std_perm)
+    init_log_std = math.log(stds[0]) if len(stds) == 1 else tuple(math.log(v) for v in stds)
     return Networks(
-        policy=GaussianPolicy(action_size, tuple(hidden_sizes), activation, math.log(init_std), perm,
+        policy=GaussianPolicy(action_size, tuple(hidden_sizes), activation, init_log_std, perm,
                               math.log(min_std)),
         value=ValueNetwork(tuple(value_hidden_sizes or hidden_sizes), activation),
     )

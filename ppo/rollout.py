@@ -39,9 +39,15 @@ class Transition:
     truncation: jax.Array
 
 
+# event metrics (per-step counts) whose per-episode TOTAL is logged too: ``count/<name>`` (events per finished
+# episode, summed over episodes) and ``any/<name>`` (finished episodes with at least one event)
+COUNT_METRICS: tuple[str, ...] = ("pushes",)
+
+
 def episode_summary(state: State) -> dict[str, jax.Array]:
     """Per-step episode-end sums, [B] -> scalars: ``episodes`` ended, and the sums over those episodes of
-    ``return``, ``length`` and of each metric's per-episode mean (``metric/<name>``)."""
+    ``return``, ``length``, of each metric's per-episode mean (``metric/<name>``) and, for ``COUNT_METRICS``, of
+    its per-episode total (``count/<name>``) and of the indicator total > 0 (``any/<name>``)."""
     done = state.done > 0
     totals = state.info["episode_metrics"]
     length = jnp.maximum(totals["length"], 1.0)
@@ -51,6 +57,9 @@ def episode_summary(state: State) -> dict[str, jax.Array]:
     for name, value in totals.items():
         if name not in ("return", "length"):
             out[f"metric/{name}"] = at_end(value / length)
+        if name in COUNT_METRICS:
+            out[f"count/{name}"] = at_end(value)
+            out[f"any/{name}"] = at_end((value > 0).astype(jnp.float32))
     return out
 
 

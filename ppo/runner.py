@@ -160,6 +160,9 @@ def run_training(
                 post["dur_s"] = f"{row['episode_duration_s']:.2f}"
             elif "episode_length" in row:
                 post["len"] = f"{row['episode_length']:.1f}"
+            if "pushes_per_episode" in row:
+                post["push/ep"] = f"{row['pushes_per_episode']:.2f}"
+            post["ev"] = f"{row['explained_variance']:.2f}"
             skips = sum(r["nan_skips"] for r in rows)
             if skips:
                 post["nan_skips"] = skips

@@ -58,6 +58,7 @@ from ppo import networks as nets
 from ppo import normalization
 from ppo import rollout as rollout_lib
 from ppo import symmetry as sym_lib
+from ppo import value_norm
 
 AXIS = "data"  # the mesh axis envs are split over
 # shard_map's varying-axis type check is off: MJX's solver (lax.cond inside a scan) does not type-check under it.
@@ -68,6 +69,10 @@ Metrics = dict[str, jax.Array]
 
 
 MAX_STEPS = 2**31 - 1  # the env step counter is int32
+LR_SCHEDULES = ("linear", "adaptive")
+# rsl_rl's adaptive-KL rule (rsl_rl/algorithms/ppo.py): lr / 1.5 when KL > 2 desired_kl, x 1.5 when KL < desired_kl / 2
+ADAPTIVE_LR_FACTOR = 1.5
+ADAPTIVE_LR_BOUNDS = (1e-5, 1e-2)
 
 
 def in_range(lo: float | None, hi: float | None, lo_open: bool = False) -> Callable[[Any], bool]:
@@ -111,6 +116,9 @@ FIELD_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "hidden_sizes": (lambda v: len(v) >= 1 and all(h >= 1 for h in v), "a comma-separated list of ints >= 1"),
     "activation": (lambda v: v in nets.ACTIVATIONS, "one of " + ", ".join(nets.ACTIVATIONS)),
     "init_std": (in_range(0.0, None, lo_open=True), "a float > 0"),
+    "init_std_params": (in_range(0.0, None), "a float >= 0 (0: init_std)"),
+    "lr_schedule": (lambda v: v in LR_SCHEDULES, "one of " + ", ".join(LR_SCHEDULES)),
+    "desired_kl": (in_range(0.0, None, lo_open=True), "a float > 0"),
 }
 
 
@@ -123,8 +131,10 @@ class PPOConfig:
     num_minibatches: int = 8
     num_epochs: int = 4
     total_steps: int = 50_000_000
-    learning_rate: float = 3e-4
-    final_learning_rate: float = 0.0
+    learning_rate: float = 3e-4  # the initial one (adaptive) or the start of the linear decay
+    final_learning_rate: float = 0.0  # end of the linear decay (lr_schedule=linear)
+    lr_schedule: str = "linear"  # linear: learning_rate -> final_learning_rate over the run | adaptive: KL-driven
+    desired_kl: float = 0.01  # target approx KL per minibatch of lr_schedule=adaptive
     adam_eps: float = 1e-5
     max_grad_norm: float = 1.0
     discount: float = 0.99
@@ -140,6 +150,7 @@ class PPOConfig:
     vf_coef: float = 0.5
     ent_coef: float = 0.005
     reward_scaling: float = 1.0
+    normalize_value: bool = False  # PopArt value-target normalisation (ppo.value_norm)
     normalize_advantage: bool = True
     normalize_observations: bool = True
     obs_clip: float = 5.0
@@ -148,7 +159,8 @@ class PPOConfig:
     hidden_sizes: tuple[int, ...] = (64, 64)
     value_hidden_sizes: tuple[int, ...] = (64, 64)
     activation: str = "tanh"
-    init_std: float = 0.5
+    init_std: float = 0.5  # initial policy std of every action (the joint residuals)
+    init_std_params: float = 0.0  # initial std of the env's kernel-parameter actions (action_groups["params"]); 0: init_std
     episode_length: int = 1000
     reset_refresh: int = 16  # envs.wrappers.AutoResetWrapper refresh_every (0: fresh reset on demand)
     num_seeds: int = 1  # independent seeds trained together, vmapped inside one jitted iteration
@@ -160,6 +172,9 @@ class PPOConfig:
         if self.min_std > self.init_std:
             raise ValueError(f"min_std={self.min_std!r} is above init_std={self.init_std!r}; allowed: "
                              "min_std <= init_std")
+        if self.init_std_params and self.min_std > self.init_std_params:
+            raise ValueError(f"min_std={self.min_std!r} is above init_std_params={self.init_std_params!r}; allowed: "
+                             "min_std <= init_std_params")
         if self.steps_per_iteration % self.num_minibatches:
             raise ValueError(f"num_minibatches={self.num_minibatches} does not divide num_envs*unroll_length="
                              f"{self.steps_per_iteration}; allowed: a divisor")
@@ -195,6 +210,7 @@ class TrainingState:
       iteration: () int32 training iterations so far.
       num_updates: () int32 Adam steps applied (drives the LR schedule shown in metrics).
       nan_skips: () int32 updates skipped by the NaN guard so far.
+      value_stats: the value targets' statistics (ppo.value_norm; unused unless ``normalize_value``).
     """
 
     params: nets.AgentParams
@@ -205,6 +221,7 @@ class TrainingState:
     iteration: jax.Array
     num_updates: jax.Array
     nan_skips: jax.Array
+    value_stats: value_norm.ValueStats
 
 
 def learning_rate_schedule(config: PPOConfig) -> optax.Schedule:
@@ -229,19 +246,56 @@ def clip_by_part_norm(max_norm: float) -> optax.GradientTransformation:
 
 
 def make_optimizer(config: PPOConfig) -> optax.GradientTransformation:
-    """Gradient-norm clipping (per network, or one global norm) then Adam with the linear schedule."""
+    """Gradient-norm clipping (per network, or one global norm) then Adam, its learning rate a hyper-parameter held in
+    the optimiser state (``current_learning_rate``): the linear schedule's value, or the adaptive rule's."""
     clip = (clip_by_part_norm(config.max_grad_norm) if config.separate_grad_clip
             else optax.clip_by_global_norm(config.max_grad_norm))
-    return optax.chain(clip, optax.adam(learning_rate_schedule(config), eps=config.adam_eps))
+    lr = learning_rate_schedule(config) if config.lr_schedule == "linear" else config.learning_rate
+    adam = optax.inject_hyperparams(optax.adam, static_args=("eps",))
+    return optax.chain(clip, adam(learning_rate=lr, eps=config.adam_eps))
 
 
-def make_networks(config: PPOConfig, action_size: int, symmetry: sym_lib.Symmetry | None) -> nets.Networks:
+def current_learning_rate(opt_state: optax.OptState) -> jax.Array:
+    """The learning rate of the last Adam step (the initial one before any), from ``make_optimizer``'s state."""
+    return opt_state[1].hyperparams["learning_rate"]
+
+
+def with_learning_rate(opt_state: optax.OptState, lr: jax.Array) -> optax.OptState:
+    """``opt_state`` with the learning rate of the next Adam step set to ``lr`` (lr_schedule=adaptive)."""
+    adam = opt_state[1]
+    return (opt_state[0], adam._replace(hyperparams={**adam.hyperparams, "learning_rate": jnp.asarray(lr)}))
+
+
+def adaptive_learning_rate(lr: jax.Array, kl: jax.Array, desired_kl: float) -> jax.Array:
+    """rsl_rl's adaptive-KL rule (rsl_rl/algorithms/ppo.py): lr / 1.5 when kl > 2 desired_kl, lr * 1.5 when
+    0 < kl < desired_kl / 2, else unchanged; kept within ``ADAPTIVE_LR_BOUNDS``."""
+    lo, hi = ADAPTIVE_LR_BOUNDS
+    down = jnp.maximum(lo, lr / ADAPTIVE_LR_FACTOR)
+    up = jnp.minimum(hi, lr * ADAPTIVE_LR_FACTOR)
+    return jnp.where(kl > 2.0 * desired_kl, down, jnp.where((kl < 0.5 * desired_kl) & (kl > 0.0), up, lr))
+
+
+def action_groups_of(env: Any) -> dict[str, np.ndarray]:
+    """The env's action indices by group (``action_groups``: residual groups and kernel parameters), or {}."""
+    return {name: np.asarray(idx, np.int32) for name, idx in (getattr(env, "action_groups", None) or {}).items()}
+
+
+def initial_std(config: PPOConfig, action_size: int, action_groups: dict[str, np.ndarray]) -> tuple[float, ...]:
+    """(A,) initial policy std: ``init_std``, and ``init_std_params`` on the env's kernel-parameter actions."""
+    std = np.full(action_size, config.init_std)
+    if config.init_std_params and "params" in action_groups:
+        std[action_groups["params"]] = config.init_std_params
+    return tuple(float(v) for v in std)
+
+
+def make_networks(config: PPOConfig, action_size: int, symmetry: sym_lib.Symmetry | None,
+                  action_groups: dict[str, np.ndarray] | None = None) -> nets.Networks:
     """The actor and critic of a config (the one place they are built from it: training and evaluation alike)."""
     if config.tie_log_std and symmetry is None:
         raise ValueError("tie_log_std=true needs an env with mirror maps (action_mirror_perm/sign)")
     perm = symmetry.action.perm if (config.tie_log_std and symmetry is not None) else None
     return nets.make_networks(action_size, config.hidden_sizes, config.value_hidden_sizes, config.activation,
-                              config.init_std, perm, config.min_std)
+                              initial_std(config, action_size, action_groups or {}), perm, config.min_std)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -257,6 +311,7 @@ class StepContext:
     num_devices: int = 1
     axis_name: str | None = AXIS
     residual_scale: np.ndarray | None = None  # (J,) residual saturations for the MSI (ppo.symmetry)
+    action_groups: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)  # for the per-group std log
 
     @property
     def local_minibatch_size(self) -> int:
@@ -329,6 +384,25 @@ def symmetry_diagnostics(
     return _pmean(out, ctx.axis_name)
 
 
+def explained_variance(values: jax.Array, returns: jax.Array, axis_name: str | None) -> jax.Array:
+    """1 - Var(G - V) / Var(G) over all devices' samples [N] (1: the critic explains the returns; <= 0: no better
+    than their mean)."""
+    n = _psum(jnp.asarray(values.size, jnp.float32), axis_name)
+    mean = lambda x: _psum(jnp.sum(x), axis_name) / n
+    var = lambda x: mean(jnp.square(x - mean(x)))
+    return 1.0 - var(returns - values) / jnp.maximum(var(returns), 1e-12)
+
+
+def std_by_group(ctx: StepContext, params: nets.AgentParams, obs: jax.Array) -> Metrics:
+    """Mean policy std of each action group of the env (``policy_std/<group>``; state-independent, so one obs
+    [1, D] suffices)."""
+    if not ctx.action_groups:
+        return {}
+    _, log_std = ctx.networks.policy.apply(params.policy, obs)
+    std = jnp.exp(log_std[0])
+    return {f"policy_std/{name}": jnp.mean(std[jnp.asarray(idx)]) for name, idx in ctx.action_groups.items()}
+
+
 def sgd_minibatch_step(
     carry: tuple[nets.AgentParams, optax.OptState],
     minibatch: sym_lib.Minibatch,
@@ -348,6 +422,9 @@ def sgd_minibatch_step(
     (loss, metrics), grads = grad_fn(params, minibatch, ctx.networks, normalizer, loss_config(ctx.config),
                                      ctx.local_minibatch_size, None if ctx.symmetry is None else ctx.symmetry.action)
     grads, metrics = _pmean((grads, metrics), ctx.axis_name)
+    if ctx.config.lr_schedule == "adaptive":  # rsl_rl: the KL of the policy before this step sets this step's lr
+        lr = adaptive_learning_rate(current_learning_rate(opt_state), metrics["approx_kl"], ctx.config.desired_kl)
+        opt_state = with_learning_rate(opt_state, lr)
     ok = jnp.isfinite(metrics["loss"]) & normalization.tree_all_finite(grads)
     updates, new_opt_state = ctx.optimizer.update(grads, opt_state, params)
     new_params = optax.apply_updates(params, updates)
@@ -380,9 +457,11 @@ def sgd_epoch(
 
 
 def advantage_batch(ctx: StepContext, behaviour: nets.AgentParams, normalizer: normalization.RunningStats,
-                    traj: rollout_lib.Transition) -> tuple[sym_lib.Minibatch, jax.Array]:
-    """The rollout [T, B] -> the SGD batch [T * B] (obs, action, old log-prob, advantage, value target; the mirrored
-    behaviour log-probs where the config needs them) and the behaviour values V(s_t) [T, B].
+                    traj: rollout_lib.Transition, value_stats: value_norm.ValueStats | None = None,
+                    ) -> tuple[sym_lib.Minibatch, jax.Array]:
+    """The rollout [T, B] -> the SGD batch [T * B] (obs, action, old log-prob, advantage, value target -- the raw
+    lambda-return --; the mirrored behaviour log-probs where the config needs them) and the behaviour values V(s_t)
+    [T, B] (denormalised with ``value_stats`` under ``normalize_value``).
 
     Values of s_t and of the TRUE next state s'_t (``traj.next_obs``, the terminal observation where an episode
     ended) under the behaviour critic, GAE with termination and truncation kept apart (``ppo.gae``), advantages
@@ -393,6 +472,8 @@ def advantage_batch(ctx: StepContext, behaviour: nets.AgentParams, normalizer: n
     next_obs_norm = normalization.normalize(normalizer, traj.next_obs, clip=config.obs_clip)
     values = ctx.networks.value.apply(behaviour.value, obs_norm)  # [T, B]
     next_values = ctx.networks.value.apply(behaviour.value, next_obs_norm)  # [T, B]
+    if config.normalize_value:
+        values, next_values = (value_norm.denormalize(value_stats, v) for v in (values, next_values))
     advantages, returns = gae_lib.compute_gae(
         traj.reward * config.reward_scaling, values, next_values, traj.termination, traj.truncation,
         config.discount, config.gae_lambda,
@@ -427,12 +508,19 @@ def training_step(state: TrainingState, env_state: State, *, ctx: StepContext) -
         ctx.env, ctx.networks, behaviour, state.normalizer, env_state, key_rollout, config.unroll_length, env_ids,
         config.obs_clip,
     )
-    batch, values = advantage_batch(ctx, behaviour, state.normalizer, traj)
+    batch, values = advantage_batch(ctx, behaviour, state.normalizer, traj, state.value_stats)
+    diagnostics = {"explained_variance": explained_variance(values.reshape(-1), batch.target_value, ctx.axis_name)}
+    value_stats, start_params = state.value_stats, state.params
+    if config.normalize_value:  # PopArt: new statistics, the critic rescaled to keep its outputs, unit-scale targets
+        value_stats = value_norm.update(state.value_stats, batch.target_value, ctx.axis_name)
+        start_params = state.params.replace(
+            value=value_norm.preserve_outputs(state.params.value, state.value_stats, value_stats))
+        batch = batch.replace(target_value=value_norm.normalize(value_stats, batch.target_value))
     # ---- epochs of minibatch SGD --------------------------------------------------------------------------------
     key_sgd_local = jax.random.fold_in(key_sgd, _device_index(ctx.axis_name))
     keys_shuffle = jax.random.split(key_sgd_local, config.num_epochs)
     epoch = functools.partial(sgd_epoch, ctx=ctx, batch=batch, behaviour=behaviour, normalizer=state.normalizer)
-    (params, opt_state), sgd_metrics = jax.lax.scan(epoch, (state.params, state.opt_state), keys_shuffle)
+    (params, opt_state), sgd_metrics = jax.lax.scan(epoch, (start_params, state.opt_state), keys_shuffle)
     # ---- observation statistics, shared between mirrored pairs ---------------------------------------------------
     normalizer, obs_skipped = state.normalizer, jnp.zeros(())
     if config.normalize_observations:
@@ -451,13 +539,16 @@ def training_step(state: TrainingState, env_state: State, *, ctx: StepContext) -
         iteration=state.iteration + 1,
         num_updates=state.num_updates + num_ok.astype(jnp.int32),
         nan_skips=state.nan_skips + skipped,
+        value_stats=value_stats,
     )
     denom = jnp.maximum(num_ok, 1.0)
     metrics = {name: jnp.sum(v) / denom for name, v in sgd_metrics.items() if name != "ok"}
     metrics["minibatch_samples"] = jnp.asarray((ctx.local_minibatch_size + ctx.num_mirrored) * ctx.num_devices)
     metrics["nan_skips"] = skipped
     metrics["obs_nonfinite"] = obs_skipped
-    metrics["learning_rate"] = learning_rate_schedule(config)(new_state.num_updates)
+    metrics["learning_rate"] = current_learning_rate(opt_state)
+    metrics.update(diagnostics)
+    metrics.update(std_by_group(ctx, behaviour, traj.obs[0, :1]))
     metrics["reward"] = _pmean(jnp.mean(traj.reward), ctx.axis_name)
     metrics["value"] = _pmean(jnp.mean(values), ctx.axis_name)
     metrics.update({f"episode/{k}": v for k, v in _psum(episodes, ctx.axis_name).items()})
@@ -501,12 +592,14 @@ class Trainer:
                              f"got {config.mirror_logprob!r}")
         if config.num_seeds < 1:
             raise ValueError(f"num_seeds must be >= 1, got {config.num_seeds}")
-        self.networks = make_networks(config, self.action_size, self.symmetry)
+        self.action_groups = action_groups_of(env)
+        self.networks = make_networks(config, self.action_size, self.symmetry, self.action_groups)
         self.optimizer = make_optimizer(config)
         # one device: no collectives at all (same numbers; a psum under the seed vmap hung XLA:CPU at run time)
         self.axis_name = AXIS if num_devices > 1 else None
         self.ctx = StepContext(self.env, self.networks, self.optimizer, config, self.symmetry, num_local_envs,
-                               num_devices, axis_name=self.axis_name, residual_scale=sym_lib.residual_scale_of(env))
+                               num_devices, axis_name=self.axis_name, residual_scale=sym_lib.residual_scale_of(env),
+                               action_groups=self.action_groups)
         self.num_seeds = config.num_seeds
         # with several seeds every array gets a leading seed axis [K, ...]; envs stay split over devices on axis 1
         env_spec = P(AXIS) if self.num_seeds == 1 else P(None, AXIS)
@@ -552,6 +645,7 @@ class Trainer:
             iteration=zero,
             num_updates=zero,
             nan_skips=zero,
+            value_stats=value_norm.init(),
         )
         return state, env_state
 

@@ -390,12 +390,12 @@ def test_augmented_update_equals_the_loss_on_the_explicit_batch(full_sym):
 def test_first_minibatch_ratio_is_one_and_lr_follows_the_schedule(full_sym):
     """One minibatch, one epoch: the update's samples were collected with exactly the params and normaliser the
     loss uses (the normaliser is updated after the epochs), so approx_kl and clip_frac are 0. The LR logged after an
-    iteration is the linear schedule at the number of updates taken."""
+    iteration is the linear schedule's value at the iteration's last update."""
     trainer, state, env_state, metrics = full_sym
     cfg = trainer.config
     updates = cfg.num_epochs * cfg.num_minibatches
     np.testing.assert_allclose(float(np.asarray(metrics["learning_rate"]).reshape(-1)[0]),
-                               cfg.learning_rate * (1 - updates / cfg.num_updates), rtol=1e-5)
+                               cfg.learning_rate * (1 - (updates - 1) / cfg.num_updates), rtol=1e-5)
     one = make_train(MirrorPointMass(), PPOConfig(**{**SMALL, "num_minibatches": 1, "num_epochs": 1}))
     s, e = one.init(1)
     _, _, m = one.train(s, e, 1)
