@@ -2,14 +2,15 @@
 # One device call measuring GPU figures; each part runs under its own time limit so that a slow compile cannot
 # swallow the rest, and writes its log to OUTDIR (at most 8 files come back from a device call: each part writes 1,
 # plus card.txt).
-#   bash experiments/gpu_bench.sh OUTDIR [part ...]      parts: physics env kernel scenes train learn
+#   bash experiments/gpu_bench.sh OUTDIR [part ...]      parts: physics env kernel scenes train learn arms
 # physics: the flat scene at 1024-16384; scenes: the other scenes at 8192 (compiles cost about 20 s each).
 # Knobs (environment): PHYS_BATCHES PHYS_SCENES SCENE_BATCHES ENV_BATCHES KERNEL_BATCHES TRAIN_ENVS TRAIN_SYM LEARN_STEPS
 #                      LEARN_S (seconds for each learning run), LEARN_SYMS (its ratios, default "0.5 0"), LEARN_SCENARIO
 #                      (default l1), LEARN_ARGS
 #                      (extra key=value for experiments.train, e.g. num_seeds=2), EVAL_EPISODES, EVAL_MAX_S (episode
 #                      cap, default 20 s; 0: no evaluation) and EVAL_S (the deterministic evaluation of every seed after
-#                      each run; on an H100 an evaluation of 256 episodes needs more than 35 s, compile included).
+#                      each run; on an H100 an evaluation of 256 episodes needs more than 35 s, compile included);
+#                      arms: ARMS, ARM_STEPS, ARM_S.
 set -uo pipefail
 out=${1:?usage: gpu_bench.sh OUTDIR [part ...]}; shift
 parts=${*:-physics env kernel}
@@ -52,6 +53,23 @@ for part in $parts; do
                done
              done
              (cd /tmp/learn && tar czf "$out/learn.tgz" --exclude='env_state' --exclude='train_state' .) ;;  # + evaluations
-    *) echo "gpu_bench.sh: unknown part '$part'; allowed: physics env kernel scenes train learn" >&2; exit 2 ;;
+    arms)    # the learning ablation (docs/learning.md): per "name=key=value ..." entry of ARMS (entries split by ';'),
+             # L1 sym 0.5, the GPU defaults (4096 envs per seed) with 2 seeds vmapped, ARM_STEPS steps per seed (the
+             # LR schedule's length too), no evaluation or checkpoint inside; each arm's logs, CSVs and policies in
+             # arm_<name>.tgz (evaluated on the CPU afterwards)
+             rm -rf /tmp/arms; mkdir -p /tmp/arms
+             IFS=';' read -ra specs <<< "${ARMS:?ARMS='B=init_std=0.2 ...;D=...'}"
+             for spec in "${specs[@]}"; do
+               name=${spec%%=*}; args=${spec#*=}; [ "$args" = "$spec" ] && args=""
+               run=/tmp/arms/$name
+               echo "-- arm $name: $args $(date -u +%T)"
+               timeout -s INT -k 60 "${ARM_S:-240}" python3 -m experiments.train scenario=l1 sym_ratio=0.5 num_seeds=2 \
+                 total_steps="${ARM_STEPS:-15000000}" eval_every=0 checkpoint_every=0 progress=false run_dir=$run \
+                 $args > $run.log 2>&1
+               echo "rc=$?"; tail -2 $run.log
+               (cd /tmp/arms && tar czf "$out/arm_$name.tgz" --exclude='env_state' --exclude='train_state' \
+                  "$name" "$name.log")
+             done ;;
+    *) echo "gpu_bench.sh: unknown part '$part'; allowed: physics env kernel scenes train learn arms" >&2; exit 2 ;;
   esac
 done
