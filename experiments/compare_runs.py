@@ -12,6 +12,7 @@ training columns are smoothed by a moving average over ``smooth`` rows (1: raw).
 
 from __future__ import annotations
 
+import csv
 import json
 import sys
 from pathlib import Path
@@ -41,7 +42,18 @@ def _saved_config(path: Path) -> dict:
     """A run's saved config with today's key names (``experiments.config.RENAMED``); {} without one."""
     if not path.is_file():
         return {}
-    return {cfg_lib.RENAMED.get(k, k): v for k, v in json.loads(path.read_text()).items()}
+    saved = cfg_lib.read_json(path)
+    if not isinstance(saved, dict):
+        raise ConfigError(f"{path} is not a run's config (a JSON object); allowed: the config.json a run wrote")
+    return {cfg_lib.RENAMED.get(k, k): v for k, v in saved.items()}
+
+
+def _read_log(path: Path) -> list[dict[str, str]]:
+    """A run's metrics.csv rows; ``ConfigError`` naming the file when it is not a readable CSV."""
+    try:
+        return log_lib.read_rows(path)
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        raise ConfigError(f"{path} cannot be read as a training log ({str(e).splitlines()[0][:80]})") from None
 
 
 def _labels(configs: list[dict]) -> list[str]:
@@ -77,22 +89,23 @@ def prepare(args: ml_collections.ConfigDict) -> tuple:
     out = Path(args.out)
     if out.suffix.lower() != ".png":
         raise ConfigError(f"out={str(out)!r} must end in .png")
+    cli.out_dir(str(out.absolute().parent), "out")  # writable before any work
     cli.positive(args, "smooth")
     if args.x not in log_lib.X_AXES:
         raise ConfigError(f"x={args.x!r} is not an x axis; allowed: " + ", ".join(log_lib.X_AXES))
     metrics = cli.split_list("metrics", args.metrics)
-    tables = [log_lib.read_rows(run / "metrics.csv") for run in runs]
+    tables = [_read_log(run / "metrics.csv") for run in runs]
+    configs = [_saved_config(run / "config.json") for run in runs]
     columns = set().union(*(set(rows[0]) if rows else set() for rows in tables))
     missing = [m for m in metrics if m not in columns]
     if missing:  # a column only some runs have (e.g. *_mirrored of augmented runs) is drawn for those
         raise ConfigError(f"{missing[0]!r} is not a column of any run's metrics.csv; allowed: "
                           + ", ".join(sorted(columns)))
-    return runs, out, metrics, args.smooth, labels, tables
+    return runs, out, metrics, args.smooth, labels, tables, configs
 
 
 def execute(args: ml_collections.ConfigDict, prepared) -> int:
-    runs, out, metrics, smooth, labels, tables = prepared
-    configs = [_saved_config(run / "config.json") for run in runs]
+    runs, out, metrics, smooth, labels, tables, configs = prepared
     labels = labels or _labels(configs)
 
     import matplotlib

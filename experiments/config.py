@@ -13,6 +13,7 @@ from __future__ import annotations
 import ast
 import json
 import math
+import sys
 from typing import Any, Callable, Sequence
 
 import ml_collections
@@ -132,7 +133,7 @@ RUN_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "checkpoint_every": (_train.in_range(0, None), "an int >= 0 (iterations; 0: only at the end)"),
     "keep_checkpoints": (_train.in_range(1, None), "an int >= 1"),
     "stop_after_steps": (_train.in_range(0, MAX_STEPS), "an int >= 0 (0: run to total_steps)"),
-    "seed": (_train.in_range(0, 2**31 - 1), "an int >= 0"),
+    "seed": (_train.in_range(0, 2**31 - 1), f"an int in [0, {2**31 - 1}]"),
 }
 RULES: dict[str, tuple[Callable[[Any], bool], str]] = {**_train.FIELD_RULES, **RUN_RULES}
 
@@ -202,14 +203,29 @@ def env_overrides(config: ml_collections.ConfigDict) -> dict[str, Any]:
 
 
 def split_args(argv: Sequence[str]) -> list[tuple[str, str]]:
-    """``['a=1', 'b=x']`` -> ``[('a', '1'), ('b', 'x')]``; an argument without '=' is an error."""
-    pairs = []
+    """``['a=1', 'b=x']`` -> ``[('a', '1'), ('b', 'x')]``; an argument without '=' is an error; a key given twice
+    with different values is named in a one-line note (the last value counts)."""
+    pairs, seen = [], {}
     for arg in argv:
         key, sep, value = arg.partition("=")
         if not sep or not key:
             raise ConfigError(f"argument {arg!r} is not key=value; run with --help for the keys")
-        pairs.append((key.strip(), value))
+        key = key.strip()
+        if key in seen and seen[key] != value:  # defaults-then-override scripts stay usable, but not silently
+            print(f"note: {key} is given twice ({key}={seen[key]!r}, then {key}={value!r}); the last one counts",
+                  file=sys.stderr)
+        seen[key] = value
+        pairs.append((key, value))
     return pairs
+
+
+def unknown_key(key: str, known: Sequence[str]) -> ConfigError:
+    """The one-line error for an unknown key: the closest known keys first, else a pointer to ``--help``."""
+    import difflib
+
+    close = difflib.get_close_matches(key, list(known), n=3, cutoff=0.6)
+    hint = f"did you mean {' or '.join(close)}?" if close else "run with --help for the keys"
+    return ConfigError(f"unknown key {key!r}; {hint}")
 
 
 def apply_overrides(config: ml_collections.ConfigDict, pairs: Sequence[tuple[str, str]]) -> ml_collections.ConfigDict:
@@ -229,8 +245,7 @@ def apply_overrides(config: ml_collections.ConfigDict, pairs: Sequence[tuple[str
             node[parts[-1]] = _parse_env_value(raw)
             continue
         if key not in config or key == "env":
-            allowed = ", ".join(k for k in config.keys() if k != "env")
-            raise ConfigError(f"unknown key {key!r}; allowed keys: {allowed}, env.<name>")
+            raise unknown_key(key, [k for k in config.keys() if k != "env"])
         config[key] = parse_value(key, raw, config[key])
     return config
 
@@ -267,6 +282,18 @@ LEGACY_VALUES: dict[str, Any] = {
     "min_std": 6.7379e-3, "separate_grad_clip": False, "ent_coef": 0.0, "num_seeds": 1,
     "lr_schedule": "linear", "init_std_params": 0.0, "normalize_value": False,
 }
+
+
+def read_json(path) -> Any:
+    """A JSON file's content; ``ConfigError`` naming the file when it cannot be read or parsed."""
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        reason = getattr(e, "strerror", None) or str(e).splitlines()[0][:100]
+        raise ConfigError(f"{path} cannot be read as JSON ({reason}); allowed: the config.json a run wrote") from None
 
 
 def from_saved(saved: dict[str, Any], backend: str | None = None) -> ml_collections.ConfigDict:

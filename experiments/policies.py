@@ -9,6 +9,7 @@ than the training one starts from that scenario's defaults); ``Model.act(env, st
 from __future__ import annotations
 
 import dataclasses
+import sys
 from typing import Any
 
 from experiments import config as cfg_lib
@@ -78,7 +79,7 @@ def load(path: str, seed_index: int = 0) -> Model:
     from ppo import checkpoint as ckpt_lib
 
     try:
-        policy, normalizer, meta = ckpt_lib.load_policy(path)
+        policy, normalizer, meta = ckpt_lib.load_policy(path, warn=lambda m: print(m, file=sys.stderr))
     except FileNotFoundError as e:
         raise ConfigError(f"path={path!r}: {e}; allowed: a run dir, a checkpoint or 'baseline'") from None
     train_cfg = meta["config"]

@@ -31,7 +31,9 @@ import ml_collections
 import numpy as np
 
 from experiments import cli
+from experiments import config as cfg_lib
 from experiments.config import RESUME_MUTABLE, ConfigError
+from experiments.run_lock import FolderLock
 
 RATIO_NAMES = {0.0: "0 (asym)", 0.125: "1/8", 0.25: "1/4", 0.5: "1/2", 1.0: "1/1"}
 
@@ -123,10 +125,22 @@ def plot(path: Path, curves_rows: list[dict], scenarios: list[str]) -> None:
 
 
 def execute(args, prepared) -> int:
-    from experiments import train as train_cli
 
     out, scenarios, ratios, extra = prepared
-    out.mkdir(parents=True, exist_ok=True)
+    try:  # one sweep per out folder at a time (each training run also locks its own run dir)
+        lock = FolderLock(out, key="out", log=lambda m: print(m, file=sys.stderr))
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    try:
+        return _sweep(args, out, scenarios, ratios, extra)
+    finally:
+        lock.release()
+
+
+def _sweep(args, out: Path, scenarios: list[str], ratios: list[float], extra: list[str]) -> int:
+    from experiments import train as train_cli
+
     best, curves_rows = {}, []
     for sc in scenarios:
         for ratio in ratios:
@@ -136,7 +150,7 @@ def execute(args, prepared) -> int:
             if rc != 0:
                 print(f"error: training {name} failed (exit {rc})", file=sys.stderr)
                 return rc
-            seeds = int(json.loads((out / name / "config.json").read_text()).get("num_seeds", 1))
+            seeds = int(cfg_lib.read_json(out / name / "config.json").get("num_seeds", 1))
             curves = seed_curves(out / name, seeds)
             i, score = best_seed(curves)
             best[name] = {"path": f"{out / name}@{i}", "seed": i, "score": score, "scenario": sc, "ratio": ratio}

@@ -18,7 +18,9 @@ coordinator, process count and id from the cluster environment (SLURM, Open MPI,
 from __future__ import annotations
 
 import datetime
+import errno
 import json
+import shutil
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -27,6 +29,7 @@ import ml_collections
 
 from experiments import config as cfg_lib
 from experiments.config import ConfigError
+from experiments.run_lock import LOCK_NAME, FolderLock
 
 
 def _fail(message: str) -> int:
@@ -61,7 +64,7 @@ def resolve(argv: Sequence[str]):
         saved_path = Path(config.run_dir) / "config.json"
         if not saved_path.is_file():
             raise ConfigError(f"run_dir={config.run_dir!r} has no config.json to resume from")
-        saved = cfg_lib.from_saved(json.loads(saved_path.read_text()))
+        saved = cfg_lib.from_saved(cfg_lib.read_json(saved_path))
         saved.stop_after_steps = 0  # one-shot: a resumed run goes on to total_steps unless told again
         config = cfg_lib.apply_overrides(saved, pairs)
         cfg_lib.check_resume(saved, config)
@@ -79,13 +82,47 @@ def resolve(argv: Sequence[str]):
         stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
         run_dir = Path("runs") / f"{config.scenario}_sym{config.sym_ratio:g}_seed{config.seed}_{stamp}"
         config.run_dir = str(run_dir)
-    if config.resume:
-        if not any((run_dir / "checkpoints").glob("[0-9]*")):
-            raise ConfigError(f"run_dir={str(run_dir)!r} has no checkpoint to resume from")
-    elif (run_dir / "checkpoints").exists() or (run_dir / "config.json").exists():
+    if not config.resume and has_checkpoint(run_dir):
         raise ConfigError(f"run_dir={str(run_dir)!r} already holds a run; pass resume=true or another run_dir")
     _check_writable(run_dir)
     return config, env, run_dir
+
+
+def has_checkpoint(run_dir: Path) -> bool:
+    """A finished checkpoint step (``checkpoints/<int>``; orbax's ``<int>.orbax-checkpoint-tmp-*`` folders of an
+    interrupted save are not one)."""
+    return any(p.name.isdigit() for p in (run_dir / "checkpoints").glob("*"))
+
+
+def claim(config: ml_collections.ConfigDict, run_dir: Path, log=print) -> FolderLock:
+    """Locks ``run_dir`` for this process, then settles what it holds (under the lock, so two commands cannot both
+    find it free): a run with a checkpoint is resumed or refused as in ``resolve``; a run that never wrote one (it
+    died in start-up) is started again from step 0 -- fresh, or on ``resume`` with its saved config --, its logs
+    moved to ``abandoned_<time>/``; orbax temp folders of an interrupted save are removed."""
+    import shutil
+
+    lock = FolderLock(run_dir, log=lambda m: log(m))
+    try:
+        for tmp in (run_dir / "checkpoints").glob("*.orbax-checkpoint-tmp*"):
+            shutil.rmtree(tmp, ignore_errors=True)
+        if has_checkpoint(run_dir):
+            if not config.resume:
+                raise ConfigError(f"run_dir={str(run_dir)!r} already holds a run; pass resume=true or another run_dir")
+            return lock
+        leftovers = [p for p in run_dir.iterdir() if p.name != LOCK_NAME and not p.name.startswith("abandoned_")
+                     and not (p.name == "checkpoints" and not any(p.iterdir()))]
+        if leftovers:
+            aside = run_dir / f"abandoned_{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}"
+            aside.mkdir()
+            for p in leftovers:
+                shutil.move(str(p), str(aside / p.name))
+            log(f"note: run_dir={str(run_dir)!r} held a run that never wrote a checkpoint; starting it again from "
+                f"step 0 (its files moved to {aside.name}/)")
+        config.resume = False
+        return lock
+    except BaseException:
+        lock.release(remove_empty_folder=True)
+        raise
 
 
 BOOL_WORDS = ("1", "true", "yes", "on", "0", "false", "no", "off")
@@ -130,6 +167,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"  {key}={value}")
         return 0
     try:
+        return _main(argv)
+    except KeyboardInterrupt:  # a second Ctrl-C, or one during start-up
+        print("interrupted: stopped (checkpoints written before are kept)", file=sys.stderr)
+        return 130
+
+
+def _main(argv: list[str]) -> int:
+    log = lambda m: print(m, file=sys.stderr)
+    try:
         config, env, run_dir = resolve(argv)
         import jax
 
@@ -139,34 +185,75 @@ def main(argv: Sequence[str] | None = None) -> int:
         from ppo.train import make_train
 
         trainer = make_train(env, ppo_config)
+        lock = claim(config, run_dir, log) if jax.process_index() == 0 else None
     except ConfigError as e:
         return _fail(str(e))
     except ValueError as e:  # e.g. num_envs not divisible by the device count
         return _fail(str(e).splitlines()[0])
+    except OSError as e:
+        return _fail(f"run_dir={str(run_dir)!r} cannot be written ({e.strerror}); allowed: a path in a folder "
+                     "you can write")
+    try:
+        return _train(config, trainer, run_dir, log)
+    finally:
+        if lock is not None:
+            lock.release()
 
+
+def _train(config: ml_collections.ConfigDict, trainer, run_dir: Path, log) -> int:
     import jax
 
+    from ppo.logger import CorruptLog
     from ppo.runner import RunOptions, run_training
 
+    ppo_config = trainer.config
     if jax.process_index() == 0:
         try:
-            run_dir.mkdir(parents=True, exist_ok=True)
             (run_dir / "config.json").write_text(json.dumps(cfg_lib.to_json_dict(config), indent=2) + "\n")
         except OSError as e:  # e.g. /proc, a read-only mount: the folder checks cannot see every such case
             return _fail(f"run_dir={str(run_dir)!r} cannot be written ({e.strerror}); allowed: a path in a folder "
                          "you can write")
-    print(f"run_dir: {run_dir}  backend: {jax.default_backend()} x{jax.device_count()}  "
-          f"{ppo_config.num_iterations} iterations of {ppo_config.steps_per_iteration} steps", file=sys.stderr)
+    log(f"run_dir: {run_dir}  backend: {jax.default_backend()} x{jax.device_count()}  "
+        f"{ppo_config.num_iterations} iterations of {ppo_config.steps_per_iteration} steps")
     options = RunOptions(
         run_dir=run_dir, seed=config.seed, resume=config.resume, iters_per_call=config.iters_per_call,
         eval_every=config.eval_every, eval_envs=config.eval_envs, checkpoint_every=config.checkpoint_every,
         keep_checkpoints=config.keep_checkpoints, stop_after_steps=config.stop_after_steps, progress=config.progress,
     )
     meta = {"config": cfg_lib.to_json_dict(config), "obs_size": trainer.obs_size, "action_size": trainer.action_size}
-    result = run_training(trainer, options, meta, log=lambda m: print(m, file=sys.stderr))
+    try:
+        result = run_training(trainer, options, meta, log=log)
+    except CorruptLog as e:
+        return _fail(str(e))
+    except Exception as e:  # noqa: BLE001 -- a full disk surfaces through orbax and tensorstore as many types
+        if not _is_disk_full(e):
+            raise
+        free = shutil.disk_usage(run_dir).free / 2**20
+        _fail(f"no space left on device in run_dir={str(run_dir)!r} ({free:.1f} MiB free; a checkpoint of this run "
+              f"needs about {checkpoint_mib(run_dir):.1f} MiB); the checkpoints written before are kept")
+        return 1  # a failure of the run, not of its input (2)
     summary = {k: v for k, v in result.items() if k != "state" and isinstance(v, (int, float))}
-    print(json.dumps(summary), file=sys.stderr)
+    log(json.dumps(summary))
+    if result.get("signal"):
+        log(f"stopped by signal {result['signal']} at iteration {result['final_iteration']} (checkpoint written)")
+        return 128 + int(result["signal"])
     return 0
+
+
+def _is_disk_full(e: BaseException) -> bool:
+    """ENOSPC anywhere in the exception's chain (orbax wraps the OSError) or its message."""
+    while e is not None:
+        if isinstance(e, OSError) and e.errno == errno.ENOSPC or "No space left on device" in str(e):
+            return True
+        e = e.__cause__ or e.__context__
+    return False
+
+
+def checkpoint_mib(run_dir: Path) -> float:
+    """Size of the largest finished checkpoint step (the space the next one needs; 0 when none was written)."""
+    sizes = [sum(f.stat().st_size for f in p.rglob("*") if f.is_file())
+             for p in (run_dir / "checkpoints").glob("*") if p.name.isdigit()]
+    return max(sizes, default=0) / 2**20
 
 
 if __name__ == "__main__":

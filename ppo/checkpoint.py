@@ -193,16 +193,43 @@ def resolve_checkpoint(path: str | os.PathLike) -> tuple[Path, int]:
     return path, steps[-1]
 
 
-def load_policy(path: str | os.PathLike) -> tuple[dict, normalization.RunningStats, dict[str, Any]]:
-    """Loads (actor params, normaliser, meta) from a run dir, a checkpoints dir or a step dir, no template needed."""
-    directory, step = resolve_checkpoint(path)
+def _read_policy(directory: Path, step: int) -> tuple[dict, normalization.RunningStats, dict[str, Any]]:
     manager = ocp.CheckpointManager(directory, item_names=ITEMS, options=ocp.CheckpointManagerOptions(create=False))
-    restored = manager.restore(
-        step, args=ocp.args.Composite(policy=ocp.args.StandardRestore(), meta=ocp.args.JsonRestore())
-    )
-    manager.close()
+    try:
+        restored = manager.restore(
+            step, args=ocp.args.Composite(policy=ocp.args.StandardRestore(), meta=ocp.args.JsonRestore())
+        )
+    finally:
+        manager.close()
     policy = restored["policy"]
     to_np = lambda x: np.asarray(x)
     norm = policy["normalizer"]
     normalizer = normalization.RunningStats(*(jnp.asarray(to_np(norm[k])) for k in ("count", "mean", "m2")))
     return jax.tree.map(lambda x: jnp.asarray(to_np(x)), policy["policy"]), normalizer, dict(restored["meta"])
+
+
+class DamagedCheckpoint(FileNotFoundError):
+    """No step of the given path can be read; ``str()`` names the step(s) and why."""
+
+
+def load_policy(path: str | os.PathLike, warn=lambda message: None
+                ) -> tuple[dict, normalization.RunningStats, dict[str, Any]]:
+    """Loads (actor params, normaliser, meta) from a run dir, a checkpoints dir or a step dir, no template needed.
+
+    From a run or checkpoints dir a damaged newest step is passed over for the next older one, with a one-line
+    ``warn`` naming the step used (as training's resume does); a step dir given explicitly is read or refused."""
+    directory, step = resolve_checkpoint(path)
+    explicit = Path(path).absolute().name.isdigit() and (Path(path) / "policy").is_dir()
+    steps = [step] if explicit else sorted((int(p.name) for p in directory.glob("*")
+                                            if p.name.isdigit() and (p / "policy").is_dir()), reverse=True)
+    reasons = []
+    for s in steps:
+        try:
+            out = _read_policy(directory, s)
+        except Exception as e:  # noqa: BLE001 -- orbax / tensorstore raise many kinds for a damaged step
+            reasons.append(f"step {s}: {type(e).__name__}: {(str(e).strip().splitlines() or [''])[0][:120]}")
+            continue
+        if reasons:
+            warn(f"WARNING: checkpoint {reasons[0]} cannot be read; using step {s} of {directory}")
+        return out
+    raise DamagedCheckpoint(f"no checkpoint under {directory} can be read ({'; '.join(reasons)})")

@@ -28,6 +28,10 @@ _MEAN_KEYS = ("loss", "policy_loss", "value_loss", "entropy", "approx_kl", "clip
 _OPTIONAL_MEAN_KEYS = ("msi", "mirror_mse", "delta_sigma_sq", "policy_std", "mirror_loss")
 
 
+class CorruptLog(ValueError):
+    """A run's metrics.csv cannot be read back on resume; ``str()`` is the one line for the user."""
+
+
 def summarize_chunk(metrics: Mapping[str, np.ndarray], wall_s: float, steps: int, dt: float | None) -> dict[str, float]:
     """One row from the per-iteration metrics ``[n]`` of a host call: episode means over the episodes that ended in
     the chunk, loss means over its iterations, sums of skip counts."""
@@ -98,7 +102,10 @@ def summarize_eval(result: Mapping[str, np.ndarray], dt: float | None) -> dict[s
 class MetricsLogger:
     """CSV + tensorboardX + PNG under ``run_dir`` (no-op when ``enabled`` is False)."""
 
-    def __init__(self, run_dir: Path, enabled: bool = True, resume_iteration: int | None = None):
+    def __init__(self, run_dir: Path, enabled: bool = True, resume_iteration: int | None = None,
+                 resume_env_steps: int | None = None):
+        """``resume_iteration``: rows after it are dropped from the CSV; ``resume_env_steps``: tensorboard events after
+        that step are purged (``SummaryWriter(purge_step=...)``), so both logs describe one continuous run."""
         self.run_dir = Path(run_dir)
         self.enabled = enabled
         self.csv_path = self.run_dir / "metrics.csv"
@@ -108,17 +115,35 @@ class MetricsLogger:
         if not enabled:
             return
         if resume_iteration is not None and self.csv_path.exists():
-            with self.csv_path.open(newline="") as f:
-                reader = csv.DictReader(f)
-                self._columns = list(reader.fieldnames or [])
-                kept = [r for r in reader if r.get("iteration") and int(r["iteration"]) <= resume_iteration]
-            with self.csv_path.open("w", newline="") as f:
-                writer = csv.DictWriter(f, fieldnames=self._columns)
-                writer.writeheader()
-                writer.writerows(kept)
+            self._cut_back(resume_iteration)
         from tensorboardX import SummaryWriter
 
-        self._writer = SummaryWriter(logdir=str(self.run_dir / "tb"))
+        purge = None if resume_env_steps is None else int(resume_env_steps) + 1
+        self._writer = SummaryWriter(logdir=str(self.run_dir / "tb"), purge_step=purge)
+
+    def _cut_back(self, resume_iteration: int) -> None:
+        """Keeps the rows up to ``resume_iteration``. An empty file starts again; one that is not this logger's CSV
+        (no ``iteration`` column, unreadable bytes, a row whose iteration is not an int) is refused, left as it is."""
+        if self.csv_path.stat().st_size == 0:
+            return
+        try:
+            with self.csv_path.open(newline="", encoding="utf-8") as f:
+                reader = csv.DictReader(f)
+                columns = list(reader.fieldnames or [])
+                rows = list(reader)
+            if "iteration" not in columns:
+                raise ValueError("no 'iteration' column")
+            kept = [r for r in rows if r.get("iteration") and int(r["iteration"]) <= resume_iteration]
+        except (UnicodeDecodeError, csv.Error, ValueError) as e:
+            raise CorruptLog(f"{self.csv_path} is not a training log ({str(e).splitlines()[0][:80]}); move it away "
+                             "to resume (a new one is written)") from None
+        self._columns = columns
+        tmp = self.csv_path.with_suffix(".csv.tmp")
+        with tmp.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=self._columns)
+            writer.writeheader()
+            writer.writerows(kept)
+        tmp.replace(self.csv_path)  # atomic: the old rows are never lost half-way
 
     def write(self, row: Mapping[str, Any]) -> None:
         if not self.enabled:

@@ -15,7 +15,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -47,34 +50,75 @@ def _next_multiple(i: int, period: int) -> int:
     return (i // period + 1) * period if period > 0 else sys.maxsize
 
 
-class _StopOnInterrupt:
-    """The first SIGINT (Ctrl-C, ``timeout -s INT``) asks the loop to stop at the end of the chunk in flight, which
-    then writes its checkpoint and logs as at a normal end; a second one interrupts at once."""
+class _StopOnSignal:
+    """The first SIGINT (Ctrl-C, ``timeout -s INT``) or SIGTERM (``kill``, a batch scheduler) asks the loop to stop at
+    the end of the chunk in flight, which then writes its checkpoint and logs as at a normal end (``signum`` says
+    which came, for the exit code 128 + signum); a second one interrupts at once (KeyboardInterrupt)."""
+
+    SIGNALS = ("SIGINT", "SIGTERM")
 
     def __init__(self, log: Callable[[str], None]):
-        import signal
-        import threading
-
-        self.requested = False
-        self._previous = None
+        self.signum = 0
+        self._previous: dict[int, Any] = {}
         if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGINT, self._handle)
+            for name in self.SIGNALS:
+                sig = getattr(signal, name)
+                self._previous[sig] = signal.signal(sig, self._handle)
         self._log = log
 
-    def _handle(self, signum, frame):
-        import signal
+    @property
+    def requested(self) -> bool:
+        return self.signum != 0
 
+    def _handle(self, signum, frame):
         if self.requested:
-            signal.signal(signal.SIGINT, self._previous or signal.default_int_handler)
+            self.restore()
             raise KeyboardInterrupt
-        self.requested = True
-        self._log("interrupted: stopping after this chunk (checkpoint and logs are written); again to abort")
+        self.signum = signum
+        self._log(f"{signal.Signals(signum).name}: stopping after this chunk (checkpoint and logs are written); "
+                  "again to abort")
 
     def restore(self) -> None:
-        import signal
+        for sig, previous in self._previous.items():
+            signal.signal(sig, previous if previous is not None else signal.SIG_DFL)
+        self._previous = {}
 
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
+
+class _Watchdog:
+    """Turns a chunk that never returns into a one-line error and exit code 3 (the intermittent XLA:CPU hang at a
+    result's first host read, docs/benchmarks.md): once ``WARMUP`` chunks have run, a chunk that takes ``FACTOR``
+    times the median seconds per iteration so far (at least ``FLOOR_S``) ends the process; the checkpoints written
+    before are kept, so ``resume`` continues from the last one."""
+
+    FACTOR, FLOOR_S, WARMUP = 20.0, 60.0, 3
+
+    def __init__(self, log: Callable[[str], None]):
+        self._log = log
+        self._per_iter: list[float] = []
+        self._timer: threading.Timer | None = None
+
+    def arm(self, iteration: int, num_iterations: int) -> None:
+        if len(self._per_iter) < self.WARMUP:
+            return
+        median = float(np.median(self._per_iter))
+        limit = max(self.FACTOR * median * num_iterations, self.FLOOR_S)
+
+        def fire():
+            self._log(f"error: the chunk after iteration {iteration} has not returned in {limit:.0f} s "
+                      f"({self.FACTOR:g}x the median {median:.2f} s per iteration): a hung XLA execution "
+                      "(docs/benchmarks.md); resume from the last checkpoint")
+            os._exit(3)
+
+        self._timer = threading.Timer(limit, fire)
+        self._timer.daemon = True
+        self._timer.start()
+
+    def disarm(self, seconds_per_iteration: float | None) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+            self._timer = None
+        if seconds_per_iteration is not None:
+            self._per_iter.append(seconds_per_iteration)
 
 
 def seed_dir(run_dir: Path, index: int) -> Path:
@@ -105,7 +149,8 @@ def run_training(
         stop_iter = min(total_iters, max(start_iter, math.ceil(options.stop_after_steps / config.steps_per_iteration)))
 
     log_dirs = [options.run_dir] if num_seeds == 1 else [seed_dir(options.run_dir, i) for i in range(num_seeds)]
-    loggers = [MetricsLogger(d, is_main, start_iter if options.resume else None) for d in log_dirs]
+    resume_at = (start_iter, start_iter * config.steps_per_iteration) if options.resume else (None, None)
+    loggers = [MetricsLogger(d, is_main, *resume_at) for d in log_dirs]
     evaluator = None
     if options.eval_every > 0:
         evaluator = evaluation.make_evaluator(trainer.raw_env, trainer.networks, config.episode_length,
@@ -127,52 +172,60 @@ def run_training(
     compile_s = 0.0
     t_start = time.perf_counter()
     last_saved = start_iter if options.resume else -1
-    stop = _StopOnInterrupt(log)
-    while it < stop_iter and not stop.requested:
-        n = min(options.iters_per_call, stop_iter - it, _next_multiple(it, options.eval_every) - it,
-                _next_multiple(it, options.checkpoint_every) - it)
-        compile_s += trainer.compile(options.iters_per_call, state, env_state)  # one executable for every n
-        t0 = time.perf_counter()
-        state, env_state, metrics = trainer.train(state, env_state, n)
-        metrics = jax.device_get(metrics)  # the only host sync of the chunk
-        wall = time.perf_counter() - t0
-        it += n
-        nan_totals = np.asarray(jax.device_get(state.nan_skips)).reshape(-1)
-        rows = []
-        for i, logger in enumerate(loggers):
-            seed_metrics = metrics if num_seeds == 1 else {k: v[:, i] for k, v in metrics.items()}
-            row = summarize_chunk(seed_metrics, wall, n * config.steps_per_iteration, dt)
-            row["nan_skips_total"] = int(nan_totals[i])
-            row["wall_time_s"] = time.perf_counter() - t_start
-            if evaluator is not None and (it % options.eval_every == 0 or it == total_iters):
-                seed_state = trainer.seed_slice(state, i)
-                result = evaluation.evaluate_episodes(evaluator, jax.device_get(seed_state.params.policy),
-                                                      jax.device_get(seed_state.normalizer), options.eval_envs,
-                                                      options.eval_envs, seed=it)
-                row.update(summarize_eval(result, dt))
-            logger.write(row)
-            rows.append(row)
-        row = rows[0]
-        if bar is not None:
-            bar.update(n * config.steps_per_iteration)
-            post = {"sps": f"{row['steps_per_s']:.3g}"}
-            if "episode_duration_s" in row:
-                post["dur_s"] = f"{row['episode_duration_s']:.2f}"
-            elif "episode_length" in row:
-                post["len"] = f"{row['episode_length']:.1f}"
-            if "pushes_per_episode" in row:
-                post["push/ep"] = f"{row['pushes_per_episode']:.2f}"
-            post["ev"] = f"{row['explained_variance']:.2f}"
-            skips = sum(r["nan_skips"] for r in rows)
-            if skips:
-                post["nan_skips"] = skips
-            bar.set_postfix(post)
-        if options.checkpoint_every > 0 and it % options.checkpoint_every == 0:
-            save(it)
-            last_saved = it
-            for logger in loggers:
-                logger.plot()
-    stop.restore()
+    stop = _StopOnSignal(log)
+    watchdog = _Watchdog(log)
+    try:
+        while it < stop_iter and not stop.requested:
+            n = min(options.iters_per_call, stop_iter - it, _next_multiple(it, options.eval_every) - it,
+                    _next_multiple(it, options.checkpoint_every) - it)
+            compile_s += trainer.compile(options.iters_per_call, state, env_state)  # one executable for every n
+            if stop.requested:  # a signal during the compile: the checkpoint below, no chunk
+                break
+            t0 = time.perf_counter()
+            watchdog.arm(it, n)
+            state, env_state, metrics = trainer.train(state, env_state, n)
+            metrics = jax.device_get(metrics)  # the only host sync of the chunk
+            wall = time.perf_counter() - t0
+            watchdog.disarm(wall / n)
+            it += n
+            nan_totals = np.asarray(jax.device_get(state.nan_skips)).reshape(-1)
+            rows = []
+            for i, logger in enumerate(loggers):
+                seed_metrics = metrics if num_seeds == 1 else {k: v[:, i] for k, v in metrics.items()}
+                row = summarize_chunk(seed_metrics, wall, n * config.steps_per_iteration, dt)
+                row["nan_skips_total"] = int(nan_totals[i])
+                row["wall_time_s"] = time.perf_counter() - t_start
+                if evaluator is not None and (it % options.eval_every == 0 or it == total_iters):
+                    seed_state = trainer.seed_slice(state, i)
+                    result = evaluation.evaluate_episodes(evaluator, jax.device_get(seed_state.params.policy),
+                                                          jax.device_get(seed_state.normalizer), options.eval_envs,
+                                                          options.eval_envs, seed=it)
+                    row.update(summarize_eval(result, dt))
+                logger.write(row)
+                rows.append(row)
+            row = rows[0]
+            if bar is not None:
+                bar.update(n * config.steps_per_iteration)
+                post = {"sps": f"{row['steps_per_s']:.3g}"}
+                if "episode_duration_s" in row:
+                    post["dur_s"] = f"{row['episode_duration_s']:.2f}"
+                elif "episode_length" in row:
+                    post["len"] = f"{row['episode_length']:.1f}"
+                if "pushes_per_episode" in row:
+                    post["push/ep"] = f"{row['pushes_per_episode']:.2f}"
+                post["ev"] = f"{row['explained_variance']:.2f}"
+                skips = sum(r["nan_skips"] for r in rows)
+                if skips:
+                    post["nan_skips"] = skips
+                bar.set_postfix(post)
+            if options.checkpoint_every > 0 and it % options.checkpoint_every == 0:
+                save(it)
+                last_saved = it
+                for logger in loggers:
+                    logger.plot()
+    finally:
+        stop.restore()
+        watchdog.disarm(None)
     if last_saved != it:
         save(it)
     for logger in loggers:
@@ -181,4 +234,4 @@ def run_training(
     if bar is not None:
         bar.close()
     checkpointer.close()
-    return {**row, "final_iteration": it, "compile_s": compile_s, "state": state}
+    return {**row, "final_iteration": it, "compile_s": compile_s, "state": state, "signal": stop.signum}

@@ -62,7 +62,9 @@ def test_x_axis_is_env_steps_or_iterations(tmp_path):
 def test_bad_input_exits_2_with_one_line(tmp_path, capsys, extra, needle):
     a = _run_dir(tmp_path / "a", 0.0)
     extra = [f"runs={a},{tmp_path / 'nope'}" if e == "MISSING" else e for e in extra]
-    rc = compare_runs.main([f"runs={a}", f"out={tmp_path / 'x.png'}"] + extra)  # a later key replaces the first
+    given = {e.partition("=")[0] for e in extra}
+    base = [arg for arg in (f"runs={a}", f"out={tmp_path / 'x.png'}") if arg.partition("=")[0] not in given]
+    rc = compare_runs.main(base + extra)
     lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert rc == 2 and len(lines) == 1 and needle in lines[0], lines
     assert not (tmp_path / "x.png").exists() and not list(tmp_path.glob("*.png"))

@@ -141,7 +141,8 @@ def test_every_ppo_setting_is_one_cli_key_away():
         value = base[key]
         new = {bool: lambda v: not v, int: lambda v: v * 2, float: lambda v: v * 0.5 + 0.3,
                tuple: lambda v: v + (7,),
-               str: lambda v: [c for c in ("copy", "recompute", "relu") if c != v and cfg_lib.RULES[key][0](c)][0]
+               str: lambda v: [c for c in ("copy", "recompute", "relu", "adaptive", "linear") if c != v
+                               and cfg_lib.RULES[key][0](c)][0]
                }[type(value)](value)
         changed = cfg_lib.ppo_config(cfg_lib.apply_overrides(base, [(key, str(new).strip("()") if
                                                                     isinstance(new, tuple) else str(new))]))

@@ -1,0 +1,194 @@
+"""Runs that survive faults (toy scenario, seconds each): the run-dir lock, folders that died before their first
+checkpoint, exit codes of signals, logs that cannot be wiped, a full disk, damaged and corrupt files, and the CLI's
+one-line refusals (duplicate keys, close keys, the seed range)."""
+
+import csv
+import errno
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from experiments import compare_runs
+from experiments import config as cfg_lib
+from experiments import evaluate as evaluate_cli
+from experiments import sweep as sweep_cli
+from experiments import train as train_cli
+from experiments.run_lock import FolderLock
+from ppo import checkpoint as ckpt_lib
+
+REPO = Path(__file__).resolve().parents[2]
+SMALL = {"scenario": "toy", "num_envs": 8, "unroll_length": 8, "num_minibatches": 2, "num_epochs": 2,
+         "episode_length": 10, "total_steps": 128, "seed": 3, "progress": "false", "iters_per_call": 1,
+         "checkpoint_every": 1}
+COMMON = [f"{k}={v}" for k, v in SMALL.items()]
+
+
+def args(**over) -> list[str]:
+    """COMMON with some keys replaced (each key once)."""
+    return [f"{k}={v}" for k, v in {**SMALL, **over}.items()]
+
+
+def _err_lines(capsys) -> list[str]:
+    return [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+
+
+def _rows(path: Path) -> list[int]:
+    return [int(r["iteration"]) for r in csv.DictReader(path.open())]
+
+
+def test_a_locked_run_dir_is_refused_and_a_dead_owners_lock_taken_over(workdir, capsys):
+    lock = FolderLock(workdir / "R")  # another command holding the folder (a second open file: flock conflicts)
+    assert train_cli.main(COMMON + ["run_dir=R"]) == 2
+    err = _err_lines(capsys)
+    assert len(err) == 1 and "run_dir='R' is in use by another command (pid " in err[0], err
+    assert sorted(p.name for p in (workdir / "R").iterdir()) == [".lock"]  # nothing else written
+    assert sweep_cli.main(["out=R", "scenarios=toy", "ratios=0", "seeds=1", "train_args=num_envs=8"]) == 2
+    assert "R' is in use by another command" in _err_lines(capsys)[0]
+    lock.release()
+    # a lock file left by a process that died (kill -9, power loss): its line is there, its flock is not
+    (workdir / "R" / ".lock").write_text("pid 999999 on elsewhere since 2026-01-01 00:00:00")
+    assert train_cli.main(args(run_dir="R", total_steps=64)) == 0
+    err = capsys.readouterr().err
+    assert "was locked by pid 999999 on elsewhere since 2026-01-01 00:00:00, which is no longer running" in err
+    assert (workdir / "R" / ".lock").read_text() == ""  # released at the end
+
+
+def test_a_run_that_died_before_its_first_checkpoint_starts_again(workdir, capsys):
+    """config.json and an empty checkpoints/ (out of memory, Ctrl-C or kill -9 in start-up): a fresh start and a
+    resume both start it again from step 0; an interrupted sweep continues there."""
+    for name, argv in (("F", args(run_dir="F", total_steps=64)), ("S", ["resume=S"])):
+        (workdir / name / "checkpoints").mkdir(parents=True)
+        (workdir / name / "config.json").write_text(json.dumps(cfg_lib.to_json_dict(cfg_lib.apply_overrides(
+            cfg_lib.default_config("cpu"), cfg_lib.split_args(args(total_steps=64, run_dir=name))))))
+        (workdir / name / "metrics.csv").write_text("iteration\n1\n")
+        assert train_cli.main(argv) == 0, capsys.readouterr().err
+        err = capsys.readouterr().err
+        assert "held a run that never wrote a checkpoint; starting it again from step 0" in err
+        assert [p.name for p in (workdir / name / "checkpoints").iterdir() if p.name.isdigit()] == ["1"]
+        abandoned = next((workdir / name).glob("abandoned_*"))
+        assert (abandoned / "metrics.csv").read_text() == "iteration\n1\n"  # the dead start's log kept aside
+        assert _rows(workdir / name / "metrics.csv") == [1]
+
+
+def test_sigterm_stops_at_a_chunk_with_a_checkpoint_and_exit_143(tmp_path):
+    run = tmp_path / "run"
+    argv = [sys.executable, "-m", "experiments.train", *args(total_steps=64000, checkpoint_every=0, run_dir=run)]
+    proc = subprocess.Popen(argv, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 240
+    while time.time() < deadline and not ((run / "metrics.csv").exists() and len(_rows(run / "metrics.csv")) >= 2):
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert "Traceback" not in err
+    assert "SIGTERM: stopping after this chunk" in err
+    steps = [int(p.name) for p in (run / "checkpoints").iterdir() if p.name.isdigit()]
+    assert steps and max(steps) == max(_rows(run / "metrics.csv"))  # the checkpoint is where the log ends
+
+
+def test_ctrl_c_in_start_up_is_one_line_and_exit_130(workdir, capsys, monkeypatch):
+    import ppo.train
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ppo.train, "make_train", interrupted)
+    assert train_cli.main(COMMON + ["run_dir=R"]) == 130
+    assert _err_lines(capsys) == ["interrupted: stopped (checkpoints written before are kept)"]
+
+
+def test_resume_keeps_or_refuses_the_log_and_ignores_temp_folders(workdir, capsys):
+    assert train_cli.main(args(run_dir="R", total_steps=64)) == 0
+    csv_path = workdir / "R" / "metrics.csv"
+    csv_path.write_bytes(b"\x00\xff\xfe binary \x00" * 10)  # not a CSV: refused, left as it is
+    capsys.readouterr()
+    assert train_cli.main(["resume=R", "total_steps=128"]) == 2
+    err = _err_lines(capsys)
+    assert len([e for e in err if e.startswith("error: ")]) == 1 and "metrics.csv is not a training log" in err[-1], err
+    assert csv_path.read_bytes() == b"\x00\xff\xfe binary \x00" * 10
+    csv_path.write_bytes(b"")  # empty: nothing to lose, a new log starts
+    tmp = workdir / "R" / "checkpoints" / "7.orbax-checkpoint-tmp-1234"  # a save cut short (disk full, kill -9)
+    tmp.mkdir()
+    assert train_cli.main(["resume=R", "total_steps=128"]) == 0
+    assert "resumed from iteration 1" in capsys.readouterr().err  # not from the temp folder's "step 7"
+    assert not tmp.exists()
+    assert _rows(csv_path) == [2]
+
+
+def test_tensorboard_is_cut_back_with_the_csv_on_resume(tmp_path):
+    from ppo.logger import MetricsLogger
+
+    logger = MetricsLogger(tmp_path, resume_iteration=3, resume_env_steps=192)
+    assert logger._writer.purge_step == 193  # events after the checkpoint's step are dropped by TensorBoard
+    logger.close()
+
+
+def test_a_full_disk_is_one_line_and_keeps_the_checkpoints(workdir, capsys, monkeypatch):
+    assert train_cli.main(args(run_dir="R", total_steps=64)) == 0
+
+    def full(self, *a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(ckpt_lib.Checkpointer, "save", full)
+    capsys.readouterr()
+    assert train_cli.main(["resume=R", "total_steps=128"]) == 1
+    err = _err_lines(capsys)
+    assert err[-1].startswith("error: no space left on device in run_dir='R'") and "MiB free" in err[-1], err
+    assert not any("Traceback" in ln for ln in err)
+    assert [p.name for p in (workdir / "R" / "checkpoints").iterdir() if p.name.isdigit()] == ["1"]
+
+
+def test_evaluate_passes_over_a_damaged_latest_checkpoint(workdir, capsys):
+    assert train_cli.main(COMMON + ["run_dir=R"]) == 0
+    damaged = max((p for p in (workdir / "R" / "checkpoints" / "2" / "policy").rglob("*") if p.is_file()),
+                  key=lambda p: p.stat().st_size)
+    damaged.write_bytes(b"")
+    capsys.readouterr()
+    assert evaluate_cli.main(["path=R", "episodes=4", "eval_envs=4", "max_seconds=0.2", "progress=false"]) == 0
+    captured = capsys.readouterr()
+    warnings = [ln for ln in captured.err.splitlines() if ln.startswith("WARNING: checkpoint step 2")]
+    assert len(warnings) == 1 and "using step 1" in warnings[0]
+    assert json.loads(captured.out.strip().splitlines()[-1])["iteration"] == 1
+
+
+def test_corrupt_files_name_themselves(workdir, capsys):
+    assert train_cli.main(args(run_dir="R", total_steps=64)) == 0
+    (workdir / "R" / "config.json").write_text("{garbage")
+    capsys.readouterr()
+    assert train_cli.main(["resume=R"]) == 2
+    err = _err_lines(capsys)
+    assert len(err) == 1 and "R/config.json cannot be read as JSON" in err[0], err
+    assert compare_runs.main(["runs=R", "out=c.png"]) == 2
+    assert "config.json cannot be read as JSON" in _err_lines(capsys)[0]
+    (workdir / "R" / "config.json").write_text("{}")
+    (workdir / "R" / "metrics.csv").write_bytes(b"\xff\xfe\x00\x01" * 50)
+    assert compare_runs.main(["runs=R", "out=c.png"]) == 2
+    assert "metrics.csv cannot be read as a training log" in _err_lines(capsys)[0]
+    assert compare_runs.main(["runs=R", "out=/proc/c.png"]) == 2  # refused before any work
+    assert "out='/proc' cannot be written" in _err_lines(capsys)[0]
+    assert not (workdir / "c.png").exists()
+
+
+def test_a_key_given_twice_is_named(capsys):
+    assert cfg_lib.split_args(["seed=1", "seed=2", "seed=2"]) == [("seed", "1"), ("seed", "2"), ("seed", "2")]
+    assert _err_lines(capsys) == ["note: seed is given twice (seed='1', then seed='2'); the last one counts"]
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["lerning_rate=1e-3"], "unknown key 'lerning_rate'; did you mean learning_rate"),
+    (["zzz=1"], "unknown key 'zzz'; run with --help for the keys"),
+    ([f"seed={2**40}"], "seed=1099511627776 is out of range; allowed: an int in [0, 2147483647]"),
+    (["lr_schedule=cosine"], "lr_schedule='cosine' is out of range; allowed: one of linear, adaptive"),
+    (["init_std_params=-1"], "init_std_params=-1.0 is out of range; allowed: a float >= 0 (0: init_std)"),
+])
+def test_one_line_refusals(workdir, capsys, argv, needle):
+    assert train_cli.main(["scenario=toy", "run_dir=R", *argv]) == 2
+    err = _err_lines(capsys)
+    assert len(err) == 1 and needle in err[0], err
+    assert not (workdir / "R").exists()
