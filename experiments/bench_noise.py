@@ -1,0 +1,114 @@
+"""The exploration-noise floor: how long episodes last under the untrained policy's own noise (the stochastic policy
+at iteration 0: a mean of about 0, i.e. the kernel alone, plus Gaussian noise of the initial std on every action),
+beside the kernel alone. Training episodes cannot outlast this floor before the policy has learned anything, and the
+paper's pushes come 2.5-3.0 s after a reset (docs/learning.md).
+
+    python -m experiments.bench_noise scenario=l1 init_std=0.5,0.2 episodes=32 max_seconds=12
+
+Each ``init_std`` (with ``init_std_params`` for the kernel-parameter actions, 0: the same) builds the policy exactly
+as ``experiments.train`` does at iteration 0 (``ppo.train.make_networks``; the observation normaliser seeded from
+``eval_envs`` reset states) and plays ``episodes`` stochastic episodes with evaluation seed ``seed``. Prints one row
+per setting and a JSON line.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Sequence
+
+import ml_collections
+
+from experiments import cli
+from experiments import config as cfg_lib
+from experiments import evaluate, policies
+from experiments.config import ConfigError
+
+
+def defaults() -> ml_collections.ConfigDict:
+    c = ml_collections.ConfigDict()
+    c.scenario = "l1"
+    c.init_std = "0.5,0.2"  # comma-separated initial stds (every action)
+    c.init_std_params = 0.0  # initial std of the kernel-parameter actions; 0: init_std
+    c.episodes = 32
+    c.eval_envs = 32
+    c.max_seconds = 12.0
+    c.chunk_seconds = 1.0
+    c.seed = 1000  # evaluation seed (training uses seed, seed + 1, ...: keep them apart)
+    c.progress = True
+    return c
+
+
+def prepare(args: ml_collections.ConfigDict):
+    from envs import registry
+
+    cli.scenarios("scenario", args.scenario, registry.ROBOT_SCENARIOS)
+    stds = cli.float_list("init_std", args.init_std)
+    cli.positive(args, "episodes", "eval_envs", "max_seconds", "chunk_seconds", "init_std_params", "seed",
+                 allow_zero=("init_std_params", "seed"))
+    configs = []
+    for std in stds:
+        pairs = [("scenario", args.scenario), ("init_std", str(std)), ("init_std_params", str(args.init_std_params)),
+                 ("min_std", str(min(std, args.init_std_params or std, 0.1)))]
+        config = cfg_lib.apply_overrides(cfg_lib.default_config("cpu"), pairs)
+        cfg_lib.validate(config, tuple(registry.SCENARIOS))  # the same rules as experiments.train
+        configs.append(config)
+    return configs
+
+
+def initial_model(config: ml_collections.ConfigDict, env, num_envs: int, seed: int) -> policies.Model:
+    """The iteration-0 policy of ``config`` (its networks, initial std, seeded normaliser) as a ``policies.Model``."""
+    import jax
+
+    from ppo import normalization
+    from ppo import symmetry as sym_lib
+    from ppo.train import action_groups_of, make_networks
+
+    ppo_config = cfg_lib.ppo_config(config)
+    symmetry = sym_lib.symmetry_from_env(env)
+    networks = make_networks(ppo_config, int(env.action_size), symmetry, action_groups_of(env))
+    key_params, key_env = jax.random.split(jax.random.PRNGKey(seed))
+    params = networks.init(key_params, int(env.observation_size))
+    reset_obs = jax.jit(jax.vmap(env.reset))(jax.random.split(key_env, num_envs)).obs
+    normalizer, _ = normalization.update(normalization.init(int(env.observation_size)), reset_obs,
+                                         symmetry.obs if (ppo_config.sym_normalization and symmetry) else None)
+    saved = cfg_lib.to_json_dict(config)
+    # the std lives in the params (log_std), so every setting plays through one compiled runner: the key that
+    # selects the runner (policies.ARCH_KEYS) is given one init_std for all
+    saved["init_std"] = 1.0
+    return policies.Model(path=f"init_std={config.init_std:g}", label=f"init_std={config.init_std:g}",
+                          train_cfg=saved, act_args=(params.policy, normalizer),
+                          meta={"action_size": int(env.action_size)})
+
+
+def execute(args: ml_collections.ConfigDict, configs) -> int:
+    cfg_lib.enable_compilation_cache(cfg_lib.DEFAULT_COMPILATION_CACHE)
+    eval_args = cfg_lib.apply_overrides(evaluate.eval_defaults(), [
+        ("episodes", str(args.episodes)), ("eval_envs", str(args.eval_envs)), ("max_seconds", str(args.max_seconds)),
+        ("chunk_seconds", str(args.chunk_seconds)), ("seed", str(args.seed)),
+        ("progress", str(args.progress).lower())])
+    rows = []
+    baseline = policies.load(policies.BASELINE)
+    summary = evaluate.evaluate_model(baseline, args.scenario, {}, eval_args, desc="kernel alone")
+    rows.append({"policy": "kernel alone", **summary})
+    eval_args.stochastic = True
+    env = baseline.env(args.scenario)
+    for config in configs:
+        model = initial_model(config, env, args.eval_envs, args.seed)
+        summary = evaluate.evaluate_model(model, args.scenario, {}, eval_args, desc=model.label)
+        rows.append({"policy": f"{model.label} (params {config.init_std_params or config.init_std:g})", **summary})
+    print(f"{'policy at iteration 0':<36} {'duration [s] (95 % CI)':>26} {'at cap':>7} {'NNI':>6}")
+    for r in rows:
+        lo, hi = r["ci95_episode_duration_s"]
+        print(f"{r['policy']:<36} {r['mean_episode_duration_s']:>9.2f} ({lo:5.2f}-{hi:5.2f}) "
+              f"{100 * r['truncated_fraction']:>6.0f}% {r['nni']:>6.3f}")
+    cli.emit({"scenario": args.scenario, "episodes": args.episodes, "max_seconds": args.max_seconds,
+              "seed": args.seed, "rows": rows})
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return cli.run(__doc__, defaults(), prepare, execute, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
