@@ -118,6 +118,7 @@ class ComanEnv(Env):
     def __init__(self, config: config_dict.ConfigDict | None = None, **overrides: Any):
         self.config = with_options(config if config is not None else default_config(), overrides)
         cfg = self.config
+        pushes.check_push_config(cfg.push)
         if not cfg.obs_noise >= 1.0:
             raise ValueError(f"obs_noise={cfg.obs_noise!r} must be >= 1 (N of the noise z ~ U(1, N); 1 = off)")
         self.mj_model = mujoco.MjModel.from_xml_path(str(C.SCENE_XML[cfg.scene]))

@@ -27,6 +27,19 @@ def default_push_config() -> config_dict.ConfigDict:
     })
 
 
+def check_push_config(cfg) -> None:
+    """ValueError (one line) for a schedule that cannot run: 0 < interval lo <= hi, 0 <= force lo <= hi, duration > 0
+    and shorter than the interval (a push ends before the next one starts)."""
+    lo, hi = (float(v) for v in cfg.interval)
+    if not 0.0 < lo <= hi:
+        raise ValueError(f"push.interval={tuple(cfg.interval)} is out of range; allowed: (lo, hi) with 0 < lo <= hi [s]")
+    f_lo, f_hi = (float(v) for v in cfg.force)
+    if not 0.0 <= f_lo <= f_hi:
+        raise ValueError(f"push.force={tuple(cfg.force)} is out of range; allowed: (lo, hi) with 0 <= lo <= hi [N]")
+    if not 0.0 < float(cfg.duration) < lo:
+        raise ValueError(f"push.duration={cfg.duration} is out of range; allowed: 0 < duration < interval lo={lo} [s]")
+
+
 class PushState(NamedTuple):
     """Push schedule of one env, in control steps. The force acts in steps [start, end).
 

@@ -25,6 +25,7 @@ import ml_collections
 import numpy as np
 
 from experiments import cli, render
+from experiments.config import ConfigError
 
 GROUPS = ("legs", "arms", "waist")
 
@@ -48,6 +49,9 @@ def prepare(args):
     out = cli.check_common(args)
     cli.positive(args, "seconds", "push_time", "bar_steps")
     cli.positive(args, "force", allow_zero=("force",))
+    if args.push_time >= args.seconds:
+        raise ConfigError(f"push_time={args.push_time:g} is not before seconds={args.seconds:g}; allowed: "
+                          "0 < push_time < seconds")
     render.check_video_keys(args)
     from experiments import policies
 

@@ -33,10 +33,13 @@ def run(doc: str, defaults: ml_collections.ConfigDict, prepare: Callable[[ml_col
     try:
         args = cfg_lib.apply_overrides(defaults, cfg_lib.split_args(argv))
         prepared = prepare(args)
+        return execute(args, prepared)  # a check that only the work can make (e.g. a model's sizes) ends it alike
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    return execute(args, prepared)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
 
 
 def help_keys(defaults: ml_collections.ConfigDict) -> list[tuple[str, str]]:

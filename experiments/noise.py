@@ -26,6 +26,8 @@ import numpy as np
 from experiments import cli
 from experiments.config import ConfigError
 
+MAX_LEVEL = 40.0  # [%] the paper's largest noise level (Fig. 8): N = 1.4
+
 
 def defaults() -> ml_collections.ConfigDict:
     c = ml_collections.ConfigDict()
@@ -42,8 +44,9 @@ def prepare(args):
     out = cli.check_common(args)
     cli.positive(args, "episodes", "max_seconds", "push_interval")
     levels = cli.float_list("levels", args.levels)
-    if min(levels) < 0:
-        raise ConfigError(f"levels={args.levels!r} has a negative level; allowed: percentages >= 0")
+    if min(levels) < 0 or max(levels) > MAX_LEVEL:
+        raise ConfigError(f"levels={args.levels!r} has a level outside [0, {MAX_LEVEL:g}]; allowed: percentages in "
+                          f"[0, {MAX_LEVEL:g}] (the paper's range, Fig. 8)")
     return out, cli.load_models(args), cli.scenarios("scenario", args.scenario)[0], np.asarray(levels)
 
 

@@ -48,9 +48,15 @@ class Model:
         if scenario not in registry.SCENARIOS:
             raise ConfigError(f"scenario={scenario!r} is unknown; allowed: {', '.join(registry.SCENARIOS)}")
         try:
-            return registry.make_env(scenario, **options)
+            env = registry.make_env(scenario, **options)
         except (TypeError, ValueError, KeyError) as e:
             raise ConfigError(f"make_env({scenario!r}) rejected {options}: {str(e).splitlines()[0]}") from None
+        sizes = (self.meta.get("obs_size"), self.meta.get("action_size"))
+        if self.train_cfg is not None and None not in sizes and sizes != (env.observation_size, env.action_size):
+            raise ConfigError(f"path={self.path!r} was trained on {self.train_cfg['scenario']!r} ({sizes[0]} "
+                              f"observations, {sizes[1]} actions); scenario={scenario!r} has {env.observation_size} "
+                              f"and {env.action_size}; allowed: a scenario of the same sizes")
+        return env
 
     def act(self, env, stochastic: bool = False):
         from ppo import evaluation

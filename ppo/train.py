@@ -175,6 +175,9 @@ class PPOConfig:
         if self.init_std_params and self.min_std > self.init_std_params:
             raise ValueError(f"min_std={self.min_std!r} is above init_std_params={self.init_std_params!r}; allowed: "
                              "min_std <= init_std_params")
+        if self.steps_per_iteration > MAX_STEPS:
+            raise ValueError(f"num_envs * unroll_length = {self.steps_per_iteration} is out of range; allowed: at most "
+                             f"{MAX_STEPS} (the int32 step counter)")
         if self.steps_per_iteration % self.num_minibatches:
             raise ValueError(f"num_minibatches={self.num_minibatches} does not divide num_envs*unroll_length="
                              f"{self.steps_per_iteration}; allowed: a divisor")

@@ -5,13 +5,13 @@ from pathlib import Path
 
 import pytest
 
-from experiments import (baseline, behaviour, bench_env, bench_kernel, bench_noise, bench_physics, bench_train, cli,
+from experiments import (baseline, behaviour, bench_env, bench_hang, bench_kernel, bench_noise, bench_physics, bench_train, cli,
                          compare_runs, evaluate, noise, radial, render, sweep, table, train, walk)
 from experiments import config as cfg_lib
 
 README = (Path(__file__).resolve().parents[2] / "README.md").read_text()
 COMMANDS = (train, evaluate, baseline, behaviour, compare_runs, noise, radial, render, sweep, table, walk, bench_env,
-            bench_kernel, bench_noise, bench_physics, bench_train)
+            bench_hang, bench_kernel, bench_noise, bench_physics, bench_train)
 
 
 @pytest.mark.parametrize("module", COMMANDS, ids=lambda m: m.__name__)
