@@ -11,7 +11,8 @@ ffmpeg of ``imageio-ffmpeg``. The episode stops when the robot falls (plus ``tai
 Rendering needs an OpenGL backend: ``MUJOCO_GL=egl`` on an NVIDIA GPU machine (the driver's EGL) or a Linux machine with
 Mesa's EGL (``apt-get install libegl1 libegl-mesa0``), ``MUJOCO_GL=osmesa`` on a CPU machine without EGL
 (``apt-get install libosmesa6``); unset, the first of the two this machine has is used. Frames are rendered in a child
-process (``experiments.video``). Writes the mp4 and one JSON line (frames, seconds played, whether the robot fell).
+process (``experiments.video``), which ends with its parent. Writes the mp4 (``out=``, default
+``results/videos/<model>_<scenario>.mp4``) and one JSON line (frames, seconds played, whether the robot fell).
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ def defaults() -> ml_collections.ConfigDict:
     c.stochastic = False
     add_video_keys(c)
     c = cli.add_common(c, "")
-    c.out = ""  # "": results/videos/<model>_<scenario>.mp4
+    c.out = ""  # "" (the default): results/videos/<model>_<scenario>.mp4
     return c
 
 

@@ -69,11 +69,23 @@ def write_video(mj_model, qpos: np.ndarray, dt: float, path: Path, args) -> int:
         Path(folder, "settings.json").write_text(json.dumps(settings))
         # run as a script, not ``-m experiments.video``: the package's __init__ would import JAX and MJX for nothing
         proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), folder], env=_child_env(),
-                              capture_output=True, text=True)
+                              capture_output=True, text=True, preexec_fn=_die_with_parent)
     if proc.returncode != 0:
         last = (proc.stderr.strip().splitlines() or [f"exit code {proc.returncode}"])[-1]
         raise RuntimeError(f"rendering {path} failed: {last}")
     return int(json.loads(proc.stdout.strip().splitlines()[-1])["frames"])
+
+
+def _die_with_parent() -> None:
+    """In the child, before it runs: SIGTERM it when the parent dies (Linux prctl PR_SET_PDEATHSIG), so a killed
+    command leaves no renderer writing its mp4 on."""
+    import ctypes
+    import signal
+
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, int(signal.SIGTERM))  # 1 = PR_SET_PDEATHSIG
+    except OSError:  # not Linux: the child ends at the end of its frames
+        pass
 
 
 def _render(folder: Path) -> int:

@@ -200,8 +200,10 @@ def run_episodes(runner: Runner, act_args: Any, num_episodes: int, max_steps: in
     results, records = [], []
     total = rounds * max_steps * (runner.dt or 1.0)
     unit = "sim s" if runner.dt else "step"
+    digits = 0 if total >= 10 else 2  # short episodes: "0.50/1.00 sim s", not "0/1"
     with tqdm(total=total, unit=unit, desc=desc, disable=not progress, file=sys.stderr, dynamic_ncols=True,
-              bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} {unit} [{elapsed}<{remaining}{postfix}]") as bar:
+              bar_format=f"{{l_bar}}{{bar}}| {{n:.{digits}f}}/{{total:.{digits}f}} {{unit}} "
+                         "[{elapsed}<{remaining}{postfix}]") as bar:
         for r in range(rounds):
             carry = runner.init(act_args, jax.random.fold_in(key_eval, r), max_steps,
                                 overrides(r) if overrides is not None else None)

@@ -192,3 +192,27 @@ def test_one_line_refusals(workdir, capsys, argv, needle):
     err = _err_lines(capsys)
     assert len(err) == 1 and needle in err[0], err
     assert not (workdir / "R").exists()
+
+
+def test_checks_come_before_the_work(workdir, capsys):
+    """Refused in one line before anything runs: a toy model on a robot scenario, push schedules that cannot run,
+    noise levels beyond the paper's 40 %, a push after the episode, a num_envs that cannot fit in memory."""
+    from experiments import behaviour, noise
+
+    assert train_cli.main(args(run_dir="R", total_steps=64)) == 0
+    capsys.readouterr()
+    cases = [
+        (evaluate_cli.main, ["path=R", "scenario=l1"], "was trained on 'toy' (6 observations, 4 actions); "
+                                                       "scenario='l1' has 38 and 35"),
+        (evaluate_cli.main, ["path=baseline", "env.push.interval=0,3"], "push.interval=(0, 3) is out of range"),
+        (noise.main, ["paths=baseline", "levels=0,50", "out=N"], "has a level outside [0, 40]"),
+        (behaviour.main, ["push_time=6", "seconds=5", "out=B"], "push_time=6 is not before seconds=5"),
+        (train_cli.main, ["scenario=toy", "num_envs=2000000000", "run_dir=M"], "is out of range; allowed: at most"),
+        (train_cli.main, ["scenario=toy", "num_envs=400000000", "unroll_length=1", "num_minibatches=1",
+                          "run_dir=M"], "GiB available; allowed: num_envs up to about"),
+    ]
+    for main, argv, needle in cases:
+        assert main(argv) == 2, argv
+        err = _err_lines(capsys)
+        assert len(err) == 1 and needle in err[0], (argv, err)
+    assert not any((workdir / d).exists() for d in ("N", "B", "M"))
