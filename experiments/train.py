@@ -22,6 +22,7 @@ import errno
 import json
 import shutil
 import sys
+import tempfile
 from pathlib import Path
 from typing import Sequence
 
@@ -94,6 +95,11 @@ def has_checkpoint(run_dir: Path) -> bool:
     return any(p.name.isdigit() for p in (run_dir / "checkpoints").glob("*"))
 
 
+# what a training run writes into its run dir (besides the lock); a run that died before its first checkpoint
+# has these moved aside, nothing else
+RUN_FILES = ("config.json", "metrics.csv", "learning_curve.png", "tb", "checkpoints")
+
+
 def claim(config: ml_collections.ConfigDict, run_dir: Path, log=print) -> FolderLock:
     """Locks ``run_dir`` for this process, then settles what it holds (under the lock, so two commands cannot both
     find it free): a run with a checkpoint is resumed or refused as in ``resolve``; a run that never wrote one (it
@@ -109,11 +115,13 @@ def claim(config: ml_collections.ConfigDict, run_dir: Path, log=print) -> Folder
             if not config.resume:
                 raise ConfigError(f"run_dir={str(run_dir)!r} already holds a run; pass resume=true or another run_dir")
             return lock
-        leftovers = [p for p in run_dir.iterdir() if p.name != LOCK_NAME and not p.name.startswith("abandoned_")
-                     and not (p.name == "checkpoints" and not any(p.iterdir()))]
-        if leftovers:
-            aside = run_dir / f"abandoned_{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}"
-            aside.mkdir()
+        if (run_dir / "damaged_checkpoints").is_dir():
+            raise ConfigError(f"run_dir={str(run_dir)!r} has no checkpoint that can be restored (see its "
+                              "damaged_checkpoints/); allowed: move damaged_checkpoints/ away to start it again")
+        if (run_dir / "config.json").is_file():  # a run that died before its first checkpoint: only its own files
+            leftovers = [p for p in run_dir.iterdir() if p.name in RUN_FILES or p.name.startswith("seed_")]
+            aside = Path(tempfile.mkdtemp(prefix=f"abandoned_{datetime.datetime.now():%Y%m%d-%H%M%S}_",
+                                          dir=run_dir))
             for p in leftovers:
                 shutil.move(str(p), str(aside / p.name))
             log(f"note: run_dir={str(run_dir)!r} held a run that never wrote a checkpoint; starting it again from "
@@ -224,8 +232,8 @@ def _train(config: ml_collections.ConfigDict, trainer, run_dir: Path, log) -> in
     meta = {"config": cfg_lib.to_json_dict(config), "obs_size": trainer.obs_size, "action_size": trainer.action_size}
     try:
         result = run_training(trainer, options, meta, log=log)
-    except CorruptLog as e:
-        return _fail(str(e))
+    except (CorruptLog, FileNotFoundError) as e:  # an unreadable log; no checkpoint that restores (one line each)
+        return _fail(str(e).splitlines()[0])
     except Exception as e:  # noqa: BLE001 -- a full disk surfaces through orbax and tensorstore as many types
         if not _is_disk_full(e):
             raise
@@ -281,9 +289,11 @@ def available_memory() -> int | None:
 
 def _is_disk_full(e: BaseException) -> bool:
     """ENOSPC anywhere in the exception's chain (orbax wraps the OSError) or its message."""
-    while e is not None:
+    seen = set()
+    while e is not None and id(e) not in seen:
         if isinstance(e, OSError) and e.errno == errno.ENOSPC or "No space left on device" in str(e):
             return True
+        seen.add(id(e))
         e = e.__cause__ or e.__context__
     return False
 

@@ -133,6 +133,8 @@ class MetricsLogger:
                 rows = list(reader)
             if "iteration" not in columns:
                 raise ValueError("no 'iteration' column")
+            if any(None in r for r in rows):
+                raise ValueError("a row has more fields than the header")
             kept = [r for r in rows if r.get("iteration") and int(r["iteration"]) <= resume_iteration]
         except (UnicodeDecodeError, csv.Error, ValueError) as e:
             raise CorruptLog(f"{self.csv_path} is not a training log ({str(e).splitlines()[0][:80]}); move it away "

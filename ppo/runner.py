@@ -91,6 +91,7 @@ class _Watchdog:
     before are kept, so ``resume`` continues from the last one."""
 
     FACTOR, FLOOR_S, WARMUP = 20.0, 60.0, 3
+    STARTUP_S = 900.0  # the first read of a fresh or restored state (no median to compare with yet)
 
     def __init__(self, log: Callable[[str], None]):
         self._log = log
@@ -102,11 +103,16 @@ class _Watchdog:
             return
         median = float(np.median(self._per_iter))
         limit = max(self.FACTOR * median * num_iterations, self.FLOOR_S)
+        self._start(limit, f"the chunk after iteration {iteration} has not returned in {limit:.0f} s "
+                           f"({self.FACTOR:g}x the median {median:.2f} s per iteration)")
 
+    def arm_fixed(self, limit: float, what: str) -> None:
+        self._start(limit, f"{what} has not returned in {limit:.0f} s")
+
+    def _start(self, limit: float, message: str) -> None:
         def fire():
-            self._log(f"error: the chunk after iteration {iteration} has not returned in {limit:.0f} s "
-                      f"({self.FACTOR:g}x the median {median:.2f} s per iteration): a hung XLA execution "
-                      "(docs/benchmarks.md); resume from the last checkpoint")
+            self._log(f"error: {message}: a hung XLA execution (docs/benchmarks.md, known problems); resume from "
+                      "the last checkpoint")
             os._exit(3)
 
         self._timer = threading.Timer(limit, fire)
@@ -142,7 +148,10 @@ def run_training(
     else:
         state, env_state = trainer.init(options.seed)
     num_seeds = trainer.num_seeds
+    startup = _Watchdog(log)
+    startup.arm_fixed(_Watchdog.STARTUP_S, "the first read of the initial state")  # where the hang was seen most
     start_iter = int(np.asarray(jax.device_get(state.iteration)).reshape(-1)[0])
+    startup.disarm(None)
     total_iters = config.num_iterations
     stop_iter = total_iters
     if options.stop_after_steps > 0:

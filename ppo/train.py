@@ -172,6 +172,10 @@ class PPOConfig:
         if self.min_std > self.init_std:
             raise ValueError(f"min_std={self.min_std!r} is above init_std={self.init_std!r}; allowed: "
                              "min_std <= init_std")
+        lo, hi = ADAPTIVE_LR_BOUNDS
+        if self.lr_schedule == "adaptive" and not lo <= self.learning_rate <= hi:
+            raise ValueError(f"learning_rate={self.learning_rate!r} is outside the adaptive schedule's bounds; "
+                             f"allowed with lr_schedule=adaptive: [{lo:g}, {hi:g}]")
         if self.init_std_params and self.min_std > self.init_std_params:
             raise ValueError(f"min_std={self.min_std!r} is above init_std_params={self.init_std_params!r}; allowed: "
                              "min_std <= init_std_params")
@@ -515,7 +519,9 @@ def training_step(state: TrainingState, env_state: State, *, ctx: StepContext) -
     diagnostics = {"explained_variance": explained_variance(values.reshape(-1), batch.target_value, ctx.axis_name)}
     value_stats, start_params = state.value_stats, state.params
     if config.normalize_value:  # PopArt: new statistics, the critic rescaled to keep its outputs, unit-scale targets
-        value_stats = value_norm.update(state.value_stats, batch.target_value, ctx.axis_name)
+        finite = _psum(jnp.sum(~jnp.isfinite(batch.target_value)), ctx.axis_name) == 0  # else keep the old ones
+        new_stats = value_norm.update(state.value_stats, batch.target_value, ctx.axis_name)
+        value_stats = jax.tree.map(lambda new, old: jnp.where(finite, new, old), new_stats, state.value_stats)
         start_params = state.params.replace(
             value=value_norm.preserve_outputs(state.params.value, state.value_stats, value_stats))
         batch = batch.replace(target_value=value_norm.normalize(value_stats, batch.target_value))

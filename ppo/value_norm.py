@@ -64,9 +64,12 @@ def preserve_outputs(value_params: Any, old: ValueStats, new: ValueStats) -> Any
     # before any data there is no output to preserve (denormalize gives 0): the critic is left as initialised
     mu, sigma = jnp.where(old.weight > 0, mu, mu_new), jnp.where(old.weight > 0, sigma, sigma_new)
 
+    found = []
+
     def rescale(tree):
         if isinstance(tree, dict) and "out" in tree and set(tree["out"]) == {"kernel", "bias"}:
             out = tree["out"]
+            found.append(1)
             scaled = {"kernel": out["kernel"] * (sigma / sigma_new),
                       "bias": (sigma * out["bias"] + mu - mu_new) / sigma_new}
             return {**tree, "out": scaled}
@@ -74,7 +77,10 @@ def preserve_outputs(value_params: Any, old: ValueStats, new: ValueStats) -> Any
             return {k: rescale(v) for k, v in tree.items()}
         return tree
 
-    return rescale(value_params)
+    out = rescale(value_params)
+    if len(found) != 1:
+        raise ValueError(f"the critic has {len(found)} output layers named 'out'; PopArt needs exactly one")
+    return out
 
 
 def denormalize(stats: ValueStats, v: jax.Array) -> jax.Array:

@@ -216,3 +216,22 @@ def test_checks_come_before_the_work(workdir, capsys):
         err = _err_lines(capsys)
         assert len(err) == 1 and needle in err[0], (argv, err)
     assert not any((workdir / d).exists() for d in ("N", "B", "M"))
+
+
+def test_a_restart_in_place_moves_only_the_runs_own_files(workdir, capsys):
+    """Other files in a run dir are never moved: without a config.json nothing is, with one only the run's files."""
+    (workdir / "R").mkdir()
+    (workdir / "R" / "notes.txt").write_text("mine")
+    assert train_cli.main(args(run_dir="R", total_steps=64)) == 0
+    assert (workdir / "R" / "notes.txt").read_text() == "mine"
+    (workdir / "D" / "checkpoints").mkdir(parents=True)
+    (workdir / "D" / "config.json").write_text("{}")
+    (workdir / "D" / "notes.txt").write_text("mine")
+    assert train_cli.main(args(run_dir="D", total_steps=64)) == 0
+    assert (workdir / "D" / "notes.txt").read_text() == "mine"
+    assert (next((workdir / "D").glob("abandoned_*")) / "config.json").read_text() == "{}"
+    (workdir / "X" / "damaged_checkpoints" / "2").mkdir(parents=True)  # every step was damaged: no silent restart
+    (workdir / "X" / "config.json").write_text("{}")
+    capsys.readouterr()
+    assert train_cli.main(args(run_dir="X", total_steps=64)) == 2
+    assert "has no checkpoint that can be restored (see its damaged_checkpoints/)" in _err_lines(capsys)[0]
