@@ -23,9 +23,11 @@ NaN guard: an update whose (device-averaged) loss or gradient is non-finite is s
 kept) and counted in ``TrainingState.nan_skips`` and the metrics.
 
 Defaults (``PPOConfig``) for thousands of envs: 4096 envs x 16 steps = 65536 samples per iteration, 8 minibatches of
-8192 samples (the paper's batch of 8192), 4 epochs = 32 Adam steps per iteration, lr 3e-4 decaying linearly to 0 over
-the run (the paper), grad-norm clip 1.0 for the actor and the critic each, gamma 0.99, lambda 0.95, clip 0.2, entropy
-0.005 (MuJoCo Playground humanoid settings for the rest), std floor 0.1. 50M steps = 763 iterations = 24416 updates.
+8192 samples (the paper's batch of 8192), 4 epochs = 32 Adam steps per iteration, grad-norm clip 1.0 for the actor and
+the critic each, clip 0.2. The learning settings are those of docs/learning.md's ablation: initial std 0.2 (noise of
+std 0.5 ended most episodes before the first push), std floor 0.05, no entropy bonus, the adaptive-KL learning rate
+from 1e-3 (rsl_rl; desired KL 0.01), PopArt value normalisation, gamma 0.9975 and lambda 0.98 (a 2 s horizon at
+200 Hz). 50M steps = 763 iterations = 24416 updates.
 Symmetry: mirrored samples keep the original's old log-prob (``copy``), the mirror loss (coefficient 1) acts on them,
 and the log-std is mirror-tied; ``docs/learning.md`` has the measurements.
 
@@ -131,26 +133,26 @@ class PPOConfig:
     num_minibatches: int = 8
     num_epochs: int = 4
     total_steps: int = 50_000_000
-    learning_rate: float = 3e-4  # the initial one (adaptive) or the start of the linear decay
+    learning_rate: float = 1e-3  # the initial one (adaptive) or the start of the linear decay
     final_learning_rate: float = 0.0  # end of the linear decay (lr_schedule=linear)
-    lr_schedule: str = "linear"  # linear: learning_rate -> final_learning_rate over the run | adaptive: KL-driven
+    lr_schedule: str = "adaptive"  # adaptive: KL-driven (rsl_rl) | linear: learning_rate -> final_learning_rate
     desired_kl: float = 0.01  # target approx KL per minibatch of lr_schedule=adaptive
     adam_eps: float = 1e-5
     max_grad_norm: float = 1.0
-    discount: float = 0.99
-    gae_lambda: float = 0.95
+    discount: float = 0.9975  # a 2 s horizon at 200 Hz (1 / (1 - gamma) steps), longer than push-to-fall
+    gae_lambda: float = 0.98
     clip_eps: float = 0.2
     dual_clip: float = 3.0  # bound on the objective of negative-advantage samples (ppo.losses); 0: off
     mirror_logprob: str = "copy"  # old log-prob of a mirrored sample: copy | recompute (ppo.symmetry)
     mirror_weight_clip: float = 0.0  # truncated importance weight of mirrored samples (ppo.symmetry); 0: off
     mirror_loss_coef: float = 1.0  # mirror loss (ppo.losses.mirror_loss) on the k mirrored samples; 0: off
     tie_log_std: bool = True  # log-std = mirror average of a free vector (ppo.networks); needs a symmetry
-    min_std: float = 0.1  # floor on the policy std (exploration never dies out)
+    min_std: float = 0.05  # floor on the policy std (exploration never dies out)
     separate_grad_clip: bool = True  # clip actor and critic gradients each to max_grad_norm (else one global norm)
     vf_coef: float = 0.5
-    ent_coef: float = 0.005
+    ent_coef: float = 0.0
     reward_scaling: float = 1.0
-    normalize_value: bool = False  # PopArt value-target normalisation (ppo.value_norm)
+    normalize_value: bool = True  # PopArt value-target normalisation (ppo.value_norm)
     normalize_advantage: bool = True
     normalize_observations: bool = True
     obs_clip: float = 5.0
@@ -159,7 +161,7 @@ class PPOConfig:
     hidden_sizes: tuple[int, ...] = (64, 64)
     value_hidden_sizes: tuple[int, ...] = (64, 64)
     activation: str = "tanh"
-    init_std: float = 0.5  # initial policy std of every action (the joint residuals)
+    init_std: float = 0.2  # initial policy std of every action (the joint residuals)
     init_std_params: float = 0.0  # initial std of the env's kernel-parameter actions (action_groups["params"]); 0: init_std
     episode_length: int = 1000
     reset_refresh: int = 16  # envs.wrappers.AutoResetWrapper refresh_every (0: fresh reset on demand)

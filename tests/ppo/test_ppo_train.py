@@ -300,7 +300,7 @@ def test_rollout_to_gae_wiring_with_a_known_termination_and_truncation(full_sym)
                       log_prob=jnp.zeros((t_len, b)), reward=jnp.asarray(rng.normal(size=(t_len, b)), jnp.float32),
                       next_obs=jnp.asarray(next_obs), termination=jnp.asarray(term), truncation=jnp.asarray(trunc))
     config = dataclasses.replace(trainer.config, discount=gamma, gae_lambda=lam, reward_scaling=scale,
-                                 normalize_advantage=False)
+                                 normalize_advantage=False, normalize_value=False)
     ctx = dataclasses.replace(trainer.ctx, axis_name=None, config=config)
     value = lambda o: np.asarray(ctx.networks.value.apply(
         state.params.value, normalization.normalize(state.normalizer, jnp.asarray(o), clip=config.obs_clip)))
@@ -390,9 +390,11 @@ def test_augmented_update_equals_the_loss_on_the_explicit_batch(full_sym):
 def test_first_minibatch_ratio_is_one_and_lr_follows_the_schedule(full_sym):
     """One minibatch, one epoch: the update's samples were collected with exactly the params and normaliser the
     loss uses (the normaliser is updated after the epochs), so approx_kl and clip_frac are 0. The LR logged after an
-    iteration is the linear schedule's value at the iteration's last update."""
-    trainer, state, env_state, metrics = full_sym
-    cfg = trainer.config
+    iteration (lr_schedule=linear) is the schedule's value at the iteration's last update."""
+    linear = make_train(MirrorPointMass(), PPOConfig(**SMALL, lr_schedule="linear"))
+    s, e = linear.init(0)
+    _, _, metrics = linear.train(s, e, 1)
+    cfg = linear.config
     updates = cfg.num_epochs * cfg.num_minibatches
     np.testing.assert_allclose(float(np.asarray(metrics["learning_rate"]).reshape(-1)[0]),
                                cfg.learning_rate * (1 - (updates - 1) / cfg.num_updates), rtol=1e-5)
