@@ -523,9 +523,10 @@ def training_step(state: TrainingState, env_state: State, *, ctx: StepContext) -
     if config.normalize_value:  # PopArt: new statistics, the critic rescaled to keep its outputs, unit-scale targets
         finite = _psum(jnp.sum(~jnp.isfinite(batch.target_value)), ctx.axis_name) == 0  # else keep the old ones
         new_stats = value_norm.update(state.value_stats, batch.target_value, ctx.axis_name)
-        value_stats = jax.tree.map(lambda new, old: jnp.where(finite, new, old), new_stats, state.value_stats)
-        start_params = state.params.replace(
-            value=value_norm.preserve_outputs(state.params.value, state.value_stats, value_stats))
+        keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(finite, a, b), new, old)
+        value_stats = keep(new_stats, state.value_stats)
+        rescaled = value_norm.preserve_outputs(state.params.value, state.value_stats, new_stats)
+        start_params = state.params.replace(value=keep(rescaled, state.params.value))
         batch = batch.replace(target_value=value_norm.normalize(value_stats, batch.target_value))
     # ---- epochs of minibatch SGD --------------------------------------------------------------------------------
     key_sgd_local = jax.random.fold_in(key_sgd, _device_index(ctx.axis_name))

@@ -354,7 +354,7 @@ def test_augmented_update_equals_the_loss_on_the_explicit_batch(full_sym):
     from ppo.train import loss_config
 
     trainer, state, _, _ = full_sym
-    config = dataclasses.replace(trainer.config, sym_ratio=0.5)
+    config = dataclasses.replace(trainer.config, sym_ratio=0.5, lr_schedule="linear")  # no KL-driven lr change
     sym = trainer.symmetry
     ctx = dataclasses.replace(trainer.ctx, axis_name=None, config=config)
     mb = _minibatch(trainer.obs_size, trainer.action_size, m=16)
