@@ -48,3 +48,23 @@ def test_bad_input_exits_2_before_training(workdir, capsys, argv, needle):
     err = capsys.readouterr().err.strip()
     assert needle in err and len(err.splitlines()) == 1, err
     assert not (workdir / "sw").exists()
+
+
+def test_an_interrupted_sweep_continues_over_a_run_that_died_in_start_up(workdir, capsys):
+    """A configuration whose run dir holds only config.json and an empty checkpoints/ (killed before its first
+    checkpoint) is started again from step 0 by the next sweep call, which then goes on to the next configuration."""
+    argv = ["out=sw", "scenarios=toy", "ratios=0", "seeds=1", f"train_args={TRAIN}", "progress=false"]
+    assert sweep.main(argv) == 0
+    run = workdir / "sw" / "toy_sym0"
+    saved = (run / "config.json").read_text()
+    for p in list(run.iterdir()):
+        if p.name != "config.json":
+            import shutil
+
+            shutil.rmtree(p) if p.is_dir() else p.unlink()
+    (run / "checkpoints").mkdir()
+    capsys.readouterr()
+    assert sweep.main(argv) == 0
+    assert "held a run that never wrote a checkpoint; starting it again from step 0" in capsys.readouterr().err
+    assert json.loads((run / "config.json").read_text()) == json.loads(saved)
+    assert len(cli.read_csv(run / "metrics.csv")) == 2
