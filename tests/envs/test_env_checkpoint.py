@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ppo import checkpoint as ckpt_lib
-from ppo import normalization
+from ppo import normalization, value_norm
 from ppo.networks import AgentParams
 from ppo.train import TrainingState
 
@@ -20,7 +20,7 @@ def _train_state(obs_size: int) -> TrainingState:
                          value={"params": {"w": jnp.ones((3,))}})
     return TrainingState(params=params, opt_state=(jnp.zeros(3),), normalizer=normalization.init(obs_size),
                          rng=jax.random.key_data(jax.random.PRNGKey(1)), env_steps=zero, iteration=zero,
-                         num_updates=zero, nan_skips=zero)
+                         num_updates=zero, nan_skips=zero, value_stats=value_norm.init())
 
 
 def test_mjx_env_state_round_trip_and_a_missing_item(l1, tmp_path):

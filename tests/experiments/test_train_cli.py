@@ -139,7 +139,7 @@ def test_every_ppo_setting_is_one_cli_key_away():
     for key in names:
         field = key
         value = base[key]
-        new = {bool: lambda v: not v, int: lambda v: v * 2, float: lambda v: v * 0.5 + 0.3,
+        new = {bool: lambda v: not v, int: lambda v: v * 2, float: lambda v: v * 0.5 if v > 0 else 0.3,
                tuple: lambda v: v + (7,),
                str: lambda v: [c for c in ("copy", "recompute", "relu", "adaptive", "linear") if c != v
                                and cfg_lib.RULES[key][0](c)][0]

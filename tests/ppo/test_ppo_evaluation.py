@@ -45,7 +45,7 @@ def symmetric_policy_params(params, symmetry, seed=0):
 @pytest.fixture(scope="module")
 def trainer():
     return make_train(MirrorPointMass(), PPOConfig(num_envs=8, unroll_length=8, num_minibatches=2, num_epochs=1,
-                                                   episode_length=30, total_steps=64))
+                                                   episode_length=30, total_steps=64, init_std=0.5))
 
 
 def test_msi_zero_for_a_symmetric_policy_positive_for_an_asymmetric_one(trainer):
