@@ -5,7 +5,8 @@ without a candidate setting, alternating (ABAB), so that load and time of day fa
     python -m experiments.bench_hang blocks=4 inits=50
 
 Arm ``default``: JAX as installed. Arm ``no_eigen_mt``: ``XLA_FLAGS=--xla_cpu_multi_thread_eigen=false`` (the
-setting that removed the same stacks in PyAutoLabs/PyAutoFit issues 1528 and 1530). A block is one child process
+setting that removed the same stacks in PyAutoLabs/PyAutoFit issues 1528 and 1530); ``sync_dispatch``:
+``JAX_CPU_ENABLE_ASYNC_DISPATCH=false`` (synchronous CPU execution, the test suite's setting). A block is one child process
 of ``inits`` inits; a hang (no result within ``timeout_s``) ends its block and is counted. Prints hangs per arm and
 the inits run; a JSON line.
 """
@@ -22,7 +23,8 @@ import ml_collections
 
 from experiments import cli
 
-ARMS = {"default": {}, "no_eigen_mt": {"XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false"}}
+ARMS = {"default": {}, "no_eigen_mt": {"XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false"},
+        "sync_dispatch": {"JAX_CPU_ENABLE_ASYNC_DISPATCH": "false"}}  # the test suite's setting (tests/conftest.py)
 
 LOOP = """
 import os, sys, threading
@@ -48,7 +50,7 @@ def defaults() -> ml_collections.ConfigDict:
     c.blocks = 4  # per arm, alternating
     c.inits = 50  # per block
     c.timeout_s = 40.0  # an init not read back by then is a hang
-    c.arms = ",".join(ARMS)
+    c.arms = "default,no_eigen_mt"  # also: sync_dispatch
     return c
 
 
