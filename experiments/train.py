@@ -107,7 +107,7 @@ def claim(config: ml_collections.ConfigDict, run_dir: Path, log=print) -> Folder
     moved to ``abandoned_<time>/``; orbax temp folders of an interrupted save are removed."""
     import shutil
 
-    lock = FolderLock(run_dir, log=lambda m: log(m))
+    lock = FolderLock(run_dir, log=log)
     try:
         for tmp in (run_dir / "checkpoints").glob("*.orbax-checkpoint-tmp*"):
             shutil.rmtree(tmp, ignore_errors=True)

@@ -148,10 +148,10 @@ def run_training(
     else:
         state, env_state = trainer.init(options.seed)
     num_seeds = trainer.num_seeds
-    startup = _Watchdog(log)
-    startup.arm_fixed(_Watchdog.STARTUP_S, "the first read of the initial state")  # where the hang was seen most
+    watchdog = _Watchdog(log)
+    watchdog.arm_fixed(_Watchdog.STARTUP_S, "the first read of the initial state")  # where the hang was seen most
     start_iter = int(np.asarray(jax.device_get(state.iteration)).reshape(-1)[0])
-    startup.disarm(None)
+    watchdog.disarm(None)
     total_iters = config.num_iterations
     stop_iter = total_iters
     if options.stop_after_steps > 0:
@@ -182,7 +182,6 @@ def run_training(
     t_start = time.perf_counter()
     last_saved = start_iter if options.resume else -1
     stop = _StopOnSignal(log)
-    watchdog = _Watchdog(log)
     try:
         while it < stop_iter and not stop.requested:
             n = min(options.iters_per_call, stop_iter - it, _next_multiple(it, options.eval_every) - it,

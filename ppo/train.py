@@ -217,7 +217,7 @@ class TrainingState:
       rng: (2,) uint32 key that seeds the next iteration (split into key_rollout, key_sgd, next).
       env_steps: () int32 env steps so far (all devices).
       iteration: () int32 training iterations so far.
-      num_updates: () int32 Adam steps applied (drives the LR schedule shown in metrics).
+      num_updates: () int32 Adam steps applied.
       nan_skips: () int32 updates skipped by the NaN guard so far.
       value_stats: the value targets' statistics (ppo.value_norm; unused unless ``normalize_value``).
     """
@@ -622,6 +622,7 @@ class Trainer:
         self._init = jax.jit(jax.shard_map(init_local, mesh=self.mesh, in_specs=P(), out_specs=(P(), env_spec),
                                            check_vma=CHECK_VMA))
         self._chunks: dict[int, Callable] = {}
+        self._abstract: tuple[TrainingState, State] | None = None
         self._compiled: dict[int, Any] = {}
         self.compile_times: dict[str, float] = {}  # of the last ``compile``: trace_s (tracing + lowering), xla_s
 
@@ -677,10 +678,14 @@ class Trainer:
         return tree if self.num_seeds == 1 else jax.tree.map(lambda x: x[i], tree)
 
     def abstract_state(self) -> tuple[TrainingState, State]:
-        """Shapes, dtypes and shardings of ``init``'s output, without running it (restore target)."""
-        shapes = jax.eval_shape(self._init, jax.ShapeDtypeStruct(self._keys(0).shape, jnp.uint32))
-        attach = lambda sharding: (lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding))
-        return (jax.tree.map(attach(self._replicated), shapes[0]), jax.tree.map(attach(self._sharded), shapes[1]))
+        """Shapes, dtypes and shardings of ``init``'s output, without running it (restore target; traced once, since
+        the start-up's memory check and a resume's restore both ask)."""
+        if self._abstract is None:
+            shapes = jax.eval_shape(self._init, jax.ShapeDtypeStruct(self._keys(0).shape, jnp.uint32))
+            attach = lambda sharding: (lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding))
+            self._abstract = (jax.tree.map(attach(self._replicated), shapes[0]),
+                              jax.tree.map(attach(self._sharded), shapes[1]))
+        return self._abstract
 
     # ---- training ---------------------------------------------------------------------------------------------
     def _chunk_fn(self, capacity: int) -> Callable:
