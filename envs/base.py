@@ -55,7 +55,7 @@ def default_config() -> config_dict.ConfigDict:
 
 def with_options(cfg: config_dict.ConfigDict, overrides: dict[str, Any]) -> config_dict.ConfigDict:
     """Copy ``cfg`` and set typed dotted keys (``{"push.force": (800, 800)}``); an unknown key raises ValueError
-    naming it. (The command line's strings are parsed by ``experiments.config``; this takes values.)"""
+    naming it. (The command line's strings are parsed by ``experiments.common.config``; this takes values.)"""
     cfg = config_dict.ConfigDict(cfg.to_dict())  # a copy: defaults are never mutated
     flat = flatten_options(cfg.to_dict())
     for key, value in overrides.items():
@@ -185,7 +185,7 @@ class ComanEnv(Env):
             "sensors": sensors,
             "push": pushes.init_push(k_push, self.config.push, self.dt),
             "scene": scene_info,
-            # N of the observation noise, per env: traced, so an experiment can set it after a reset (experiments.noise)
+            # N of the observation noise, per env: traced, so an experiment can set it after a reset (experiments.paper.noise)
             "obs_noise": jnp.asarray(self.config.obs_noise, jnp.float32),
         }
         obs = self._obs(data, sensors, cop, linvel, k_obs, info["obs_noise"])

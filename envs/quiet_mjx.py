@@ -3,7 +3,7 @@
 MJX prints them (on stdout) whenever its optional Warp backend is not installed; this project uses MJX's JAX backend,
 so they are not errors, but they read as one. Any other line MJX prints while importing is passed through.
 
-OpenGL is left alone here: videos are rendered in a child process that picks its backend (``experiments.video``).
+OpenGL is left alone here: videos are rendered in a child process that picks its backend (``experiments.common.video``).
 """
 
 from __future__ import annotations

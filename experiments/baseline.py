@@ -21,8 +21,8 @@ import time
 import ml_collections
 import numpy as np
 
-from experiments import cli
-from experiments.config import ConfigError
+from experiments.common import cli
+from experiments.common.config import ConfigError
 
 
 def defaults() -> ml_collections.ConfigDict:

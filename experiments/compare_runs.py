@@ -21,9 +21,9 @@ from typing import Sequence
 import ml_collections
 import numpy as np
 
-from experiments import cli
-from experiments import config as cfg_lib
-from experiments.config import ConfigError
+from experiments.common import cli
+from experiments.common import config as cfg_lib
+from experiments.common.config import ConfigError
 from ppo import logger as log_lib
 
 DEFAULT_METRICS = ("episode_duration_s", "eval_episode_duration_s", "nni", "entropy", "approx_kl")
@@ -39,7 +39,7 @@ def _smooth(x: np.ndarray, y: np.ndarray, window: int) -> tuple[np.ndarray, np.n
 
 
 def _saved_config(path: Path) -> dict:
-    """A run's saved config with today's key names (``experiments.config.RENAMED``); {} without one."""
+    """A run's saved config with today's key names (``experiments.common.config.RENAMED``); {} without one."""
     if not path.is_file():
         return {}
     saved = cfg_lib.read_json(path)

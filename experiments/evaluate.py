@@ -24,9 +24,9 @@ from typing import Sequence
 
 import ml_collections
 
-from experiments import config as cfg_lib
-from experiments import policies
-from experiments.config import ConfigError
+from experiments.common import config as cfg_lib
+from experiments.common import policies
+from experiments.common.config import ConfigError
 
 
 def eval_defaults() -> ml_collections.ConfigDict:
@@ -101,7 +101,7 @@ defaults = eval_defaults  # the keys and defaults of this command (as every comm
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if any(a in ("-h", "--help") for a in argv):
-        from experiments import cli
+        from experiments.common import cli
 
         print(__doc__)
         print("keys (key=default):")

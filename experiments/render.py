@@ -11,7 +11,7 @@ ffmpeg of ``imageio-ffmpeg``. The episode stops when the robot falls (plus ``tai
 Rendering needs an OpenGL backend: ``MUJOCO_GL=egl`` on an NVIDIA GPU machine (the driver's EGL) or a Linux machine with
 Mesa's EGL (``apt-get install libegl1 libegl-mesa0``), ``MUJOCO_GL=osmesa`` on a CPU machine without EGL
 (``apt-get install libosmesa6``); unset, the first of the two this machine has is used. Frames are rendered in a child
-process (``experiments.video``), which ends with its parent. Writes the mp4 (``out=``, default
+process (``experiments.common.video``), which ends with its parent. Writes the mp4 (``out=``, default
 ``results/videos/<model>_<scenario>.mp4``) and one JSON line (frames, seconds played, whether the robot fell).
 """
 
@@ -24,8 +24,8 @@ from typing import Sequence
 import ml_collections
 import numpy as np
 
-from experiments import cli
-from experiments.config import ConfigError
+from experiments.common import cli
+from experiments.common.config import ConfigError
 
 
 def defaults() -> ml_collections.ConfigDict:
@@ -68,7 +68,7 @@ def video_path(args, model, scenario: str) -> Path:
 
 
 def prepare(args):
-    from experiments import policies
+    from experiments.common import policies
 
     cli.positive(args, "seconds", "chunk_seconds")
     check_video_keys(args)
@@ -87,7 +87,7 @@ def play(model, scenario: str, args, overrides: dict | None = None, push=None) -
     """(env, qpos [T, nq], steps lived, cap in steps) of one deterministic episode, ``tail_seconds`` past a fall."""
     import jax
 
-    from experiments import policies
+    from experiments.common import policies
     from ppo import evaluation
 
     env, runner = policies.runner(model, scenario, {**cli.cfg_lib.env_overrides(args), **(overrides or {})}, 1,
@@ -104,8 +104,8 @@ def play(model, scenario: str, args, overrides: dict | None = None, push=None) -
 
 def write_video(env, qpos: np.ndarray, path: Path, args) -> int:
     """Renders ``qpos`` [T, nq] (one row per control step) at ``args.fps``; returns the number of frames.
-    The rendering runs in a child process (``experiments.video`` says why)."""
-    from experiments import video
+    The rendering runs in a child process (``experiments.common.video`` says why)."""
+    from experiments.common import video
 
     return video.write_video(env.mj_model, qpos, env.dt, path, args)
 

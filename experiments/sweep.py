@@ -13,7 +13,7 @@ only re-plotted.
 The best model of a configuration is the seed with the largest mean training episode duration over the last tenth of
 its logged iterations (the stochastic policy's curve of Fig. 5, read at its end; the paper keeps the best of its five
 runs without saying how it chose). Writes ``out/best.json`` ({config: {"path": "<run dir>@<seed>", "seed", "score"}},
-read by ``experiments.table sweep=<out>``), ``out/curves.csv`` (scenario, ratio, env steps, mean / min / max over
+read by ``experiments.paper.table sweep=<out>``), ``out/curves.csv`` (scenario, ratio, env steps, mean / min / max over
 seeds of the training episode duration) and ``out/learning_curves.png`` (one panel per scenario, mean and spread per
 ratio against million steps).
 """
@@ -30,10 +30,10 @@ from typing import Sequence
 import ml_collections
 import numpy as np
 
-from experiments import cli
-from experiments import config as cfg_lib
-from experiments.config import RESUME_MUTABLE, ConfigError
-from experiments.run_lock import FolderLock
+from experiments.common import cli
+from experiments.common import config as cfg_lib
+from experiments.common.config import RESUME_MUTABLE, ConfigError
+from experiments.common.run_lock import FolderLock
 
 RATIO_NAMES = {0.0: "0 (asym)", 0.125: "1/8", 0.25: "1/4", 0.5: "1/2", 1.0: "1/1"}
 

@@ -28,9 +28,9 @@ from typing import Sequence
 
 import ml_collections
 
-from experiments import config as cfg_lib
-from experiments.config import ConfigError
-from experiments.run_lock import LOCK_NAME, FolderLock
+from experiments.common import config as cfg_lib
+from experiments.common.config import ConfigError
+from experiments.common.run_lock import LOCK_NAME, FolderLock
 
 
 def _fail(message: str) -> int:
@@ -160,14 +160,14 @@ def _check_writable(run_dir: Path) -> None:
 
 
 def defaults() -> ml_collections.ConfigDict:
-    """The keys and defaults of this command (``experiments.config.default_config`` for this backend)."""
+    """The keys and defaults of this command (``experiments.common.config.default_config`` for this backend)."""
     return cfg_lib.default_config()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if any(a in ("-h", "--help") for a in argv):
-        from experiments import cli
+        from experiments.common import cli
 
         print(__doc__)
         print("keys (key=default on this machine's backend):")

@@ -88,7 +88,7 @@ def in_range(lo: float | None, hi: float | None, lo_open: bool = False) -> Calla
 
 
 # PPOConfig field -> (predicate, what is allowed): the one statement of each field's range, checked by the dataclass
-# itself and, with the same words, by the command line (experiments.config.RULES)
+# itself and, with the same words, by the command line (experiments.common.config.RULES)
 FIELD_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "sym_ratio": (in_range(0.0, 1.0), "a float in [0, 1]"),
     "num_envs": (in_range(1, None), "an int >= 1"),
@@ -731,7 +731,7 @@ class Trainer:
         """Jitted ``f(state, env_state) -> (env_state, reward_sum)``: ``num_iterations`` rollouts of this trainer
         (env, kernel, policy inference and sampling) with no GAE and no update, run the way ``train`` runs them
         (``shard_map`` over the same mesh, env state donated): the ceiling the training loop is measured against
-        (``experiments.bench_train``)."""
+        (``experiments.bench.train``)."""
         ctx = self.ctx
 
         def local(state: TrainingState, env_state: State):

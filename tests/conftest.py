@@ -1,6 +1,6 @@
 """Suite-wide settings.
 
-* No persistent JAX compilation cache. The commands turn it on by default (experiments.config); tests compile fresh,
+* No persistent JAX compilation cache. The commands turn it on by default (experiments.common.config); tests compile fresh,
   as on a clean CI machine, and no two test processes share cache entries.
 * Synchronous CPU execution (``jax_cpu_enable_async_dispatch=False``), set before any computation: with XLA:CPU's
   asynchronous dispatch, test processes hung now and then at the first host read of a result (every XLA thread
@@ -15,7 +15,7 @@ import pytest
 
 jax.config.update("jax_cpu_enable_async_dispatch", False)
 
-from experiments import config as cfg_lib  # noqa: E402
+from experiments.common import config as cfg_lib  # noqa: E402
 
 
 @pytest.fixture(autouse=True, scope="session")

@@ -29,7 +29,7 @@ def test_brax_ppo_trains_l1_with_its_default_evaluation():
     evaluation metrics."""
     from brax.training.agents.ppo import train as brax_ppo
 
-    from experiments import brax_compat
+    from experiments.common import brax_compat
 
     brax_compat.install()  # brax 0.14.2 on jax >= 0.10
     seen, steps = [], []

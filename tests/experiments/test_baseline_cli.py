@@ -2,7 +2,8 @@
 
 import pytest
 
-from experiments import baseline, cli
+from experiments import baseline
+from experiments.common import cli
 
 
 @pytest.mark.parametrize("argv, needle", [

@@ -5,9 +5,16 @@ from pathlib import Path
 
 import pytest
 
-from experiments import (baseline, behaviour, bench_env, bench_hang, bench_kernel, bench_noise, bench_physics, bench_train, cli,
-                         compare_runs, evaluate, noise, radial, render, sweep, table, train, walk)
-from experiments import config as cfg_lib
+from experiments import baseline, compare_runs, evaluate, render, sweep, train
+from experiments.bench import env as bench_env
+from experiments.bench import hang as bench_hang
+from experiments.bench import kernel as bench_kernel
+from experiments.bench import noise as bench_noise
+from experiments.bench import physics as bench_physics
+from experiments.bench import train as bench_train
+from experiments.common import cli
+from experiments.common import config as cfg_lib
+from experiments.paper import behaviour, noise, radial, table, walk
 
 README = (Path(__file__).resolve().parents[2] / "README.md").read_text()
 COMMANDS = (train, evaluate, baseline, behaviour, compare_runs, noise, radial, render, sweep, table, walk, bench_env,

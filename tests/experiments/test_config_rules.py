@@ -1,9 +1,9 @@
-"""Every range rule of ``experiments.config.RULES`` rejects an out-of-range value through the training CLI: exit 2,
+"""Every range rule of ``experiments.common.config.RULES`` rejects an out-of-range value through the training CLI: exit 2,
 one line naming the key (generated from the table, so a new key cannot skip it); nothing is written."""
 
 import pytest
 
-from experiments import config as cfg_lib
+from experiments.common import config as cfg_lib
 from experiments import train as train_cli
 from ppo import train as _train
 

@@ -15,11 +15,11 @@ from pathlib import Path
 import pytest
 
 from experiments import compare_runs
-from experiments import config as cfg_lib
+from experiments.common import config as cfg_lib
 from experiments import evaluate as evaluate_cli
 from experiments import sweep as sweep_cli
 from experiments import train as train_cli
-from experiments.run_lock import FolderLock
+from experiments.common.run_lock import FolderLock
 from ppo import checkpoint as ckpt_lib
 
 REPO = Path(__file__).resolve().parents[2]
@@ -197,7 +197,7 @@ def test_one_line_refusals(workdir, capsys, argv, needle):
 def test_checks_come_before_the_work(workdir, capsys):
     """Refused in one line before anything runs: a toy model on a robot scenario, push schedules that cannot run,
     noise levels beyond the paper's 40 %, a push after the episode, a num_envs that cannot fit in memory."""
-    from experiments import behaviour, noise
+    from experiments.paper import behaviour, noise
 
     assert train_cli.main(args(run_dir="R", total_steps=64)) == 0
     capsys.readouterr()

@@ -6,7 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from experiments import cli, sweep
+from experiments.common import cli
+from experiments import sweep
 
 TRAIN = ("num_envs=8 unroll_length=8 num_minibatches=2 num_epochs=1 episode_length=10 total_steps=256 iters_per_call=2 "
          "checkpoint_every=0 seed=1")

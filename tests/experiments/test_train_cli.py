@@ -13,7 +13,7 @@ import pytest
 
 from envs import toy
 from envs.toy import MirrorPointMass
-from experiments import config as cfg_lib
+from experiments.common import config as cfg_lib
 from experiments import evaluate as evaluate_cli
 from experiments import train as train_cli
 from ppo.checkpoint import Checkpointer, all_finite

@@ -2,7 +2,7 @@
 # One device call measuring GPU figures; each part runs under its own time limit so that a slow compile cannot
 # swallow the rest, and writes its log to OUTDIR (at most 8 files come back from a device call: each part writes 1,
 # plus card.txt).
-#   bash experiments/gpu_bench.sh OUTDIR [part ...]      parts: physics env kernel scenes train learn arms
+#   bash experiments/bench/gpu.sh OUTDIR [part ...]      parts: physics env kernel scenes train learn arms
 # physics: the flat scene at 1024-16384; scenes: the other scenes at 8192 (compiles cost about 20 s each).
 # Knobs (environment): PHYS_BATCHES PHYS_SCENES SCENE_BATCHES ENV_BATCHES KERNEL_BATCHES TRAIN_ENVS TRAIN_SYM LEARN_STEPS
 #                      LEARN_S (seconds for each learning run), LEARN_SYMS (its ratios, default "0.5 0"), LEARN_SCENARIO
@@ -12,7 +12,7 @@
 #                      each run; on an H100 an evaluation of 256 episodes needs more than 35 s, compile included);
 #                      arms: ARMS, ARM_STEPS, ARM_S.
 set -uo pipefail
-out=${1:?usage: gpu_bench.sh OUTDIR [part ...]}; shift
+out=${1:?usage: bench/gpu.sh OUTDIR [part ...]}; shift
 parts=${*:-physics env kernel}
 mkdir -p "$out"
 export XLA_FLAGS=${XLA_FLAGS:---xla_gpu_triton_gemm_any=true} PYTHONUNBUFFERED=1
@@ -22,15 +22,15 @@ export XLA_FLAGS=${XLA_FLAGS:---xla_gpu_triton_gemm_any=true} PYTHONUNBUFFERED=1
 for part in $parts; do
   echo "== $part $(date -u +%T)"
   case $part in
-    physics) timeout 200 python3 -m experiments.bench_physics scenes="${PHYS_SCENES:-flat}" steps=100 \
+    physics) timeout 200 python3 -m experiments.bench.physics scenes="${PHYS_SCENES:-flat}" steps=100 \
                batches="${PHYS_BATCHES:-1024,4096,8192,16384}" 2>&1 | tee "$out/physics.log" ;;
-    scenes)  timeout 120 python3 -m experiments.bench_physics scenes=uneven,tilt,rotate steps=100 \
+    scenes)  timeout 120 python3 -m experiments.bench.physics scenes=uneven,tilt,rotate steps=100 \
                batches="${SCENE_BATCHES:-8192}" 2>&1 | tee "$out/scenes.log" ;;
-    env)     timeout 150 python3 -m experiments.bench_env batches="${ENV_BATCHES:-4096,8192}" steps=50 \
+    env)     timeout 150 python3 -m experiments.bench.env batches="${ENV_BATCHES:-4096,8192}" steps=50 \
                2>&1 | tee "$out/env.log" ;;
-    kernel)  timeout 60 python3 -m experiments.bench_kernel batches="${KERNEL_BATCHES:-1024,4096,8192}" \
+    kernel)  timeout 60 python3 -m experiments.bench.kernel batches="${KERNEL_BATCHES:-1024,4096,8192}" \
                2>&1 | tee "$out/kernel.log" ;;
-    train)   timeout 420 python3 -m experiments.bench_train envs="${TRAIN_ENVS:-1024,4096,8192,16384}" \
+    train)   timeout 420 python3 -m experiments.bench.train envs="${TRAIN_ENVS:-1024,4096,8192,16384}" \
                sym_ratio="${TRAIN_SYM:-0.5}" 2>&1 | tee "$out/train.log" ;;
     learn)   # per ratio of LEARN_SYMS: train (LEARN_ARGS, e.g. num_seeds=2) for LEARN_S seconds, evaluate every seed's
              # deterministic policy on EVAL_EPISODES episodes of its scenario; the runs' logs, CSVs and policies in one learn.tgz
@@ -70,6 +70,6 @@ for part in $parts; do
                (cd /tmp/arms && tar czf "$out/arm_$name.tgz" --exclude='env_state' --exclude='train_state' \
                   "$name" "$name.log")
              done ;;
-    *) echo "gpu_bench.sh: unknown part '$part'; allowed: physics env kernel scenes train learn arms" >&2; exit 2 ;;
+    *) echo "bench/gpu.sh: unknown part '$part'; allowed: physics env kernel scenes train learn arms" >&2; exit 2 ;;
   esac
 done

@@ -12,8 +12,8 @@ import dataclasses
 import sys
 from typing import Any
 
-from experiments import config as cfg_lib
-from experiments.config import ConfigError
+from experiments.common import config as cfg_lib
+from experiments.common.config import ConfigError
 
 BASELINE = "baseline"
 

@@ -1,7 +1,7 @@
 """Raw MJX physics throughput of each scene (no controller, no policy).
 
-    python -m experiments.bench_physics                     # all scenes, batch 1024 4096 8192 16384
-    python -m experiments.bench_physics batches=8 steps=20  # CPU smoke run
+    python -m experiments.bench.physics                     # all scenes, batch 1024 4096 8192 16384
+    python -m experiments.bench.physics batches=8 steps=20  # CPU smoke run
 
 For each scene and batch size: one jitted ``vmap(scan(mjx.step))`` over ``steps`` physics steps from the
 home pose (small random joint offsets), compile time measured apart, then the median of ``repeats`` timed
@@ -25,7 +25,7 @@ from mujoco import mjx
 
 from envs import constants as C
 from envs.base import home_pose
-from experiments import cli
+from experiments.common import cli
 
 SCENES = tuple(C.SCENE_XML)
 

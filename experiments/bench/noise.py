@@ -3,7 +3,7 @@ at iteration 0: a mean of about 0, i.e. the kernel alone, plus Gaussian noise of
 beside the kernel alone. Training episodes cannot outlast this floor before the policy has learned anything, and the
 paper's pushes come 2.5-3.0 s after a reset (docs/learning.md).
 
-    python -m experiments.bench_noise scenario=l1 init_std=0.5,0.2 episodes=32 max_seconds=12
+    python -m experiments.bench.noise scenario=l1 init_std=0.5,0.2 episodes=32 max_seconds=12
 
 Each ``init_std`` (with ``init_std_params`` for the kernel-parameter actions, 0: the same) builds the policy exactly
 as ``experiments.train`` does at iteration 0 (``ppo.train.make_networks``; the observation normaliser seeded from
@@ -18,10 +18,11 @@ from typing import Sequence
 
 import ml_collections
 
-from experiments import cli
-from experiments import config as cfg_lib
-from experiments import evaluate, policies
-from experiments.config import ConfigError
+from experiments.common import cli
+from experiments.common import config as cfg_lib
+from experiments import evaluate
+from experiments.common import policies
+from experiments.common.config import ConfigError
 
 
 def defaults() -> ml_collections.ConfigDict:

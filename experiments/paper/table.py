@@ -1,8 +1,8 @@
 """Table I of the paper: episode duration on L1, L2 and T1, NNI and MSI of the baseline and four models.
 
-    python -m experiments.table l1_asym=runs/l1_sym0 l1_sym=runs/l1_sym0.5 l2_asym=runs/l2_sym0 l2_sym=runs/l2_sym0.5
-    python -m experiments.table sweep=runs/sweep                # the best model of each configuration of a sweep
-    python -m experiments.table l1_sym=runs/cpu/l1_sym0.5@1 episodes=64 max_seconds=20 out=results/table_cpu
+    python -m experiments.paper.table l1_asym=runs/l1_sym0 l1_sym=runs/l1_sym0.5 l2_asym=runs/l2_sym0 l2_sym=runs/l2_sym0.5
+    python -m experiments.paper.table sweep=runs/sweep                # the best model of each configuration of a sweep
+    python -m experiments.paper.table l1_sym=runs/cpu/l1_sym0.5@1 episodes=64 max_seconds=20 out=results/table_cpu
 
 Rows: the kernel alone (``baseline``) and the models ``l1_asym``, ``l1_sym``, ``l2_asym``, ``l2_sym`` (a run dir or
 checkpoint, ``<path>@<i>`` for seed i of a num_seeds run; a row left empty is reported as not run; ``sweep=<dir>``
@@ -25,8 +25,8 @@ from typing import Sequence
 
 import ml_collections
 
-from experiments import cli
-from experiments.config import ConfigError
+from experiments.common import cli
+from experiments.common.config import ConfigError
 
 ROWS = ("baseline", "l1_asym", "l1_sym", "l2_asym", "l2_sym")
 ROW_NAMES = {"baseline": "Baseline", "l1_asym": "L1 Asym", "l1_sym": "L1 1/2 Sym", "l2_asym": "L2 Asym",
@@ -56,7 +56,7 @@ def defaults() -> ml_collections.ConfigDict:
 
 
 def prepare(args):
-    from experiments import policies
+    from experiments.common import policies
 
     out = cli.check_common(args)
     cli.positive(args, "episodes", "max_seconds")

@@ -1,6 +1,6 @@
 """The paper's experiment commands on L1 with the kernel alone, 8 envs and tiny counts: real numbers, not only files.
 
-Runners are shared between commands with the same env options (``experiments.policies.runner``), so radial and
+Runners are shared between commands with the same env options (``experiments.common.policies.runner``), so radial and
 noise compile once, as do table and evaluate.
 """
 
@@ -11,7 +11,9 @@ import json
 import numpy as np
 import pytest
 
-from experiments import behaviour, cli, noise, radial, render, table, video, walk
+from experiments.paper import behaviour, noise, radial, table, walk
+from experiments.common import cli, video
+from experiments import render
 from experiments import evaluate as evaluate_cli
 
 FAST = ["progress=false", "eval_envs=8"]
@@ -137,7 +139,7 @@ def test_behaviour_records_physics_of_one_episode(tmp_path, capsys):
         meta = next(frames)
         assert tuple(meta["size"]) == (64, 48) and sum(1 for _ in frames) == 30  # 300 steps, every 10th
     # rendering left no OpenGL driver (Mesa's software rasteriser brings its own LLVM, which crashed XLA:CPU's
-    # later compiles) in this process: it ran in a child (experiments.video)
+    # later compiles) in this process: it ran in a child (experiments.common.video)
     with open("/proc/self/maps") as maps:
         loaded = {line.split()[-1] for line in maps if "/" in line}
     assert not [lib for lib in loaded if any(k in lib for k in ("libLLVM", "swrast", "libEGL_mesa", "OSMesa"))]

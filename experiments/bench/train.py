@@ -1,7 +1,7 @@
 """Full-training throughput on one device: this repo's PPO against Brax PPO on the same env, matched settings.
 
-    python -m experiments.bench_train                                  # l1, 1024/4096/8192/16384 envs
-    python -m experiments.bench_train envs=8 iters=2 scenario=toy   # CPU smoke check (the point-mass env of envs.toy)
+    python -m experiments.bench.train                                  # l1, 1024/4096/8192/16384 envs
+    python -m experiments.bench.train envs=8 iters=2 scenario=toy   # CPU smoke check (the point-mass env of envs.toy)
 
 Throughput counts everything a training iteration does (rollout, GAE, all epochs of minibatch updates, normaliser
 update): env steps per second of wall time after compilation, measured over ``iters`` iterations in one host call.
@@ -33,8 +33,8 @@ import time
 import jax
 import ml_collections
 
-from experiments import brax_compat, cli
-from experiments import config as cfg_lib
+from experiments.common import brax_compat, cli
+from experiments.common import config as cfg_lib
 
 
 def load_env(scenario: str):

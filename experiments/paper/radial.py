@@ -1,8 +1,8 @@
 """Radial push test (paper Sec. V-D, Fig. 7): per direction, the largest push the robot survives in more than half of
 the trials.
 
-    python -m experiments.radial paths=runs/l2_sym0,runs/l2_sym0.5,baseline out=results/radial
-    python -m experiments.radial paths=baseline scenarios=l1 directions=8 trials=4 force_step=100 max_force=1200
+    python -m experiments.paper.radial paths=runs/l2_sym0,runs/l2_sym0.5,baseline out=results/radial
+    python -m experiments.paper.radial paths=baseline scenarios=l1 directions=8 trials=4 force_step=100 max_force=1200
 
 For every model, scenario (``l1``: flat, ``l2``: uneven ground), direction (``directions`` evenly spaced, 0 deg = the
 robot's front, 90 deg = its left) and force level (``force_step``, 2 ``force_step``, ... up to ``max_force``) each of
@@ -27,8 +27,8 @@ from typing import Sequence
 import ml_collections
 import numpy as np
 
-from experiments import cli
-from experiments.config import ConfigError
+from experiments.common import cli
+from experiments.common.config import ConfigError
 
 SCENE_NAMES = {"l1": "flat", "l2": "uneven"}
 
@@ -72,7 +72,7 @@ def radial_test(model, scenario: str, args) -> tuple[np.ndarray, np.ndarray]:
     import jax
 
     from envs import pushes
-    from experiments import policies
+    from experiments.common import policies
     from ppo import evaluation
 
     overrides = {**cli.cfg_lib.env_overrides(args), "push.interval": (1e4, 1e4)}  # only the scheduled push

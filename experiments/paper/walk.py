@@ -1,8 +1,8 @@
 """Other gaits (paper Sec. V-F, Fig. 9): the trained models walking forward while pushed, and walking in place on a
 rotating platform, neither of which they were trained for.
 
-    python -m experiments.walk paths=runs/l2_sym0,runs/l2_sym0.5,baseline out=results/walk
-    python -m experiments.walk paths=baseline episodes=16 max_seconds=20 video=false
+    python -m experiments.paper.walk paths=runs/l2_sym0,runs/l2_sym0.5,baseline out=results/walk
+    python -m experiments.paper.walk paths=baseline episodes=16 max_seconds=20 video=false
 
 For each model and scenario (``walk``: a forward step-length command on flat ground with the L1 pushes; ``rotate``:
 walking in place on a platform turning about the vertical axis) the deterministic policy plays ``episodes`` episodes
@@ -20,7 +20,8 @@ from typing import Sequence
 
 import ml_collections
 
-from experiments import cli, render
+from experiments.common import cli
+from experiments import render
 
 SCENARIOS = ("walk", "rotate")
 

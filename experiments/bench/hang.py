@@ -2,7 +2,7 @@
 loop of K-seed toy ``Trainer.init`` calls, each read back once under a watchdog, run in child processes with and
 without a candidate setting, alternating (ABAB), so that load and time of day fall on both arms alike.
 
-    python -m experiments.bench_hang blocks=4 inits=50
+    python -m experiments.bench.hang blocks=4 inits=50
 
 Arm ``default``: JAX as installed. Arm ``no_eigen_mt``: ``XLA_FLAGS=--xla_cpu_multi_thread_eigen=false`` (the
 setting that removed the same stacks in PyAutoLabs/PyAutoFit issues 1528 and 1530); ``sync_dispatch``:
@@ -21,7 +21,7 @@ from typing import Sequence
 
 import ml_collections
 
-from experiments import cli
+from experiments.common import cli
 
 ARMS = {"default": {}, "no_eigen_mt": {"XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false"},
         "sync_dispatch": {"JAX_CPU_ENABLE_ASYNC_DISPATCH": "false"}}  # the test suite's setting (tests/conftest.py)

@@ -2,7 +2,7 @@
 
 Usage::
 
-    python -m experiments.bench_kernel [batches=1024,4096,8192] [repeats=20] [steps=10]
+    python -m experiments.bench.kernel [batches=1024,4096,8192] [repeats=20] [steps=10]
 
 For each batch size: jit a ``lax.scan`` of ``steps`` kernel steps over a vmapped batch (random sensors around the
 standing pose, random phases), warm up, then time ``repeats`` calls with ``block_until_ready`` and report the
@@ -21,7 +21,7 @@ import ml_collections
 import numpy as np
 
 import kernel
-from experiments import cli
+from experiments.common import cli
 
 
 def random_inputs(batch: int, key: jax.Array) -> tuple[kernel.Params, kernel.State, kernel.Sensors]:

@@ -14,7 +14,7 @@ import socket
 import time
 from pathlib import Path
 
-from experiments.config import ConfigError
+from experiments.common.config import ConfigError
 
 LOCK_NAME = ".lock"
 

@@ -9,7 +9,7 @@ temporary folder, imports only mujoco, numpy and imageio-ffmpeg, and exits; the 
 The child picks the OpenGL backend before it imports mujoco (``MUJOCO_GL``: a value the user set is kept; unset,
 ``egl`` where libEGL exists -- the NVIDIA driver or Mesa --, else ``osmesa``).
 
-    python experiments/video.py <folder>   # the child: model.mjb, qpos.npy and settings.json in <folder>
+    python experiments/common/video.py <folder>   # the child: model.mjb, qpos.npy and settings.json in <folder>
 """
 
 from __future__ import annotations
@@ -67,7 +67,7 @@ def write_video(mj_model, qpos: np.ndarray, dt: float, path: Path, args) -> int:
         mujoco.mj_saveModel(mj_model, os.path.join(folder, "model.mjb"), None)
         np.save(os.path.join(folder, "qpos.npy"), np.asarray(qpos, np.float64))
         Path(folder, "settings.json").write_text(json.dumps(settings))
-        # run as a script, not ``-m experiments.video``: the package's __init__ would import JAX and MJX for nothing
+        # run as a script, not ``-m experiments.common.video``: the package's __init__ would import JAX and MJX for nothing
         proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), folder], env=_child_env(),
                               capture_output=True, text=True, preexec_fn=_die_with_parent)
     if proc.returncode != 0:

@@ -1,7 +1,7 @@
 """Observation-noise robustness (paper Sec. V-E, Fig. 8): mean episode duration against the noise level.
 
-    python -m experiments.noise paths=runs/l2_sym0,runs/l2_sym0.5 out=results/noise
-    python -m experiments.noise paths=baseline levels=0,20,40 episodes=16 max_seconds=20
+    python -m experiments.paper.noise paths=runs/l2_sym0,runs/l2_sym0.5 out=results/noise
+    python -m experiments.paper.noise paths=baseline levels=0,20,40 episodes=16 max_seconds=20
 
 Every observation is multiplied by z ~ U(1, N), N = 1 + level / 100 (the env's ``obs_noise``), for the levels in
 percent (default 0-40 % in steps of 5); the scenario (default ``l2``, uneven ground) pushes the robot with its usual
@@ -23,8 +23,8 @@ from typing import Sequence
 import ml_collections
 import numpy as np
 
-from experiments import cli
-from experiments.config import ConfigError
+from experiments.common import cli
+from experiments.common.config import ConfigError
 
 MAX_LEVEL = 40.0  # [%] the paper's largest noise level (Fig. 8): N = 1.4
 
@@ -53,7 +53,7 @@ def prepare(args):
 def noise_test(model, scenario: str, levels: np.ndarray, args) -> list[dict]:
     import jax.numpy as jnp
 
-    from experiments import policies
+    from experiments.common import policies
     from experiments.evaluate import summarize_episodes
     from ppo import evaluation
 

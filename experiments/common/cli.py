@@ -1,5 +1,5 @@
-"""The shared frame of the paper's experiment commands (``experiments.radial``, ``.noise``, ``.behaviour``, ``.table``,
-``.walk``) and the benchmarks (``experiments.bench_*``): ``key=value`` arguments parsed by ``experiments.config`` (the same parser as ``experiments.train``), bad
+"""The shared frame of the paper's experiment commands (``experiments.paper.radial``, ``.noise``, ``.behaviour``, ``.table``,
+``.walk``) and the benchmarks (``experiments.bench_*``): ``key=value`` arguments parsed by ``experiments.common.config`` (the same parser as ``experiments.train``), bad
 input reported in one line with exit code 2 before anything is written, an output folder, CSV / PNG / JSON writers.
 """
 
@@ -14,9 +14,9 @@ from typing import Any, Callable, Sequence
 
 import ml_collections
 
-from experiments import config as cfg_lib
-from experiments import policies
-from experiments.config import ConfigError
+from experiments.common import config as cfg_lib
+from experiments.common import policies
+from experiments.common.config import ConfigError
 
 
 def run(doc: str, defaults: ml_collections.ConfigDict, prepare: Callable[[ml_collections.ConfigDict], Any],

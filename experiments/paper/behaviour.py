@@ -1,7 +1,7 @@
 """One pushed episode in detail (paper Sec. V-C, Fig. 6): gravity in the torso frame, NNI, foot forces, NNI per group.
 
-    python -m experiments.behaviour path=runs/l2_sym0 out=results/behaviour
-    python -m experiments.behaviour path=baseline scenario=l1 force=600 direction_deg=90
+    python -m experiments.paper.behaviour path=runs/l2_sym0 out=results/behaviour
+    python -m experiments.paper.behaviour path=baseline scenario=l1 force=600 direction_deg=90
 
 The model walks in place for ``seconds`` (5 s) in ``scenario`` (default ``l2``) and takes a single push of ``force``
 (850 N) for ``env.push.duration`` (25 ms) at ``push_time`` (2.54 s) towards ``direction_deg`` (0 = the robot's front,
@@ -24,8 +24,9 @@ from typing import Sequence
 import ml_collections
 import numpy as np
 
-from experiments import cli, render
-from experiments.config import ConfigError
+from experiments.common import cli
+from experiments import render
+from experiments.common.config import ConfigError
 
 GROUPS = ("legs", "arms", "waist")
 
@@ -53,7 +54,7 @@ def prepare(args):
         raise ConfigError(f"push_time={args.push_time:g} is not before seconds={args.seconds:g}; allowed: "
                           "0 < push_time < seconds")
     render.check_video_keys(args)
-    from experiments import policies
+    from experiments.common import policies
 
     return out, policies.load(args.path, args.seed_index), cli.scenarios("scenario", args.scenario)[0]
 
@@ -84,7 +85,7 @@ def record_episode(model, scenario: str, args) -> tuple[dict, dict, object]:
     import jax
 
     from envs import pushes
-    from experiments import policies
+    from experiments.common import policies
     from ppo import evaluation
 
     overrides = {**cli.cfg_lib.env_overrides(args), "push.interval": (1e4, 1e4)}

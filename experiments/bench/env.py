@@ -1,11 +1,11 @@
 """Env step cost (physics + gait kernel + sensors + observation) beside the raw physics of the same scene.
 
-    python -m experiments.bench_env                      # l1, batch 4096 8192
-    python -m experiments.bench_env batches=8 steps=10   # CPU smoke run
+    python -m experiments.bench.env                      # l1, batch 4096 8192
+    python -m experiments.bench.env batches=8 steps=10   # CPU smoke run
 
 For each batch: one jitted ``vmap(scan(env.step))`` over ``steps`` control steps with random actions in [-1, 1]
 (so pushes, residuals and modulated parameters are all exercised), compile apart, median of ``repeats``; and in
-the same process the raw ``mjx.step`` throughput of the same scene and batch (experiments.bench_physics), converted
+the same process the raw ``mjx.step`` throughput of the same scene and batch (experiments.bench.physics), converted
 to the same unit: one env step = control_dt / timestep physics steps. Prints a table.
 """
 
@@ -19,7 +19,8 @@ import jax
 import ml_collections
 
 from envs.registry import ROBOT_SCENARIOS, make_env
-from experiments import bench_physics, cli
+from experiments.bench import physics as bench_physics
+from experiments.common import cli
 
 
 def bench_env(scenario: str, batch: int, steps: int, repeats: int) -> dict:
