@@ -3,10 +3,11 @@
     python -m experiments.compare_runs runs=RUN_DIR,RUN_DIR,... [out=compare.png] [metrics=a,b,...] [smooth=10]
                                        [labels=name1,name2,...] [x=env_steps|iteration]
 
-Each run directory is one written by ``experiments.train`` (its ``metrics.csv`` and ``config.json``; a column missing from a run is left out for it); the label of a
-run is its scenario, sym_ratio and seed (plus the PPO keys that tell runs apart), or the given ``labels``. ``metrics`` are CSV
-columns, one panel each (default: training and evaluation episode duration, NNI, policy entropy, approximate KL);
-training columns are smoothed by a moving average over ``smooth`` rows (1: raw). Bad input (a directory without
+Each run directory is one written by ``experiments.train`` (its ``metrics.csv`` and ``config.json``; a column
+missing from a run is left out for it); the label of a run is its scenario, sym_ratio and seed (plus the PPO keys
+that tell runs apart), or the given ``labels``. ``metrics`` are CSV columns, one panel each (default: training and
+evaluation episode duration, NNI, policy entropy, approximate KL); training columns are smoothed by a moving average
+over ``smooth`` rows (1: raw). Bad input (a directory without
 ``metrics.csv``, an unknown column, a bad value) prints one line and exits with code 2, writing nothing.
 """
 
@@ -39,13 +40,13 @@ def _smooth(x: np.ndarray, y: np.ndarray, window: int) -> tuple[np.ndarray, np.n
 
 
 def _saved_config(path: Path) -> dict:
-    """A run's saved config with today's key names (``experiments.common.config.RENAMED``); {} without one."""
+    """A run's saved config; {} without one."""
     if not path.is_file():
         return {}
     saved = cfg_lib.read_json(path)
     if not isinstance(saved, dict):
         raise ConfigError(f"{path} is not a run's config (a JSON object); allowed: the config.json a run wrote")
-    return {cfg_lib.RENAMED.get(k, k): v for k, v in saved.items()}
+    return saved
 
 
 def _read_log(path: Path) -> list[dict[str, str]]:

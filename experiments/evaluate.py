@@ -23,10 +23,13 @@ import sys
 from typing import Sequence
 
 import ml_collections
+import numpy as np
 
+from experiments.common import cli
 from experiments.common import config as cfg_lib
 from experiments.common import policies
 from experiments.common.config import ConfigError
+from ppo import evaluation
 
 
 def eval_defaults() -> ml_collections.ConfigDict:
@@ -60,8 +63,6 @@ def evaluate_model(model: policies.Model, scenario: str, overrides: dict, args: 
                    desc: str = "evaluate") -> dict:
     """Plays ``args.episodes`` episodes of ``model`` in ``scenario`` with env ``overrides`` (on top of the run's own
     where it is the training scenario); returns the summary dict (``summarize_episodes``)."""
-    from ppo import evaluation
-
     num_envs = args.eval_envs or min(args.episodes, policies.default_envs())
     env, runner = policies.runner(model, scenario, overrides, num_envs, args.chunk_seconds, args.stochastic)
     max_steps = int(round(args.max_seconds / env.dt))
@@ -73,8 +74,6 @@ def evaluate_model(model: policies.Model, scenario: str, overrides: dict, args: 
 def summarize_episodes(result: dict, episode_length: int, dt: float | None) -> dict:
     """Per-episode arrays of ``ppo.evaluation.evaluate_episodes`` -> the summary numbers (means over episodes of the
     per-episode means; a 95 % interval of the mean duration, 1.96 standard errors)."""
-    import numpy as np
-
     lengths = result["length"]
     n = int(lengths.shape[0])
     out = {
@@ -99,24 +98,18 @@ defaults = eval_defaults  # the keys and defaults of this command (as every comm
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if any(a in ("-h", "--help") for a in argv):
-        from experiments.common import cli
+    return cli.run(__doc__, eval_defaults(), prepare, execute, argv)
 
-        print(__doc__)
-        print("keys (key=default):")
-        for key, value in cli.help_keys(defaults()):
-            print(f"  {key}={value}")
-        return 0
-    try:
-        args = cfg_lib.apply_overrides(eval_defaults(), cfg_lib.split_args(argv))
-        check_counts(args)
-        model = policies.load(args.path, args.seed_index)
-        model.env(args.scenario, cfg_lib.env_overrides(args))  # checks the scenario and env options
-    except ConfigError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
 
+def prepare(args: ml_collections.ConfigDict) -> policies.Model:
+    """The model to play, its scenario and env options checked."""
+    check_counts(args)
+    model = policies.load(args.path, args.seed_index)
+    model.env(args.scenario, cfg_lib.env_overrides(args))  # checks the scenario and env options
+    return model
+
+
+def execute(args: ml_collections.ConfigDict, model: policies.Model) -> int:
     scenario = args.scenario or model.scenario
     summary = {"path": str(args.path), "scenario": scenario, "seed_index": args.seed_index,
                "iteration": model.meta.get("iteration"), "env_steps": model.meta.get("env_steps"),

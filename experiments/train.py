@@ -26,11 +26,18 @@ import tempfile
 from pathlib import Path
 from typing import Sequence
 
+import jax
 import ml_collections
+import numpy as np
 
+from envs import registry
+from experiments.common import cli
 from experiments.common import config as cfg_lib
 from experiments.common.config import ConfigError
-from experiments.common.run_lock import LOCK_NAME, FolderLock
+from experiments.common.run_lock import FolderLock
+from ppo import train as ppo_train
+from ppo.logger import CorruptLog
+from ppo.runner import run_training
 
 
 def _fail(message: str) -> int:
@@ -44,8 +51,6 @@ def _maybe_init_distributed(pairs: list[tuple[str, str]]) -> None:
                                   [(k, v) for k, v in pairs if k in ("distributed", "coordinator_address",
                                                                      "num_processes", "process_id")])
     if pre.distributed:
-        import jax
-
         jax.distributed.initialize(
             coordinator_address=pre.coordinator_address or None,
             num_processes=pre.num_processes if pre.num_processes > 0 else None,
@@ -53,10 +58,11 @@ def _maybe_init_distributed(pairs: list[tuple[str, str]]) -> None:
         )
 
 
-def resolve(argv: Sequence[str]):
-    """argv -> (resolved ConfigDict, env, run_dir); raises ``ConfigError`` for any bad input. Writes nothing."""
-    pairs = _resume_shorthand(cfg_lib.split_args(argv))
-    cfg_lib.apply_overrides(cfg_lib.default_config("cpu"), pairs)  # unknown keys and types, before touching jax
+def parse(pairs: list[tuple[str, str]]) -> ml_collections.ConfigDict:
+    """key=value pairs -> the resolved, range-checked config (a resumed run's saved one with the overrides that may
+    change); raises ``ConfigError``. Writes nothing; ``jax.distributed.initialize`` runs first where asked."""
+    pairs = _resume_shorthand(pairs)
+    cfg_lib.apply_overrides(cfg_lib.default_config("cpu"), pairs)  # unknown keys and types, before the backend starts
     _maybe_init_distributed(pairs)
     config = cfg_lib.apply_overrides(cfg_lib.default_config(), pairs)
     if config.resume:
@@ -69,24 +75,31 @@ def resolve(argv: Sequence[str]):
         saved.stop_after_steps = 0  # one-shot: a resumed run goes on to total_steps unless told again
         config = cfg_lib.apply_overrides(saved, pairs)
         cfg_lib.check_resume(saved, config)
-    cfg_lib.validate(config, None)  # ranges first: no env import for a plain typo
-    from envs import registry
     cfg_lib.validate(config, tuple(registry.SCENARIOS))
+    return config
+
+
+def resolve(argv: Sequence[str]):
+    """argv -> (resolved ConfigDict, env, run_dir); raises ``ConfigError`` for any bad input. Writes nothing."""
+    config = parse(cfg_lib.split_args(argv))
+    return (config, *check_run(config))
+
+
+def check_run(config: ml_collections.ConfigDict):
+    """The env of a parsed config and its run dir (named when not given; writable, not holding another run)."""
     try:
         env = registry.make_env(config.scenario, **cfg_lib.env_overrides(config))
     except (TypeError, ValueError, KeyError) as e:
         raise ConfigError(f"env overrides {cfg_lib.env_overrides(config)} rejected by make_env({config.scenario!r}): "
                           f"{str(e).splitlines()[0] if str(e) else type(e).__name__}") from None
-    if config.run_dir:
-        run_dir = Path(config.run_dir)
-    else:
+    if not config.run_dir:
         stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-        run_dir = Path("runs") / f"{config.scenario}_sym{config.sym_ratio:g}_seed{config.seed}_{stamp}"
-        config.run_dir = str(run_dir)
+        config.run_dir = str(Path("runs") / f"{config.scenario}_sym{config.sym_ratio:g}_seed{config.seed}_{stamp}")
+    run_dir = Path(config.run_dir)
     if not config.resume and has_checkpoint(run_dir):
         raise ConfigError(f"run_dir={str(run_dir)!r} already holds a run; pass resume=true or another run_dir")
-    _check_writable(run_dir)
-    return config, env, run_dir
+    cli.out_dir(str(run_dir), "run_dir")
+    return env, run_dir
 
 
 def has_checkpoint(run_dir: Path) -> bool:
@@ -105,8 +118,6 @@ def claim(config: ml_collections.ConfigDict, run_dir: Path, log=print) -> Folder
     find it free): a run with a checkpoint is resumed or refused as in ``resolve``; a run that never wrote one (it
     died in start-up) is started again from step 0 -- fresh, or on ``resume`` with its saved config --, its logs
     moved to ``abandoned_<time>/``; orbax temp folders of an interrupted save are removed."""
-    import shutil
-
     lock = FolderLock(run_dir, log=log)
     try:
         for tmp in (run_dir / "checkpoints").glob("*.orbax-checkpoint-tmp*"):
@@ -147,74 +158,47 @@ def _resume_shorthand(pairs: list[tuple[str, str]]) -> list[tuple[str, str]]:
     return out
 
 
-def _check_writable(run_dir: Path) -> None:
-    """The run dir, or the nearest folder above it that exists, must be a folder this process can write."""
-    import os
-
-    probe = run_dir.absolute()
-    while not probe.exists() and probe != probe.parent:
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
-        raise ConfigError(f"run_dir={str(run_dir)!r} cannot be written ({probe} is not a writable folder); "
-                          "allowed: a path in a folder you can write")
-
-
 def defaults() -> ml_collections.ConfigDict:
     """The keys and defaults of this command (``experiments.common.config.default_config`` for this backend)."""
     return cfg_lib.default_config()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if any(a in ("-h", "--help") for a in argv):
-        from experiments.common import cli
+    return cli.run(__doc__, defaults, prepare, execute, argv, parse=parse, key_docs=cfg_lib.key_docs(),
+                   interrupted="interrupted: stopped (checkpoints written before are kept)")
 
-        print(__doc__)
-        print("keys (key=default on this machine's backend):")
-        for key, value in cli.help_keys(defaults()):
-            print(f"  {key}={value}")
-        return 0
+
+def prepare(config: ml_collections.ConfigDict):
+    """The env, run dir, trainer (its state's memory checked) and the run dir's lock (process 0) of a parsed config."""
+    env, run_dir = check_run(config)
+    jax.config.update("jax_default_matmul_precision", config.matmul_precision)
+    cfg_lib.enable_compilation_cache(config.compilation_cache)
     try:
-        return _main(argv)
-    except KeyboardInterrupt:  # a second Ctrl-C, or one during start-up
-        print("interrupted: stopped (checkpoints written before are kept)", file=sys.stderr)
-        return 130
-
-
-def _main(argv: list[str]) -> int:
-    log = lambda m: print(m, file=sys.stderr)
-    try:
-        config, env, run_dir = resolve(argv)
-        import jax
-
-        jax.config.update("jax_default_matmul_precision", config.matmul_precision)
-        cfg_lib.enable_compilation_cache(config.compilation_cache)
-        ppo_config = cfg_lib.ppo_config(config)
-        from ppo.train import make_train
-
-        trainer = make_train(env, ppo_config)
+        trainer = ppo_train.make_train(env, cfg_lib.ppo_config(config))
         check_memory(trainer)
-        lock = claim(config, run_dir, log) if jax.process_index() == 0 else None
-    except ConfigError as e:
-        return _fail(str(e))
-    except ValueError as e:  # e.g. num_envs not divisible by the device count
-        return _fail(str(e).splitlines()[0])
+        lock = claim(config, run_dir, _log) if jax.process_index() == 0 else None
+    except ValueError as e:  # e.g. num_envs not divisible by the device count (ConfigError is one too)
+        raise ConfigError(str(e).splitlines()[0]) from None
     except OSError as e:
-        return _fail(f"run_dir={str(run_dir)!r} cannot be written ({e.strerror}); allowed: a path in a folder "
-                     "you can write")
+        raise ConfigError(f"run_dir={str(run_dir)!r} cannot be written ({e.strerror}); allowed: a path in a folder "
+                          "you can write") from None
+    return trainer, run_dir, lock
+
+
+def execute(config: ml_collections.ConfigDict, prepared) -> int:
+    trainer, run_dir, lock = prepared
     try:
-        return _train(config, trainer, run_dir, log)
+        return _train(config, trainer, run_dir, _log)
     finally:
         if lock is not None:
             lock.release()
 
 
+def _log(message: str) -> None:
+    print(message, file=sys.stderr)
+
+
 def _train(config: ml_collections.ConfigDict, trainer, run_dir: Path, log) -> int:
-    import jax
-
-    from ppo.logger import CorruptLog
-    from ppo.runner import RunOptions, run_training
-
     ppo_config = trainer.config
     if jax.process_index() == 0:
         try:
@@ -224,14 +208,9 @@ def _train(config: ml_collections.ConfigDict, trainer, run_dir: Path, log) -> in
                          "you can write")
     log(f"run_dir: {run_dir}  backend: {jax.default_backend()} x{jax.device_count()}  "
         f"{ppo_config.num_iterations} iterations of {ppo_config.steps_per_iteration} steps")
-    options = RunOptions(
-        run_dir=run_dir, seed=config.seed, resume=config.resume, iters_per_call=config.iters_per_call,
-        eval_every=config.eval_every, eval_envs=config.eval_envs, checkpoint_every=config.checkpoint_every,
-        keep_checkpoints=config.keep_checkpoints, stop_after_steps=config.stop_after_steps, progress=config.progress,
-    )
     meta = {"config": cfg_lib.to_json_dict(config), "obs_size": trainer.obs_size, "action_size": trainer.action_size}
     try:
-        result = run_training(trainer, options, meta, log=log)
+        result = run_training(trainer, cfg_lib.run_options(config), meta, log=log)
     except (CorruptLog, FileNotFoundError) as e:  # an unreadable log; no checkpoint that restores (one line each)
         return _fail(str(e).splitlines()[0])
     except Exception as e:  # noqa: BLE001 -- a full disk surfaces through orbax and tensorstore as many types
@@ -254,9 +233,6 @@ def check_memory(trainer) -> None:
     ``Trainer.abstract_state``, nothing allocated) held about three times (the state, the next state and the donated
     copy) plus one rollout's samples, against the memory the backend has (CPU: MemAvailable; GPU: the devices'
     limits). A lower bound: a run that passes may still need more (the solver's temporaries)."""
-    import jax
-    import numpy as np
-
     leaves = jax.tree.leaves(trainer.abstract_state())
     state_bytes = sum(int(np.prod(x.shape)) * x.dtype.itemsize for x in leaves)
     cfg = trainer.config
@@ -272,8 +248,6 @@ def check_memory(trainer) -> None:
 
 def available_memory() -> int | None:
     """Bytes the backend can use: the accelerators' limits summed, or MemAvailable on CPU (None: unknown)."""
-    import jax
-
     if jax.default_backend() != "cpu":
         stats = [d.memory_stats() or {} for d in jax.local_devices()]
         limits = [s.get("bytes_limit") for s in stats]

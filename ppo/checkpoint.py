@@ -16,6 +16,7 @@ a NaN. Typed PRNG keys, if an env keeps any, are stored as their raw key data an
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -150,8 +151,6 @@ class Checkpointer:
         missing item) is moved to ``<run dir>/damaged_checkpoints/<step>`` (kept for inspection, out of the way of
         the step the resumed run will write again) with a one-line ``warn``. Raises FileNotFoundError when none
         restores."""
-        import shutil
-
         steps = sorted(self.all_steps(), reverse=True)
         if not steps:
             raise FileNotFoundError(f"no checkpoint in {self.directory}")

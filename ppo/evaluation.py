@@ -13,8 +13,8 @@ that terminates it, so an episode that falls at its k-th step lasts k steps):
   ``chunk_steps`` steps, with a host check between chunks that stops as soon as every episode has ended, a progress
   bar, per-env ``overrides`` of the reset state's ``info`` (a fixed push schedule, an observation-noise level: traced
   values, so one compiled function serves every force, direction and noise level), and optional per-step records
-  (``record(state, action) -> {name: [B, ...]}``). The experiments (``experiments.evaluate``, ``.radial``, ``.noise``,
-  ``.behaviour``) all run on it.
+  (``record(state, action) -> {name: [B, ...]}``). The commands (``experiments.evaluate``, ``experiments.render``,
+  ``experiments.paper.radial``, ``.noise``, ``.behaviour``, ...) all run on it.
 
 With the env's mirror maps, a network policy also gives the paper's MSI (eq. MSI, Sec. V-C; ``ppo.symmetry``) at every
 step, averaged over each trajectory: ``msi_deterministic`` compares the mean residuals at S_t with the mean residuals
@@ -32,6 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from brax.envs.base import Env
+from tqdm import tqdm
 
 from envs.wrappers import VmapWrapper, wrap_for_eval
 from ppo import networks as nets
@@ -145,7 +146,8 @@ def evaluate_episodes(
     evaluator: Callable, policy_params: dict, normalizer: normalization.RunningStats, num_episodes: int,
     num_envs: int, seed: int = 0,
 ) -> dict[str, np.ndarray]:
-    """Runs ``ceil(num_episodes / num_envs)`` rounds of ``make_evaluator``; returns per-episode arrays [num_episodes]."""
+    """Runs ``ceil(num_episodes / num_envs)`` rounds of ``make_evaluator``; returns per-episode arrays
+    [num_episodes]."""
     rounds = math.ceil(num_episodes / num_envs)
     key_eval = jax.random.PRNGKey(seed)
     results = [jax.device_get(evaluator(policy_params, normalizer, jax.random.fold_in(key_eval, r)))
@@ -193,8 +195,6 @@ def run_episodes(runner: Runner, act_args: Any, num_episodes: int, max_steps: in
 
     ``overrides(round) -> {info key: [num_envs, ...] value}`` replaces entries of the reset state's ``info`` (traced).
     """
-    from tqdm import tqdm
-
     rounds = math.ceil(num_episodes / runner.num_envs)
     key_eval = jax.random.PRNGKey(seed)
     results, records = [], []

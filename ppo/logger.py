@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
+from tensorboardX import SummaryWriter
 
 BASE_COLUMNS: tuple[str, ...] = (
     "iteration", "env_steps", "wall_time_s", "steps_per_s",
@@ -116,8 +117,6 @@ class MetricsLogger:
             return
         if resume_iteration is not None and self.csv_path.exists():
             self._cut_back(resume_iteration)
-        from tensorboardX import SummaryWriter
-
         purge = None if resume_env_steps is None else int(resume_env_steps) + 1
         self._writer = SummaryWriter(logdir=str(self.run_dir / "tb"), purge_step=purge)
 
@@ -168,7 +167,7 @@ class MetricsLogger:
         """Learning curve from the whole CSV: episode duration (or length) and NNI/return against env steps."""
         if not self.enabled or not self.csv_path.exists():
             return
-        import matplotlib
+        import matplotlib  # on first use: the Agg backend must be chosen before pyplot is imported
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt

@@ -16,9 +16,8 @@ Why the dual clip (Ye et al. 2020, "Mastering Complex Control in MOBA Games with
 objective is unbounded for a negative advantage once the ratio exceeds 1 + eps (the min then picks ratio * Ad). The
 mirrored samples of the symmetric augmentation make this bite: a mirrored pair (f(S), g(A)) is in general far from
 the behaviour policy's mean (until the policy is symmetric), so its log-probability is very sensitive to the
-parameters and its ratio can leave [1 - eps, 1 + eps] by orders of magnitude within one epoch. Without the dual
-clip such a run diverged on CPU (losses up to 3e33, the policy collapsed); with it the largest loss stayed below 10
-(docs/benchmarks.md, "PPO stability"): such a sample's term is c Ad, with no gradient.
+parameters and its ratio can leave [1 - eps, 1 + eps] by orders of magnitude within one epoch; the dual clip caps
+such a sample's term at c Ad, with no gradient (docs/benchmarks.md, "PPO stability").
 """
 
 from __future__ import annotations
@@ -37,12 +36,14 @@ LOG_RATIO_MAX = 20.0  # |log ratio| beyond this is clamped (no gradient): exp st
 
 
 class LossConfig(NamedTuple):
-    clip_eps: float = 0.2
-    vf_coef: float = 0.5
-    ent_coef: float = 0.0
-    obs_clip: float = 5.0
-    dual_clip: float = 3.0
-    mirror_loss_coef: float = 0.0
+    """The loss's coefficients, by ``ppo.config.PPOConfig`` field name (``ppo.train.loss_config`` fills them)."""
+
+    clip_eps: float
+    vf_coef: float
+    ent_coef: float
+    obs_clip: float
+    dual_clip: float
+    mirror_loss_coef: float
 
 
 def clipped_surrogate(

@@ -13,7 +13,6 @@ logs under ``run_dir/seed_<i>/`` (metrics.csv, tensorboard, learning_curve.png),
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 import signal
@@ -25,25 +24,13 @@ from typing import Any, Callable
 
 import jax
 import numpy as np
+from tqdm import tqdm
 
 from ppo import checkpoint as ckpt_lib
 from ppo import evaluation
 from ppo.logger import MetricsLogger, summarize_chunk, summarize_eval
+from ppo.config import RunOptions  # noqa: F401 (re-exported: run_training's options)
 from ppo.train import Trainer
-
-
-@dataclasses.dataclass(frozen=True)
-class RunOptions:
-    run_dir: Path
-    seed: int = 0
-    resume: bool = False
-    iters_per_call: int = 10
-    eval_every: int = 0  # iterations; 0: no evaluation
-    eval_envs: int = 128
-    checkpoint_every: int = 50  # iterations; 0: only at the end
-    keep_checkpoints: int = 3
-    stop_after_steps: int = 0  # stop (with a checkpoint) once this many env steps are done; 0: run to total_steps
-    progress: bool = True
 
 
 def _next_multiple(i: int, period: int) -> int:
@@ -140,7 +127,8 @@ def run_training(
     is_main = jax.process_index() == 0
     dt = getattr(trainer.raw_env, "dt", None)
     dt = float(dt) if dt is not None else None
-    checkpointer = ckpt_lib.Checkpointer(options.run_dir / "checkpoints", options.keep_checkpoints)
+    run_dir = Path(options.run_dir)
+    checkpointer = ckpt_lib.Checkpointer(run_dir / "checkpoints", options.keep_checkpoints)
 
     if options.resume:
         state, env_state, saved_meta = checkpointer.restore_latest_good(*trainer.abstract_state(), warn=log)
@@ -157,7 +145,7 @@ def run_training(
     if options.stop_after_steps > 0:
         stop_iter = min(total_iters, max(start_iter, math.ceil(options.stop_after_steps / config.steps_per_iteration)))
 
-    log_dirs = [options.run_dir] if num_seeds == 1 else [seed_dir(options.run_dir, i) for i in range(num_seeds)]
+    log_dirs = [run_dir] if num_seeds == 1 else [seed_dir(run_dir, i) for i in range(num_seeds)]
     resume_at = (start_iter, start_iter * config.steps_per_iteration) if options.resume else (None, None)
     loggers = [MetricsLogger(d, is_main, *resume_at) for d in log_dirs]
     evaluator = None
@@ -166,8 +154,6 @@ def run_training(
                                               options.eval_envs, config.obs_clip)
     bar = None
     if is_main and options.progress:
-        from tqdm import tqdm
-
         bar = tqdm(total=total_iters * config.steps_per_iteration, initial=start_iter * config.steps_per_iteration,
                    unit="step", unit_scale=True, dynamic_ncols=True, file=sys.stderr, smoothing=0.1)
 

@@ -22,14 +22,7 @@ per host call (``lax.scan``) inside one jitted function with donated buffers and
 NaN guard: an update whose (device-averaged) loss or gradient is non-finite is skipped (params and optimiser state
 kept) and counted in ``TrainingState.nan_skips`` and the metrics.
 
-Defaults (``PPOConfig``) for thousands of envs: 4096 envs x 16 steps = 65536 samples per iteration, 8 minibatches of
-8192 samples (the paper's batch of 8192), 4 epochs = 32 Adam steps per iteration, grad-norm clip 1.0 for the actor and
-the critic each, clip 0.2. The learning settings are those of docs/learning.md's ablation: initial std 0.2 (noise of
-std 0.5 ended most episodes before the first push), std floor 0.05, no entropy bonus, the adaptive-KL learning rate
-from 1e-3 (rsl_rl; desired KL 0.01), PopArt value normalisation, gamma 0.9975 and lambda 0.98 (a 2 s horizon at
-200 Hz). 50M steps = 763 iterations = 24416 updates.
-Symmetry: mirrored samples keep the original's old log-prob (``copy``), the mirror loss (coefficient 1) acts on them,
-and the log-std is mirror-tied; ``docs/learning.md`` has the measurements.
+The settings and their defaults are ``ppo.config.PPOConfig`` (re-exported here).
 
 Several seeds (``num_seeds`` = K > 1): every state array gets a leading seed axis and the training step is vmapped
 over it inside the same jitted chunk; seed i starts from ``PRNGKey(seed + i)``, so it reproduces the one-seed run of
@@ -40,7 +33,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
 import time
 from typing import Any, Callable, Sequence
 
@@ -61,6 +53,7 @@ from ppo import normalization
 from ppo import rollout as rollout_lib
 from ppo import symmetry as sym_lib
 from ppo import value_norm
+from ppo.config import ADAPTIVE_LR_BOUNDS, ADAPTIVE_LR_FACTOR, MAX_STEPS, PPOConfig  # noqa: F401 (re-exported)
 
 AXIS = "data"  # the mesh axis envs are split over
 # shard_map's varying-axis type check is off: MJX's solver (lax.cond inside a scan) does not type-check under it.
@@ -68,142 +61,6 @@ AXIS = "data"  # the mesh axis envs are split over
 # tested against a one-device run (tests/ppo/test_ppo_train.py::test_two_devices_match_one_device).
 CHECK_VMA = False
 Metrics = dict[str, jax.Array]
-
-
-MAX_STEPS = 2**31 - 1  # the env step counter is int32
-LR_SCHEDULES = ("linear", "adaptive")
-# rsl_rl's adaptive-KL rule (rsl_rl/algorithms/ppo.py): lr / 1.5 when KL > 2 desired_kl, x 1.5 when KL < desired_kl / 2
-ADAPTIVE_LR_FACTOR = 1.5
-ADAPTIVE_LR_BOUNDS = (1e-5, 1e-2)
-
-
-def in_range(lo: float | None, hi: float | None, lo_open: bool = False) -> Callable[[Any], bool]:
-    """A predicate: lo <= v <= hi (lo < v with ``lo_open``); None: unbounded."""
-    def ok(v: Any) -> bool:
-        if lo is not None and (v <= lo if lo_open else v < lo):
-            return False
-        return hi is None or v <= hi
-
-    return ok
-
-
-# PPOConfig field -> (predicate, what is allowed): the one statement of each field's range, checked by the dataclass
-# itself and, with the same words, by the command line (experiments.common.config.RULES)
-FIELD_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
-    "sym_ratio": (in_range(0.0, 1.0), "a float in [0, 1]"),
-    "num_envs": (in_range(1, None), "an int >= 1"),
-    "total_steps": (in_range(1, MAX_STEPS), f"an int in [1, {MAX_STEPS}]"),
-    "unroll_length": (in_range(1, None), "an int >= 1"),
-    "num_minibatches": (in_range(1, None), "an int >= 1"),
-    "num_epochs": (in_range(1, None), "an int >= 1"),
-    "episode_length": (in_range(1, None), "an int >= 1"),
-    "reset_refresh": (in_range(0, None), "an int >= 0 (0: reset on demand)"),
-    "learning_rate": (in_range(0.0, None, lo_open=True), "a float > 0"),
-    "final_learning_rate": (in_range(0.0, None), "a float >= 0"),
-    "max_grad_norm": (in_range(0.0, None, lo_open=True), "a float > 0"),
-    "discount": (in_range(0.0, 1.0, lo_open=True), "a float in (0, 1]"),
-    "gae_lambda": (in_range(0.0, 1.0), "a float in [0, 1]"),
-    "clip_eps": (in_range(0.0, None, lo_open=True), "a float > 0"),
-    "dual_clip": (lambda v: v == 0.0 or v > 1.0, "0 (off) or a float > 1"),
-    "mirror_weight_clip": (in_range(0.0, None), "a float >= 0 (0: off)"),
-    "mirror_logprob": (lambda v: v in sym_lib.MIRROR_LOGPROB, "one of " + ", ".join(sym_lib.MIRROR_LOGPROB)),
-    "mirror_loss_coef": (in_range(0.0, None), "a float >= 0 (0: off)"),
-    "min_std": (in_range(0.0, None, lo_open=True), "a float > 0 (and <= init_std)"),
-    "value_hidden_sizes": (lambda v: len(v) >= 1 and all(h >= 1 for h in v), "a comma-separated list of ints >= 1"),
-    "num_seeds": (in_range(1, 1024), "an int in [1, 1024]"),
-    "vf_coef": (in_range(0.0, None), "a float >= 0"),
-    "ent_coef": (in_range(0.0, None), "a float >= 0"),
-    "reward_scaling": (in_range(0.0, None, lo_open=True), "a float > 0"),
-    "obs_clip": (in_range(0.0, None), "a float >= 0 (0: no clipping)"),
-    "hidden_sizes": (lambda v: len(v) >= 1 and all(h >= 1 for h in v), "a comma-separated list of ints >= 1"),
-    "activation": (lambda v: v in nets.ACTIVATIONS, "one of " + ", ".join(nets.ACTIVATIONS)),
-    "init_std": (in_range(0.0, None, lo_open=True), "a float > 0"),
-    "init_std_params": (in_range(0.0, None), "a float >= 0 (0: init_std)"),
-    "lr_schedule": (lambda v: v in LR_SCHEDULES, "one of " + ", ".join(LR_SCHEDULES)),
-    "desired_kl": (in_range(0.0, None, lo_open=True), "a float > 0"),
-}
-
-
-@dataclasses.dataclass(frozen=True)
-class PPOConfig:
-    """PPO hyper-parameters (static). Sizes are global (all devices together)."""
-
-    num_envs: int = 4096
-    unroll_length: int = 16
-    num_minibatches: int = 8
-    num_epochs: int = 4
-    total_steps: int = 50_000_000
-    learning_rate: float = 1e-3  # the initial one (adaptive) or the start of the linear decay
-    final_learning_rate: float = 0.0  # end of the linear decay (lr_schedule=linear)
-    lr_schedule: str = "adaptive"  # adaptive: KL-driven (rsl_rl) | linear: learning_rate -> final_learning_rate
-    desired_kl: float = 0.01  # target approx KL per minibatch of lr_schedule=adaptive
-    adam_eps: float = 1e-5
-    max_grad_norm: float = 1.0
-    discount: float = 0.9975  # a 2 s horizon at 200 Hz (1 / (1 - gamma) steps), longer than push-to-fall
-    gae_lambda: float = 0.98
-    clip_eps: float = 0.2
-    dual_clip: float = 3.0  # bound on the objective of negative-advantage samples (ppo.losses); 0: off
-    mirror_logprob: str = "copy"  # old log-prob of a mirrored sample: copy | recompute (ppo.symmetry)
-    mirror_weight_clip: float = 0.0  # truncated importance weight of mirrored samples (ppo.symmetry); 0: off
-    mirror_loss_coef: float = 1.0  # mirror loss (ppo.losses.mirror_loss) on the k mirrored samples; 0: off
-    tie_log_std: bool = True  # log-std = mirror average of a free vector (ppo.networks); needs a symmetry
-    min_std: float = 0.05  # floor on the policy std (exploration never dies out)
-    separate_grad_clip: bool = True  # clip actor and critic gradients each to max_grad_norm (else one global norm)
-    vf_coef: float = 0.5
-    ent_coef: float = 0.0
-    reward_scaling: float = 1.0
-    normalize_value: bool = True  # PopArt value-target normalisation (ppo.value_norm)
-    normalize_advantage: bool = True
-    normalize_observations: bool = True
-    obs_clip: float = 5.0
-    sym_ratio: float = 0.0
-    sym_normalization: bool = True
-    hidden_sizes: tuple[int, ...] = (64, 64)
-    value_hidden_sizes: tuple[int, ...] = (64, 64)
-    activation: str = "tanh"
-    init_std: float = 0.2  # initial policy std of every action (the joint residuals)
-    init_std_params: float = 0.0  # initial std of the env's kernel-parameter actions (action_groups["params"]); 0: init_std
-    episode_length: int = 1000
-    reset_refresh: int = 16  # envs.wrappers.AutoResetWrapper refresh_every (0: fresh reset on demand)
-    num_seeds: int = 1  # independent seeds trained together, vmapped inside one jitted iteration
-
-    def __post_init__(self):
-        for name, (ok, allowed) in FIELD_RULES.items():
-            if not ok(getattr(self, name)):
-                raise ValueError(f"{name}={getattr(self, name)!r} is out of range; allowed: {allowed}")
-        if self.min_std > self.init_std:
-            raise ValueError(f"min_std={self.min_std!r} is above init_std={self.init_std!r}; allowed: "
-                             "min_std <= init_std")
-        lo, hi = ADAPTIVE_LR_BOUNDS
-        if self.lr_schedule == "adaptive" and not lo <= self.learning_rate <= hi:
-            raise ValueError(f"learning_rate={self.learning_rate!r} is outside the adaptive schedule's bounds; "
-                             f"allowed with lr_schedule=adaptive: [{lo:g}, {hi:g}]")
-        if self.init_std_params and self.min_std > self.init_std_params:
-            raise ValueError(f"min_std={self.min_std!r} is above init_std_params={self.init_std_params!r}; allowed: "
-                             "min_std <= init_std_params")
-        if self.steps_per_iteration > MAX_STEPS:
-            raise ValueError(f"num_envs * unroll_length = {self.steps_per_iteration} is out of range; allowed: at most "
-                             f"{MAX_STEPS} (the int32 step counter)")
-        if self.steps_per_iteration % self.num_minibatches:
-            raise ValueError(f"num_minibatches={self.num_minibatches} does not divide num_envs*unroll_length="
-                             f"{self.steps_per_iteration}; allowed: a divisor")
-
-    @property
-    def steps_per_iteration(self) -> int:
-        return self.num_envs * self.unroll_length
-
-    @property
-    def num_iterations(self) -> int:
-        return max(1, math.ceil(self.total_steps / self.steps_per_iteration))
-
-    @property
-    def minibatch_size(self) -> int:
-        """Original (un-augmented) samples per minibatch, all devices together."""
-        return self.steps_per_iteration // self.num_minibatches
-
-    @property
-    def num_updates(self) -> int:
-        return self.num_iterations * self.num_epochs * self.num_minibatches
 
 
 @struct.dataclass
@@ -383,9 +240,9 @@ def symmetry_diagnostics(
     mean, log_std = ctx.networks.policy.apply(params.policy,
                                               normalization.normalize(normalizer, both, clip=ctx.config.obs_clip))
     delta = sym.action(mean[0]) - mean[1]
-    d, d_m = sym_lib.mirrored_residuals(mean[0], mean[1], sym.action, ctx.residual_scale)
+    residuals, mirrored = sym_lib.mirrored_residuals(mean[0], mean[1], sym.action, ctx.residual_scale)
     out = {
-        "msi": jnp.mean(sym_lib.mirror_symmetry_index(d, d_m)),
+        "msi": jnp.mean(sym_lib.mirror_symmetry_index(residuals, mirrored)),
         "mirror_mse": jnp.mean(jnp.square(delta)),
         "delta_sigma_sq": jnp.mean(jnp.sum(jnp.square(delta * jnp.exp(-log_std[1])), axis=-1)),
         "policy_std": jnp.mean(jnp.exp(log_std)),
@@ -439,10 +296,9 @@ def sgd_minibatch_step(
     new_params = optax.apply_updates(params, updates)
     params = jax.tree.map(lambda new, old: jnp.where(ok, new, old), new_params, params)
     opt_state = jax.tree.map(lambda new, old: jnp.where(ok, new, old), new_opt_state, opt_state)
-    okf = ok.astype(jnp.float32)
     metrics = {name: jnp.where(ok, value, 0.0) for name, value in metrics.items()}
     metrics["grad_norm"] = jnp.where(ok, optax.tree.norm(grads), 0.0)
-    metrics["ok"] = okf
+    metrics["ok"] = ok.astype(jnp.float32)
     return (params, opt_state), metrics
 
 
@@ -599,11 +455,6 @@ class Trainer:
         self.env = wrap_for_training(env, config.episode_length, config.reset_refresh)
         self.obs_size = int(env.observation_size)
         self.action_size = int(env.action_size)
-        if config.mirror_logprob not in sym_lib.MIRROR_LOGPROB:
-            raise ValueError(f"mirror_logprob must be one of {', '.join(sym_lib.MIRROR_LOGPROB)}, "
-                             f"got {config.mirror_logprob!r}")
-        if config.num_seeds < 1:
-            raise ValueError(f"num_seeds must be >= 1, got {config.num_seeds}")
         self.action_groups = action_groups_of(env)
         self.networks = make_networks(config, self.action_size, self.symmetry, self.action_groups)
         self.optimizer = make_optimizer(config)

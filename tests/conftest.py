@@ -20,10 +20,10 @@ from experiments.common import config as cfg_lib  # noqa: E402
 
 @pytest.fixture(autouse=True, scope="session")
 def _no_persistent_compilation_cache():
-    saved = cfg_lib.DEFAULT_COMPILATION_CACHE
-    cfg_lib.DEFAULT_COMPILATION_CACHE = ""
+    saved = cfg_lib.enable_compilation_cache
+    cfg_lib.enable_compilation_cache = lambda path: None
     yield
-    cfg_lib.DEFAULT_COMPILATION_CACHE = saved
+    cfg_lib.enable_compilation_cache = saved
 
 
 def pytest_collection_modifyitems(config, items):

@@ -9,36 +9,46 @@ import csv
 import json
 import os
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import ml_collections
 
+from envs import registry
 from experiments.common import config as cfg_lib
 from experiments.common import policies
 from experiments.common.config import ConfigError
 
 
-def run(doc: str, defaults: ml_collections.ConfigDict, prepare: Callable[[ml_collections.ConfigDict], Any],
-        execute: Callable[[ml_collections.ConfigDict, Any], int], argv: Sequence[str] | None = None) -> int:
-    """``--help`` prints ``doc``; ``prepare(args)`` checks everything (raising ``ConfigError``) and writes nothing;
-    ``execute(args, prepared)`` does the work."""
+def run(doc: str, defaults: ml_collections.ConfigDict | Callable[[], ml_collections.ConfigDict],
+        prepare: Callable[[ml_collections.ConfigDict], Any], execute: Callable[[ml_collections.ConfigDict, Any], int],
+        argv: Sequence[str] | None = None, *, parse: Callable[[list[tuple[str, str]]], Any] | None = None,
+        key_docs: dict[str, str] | None = None, interrupted: str = "interrupted") -> int:
+    """The frame of every command: ``--help`` prints ``doc`` and each key with its default (``defaults``: a ConfigDict
+    or a function giving it) and its meaning (``key_docs``); ``parse(pairs)`` turns the key=value pairs into the
+    command's arguments (default: the overrides applied to ``defaults``); ``prepare(args)`` checks everything (raising
+    ``ConfigError``) and writes nothing; ``execute(args, prepared)`` does the work. A ``ConfigError`` anywhere is one
+    line and exit code 2; Ctrl-C is the line ``interrupted`` and exit code 130."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    get_defaults = defaults if callable(defaults) else (lambda: defaults)
     if any(a in ("-h", "--help") for a in argv):
         print(doc)
         print("keys (key=default):")
-        for key, value in help_keys(defaults):
-            print(f"  {key}={value}")
+        docs = key_docs or {}
+        for key, value in help_keys(get_defaults()):
+            print(f"  {key}={value}" + (f"  -- {docs[key]}" if key in docs else ""))
         return 0
     try:
-        args = cfg_lib.apply_overrides(defaults, cfg_lib.split_args(argv))
+        pairs = cfg_lib.split_args(argv)
+        args = parse(pairs) if parse is not None else cfg_lib.apply_overrides(get_defaults(), pairs)
         prepared = prepare(args)
         return execute(args, prepared)  # a check that only the work can make (e.g. a model's sizes) ends it alike
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        print(interrupted, file=sys.stderr)
         return 130
 
 
@@ -95,8 +105,6 @@ def out_dir(path: str, key: str = "out") -> Path:
         probe = probe.parent
     writable = probe.is_dir() and os.access(probe, os.W_OK | os.X_OK)
     if writable:  # os.access cannot see every case (/proc, read-only mounts): make and remove an empty folder
-        import tempfile
-
         try:
             os.rmdir(tempfile.mkdtemp(dir=probe))
         except OSError:
@@ -154,8 +162,6 @@ def load_models(args: ml_collections.ConfigDict, key: str = "paths") -> list[pol
 def scenarios(key: str, raw: str, allowed: Sequence[str] | None = None) -> list[str]:
     """The comma-separated scenario names of ``key``, each one of ``allowed`` (default: the robot's scenarios,
     ``envs.registry.ROBOT_SCENARIOS``: the paper's experiments, videos and the kernel baseline need the robot)."""
-    from envs import registry
-
     return split_list(key, raw, registry.ROBOT_SCENARIOS if allowed is None else allowed)
 
 
@@ -183,7 +189,7 @@ def emit(summary: dict[str, Any], out: Path | None = None, name: str = "summary.
 
 
 def pyplot():
-    """matplotlib with the Agg backend (no display needed)."""
+    """matplotlib with the Agg backend (no display needed); imported on first use: most commands never plot."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -1,9 +1,9 @@
-"""Training configuration: an ``ml_collections.ConfigDict`` of defaults that fit the device, and a small key=value
-override layer with one-line errors.
+"""The training command's configuration: an ``ml_collections.ConfigDict`` whose keys, defaults, ``--help`` words and
+range checks all come from ``ppo.config.PPOConfig`` and ``ppo.config.RunOptions`` (the one declaration of each
+setting), plus a key=value override layer with one-line errors.
 
-``default_config()`` gives a CPU smoke configuration (8 envs, ~16k steps, minutes) when ``jax.default_backend()`` is
-``cpu`` and the full-scale one otherwise (4096 envs x 16 steps, 8 minibatches of 8192 samples -- the paper's batch --,
-4 epochs, 50M steps, episodes capped at 4000 steps = 20 s at 200 Hz). ``env.<name>=<value>`` keys are passed to
+``default_config()`` is the full scale of those dataclasses on an accelerator, and on ``cpu`` the same with
+``CPU_SCALE`` replaced (8 envs, about 16k steps: a smoke run of minutes). ``env.<name>=<value>`` keys are passed to
 ``envs.registry.make_env`` as overrides (values parsed as JSON, else kept as strings). Periods (``eval_every``,
 ``checkpoint_every``) count training iterations.
 """
@@ -11,54 +11,35 @@ override layer with one-line errors.
 from __future__ import annotations
 
 import ast
+import dataclasses
+import difflib
 import json
 import math
+import os
 import sys
-from typing import Any, Callable, Sequence
+from pathlib import Path
+from typing import Any, Sequence
 
+import jax
 import ml_collections
 
-from ppo import networks as _networks
-from ppo import symmetry as _symmetry
-from ppo import train as _train
+from envs.base import flatten_options
+from ppo.config import DEFAULT_COMPILATION_CACHE, PPOConfig, RunOptions, rules  # noqa: F401 (the commands' cache default)
 
+SETTINGS: tuple[type, ...] = (RunOptions, PPOConfig)  # the declarations, in the order --help lists them
+# the CPU scale: what differs from the dataclasses' defaults when jax.default_backend() is cpu
+CPU_SCALE: dict[str, Any] = {"num_envs": 8, "total_steps": 16_384, "unroll_length": 32, "num_minibatches": 4,
+                             "episode_length": 1000, "iters_per_call": 8, "eval_every": 32, "eval_envs": 8,
+                             "checkpoint_every": 32}
+RULES = {key: rule for cls in SETTINGS for key, rule in rules(cls).items()}
 # keys that may differ from the saved config when resuming (everything else must match, so resume is exact)
 RESUME_MUTABLE: frozenset[str] = frozenset(
-    {"resume", "run_dir", "total_steps", "stop_after_steps", "eval_every", "eval_envs", "checkpoint_every",
-     "keep_checkpoints", "iters_per_call", "progress", "distributed", "coordinator_address", "num_processes",
-     "process_id", "compilation_cache"}
+    f.name for cls in SETTINGS for f in dataclasses.fields(cls) if f.metadata.get("on_resume")
 )
-ACTIVATIONS: tuple[str, ...] = tuple(_networks.ACTIVATIONS)  # the networks' own table
-MATMUL_PRECISIONS = ("default", "high", "highest")
-MAX_STEPS = _train.MAX_STEPS
 
 
-# CLI keys that are ppo.train.PPOConfig fields, under the field's own name (the scale keys num_envs ... reset_refresh
-# too, whose defaults here depend on the device)
-SCALE_KEYS: tuple[str, ...] = ("num_envs", "total_steps", "unroll_length", "num_minibatches", "num_epochs",
-                               "episode_length", "reset_refresh")
-PPO_KEYS: tuple[str, ...] = (
-    "learning_rate", "final_learning_rate", "lr_schedule", "desired_kl", "max_grad_norm", "separate_grad_clip", "discount", "gae_lambda", "clip_eps", "dual_clip", "mirror_logprob",
-    "mirror_weight_clip", "mirror_loss_coef", "tie_log_std", "min_std", "vf_coef", "ent_coef", "reward_scaling",
-    "normalize_value", "normalize_advantage", "normalize_observations", "sym_normalization", "obs_clip", "hidden_sizes",
-    "value_hidden_sizes", "activation", "init_std", "init_std_params", "num_seeds",
-    "sym_ratio",
-)
-# keys that runs saved before 2026-12-15 (sixth session) used for PPOConfig fields; from_saved reads them
-RENAMED: dict[str, str] = {"lr": "learning_rate", "lr_end": "final_learning_rate", "minibatches": "num_minibatches",
-                           "epochs": "num_epochs"}
-MIRROR_LOGPROB: tuple[str, ...] = _symmetry.MIRROR_LOGPROB
-
-
-def _ppo_default(field: str) -> Any:
-    import dataclasses
-
-    from ppo.train import PPOConfig
-
-    return {f.name: f.default for f in dataclasses.fields(PPOConfig)}[field]
-
-
-DEFAULT_COMPILATION_CACHE = "~/.cache/hybrid-locomotion/jax"
+def _fields(cls: type) -> tuple[dataclasses.Field, ...]:
+    return dataclasses.fields(cls)
 
 
 def enable_compilation_cache(path: str) -> None:
@@ -66,10 +47,6 @@ def enable_compilation_cache(path: str) -> None:
     1 s are stored, so a repeated command loads its executables instead of compiling them."""
     if not path:
         return
-    import os
-
-    import jax
-
     jax.config.update("jax_compilation_cache_dir", os.path.expanduser(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
@@ -79,63 +56,20 @@ class ConfigError(ValueError):
 
 
 def default_config(backend: str | None = None) -> ml_collections.ConfigDict:
-    """Defaults for ``backend`` (default: ``jax.default_backend()``)."""
-    if backend is None:
-        import jax
-
+    """The keys and defaults for ``backend`` (default: ``jax.default_backend()``), flat, ``env`` last."""
+    if backend is None:  # starts the backend (experiments.train parses on "cpu" before jax.distributed.initialize)
         backend = jax.default_backend()
-    cpu = backend == "cpu"
     c = ml_collections.ConfigDict()
-    c.scenario = "l1"
-    c.seed = 0
-    # --- scale ---
-    c.num_envs = 8 if cpu else 4096
-    c.total_steps = 16_384 if cpu else 50_000_000
-    c.unroll_length = 32 if cpu else 16
-    c.num_minibatches = 4 if cpu else 8
-    c.num_epochs = 4
-    c.episode_length = 1000 if cpu else 4000  # control steps before truncation (200 Hz: 5 s / 20 s)
-    c.reset_refresh = 16  # redraw the auto-reset pool every this many steps (0: a fresh reset whenever an env ends)
-    # --- PPO: defaults are ppo.train.PPOConfig's (the one source), under its field names ---
-    for key in PPO_KEYS:
-        c[key] = _ppo_default(key)
-    c.sym_ratio = 0.5  # the paper's preferred ratio (1/2), the CLI's default (PPOConfig's is 0: no augmentation)
-    # --- run ---
-    c.iters_per_call = 8 if cpu else 10
-    c.eval_every = 32 if cpu else 50
-    c.eval_envs = 8 if cpu else 128
-    c.checkpoint_every = 32 if cpu else 50
-    c.keep_checkpoints = 3
-    c.run_dir = ""
-    c.resume = False
-    c.stop_after_steps = 0
-    c.progress = True
-    # float32 matmuls at full precision (no TF32 on GPUs, for the MJX solver and the networks alike: google-deepmind/mujoco_playground README)
-    c.matmul_precision = "highest"
-    # JAX's persistent compilation cache: a second run of the same configuration skips most of its compile ("": off)
-    c.compilation_cache = DEFAULT_COMPILATION_CACHE
-    # --- multi-host (jax.distributed.initialize; empty/-1: auto-detect from the cluster environment) ---
-    c.distributed = False
-    c.coordinator_address = ""
-    c.num_processes = -1
-    c.process_id = -1
+    for cls in SETTINGS:
+        for f in _fields(cls):
+            c[f.name] = CPU_SCALE.get(f.name, f.default) if backend == "cpu" else f.default
     c.env = ml_collections.ConfigDict()
     return c
 
 
-# ---- validation: key -> (predicate, what is allowed) ------------------------------------------------------------
-# PPOConfig's fields are checked by ppo.train.FIELD_RULES (the dataclass checks them too); the run keys here.
-RUN_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
-    "matmul_precision": (lambda v: v in MATMUL_PRECISIONS, "one of " + ", ".join(MATMUL_PRECISIONS)),
-    "iters_per_call": (_train.in_range(1, None), "an int >= 1"),
-    "eval_every": (_train.in_range(0, None), "an int >= 0 (iterations; 0: off)"),
-    "eval_envs": (_train.in_range(1, None), "an int >= 1"),
-    "checkpoint_every": (_train.in_range(0, None), "an int >= 0 (iterations; 0: only at the end)"),
-    "keep_checkpoints": (_train.in_range(1, None), "an int >= 1"),
-    "stop_after_steps": (_train.in_range(0, MAX_STEPS), "an int >= 0 (0: run to total_steps)"),
-    "seed": (_train.in_range(0, 2**31 - 1), f"an int in [0, {2**31 - 1}]"),
-}
-RULES: dict[str, tuple[Callable[[Any], bool], str]] = {**_train.FIELD_RULES, **RUN_RULES}
+def key_docs() -> dict[str, str]:
+    """key -> its one-line meaning and what is allowed (the --help text), from the declarations."""
+    return {f.name: f"{f.metadata['doc']} [{f.metadata['allowed']}]" for cls in SETTINGS for f in _fields(cls)}
 
 
 def _type_name(default: Any) -> str:
@@ -197,8 +131,6 @@ def _parse_env_value(raw: str) -> Any:
 
 def env_overrides(config: ml_collections.ConfigDict) -> dict[str, Any]:
     """The ``env.*`` overrides of a config as flat dotted keys (``{'push.force': (900, 900)}``)."""
-    from envs.base import flatten_options
-
     return flatten_options(config.env.to_dict())
 
 
@@ -221,8 +153,6 @@ def split_args(argv: Sequence[str]) -> list[tuple[str, str]]:
 
 def unknown_key(key: str, known: Sequence[str]) -> ConfigError:
     """The one-line error for an unknown key: the closest known keys first, else a pointer to ``--help``."""
-    import difflib
-
     close = difflib.get_close_matches(key, list(known), n=3, cutoff=0.6)
     hint = f"did you mean {' or '.join(close)}?" if close else "run with --help for the keys"
     return ConfigError(f"unknown key {key!r}; {hint}")
@@ -251,13 +181,12 @@ def apply_overrides(config: ml_collections.ConfigDict, pairs: Sequence[tuple[str
 
 
 def validate(config: ml_collections.ConfigDict, scenarios: Sequence[str] | None) -> None:
-    """Range and choice checks; ``scenarios``: the registry's names (None: not checked)."""
+    """Range and choice checks (the dataclasses' own, in their words); ``scenarios``: the registry's names (None: not
+    checked)."""
     if scenarios is not None and config.scenario not in scenarios:
         raise ConfigError(f"scenario={config.scenario!r} is unknown; allowed: {', '.join(scenarios)}")
-    for key, (ok, allowed) in RUN_RULES.items():
-        if not ok(config[key]):
-            raise ConfigError(f"{key}={config[key]!r} is out of range; allowed: {allowed}")
-    try:  # PPOConfig checks its own fields (ppo.train.FIELD_RULES) and their cross-constraints, in the same words
+    try:
+        run_options(config)
         ppo_config(config)
     except ValueError as e:
         raise ConfigError(str(e)) from None
@@ -276,18 +205,8 @@ def check_resume(saved: ml_collections.ConfigDict, resolved: ml_collections.Conf
                               + ", ".join(sorted(RESUME_MUTABLE)))
 
 
-# what a run saved before these keys existed trained with (its config.json lacks them)
-LEGACY_VALUES: dict[str, Any] = {
-    "mirror_logprob": "recompute", "mirror_weight_clip": 1.0, "mirror_loss_coef": 0.0, "tie_log_std": False,
-    "min_std": 6.7379e-3, "separate_grad_clip": False, "ent_coef": 0.0, "num_seeds": 1,
-    "lr_schedule": "linear", "init_std_params": 0.0, "normalize_value": False,
-}
-
-
 def read_json(path) -> Any:
     """A JSON file's content; ``ConfigError`` naming the file when it cannot be read or parsed."""
-    from pathlib import Path
-
     path = Path(path)
     try:
         return json.loads(path.read_text())
@@ -297,15 +216,12 @@ def read_json(path) -> Any:
 
 
 def from_saved(saved: dict[str, Any], backend: str | None = None) -> ml_collections.ConfigDict:
-    """Rebuilds a ConfigDict from a saved ``config.json`` (lists back to tuples; ``RENAMED`` keys read under their
-    new names; keys it predates get ``LEGACY_VALUES``, the values such a run trained with)."""
-    saved = {RENAMED.get(key, key): value for key, value in saved.items()}
+    """Rebuilds a ConfigDict from a saved ``config.json`` (lists back to tuples). Keys it lacks keep the defaults,
+    named in a one-line note (such a run was written by an older version: its settings may have differed)."""
     config = default_config(backend)
-    for key, value in LEGACY_VALUES.items():
-        if key not in saved:
-            config[key] = value
-    if "value_hidden_sizes" not in saved and "hidden_sizes" in saved:
-        config.value_hidden_sizes = tuple(saved["hidden_sizes"])
+    missing = [key for key in config.keys() if key not in saved]
+    if missing:
+        print(f"note: the saved config has no {', '.join(missing)}; using the defaults for them", file=sys.stderr)
     for key, value in saved.items():
         if key == "env":
             config.env = ml_collections.ConfigDict(value)
@@ -315,17 +231,18 @@ def from_saved(saved: dict[str, Any], backend: str | None = None) -> ml_collecti
 
 
 def to_json_dict(config: ml_collections.ConfigDict) -> dict[str, Any]:
-    d = config.to_dict()
-    d["hidden_sizes"] = list(d["hidden_sizes"])
-    d["value_hidden_sizes"] = list(d["value_hidden_sizes"])
-    return d
+    return {key: list(v) if isinstance(v, tuple) else v for key, v in config.to_dict().items()}
 
 
-def ppo_config(config: ml_collections.ConfigDict):
-    """The ``ppo.train.PPOConfig`` of a resolved config."""
-    from ppo.train import PPOConfig
+def _subset(config: ml_collections.ConfigDict, cls: type) -> dict[str, Any]:
+    return {f.name: tuple(config[f.name]) if isinstance(f.default, tuple) else config[f.name] for f in _fields(cls)}
 
-    fields = {key: config[key] for key in SCALE_KEYS + PPO_KEYS}
-    fields["hidden_sizes"] = tuple(config.hidden_sizes)
-    fields["value_hidden_sizes"] = tuple(config.value_hidden_sizes)
-    return PPOConfig(**fields)
+
+def ppo_config(config: ml_collections.ConfigDict) -> PPOConfig:
+    """The ``ppo.config.PPOConfig`` of a resolved config (ValueError, one line, for a value out of range)."""
+    return PPOConfig(**_subset(config, PPOConfig))
+
+
+def run_options(config: ml_collections.ConfigDict) -> RunOptions:
+    """The ``ppo.config.RunOptions`` of a resolved config (ValueError, one line, for a value out of range)."""
+    return RunOptions(**_subset(config, RunOptions))

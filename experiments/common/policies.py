@@ -9,11 +9,21 @@ than the training one starts from that scenario's defaults); ``Model.act(env, st
 from __future__ import annotations
 
 import dataclasses
+import json
 import sys
+from pathlib import Path
 from typing import Any
 
+import jax
+
+from envs import registry
+from envs.base import flatten_options
 from experiments.common import config as cfg_lib
 from experiments.common.config import ConfigError
+from ppo import checkpoint as ckpt_lib
+from ppo import evaluation
+from ppo import symmetry as sym_lib
+from ppo.train import action_groups_of, make_networks
 
 BASELINE = "baseline"
 
@@ -36,15 +46,11 @@ class Model:
 
     def env(self, scenario: str = "", overrides: dict[str, Any] | None = None):
         """The scenario env (default: the training one, with the run's env options) with ``overrides`` on top."""
-        from envs.base import flatten_options
-
         scenario = scenario or self.scenario
         base = {}
         if self.train_cfg is not None and scenario == self.train_cfg["scenario"]:
             base = flatten_options(self.train_cfg.get("env", {}))
         options = {**base, **(overrides or {})}
-        from envs import registry
-
         if scenario not in registry.SCENARIOS:
             raise ConfigError(f"scenario={scenario!r} is unknown; allowed: {', '.join(registry.SCENARIOS)}")
         try:
@@ -59,13 +65,8 @@ class Model:
         return env
 
     def act(self, env, stochastic: bool = False):
-        from ppo import evaluation
-
         if self.is_baseline:
             return evaluation.zero_act(env)
-        from ppo import symmetry as sym_lib
-        from ppo.train import action_groups_of, make_networks
-
         ppo_cfg = cfg_lib.ppo_config(cfg_lib.from_saved(self.train_cfg))
         networks = make_networks(ppo_cfg, int(self.meta["action_size"]), sym_lib.symmetry_from_env(env),
                                  action_groups_of(env))
@@ -82,8 +83,6 @@ def load(path: str, seed_index: int = 0) -> Model:
         path, seed_index = head, int(tail)
     if path == BASELINE:
         return Model(path=path, label=BASELINE, train_cfg=None, act_args=(), meta={})
-    from ppo import checkpoint as ckpt_lib
-
     try:
         policy, normalizer, meta = ckpt_lib.load_policy(path, warn=lambda m: print(m, file=sys.stderr))
     except FileNotFoundError as e:
@@ -94,11 +93,7 @@ def load(path: str, seed_index: int = 0) -> Model:
         raise ConfigError(f"seed_index={seed_index} is out of range; allowed: 0..{num_seeds - 1} "
                           f"(the run trained num_seeds={num_seeds})")
     if num_seeds > 1:
-        import jax
-
         policy, normalizer = jax.tree.map(lambda x: x[seed_index], (policy, normalizer))
-    from pathlib import Path
-
     p = Path(path).absolute()
     run = p if (p / "checkpoints").is_dir() else next((q for q in p.parents if (q / "checkpoints").is_dir()), p)
     label = run.name + (f"/seed{seed_index}" if num_seeds > 1 else "")
@@ -107,8 +102,6 @@ def load(path: str, seed_index: int = 0) -> Model:
 
 def default_envs() -> int:
     """Parallel episodes of one round: 8 on CPU, 1000 on an accelerator."""
-    import jax
-
     return 8 if jax.default_backend() == "cpu" else 1000
 
 
@@ -120,11 +113,6 @@ def runner(model: Model, scenario: str, overrides: dict[str, Any] | None, num_en
            stochastic: bool = False, record: Any = None, record_name: str = ""):
     """(env, ``ppo.evaluation.Runner``) for ``model`` in ``scenario``; models of one architecture in the same env
     share one runner (one compile per process: the params are traced arguments)."""
-    import json
-
-    from envs.base import flatten_options
-    from ppo import evaluation
-
     env = model.env(scenario, overrides)
     arch = "baseline" if model.is_baseline else json.dumps(
         {k: (model.train_cfg | {"action_size": model.meta.get("action_size")}).get(k) for k in ARCH_KEYS})

@@ -1,9 +1,9 @@
 """mp4 videos of recorded ``qpos`` trajectories, rendered with ``mujoco.Renderer`` in a separate process.
 
 Why a separate process: on a machine without a GPU, OpenGL is Mesa's software rasteriser (llvmpipe, through EGL or
-OSMesa), which loads its own LLVM (``libLLVM-15.so``) and worker threads into the process. Loaded beside XLA:CPU's
-LLVM in the process that then goes on compiling JAX programs, XLA:CPU crashed (segfaults and aborts in later
-compilations, 2026-12-15, Debian 12 with Mesa 22.3). The rendering child gets the model and the trajectory in a
+OSMesa), which loads its own LLVM (``libLLVM-15.so``) and worker threads into the process; beside XLA:CPU's LLVM in a
+process that goes on compiling JAX programs it makes later compilations crash (Debian 12, Mesa 22.3). The rendering
+child gets the model and the trajectory in a
 temporary folder, imports only mujoco, numpy and imageio-ffmpeg, and exits; the caller's process never touches GL.
 
 The child picks the OpenGL backend before it imports mujoco (``MUJOCO_GL``: a value the user set is kept; unset,

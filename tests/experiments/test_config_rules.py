@@ -1,11 +1,13 @@
-"""Every range rule of ``experiments.common.config.RULES`` rejects an out-of-range value through the training CLI: exit 2,
+"""Every range rule of ``experiments.common.config.RULES`` (the declarations of ``ppo.config``) rejects an out-of-range value through the training CLI: exit 2,
 one line naming the key (generated from the table, so a new key cannot skip it); nothing is written."""
 
 import pytest
 
-from experiments.common import config as cfg_lib
+import dataclasses
+
 from experiments import train as train_cli
-from ppo import train as _train
+from experiments.common import config as cfg_lib
+from ppo.config import PPOConfig, RunOptions, anything, is_bool
 
 CANDIDATES = (-1, 0, -0.5, 0.5, 1.5, 2**40, "zzz", "0,0", "")
 
@@ -24,7 +26,11 @@ def _bad_value(key: str) -> str:
     raise AssertionError(f"no candidate violates the rule of {key}")
 
 
-@pytest.mark.parametrize("key", sorted(cfg_lib.RULES))
+# every rule that can reject a value its type allows (booleans and free strings are checked by parsing alone)
+CHECKED = sorted(key for key, (ok, _) in cfg_lib.RULES.items() if ok not in (anything, is_bool))
+
+
+@pytest.mark.parametrize("key", CHECKED)
 def test_each_rule_rejects_an_out_of_range_value(key, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     raw = _bad_value(key)
@@ -34,23 +40,22 @@ def test_each_rule_rejects_an_out_of_range_value(key, capsys, tmp_path, monkeypa
     assert not any(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("key", sorted(_train.FIELD_RULES))
+@pytest.mark.parametrize("key", CHECKED)
 def test_the_dataclass_refuses_the_same_values(key):
-    """PPOConfig checks its own fields with the same table (a library user gets the CLI's message)."""
+    """PPOConfig and RunOptions check their own fields with the same rule (a library user gets the CLI's message)."""
     value = cfg_lib.parse_value(key, _bad_value(key), cfg_lib.default_config("cpu")[key])
+    cls = PPOConfig if key in {f.name for f in dataclasses.fields(PPOConfig)} else RunOptions
     with pytest.raises(ValueError, match=f"^{key}="):
-        _train.PPOConfig(**{key: value})
+        cls(**{key: value})
 
 
-def test_a_config_saved_under_the_old_key_names_reads_back():
-    """Runs saved before the CLI used PPOConfig's field names (``lr``, ``lr_end``, ``minibatches``, ``epochs``)
-    resume and evaluate with those values, and a run saved before ``mirror_logprob`` existed gets the value it
-    trained with."""
-    old = {"scenario": "l1", "lr": 1e-4, "lr_end": 2e-5, "minibatches": 2, "epochs": 3, "num_envs": 16}
-    config = cfg_lib.from_saved(old, backend="cpu")
-    assert (config.learning_rate, config.final_learning_rate, config.num_minibatches, config.num_epochs) == (
-        1e-4, 2e-5, 2, 3)
-    assert config.mirror_logprob == cfg_lib.LEGACY_VALUES["mirror_logprob"]
-    ppo = cfg_lib.ppo_config(config)
-    assert (ppo.learning_rate, ppo.num_minibatches, ppo.num_epochs, ppo.num_envs) == (1e-4, 2, 3, 16)
-    assert not {"lr", "lr_end", "minibatches", "epochs"} & set(config.keys())
+def test_a_config_saved_without_some_keys_reads_back_with_a_note(capsys):
+    """A config.json that lacks keys (written by an older version) keeps its own values and takes the defaults for
+    the rest, naming them in one line."""
+    config = cfg_lib.from_saved({"scenario": "l2", "learning_rate": 1e-4, "hidden_sizes": [32]}, backend="cpu")
+    assert (config.scenario, config.learning_rate, config.hidden_sizes) == ("l2", 1e-4, (32,))
+    assert config.mirror_logprob == cfg_lib.default_config("cpu").mirror_logprob
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    missing = err[0].split(" has no ")[1].split(";")[0].split(", ")
+    assert "mirror_logprob" in missing and not {"scenario", "learning_rate", "hidden_sizes"} & set(missing)

@@ -13,6 +13,7 @@ import pytest
 
 from envs import toy
 from envs.toy import MirrorPointMass
+from experiments.common import cli
 from experiments.common import config as cfg_lib
 from experiments import evaluate as evaluate_cli
 from experiments import train as train_cli
@@ -122,32 +123,32 @@ def test_train_checkpoint_resume_is_bit_identical(workdir, capsys):
     assert evaluate_cli.main(["path=nowhere"]) == 2
 
 
-def test_every_ppo_setting_is_one_cli_key_away():
-    """Each PPOConfig field is set from the CLI config under its own name: a changed key changes exactly its field
-    (no key is dropped on the way, as sym_ratio once was)."""
+def test_every_setting_is_one_cli_key_away_and_in_help(capsys):
+    """Each PPOConfig and RunOptions field is a CLI key under its own name, listed in --help with its default and
+    meaning, and a changed key changes exactly its field (nothing is dropped or renamed on the way)."""
     import dataclasses
 
-    from ppo.symmetry import MIRROR_LOGPROB
-    from ppo.train import PPOConfig
+    from ppo.config import PPOConfig, RunOptions
 
-    assert cfg_lib.MIRROR_LOGPROB == MIRROR_LOGPROB
+    assert train_cli.main(["--help"]) == 0
+    text = capsys.readouterr().out
     base = cfg_lib.default_config("cpu")
-    ref = cfg_lib.ppo_config(base)
-    names = cfg_lib.SCALE_KEYS + cfg_lib.PPO_KEYS  # every one a PPOConfig field under its own name
-    fields = {f.name for f in dataclasses.fields(PPOConfig)} - {"adam_eps"}
-    assert set(names) == fields and len(names) == len(fields)
-    for key in names:
-        field = key
-        value = base[key]
-        new = {bool: lambda v: not v, int: lambda v: v * 2, float: lambda v: v * 0.5 if v > 0 else 0.3,
-               tuple: lambda v: v + (7,),
-               str: lambda v: [c for c in ("copy", "recompute", "relu", "adaptive", "linear") if c != v
-                               and cfg_lib.RULES[key][0](c)][0]
-               }[type(value)](value)
-        changed = cfg_lib.ppo_config(cfg_lib.apply_overrides(base, [(key, str(new).strip("()") if
-                                                                    isinstance(new, tuple) else str(new))]))
-        diff = {f for f in fields if getattr(changed, f) != getattr(ref, f)}
-        assert diff == {field}, (key, diff)
+    for cls, build in ((PPOConfig, cfg_lib.ppo_config), (RunOptions, cfg_lib.run_options)):
+        ref = build(base)
+        fields = {f.name for f in dataclasses.fields(cls)}
+        for f in dataclasses.fields(cls):
+            key, value = f.name, base[f.name]
+            listed = dict(cli.help_keys(cfg_lib.default_config()))[key]
+            assert f"  {key}={listed}  -- {f.metadata['doc']} [{f.metadata['allowed']}]" in text, key
+            new = {bool: lambda v: not v, int: lambda v: v * 2 if v else 1, float: lambda v: v * 0.5 if v > 0 else 0.3,
+                   tuple: lambda v: v + (7,),
+                   str: lambda v: [c for c in ("copy", "recompute", "relu", "adaptive", "linear", "high", "l2", "x")
+                                   if c != v and cfg_lib.RULES[key][0](c)][0],
+                   }[type(value)](value)
+            raw = ",".join(map(str, new)) if isinstance(new, tuple) else str(new)
+            changed = build(cfg_lib.apply_overrides(base, [(key, raw)]))
+            diff = {name for name in fields if getattr(changed, name) != getattr(ref, name)}
+            assert diff == {key}, (key, diff)
 
 
 def test_several_seeds_log_per_seed_and_evaluate_by_index(workdir, capsys):
