@@ -30,7 +30,7 @@ from ml_collections import config_dict
 from mujoco import mjx
 
 import kernel
-from envs import constants as C
+from envs import constants
 from envs import mirror, pushes
 from envs.sensors import SceneIds, measure
 from kernel import joints
@@ -42,7 +42,7 @@ def default_config() -> config_dict.ConfigDict:
     """Tunables shared by every scenario (each scenario module copies and edits this)."""
     return config_dict.ConfigDict({
         "scene": "flat",
-        "control_dt": C.CONTROL_DT,  # [s]
+        "control_dt": constants.CONTROL_DT,  # [s]
         "termination_height": 0.35,  # [m] pelvis height below which an episode terminates
         "residual_limits": {"hip": 0.30, "knee": 0.30, "ankle": 0.20, "waist": 0.20, "shoulder": 0.50, "elbow": 0.50},
         "obs_noise": 1.0,  # N of the paper's z ~ U(1, N) multiplicative observation noise (1.0 = off, 1.4 = 40 %)
@@ -85,18 +85,18 @@ def standing_qpos(model: mujoco.MjModel, params: kernel.Params | None = None) ->
     data = mujoco.MjData(model)
     qpos = model.qpos0.copy()
     qpos[0:7] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
-    qpos[C.JOINT_QPOS] = np.asarray(kernel.standing_targets(params))
+    qpos[constants.JOINT_QPOS] = np.asarray(kernel.standing_targets(params))
     data.qpos[:] = qpos
     mujoco.mj_kinematics(model, data)
-    qpos[2] = -min(data.site_xpos[model.site(s).id][2] for s in C.SOLE_SITES)
+    qpos[2] = -min(data.site_xpos[model.site(s).id][2] for s in constants.SOLE_SITES)
     return qpos
 
 
 def home_pose(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
     """The robot's ``home`` keyframe of ``xml/coman.xml`` placed in a scene model by joint and actuator name
     (a scene's own joints, e.g. the platform's, stay at ``qpos0``/0): ``(qpos, ctrl)``."""
-    robot = mujoco.MjModel.from_xml_path(str(C.ROBOT_XML))
-    key = robot.key(C.HOME_KEY)
+    robot = mujoco.MjModel.from_xml_path(str(constants.ROBOT_XML))
+    key = robot.key(constants.HOME_KEY)
     qpos, ctrl = model.qpos0.copy(), np.zeros(model.nu)
     qpos[:7] = key.qpos[:7]
     for name in joints.JOINT_NAMES:
@@ -121,7 +121,7 @@ class ComanEnv(Env):
         pushes.check_push_config(cfg.push)
         if not cfg.obs_noise >= 1.0:
             raise ValueError(f"obs_noise={cfg.obs_noise!r} must be >= 1 (N of the noise z ~ U(1, N); 1 = off)")
-        self.mj_model = mujoco.MjModel.from_xml_path(str(C.SCENE_XML[cfg.scene]))
+        self.mj_model = mujoco.MjModel.from_xml_path(str(constants.SCENE_XML[cfg.scene]))
         self.mjx_model = mjx.put_model(self.mj_model)
         self.ids = SceneIds.from_model(self.mj_model)
         self.dt = float(cfg.control_dt)
@@ -132,8 +132,8 @@ class ComanEnv(Env):
         if abs(self.n_substeps * self.mj_model.opt.timestep - self.dt) > 1e-9:
             raise ValueError(f"control_dt {self.dt} is not a multiple of the timestep {self.mj_model.opt.timestep}")
         self.home_qpos = standing_qpos(self.mj_model)
-        self.ctrl_lo = jnp.asarray(self.mj_model.actuator_ctrlrange[C.JOINT_CTRL, 0])
-        self.ctrl_hi = jnp.asarray(self.mj_model.actuator_ctrlrange[C.JOINT_CTRL, 1])
+        self.ctrl_lo = jnp.asarray(self.mj_model.actuator_ctrlrange[constants.JOINT_CTRL, 0])
+        self.ctrl_hi = jnp.asarray(self.mj_model.actuator_ctrlrange[constants.JOINT_CTRL, 1])
         self.residual_scale = jnp.asarray(_residual_scale(cfg.residual_limits))
         self.base_params = kernel.default_params()._replace(
             step_length=jnp.asarray(cfg.step_length_command, jnp.float32))
@@ -163,7 +163,7 @@ class ComanEnv(Env):
         k_q, k_v, k_side, k_push, k_scene, k_obs, rng = jax.random.split(rng, 7)
         cfg = self.config
         qpos = jnp.asarray(self.home_qpos, jnp.float32)
-        qpos = qpos.at[C.JOINT_QPOS].add(jax.random.uniform(k_q, (C.NUM_JOINTS,), minval=-1.0, maxval=1.0)
+        qpos = qpos.at[constants.JOINT_QPOS].add(jax.random.uniform(k_q, (constants.NUM_JOINTS,), minval=-1.0, maxval=1.0)
                                          * cfg.init_joint_noise)
         qvel = jnp.zeros(self.mj_model.nv).at[0:6].set(
             jax.random.uniform(k_v, (6,), minval=-1.0, maxval=1.0) * cfg.init_vel_noise)
@@ -173,19 +173,20 @@ class ComanEnv(Env):
 
     def reset_to(self, qpos, qvel, first_swing_left, scene_info, k_push, k_obs, rng) -> State:
         """Reset to a given robot state (the mirror test builds a mirrored twin through this)."""
-        ctrl = jnp.zeros(self.mj_model.nu).at[C.JOINT_CTRL].set(qpos[C.JOINT_QPOS])
+        ctrl = jnp.zeros(self.mj_model.nu).at[constants.JOINT_CTRL].set(qpos[constants.JOINT_QPOS])
         data = mjx.make_data(self.mjx_model).replace(qpos=qpos, qvel=qvel, ctrl=ctrl)
         data = mjx.forward(self.mjx_model, data)
         sensors, cop, linvel = measure(self.mjx_model, data, self.ids)
-        kstate = kernel.init_state(sensors, phase=0.0, first_swing_left=first_swing_left, params=self.base_params)
+        kernel_state = kernel.init_state(sensors, phase=0.0, first_swing_left=first_swing_left, params=self.base_params)
         info = {
             "rng": rng,
             "step": jnp.zeros((), jnp.int32),
-            "kernel": kstate,
+            "kernel": kernel_state,
             "sensors": sensors,
             "push": pushes.init_push(k_push, self.config.push, self.dt),
             "scene": scene_info,
-            # N of the observation noise, per env: traced, so an experiment can set it after a reset (experiments.paper.noise)
+            # N of the observation noise, per env: traced, so an experiment can set it after a reset
+            # (experiments.paper.noise)
             "obs_noise": jnp.asarray(self.config.obs_noise, jnp.float32),
         }
         obs = self._obs(data, sensors, cop, linvel, k_obs, info["obs_noise"])
@@ -200,15 +201,15 @@ class ComanEnv(Env):
         a = jnp.clip(action, -1.0, 1.0)
         residual = a[mirror.RESIDUALS] * self.residual_scale
         params = self.kernel_params(a[mirror.PARAMS])
-        targets, kstate = kernel.step(params, info["kernel"], info["sensors"])
+        targets, kernel_state = kernel.step(params, info["kernel"], info["sensors"])
         q_des = jnp.clip(targets + residual, self.ctrl_lo, self.ctrl_hi)
 
         data0 = state.pipeline_state
         push, force = pushes.update_push(info["push"], info["step"], k_push, self.config.push, self.dt)
         scene_ctrl, scene_info = self._scene_ctrl(k_scene, info["scene"], data0, info["step"])
-        ctrl = data0.ctrl.at[C.JOINT_CTRL].set(q_des)
+        ctrl = data0.ctrl.at[constants.JOINT_CTRL].set(q_des)
         if scene_ctrl is not None:
-            ctrl = ctrl.at[C.JOINT_CTRL.stop:].set(scene_ctrl)
+            ctrl = ctrl.at[constants.JOINT_CTRL.stop:].set(scene_ctrl)
         xfrc = data0.xfrc_applied.at[self.ids.torso_body, :3].set(force)
         data = data0.replace(ctrl=ctrl, xfrc_applied=xfrc)
         for _ in range(self.n_substeps):
@@ -235,7 +236,7 @@ class ComanEnv(Env):
             "nonfinite": (~finite).astype(jnp.float32),
             "torso_height": data.qpos[2],
         }
-        info.update(rng=rng, step=info["step"] + 1, kernel=kstate, sensors=sensors, push=push, scene=scene_info)
+        info.update(rng=rng, step=info["step"] + 1, kernel=kernel_state, sensors=sensors, push=push, scene=scene_info)
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)
 
     # ---- pieces ---------------------------------------------------------------------------------------------------
@@ -246,8 +247,8 @@ class ComanEnv(Env):
 
     def _obs(self, data: mjx.Data, sensors: kernel.Sensors, cop: jax.Array, linvel: jax.Array,
              rng: jax.Array, noise: jax.Array) -> jax.Array:
-        """The paper's 38 observations (layout: ``envs.mirror.OBS_BLOCKS``) times z ~ U(1, N), N = ``noise`` (N = 1: exactly
-        the noiseless observation)."""
+        """The paper's 38 observations (layout: ``envs.mirror.OBS_BLOCKS``) times z ~ U(1, N), N = ``noise``
+        (N = 1: exactly the noiseless observation); non-finite entries are replaced by 0."""
         obs = mirror.assemble_obs({  # the blocks of mirror.OBS_BLOCKS, in its order
             "joint_pos": sensors.joint_pos,  # [rad], kernel.joints order
             "right_foot": jnp.append(cop[0], sensors.foot_force[0]),  # CoP x, y in the sole frame [m], force [N]

@@ -29,4 +29,4 @@ from kernel.joints import NUM_JOINTS  # noqa: E402
 JOINT_QPOS = slice(7, 7 + NUM_JOINTS)  # qpos[7:30]
 JOINT_QVEL = slice(6, 6 + NUM_JOINTS)  # qvel[6:29]
 JOINT_CTRL = slice(0, NUM_JOINTS)  # ctrl[:23]; ctrl[23:] are the scene's actuators
-from kernel.gait import CONTROL_DT  # noqa: E402,F401 -- [s] 200 Hz, the paper's control period; the kernel's
+from kernel.gait import CONTROL_DT  # noqa: E402,F401 -- [s] the kernel's control period (200 Hz, the paper's)

@@ -6,7 +6,7 @@ Observation (38), by the paper's two categories:
 
 | index | quantity | category | mirror |
 |---|---|---|---|
-| 0-22 | joint positions, ``kernel.joints`` order | A (R/L legs and arms swapped) and B (waist) | R<->L swapped; roll and yaw joints (HipLat, HipYaw, AnkLat, ShLat, ShYaw) negated; pitch joints kept; waist: WaistLat (roll) and WaistYaw inverted, WaistSag unchanged |
+| 0-22 | joint positions, ``kernel.joints`` order | A (legs, arms) and B (waist) | R<->L swapped, signs below |
 | 23-25 | right foot CoP x, CoP y, normal force | A | swapped with 26-28, CoP y negated |
 | 26-28 | left foot CoP x, CoP y, normal force | A | swapped with 23-25, CoP y negated |
 | 29-31 | torso linear velocity x, y, z (pelvis frame) | B | y inverted |
@@ -14,6 +14,10 @@ Observation (38), by the paper's two categories:
 | 35 | torso height | B | unchanged |
 | 36 | torso pitch | B | unchanged |
 | 37 | torso roll | B | inverted |
+
+Joint positions: the right and left legs and arms are swapped; the roll and yaw joints (HipLat, HipYaw, AnkLat,
+ShLat, ShYaw) are negated, the pitch joints kept; of the waist, WaistLat (roll) and WaistYaw are inverted, WaistSag
+unchanged (``kernel.coman.MIRROR_PERM`` / ``MIRROR_SIGN``).
 
 Action (35): 23 joint residuals (mirrored like the joint positions), then the 12 kernel parameters of
 ``kernel.MODULATED_FIELDS``: step length x (unchanged), step length y (inverted), COM height (unchanged), K_Phi
@@ -27,7 +31,7 @@ import jax
 import numpy as np
 
 import kernel
-from envs import constants as C
+from envs import constants
 from kernel import coman
 
 # The observation's blocks in order: (name, size). The one statement of the layout; ``assemble_obs`` builds the
@@ -114,7 +118,7 @@ def mirror_qpos(qpos: jax.Array) -> jax.Array:
     """Mirror of the robot's generalised position (30,): root y negated, quaternion (w, -x, y, -z), joints mirrored."""
     pos = qpos[..., 0:3] * np.array([1.0, -1.0, 1.0], np.float32)
     quat = qpos[..., 3:7] * np.array([1.0, -1.0, 1.0, -1.0], np.float32)
-    joints = qpos[..., C.JOINT_QPOS][..., coman.MIRROR_PERM] * coman.MIRROR_SIGN.astype(np.float32)
+    joints = qpos[..., constants.JOINT_QPOS][..., coman.MIRROR_PERM] * coman.MIRROR_SIGN.astype(np.float32)
     return jax.numpy.concatenate([pos, quat, joints, qpos[..., 30:]], axis=-1)
 
 
@@ -122,5 +126,5 @@ def mirror_qvel(qvel: jax.Array) -> jax.Array:
     """Mirror of the robot's generalised velocity (29,): linear (x, -y, z), angular (-x, y, -z), joints mirrored."""
     lin = qvel[..., 0:3] * np.array([1.0, -1.0, 1.0], np.float32)
     ang = qvel[..., 3:6] * np.array([-1.0, 1.0, -1.0], np.float32)
-    joints = qvel[..., C.JOINT_QVEL][..., coman.MIRROR_PERM] * coman.MIRROR_SIGN.astype(np.float32)
+    joints = qvel[..., constants.JOINT_QVEL][..., coman.MIRROR_PERM] * coman.MIRROR_SIGN.astype(np.float32)
     return jax.numpy.concatenate([lin, ang, joints, qvel[..., 29:]], axis=-1)

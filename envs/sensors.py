@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import mujoco
 from mujoco import mjx
 
-from envs import constants as C
+from envs import constants
 from kernel.types import Sensors
 
 MIN_FORCE = 1.0  # [N] below this a foot is unloaded and its CoP is reported as 0
@@ -42,15 +42,15 @@ class SceneIds:
         def sensor_adr(name: str) -> int:
             return int(model.sensor_adr[model.sensor(name).id])
 
-        grounds = tuple(model.geom(g).id for g in C.GROUND_GEOMS if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g) >= 0)
+        grounds = tuple(model.geom(g).id for g in constants.GROUND_GEOMS if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g) >= 0)
         return cls(
-            imu_site=model.site(C.IMU_SITE).id,
-            sole_sites=tuple(model.site(s).id for s in C.SOLE_SITES),
+            imu_site=model.site(constants.IMU_SITE).id,
+            sole_sites=tuple(model.site(s).id for s in constants.SOLE_SITES),
             foot_geoms=tuple((model.geom(box).id, *(model.geom(s).id for s in spheres))
-                             for box, spheres in zip(C.FOOT_GEOMS, C.SOLE_SPHERES)),
+                             for box, spheres in zip(constants.FOOT_GEOMS, constants.SOLE_SPHERES)),
             ground_geoms=grounds,
-            root_body=model.body(C.ROOT_BODY).id,
-            torso_body=model.body(C.TORSO_BODY).id,
+            root_body=model.body(constants.ROOT_BODY).id,
+            torso_body=model.body(constants.TORSO_BODY).id,
             imu_quat_adr=sensor_adr("imu_quat"),
             imu_gyro_adr=sensor_adr("imu_gyro"),
             imu_linvel_adr=sensor_adr("imu_linvel"),
@@ -126,6 +126,6 @@ def measure(m: mjx.Model, d: mjx.Data, ids: SceneIds) -> tuple[Sensors, jax.Arra
         com_vel=sd[ids.com_vel_adr : ids.com_vel_adr + 3],
         foot_pos=d.site_xpos[jnp.array(ids.sole_sites)],
         foot_force=force,
-        joint_pos=d.qpos[C.JOINT_QPOS],
+        joint_pos=d.qpos[constants.JOINT_QPOS],
     )
     return sensors, cop, sd[ids.imu_linvel_adr : ids.imu_linvel_adr + 3]

@@ -4,15 +4,15 @@ Like Brax's ``fast`` env, it lets the whole trainer (symmetry, NaN guard, checkp
 ``python -m experiments.train scenario=toy``. It has nothing to do with the robot.
 
 ``MirrorPointMass`` is an unstable 2-D point mass (an inverted-pendulum-like drift ``k * p`` pushes it away from the
-origin) that the policy must keep inside a square arena, with a reward ``1 - NNI`` shaped like the paper's eq. (reward).
+origin) that the policy must keep inside a square arena, with a reward ``1 - 0.5 NNI`` shaped like the paper's
+eq. (5).
 The arena is symmetric about the x axis (the sagittal plane of this toy), so the map
 
     f(s):   y -> -y, vy -> -vy, (distance to left wall) <-> (distance to right wall)
     g_s(a): fx -> fx, fy -> -fy, left thruster <-> right thruster
 
 is an MDP automorphism: p(f(s), g(a), f(s')) = p(s, a, s') and r(f(s), g(a)) = r(s, a). It exposes the same mirror
-attributes as the scenario envs (``obs_mirror_perm`` ... ``mirror_action``) so the whole PPO stack can be exercised
-on CPU in seconds.
+attributes as the scenario envs (``obs_mirror_perm`` ... ``mirror_action``).
 """
 
 from __future__ import annotations

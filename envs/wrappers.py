@@ -12,21 +12,23 @@ Training stack (``wrap_for_training``)::
 * ``VmapWrapper`` maps reset/step over a leading env axis ``[B, ...]``.
 * ``AutoResetWrapper`` (batched) replaces every env with ``done = 1`` by a reset state (new randomness, the raw env's
   whole ``info`` -- e.g. gait-kernel state -- reset too) and keeps the pre-reset observation in
-  ``info['terminal_obs']``: the true s_{t+1} that a truncated transition must bootstrap from (mujoco_playground issue
-  305 is what happens otherwise). ``info['terminal_obs'] == obs`` wherever ``done == 0``. Each env carries its own
-  reset key in ``info['reset_key']``, so an env's trajectory does not depend on which other envs share its batch
-  (needed for multi-device reproducibility).
+  ``info['terminal_obs']``: the true s_{t+1} that a truncated transition must bootstrap from (what happens
+  otherwise: GitHub google-deepmind/mujoco_playground issue 305). ``info['terminal_obs'] == obs`` wherever
+  ``done == 0``. Each env carries its own reset key in ``info['reset_key']``, so an env's trajectory does not
+  depend on which other envs share its batch (needed for multi-device reproducibility).
 
-  Reset pool (``refresh_every = N > 0``, the default): a batched ``reset`` costs about 0.6 of a batched env step
-  (CPU, batch 64: 18.8 vs 29.2 ms) and with thousands of envs some env ends in nearly every step, so resetting on
-  demand would add about 60 % to the env side. Instead each env keeps one ready reset state in
+  Reset pool (``reset_refresh = N > 0``, the default): each env keeps one ready reset state in
   ``info['reset_pool']`` that a done env takes (a select, no physics), and the whole pool is redrawn from the envs'
-  reset keys every N steps (cost 1/N of a reset per step). An env that ends twice within one refresh period starts
-  its second episode from the same state as its first; with N = 16 (80 ms at 200 Hz) against episodes of seconds
-  this is rare. ``refresh_every = 0`` resets on demand: a fresh draw at every end, one batched ``reset`` in each
-  step where any env ended (``lax.cond``). Brax's own ``AutoResetWrapper`` reuses each env's first state forever.
+  reset keys every N steps (1/N of a batched reset per step). Why: a batched ``reset`` costs a large fraction of a
+  batched env step, and with thousands of envs some env ends in nearly every step, so resetting on demand would
+  add a reset to almost every step (measured: docs/benchmarks.md, "Auto-reset"). An env that ends twice within one
+  refresh period starts its second episode from the same state as its first; with N = 16 (80 ms at 200 Hz)
+  against episodes of seconds this is rare. ``reset_refresh = 0`` resets on demand: a fresh draw at every end, one
+  batched ``reset`` in each step where any env ended (``lax.cond``). Brax's own ``AutoResetWrapper`` reuses each
+  env's first state forever.
 
-The raw env may expose ``obs_mirror_perm`` / ``action_mirror_sign`` ...; ``brax.envs.base.Wrapper.__getattr__`` forwards them.
+The raw env may expose ``obs_mirror_perm`` / ``action_mirror_sign`` ...; ``brax.envs.base.Wrapper.__getattr__``
+forwards them.
 """
 
 from __future__ import annotations
@@ -115,15 +117,15 @@ class AutoResetWrapper(Wrapper):
 
     Args:
       env: a batched env (``VmapWrapper``) whose reset takes keys ``[B, 2]``.
-      refresh_every: N > 0: done envs take a pooled reset state, the pool is redrawn every N steps; 0: a fresh
+      reset_refresh: N > 0: done envs take a pooled reset state, the pool is redrawn every N steps; 0: a fresh
         ``reset`` whenever some env ended.
     """
 
-    def __init__(self, env: Env, refresh_every: int = 16):
+    def __init__(self, env: Env, reset_refresh: int = 16):
         super().__init__(env)
-        if int(refresh_every) < 0:
-            raise ValueError(f"refresh_every must be >= 0 (0: reset on demand), got {refresh_every}")
-        self.refresh_every = int(refresh_every)
+        if int(reset_refresh) < 0:
+            raise ValueError(f"reset_refresh must be >= 0 (0: reset on demand), got {reset_refresh}")
+        self.reset_refresh = int(reset_refresh)
 
     def _draw(self, reset_key: jax.Array) -> tuple[State, jax.Array]:
         """A batched reset from each env's own key stream; returns (states, advanced keys)."""
@@ -137,7 +139,7 @@ class AutoResetWrapper(Wrapper):
         # a reset-key stream separate from whatever the raw env derives from rng
         reset_key = jax.vmap(lambda k: jax.random.fold_in(k, 0x5E5E7))(rng)
         state.info["terminal_obs"] = state.obs
-        if self.refresh_every:
+        if self.reset_refresh:
             pool, reset_key = self._draw(reset_key)
             state.info["reset_pool"] = pool
             state.info["pool_age"] = jnp.zeros(rng.shape[:1], jnp.int32)  # per env (all equal) so it shards with B
@@ -159,12 +161,12 @@ class AutoResetWrapper(Wrapper):
             return ps, _select(done, fresh.obs, nstate.obs), info
 
         extra = {}
-        if self.refresh_every:
+        if self.reset_refresh:
             pipeline_state, obs, info = merge(state.info["reset_pool"])
             age = state.info["pool_age"] + 1
             pool, reset_key = jax.lax.cond(
-                jnp.max(age) >= self.refresh_every, self._draw, lambda k: (state.info["reset_pool"], k), reset_key)
-            extra = {"reset_pool": pool, "pool_age": jnp.where(age >= self.refresh_every, 0, age)}
+                jnp.max(age) >= self.reset_refresh, self._draw, lambda k: (state.info["reset_pool"], k), reset_key)
+            extra = {"reset_pool": pool, "pool_age": jnp.where(age >= self.reset_refresh, 0, age)}
         else:
             def on_demand(key):
                 fresh, carry_key = self._draw(key)
@@ -177,9 +179,9 @@ class AutoResetWrapper(Wrapper):
         return nstate.replace(pipeline_state=pipeline_state, obs=obs, info=info)
 
 
-def wrap_for_training(env: Env, episode_length: int, refresh_every: int = 16) -> Env:
+def wrap_for_training(env: Env, episode_length: int, reset_refresh: int = 16) -> Env:
     """``AutoReset(Vmap(Episode(env)))``: reset takes per-env keys ``[B, 2]``, step takes actions ``[B, A]``."""
-    return AutoResetWrapper(VmapWrapper(EpisodeWrapper(env, episode_length)), refresh_every)
+    return AutoResetWrapper(VmapWrapper(EpisodeWrapper(env, episode_length)), reset_refresh)
 
 
 def wrap_for_eval(env: Env, episode_length: int) -> Env:

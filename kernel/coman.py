@@ -44,7 +44,7 @@ LEFT_LEG_UPPER = np.array([0.7854, 1.0472, 0.8727, 1.9199, 0.6109, 1.2217])  # (
 # The IK never asks for a hyper-extended knee (the closed form gives q_knee >= 0 by construction).
 KNEE_MIN_IK = 0.0  # [rad]
 
-# --- nominal walking posture (the paper author's COMAN settings, GitHub MohammadKasaei/HumanoidWalking) -------------------------------------
+# --- nominal walking posture (the paper author's COMAN code, GitHub MohammadKasaei/HumanoidWalking) -------------
 HIP_TO_ANKLE_HEIGHT = 0.365  # vertical hip-centre-to-ankle distance while walking [m]
 # Whole-body COM relative to the pelvis origin in the standing posture (kernel.gait.standing_targets), measured with
 # mujoco.mj_comPos on xml/coman.xml (31.46 kg; at q = 0 the URDF gives 0.5486 - 0.5168 = 0.032 m above the pelvis).

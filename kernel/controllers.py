@@ -20,18 +20,16 @@ def torso_pd(
 ) -> jax.Array:
     """Torso PD, paper eq. (2): ``u_Phi = -K_Phi (Phi_d - Phi)``, ``Phi = [roll, roll', pitch, pitch']``.
 
-    Parameters
-    ----------
-    gains : (..., 4) ``K_Phi`` = (roll [-], roll rate [s], pitch [-], pitch rate [s]).
-    torso_rpy : (..., 3) measured roll, pitch, yaw of the pelvis/IMU (``Sensors.torso_rpy``) [rad].
-    torso_gyro : (..., 3) IMU angular velocity in the pelvis frame (``Sensors.torso_gyro``) [rad/s]; its x and y
+    Args:
+      gains: (..., 4) ``K_Phi`` = (roll [-], roll rate [s], pitch [-], pitch rate [s]).
+      torso_rpy: (..., 3) measured roll, pitch, yaw of the pelvis/IMU (``Sensors.torso_rpy``) [rad].
+      torso_gyro: (..., 3) IMU angular velocity in the pelvis frame (``Sensors.torso_gyro``) [rad/s]; its x and y
         components are used as roll and pitch rates (small-angle approximation).
-    rpy_des : (..., 2) desired (roll, pitch) [rad], default 0 (upright).
-    rate_des : (..., 2) desired (roll, pitch) rates [rad/s], default 0.
+      rpy_des: (..., 2) desired (roll, pitch) [rad], default 0 (upright).
+      rate_des: (..., 2) desired (roll, pitch) rates [rad/s], default 0.
 
-    Returns
-    -------
-    (..., 2) ``u_Phi`` = (roll, pitch) corrections [rad], along the error for positive gains.
+    Returns:
+      (..., 2) ``u_Phi`` = (roll, pitch) corrections [rad], along the error for positive gains.
     """
     angle = torso_rpy[..., :2]
     rate = torso_gyro[..., :2]
@@ -54,15 +52,13 @@ def dcm_tracker(
     ``zeta`` is measured from the COM position and velocity in ``Sensors`` (kernel.dcm.measured_dcm; the simulator
     passes MuJoCo's exact whole-body COM); ``zeta'`` is its filtered finite difference (kernel.gait).
 
-    Parameters
-    ----------
-    gains : (..., 4) ``K_zeta`` = (x position [-], x rate [s], y position [-], y rate [s]).
-    dcm_des, dcm : (..., 2) desired and measured DCM, world frame [m].
-    dcm_rate_des, dcm_rate : (..., 2) their time derivatives [m/s].
+    Args:
+      gains: (..., 4) ``K_zeta`` = (x position [-], x rate [s], y position [-], y rate [s]).
+      dcm_des, dcm: (..., 2) desired and measured DCM, world frame [m].
+      dcm_rate_des, dcm_rate: (..., 2) their time derivatives [m/s].
 
-    Returns
-    -------
-    (..., 2) ``u_zeta`` horizontal COM correction [m], along the DCM error for positive gains.
+    Returns:
+      (..., 2) ``u_zeta`` horizontal COM correction [m], along the DCM error for positive gains.
     """
     k_pos = jnp.stack([gains[..., 0], gains[..., 2]], axis=-1)
     k_rate = jnp.stack([gains[..., 1], gains[..., 3]], axis=-1)

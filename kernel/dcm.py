@@ -42,15 +42,15 @@ def next_step_eq1(
     ``f_{i+1} = f_i + (zeta_t - f_i) exp(omega (T - t))``: where the DCM will be at the end of the step if the ZMP
     stays at the support foot ``f_i`` (the foothold that captures the DCM).
 
-    Parameters
-    ----------
-    support_pos : (..., 2) current support foot ``f_i`` [m].
-    dcm : (..., 2) DCM ``zeta_t`` at time ``t`` [m].
-    omega : (...,) [1/s];  step_time : (...,) ``T`` [s];  t : (...,) time since the step started [s].
+    Args:
+      support_pos: (..., 2) current support foot ``f_i`` [m].
+      dcm: (..., 2) DCM ``zeta_t`` at time ``t`` [m].
+      omega: (...,) LIP natural frequency [1/s].
+      step_time: (...,) step duration ``T`` [s].
+      t: (...,) time since the step started [s].
 
-    Returns
-    -------
-    (..., 2) next support foot ``f_{i+1}`` [m] (unclamped).
+    Returns:
+      (..., 2) next support foot ``f_{i+1}`` [m] (unclamped).
     """
     gain = jnp.exp(jnp.asarray(omega) * (jnp.asarray(step_time) - jnp.asarray(t)))[..., None]
     return support_pos + (dcm - support_pos) * gain
@@ -68,17 +68,15 @@ def clamp_footstep(
     In the heading frame, relative to the support foot: forward displacement in ``[-max_length, max_length]``,
     lateral displacement towards the swing side in ``[min_width, max_width]`` (no leg crossing).
 
-    Parameters
-    ----------
-    foothold : (..., 2) candidate next foothold, world frame [m].
-    support_pos : (..., 2) support foot, world frame [m].
-    support : (...,) int, 0 = right support (left foot swings to +y), 1 = left support.
-    heading : (...,) torso yaw [rad].
-    limits : static bounds.
+    Args:
+      foothold: (..., 2) candidate next foothold, world frame [m].
+      support_pos: (..., 2) support foot, world frame [m].
+      support: (...,) int, 0 = right support (left foot swings to +y), 1 = left support.
+      heading: (...,) torso yaw [rad].
+      limits: static bounds.
 
-    Returns
-    -------
-    (..., 2) clamped foothold, world frame [m].
+    Returns:
+      (..., 2) clamped foothold, world frame [m].
     """
     sigma = jnp.where(support == 0, 1.0, -1.0)
     rel = rotate_z_2d(foothold - support_pos, -heading)
@@ -110,16 +108,17 @@ def adjust_footstep(
     per-axis dead band of ``deadband`` [m] (``deadband = 0``: eq. 1 always on). Clamp the result with
     ``clamp_footstep``.
 
-    Parameters
-    ----------
-    nominal : (..., 2) nominal next foothold (footstep planner) [m].
-    support_pos : (..., 2) support foot ``f_i`` [m].
-    dcm, dcm_des : (..., 2) measured and desired DCM at ``t`` [m].
-    omega : (...,) [1/s];  step_time : (...,) [s];  t : (...,) [s];  deadband : (...,) or scalar [m].
+    Args:
+      nominal: (..., 2) nominal next foothold (footstep planner) [m].
+      support_pos: (..., 2) support foot ``f_i`` [m].
+      dcm, dcm_des: (..., 2) measured and desired DCM at ``t`` [m].
+      omega: (...,) LIP natural frequency [1/s].
+      step_time: (...,) step duration ``T`` [s].
+      t: (...,) time since the step started [s].
+      deadband: (...,) or scalar, per-axis dead band [m].
 
-    Returns
-    -------
-    (..., 2) adjusted (unclamped) next foothold, world frame [m].
+    Returns:
+      (..., 2) adjusted (unclamped) next foothold, world frame [m].
     """
     excess = dcm_deadband(dcm - dcm_des, deadband)
     shift = next_step_eq1(support_pos, dcm_des + excess, omega, step_time, t) - next_step_eq1(

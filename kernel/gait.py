@@ -94,7 +94,11 @@ class State(NamedTuple):
 
 
 def default_params() -> Params:
-    """COMAN defaults that walk in place (GitHub MohammadKasaei/HumanoidWalking: T 0.30 s, swing 0.03 m, feet 0.17 m, hip-ankle 0.365 m)."""
+    """COMAN defaults that walk in place.
+
+    Values from the paper author's COMAN code (GitHub MohammadKasaei/HumanoidWalking): step time 0.30 s, swing
+    height 0.03 m, feet 0.17 m apart, hip-to-ankle height 0.365 m.
+    """
     f32 = jnp.float32
     return Params(
         step_length=jnp.zeros(2, f32),
@@ -241,17 +245,15 @@ def init_state(
 ) -> State:
     """Initial kernel state.
 
-    Parameters
-    ----------
-    sensors : measured state at reset. If given the plan is anchored now on the measured feet and COM; if ``None``
-        the state is a placeholder anchored by the first ``step`` call.
-    phase : fraction of the first step already elapsed, in [0, 1) (randomisable; may be traced).
-    first_swing_left : True if the left foot swings first (right support) (randomisable; may be traced).
-    params : used for the step time that converts ``phase`` to seconds (default ``default_params()``).
+    Args:
+      sensors: measured state at reset. If given, the plan is anchored now on the measured feet and COM; if
+        ``None``, the state is a placeholder anchored by the first ``step`` call.
+      phase: fraction of the first step already elapsed, in [0, 1) (randomisable; may be traced).
+      first_swing_left: True if the left foot swings first (right support) (randomisable; may be traced).
+      params: used for the step time that converts ``phase`` to seconds (default ``default_params()``).
 
-    Returns
-    -------
-    State (unbatched unless the arguments are batched; vmap it for a batch).
+    Returns:
+      The ``State`` (unbatched unless the arguments are batched; vmap it for a batch).
     """
     p = default_params() if params is None else params
     f32 = jnp.float32
@@ -441,14 +443,14 @@ def step(params: Params, state: State, sensors: Sensors) -> tuple[jax.Array, Sta
        ``SWING_FREEZE`` of the swing.
     6. Swing-foot cubic spline; commanded pelvis pose; closed-form IK of both legs; constant upper-body targets.
 
-    Parameters
-    ----------
-    params : Params.  state : State.  sensors : Sensors (kernel.types).
+    Args:
+      params: the kernel parameters (``Params``).
+      state: the kernel state (``State``).
+      sensors: this cycle's measurements (``kernel.types.Sensors``).
 
-    Returns
-    -------
-    joint_targets : (23,) position targets [rad], kernel.joints order (R leg 6, L leg 6, waist 3, R arm 4, L arm 4).
-    state : the updated State.
+    Returns:
+      (joint_targets, state): joint_targets (23,) position targets [rad] in kernel.joints order (R leg 6, L leg 6,
+      waist 3, R arm 4, L arm 4); state the updated ``State``.
     """
     dtype = sensors.com_pos.dtype
     state = jax.tree.map(

@@ -49,15 +49,14 @@ LEFT = LegSide(tuple(coman.HIP_CENTRE_LEFT), tuple(coman.LEFT_LEG_LOWER), tuple(
 def leg_fk(q: jax.Array, side: LegSide) -> tuple[jax.Array, jax.Array]:
     """Forward kinematics of one leg: joint angles -> sole pose in the pelvis frame.
 
-    Parameters
-    ----------
-    q : (..., 6) joint angles [rad], leg order of kernel.joints.
-    side : ``RIGHT`` or ``LEFT`` (static).
+    Args:
+      q: (..., 6) joint angles [rad], leg order of kernel.joints.
+      side: ``RIGHT`` or ``LEFT`` (static).
 
-    Returns
-    -------
-    sole_pos : (..., 3) sole-frame origin in the pelvis frame [m].
-    sole_rot : (..., 3, 3) sole-frame orientation in the pelvis frame.
+    Returns:
+      (sole_pos, sole_rot):
+        sole_pos: (..., 3) sole-frame origin in the pelvis frame [m].
+        sole_rot: (..., 3, 3) sole-frame orientation in the pelvis frame.
     """
     dtype = q.dtype
     hip = jnp.asarray(side.hip_centre, dtype)
@@ -87,17 +86,16 @@ def leg_ik(sole_pos: jax.Array, sole_rot: jax.Array, side: LegSide) -> tuple[jax
 
     Finally the angles are clipped to the joint limits.
 
-    Parameters
-    ----------
-    sole_pos : (..., 3) target sole-frame origin in the pelvis frame [m].
-    sole_rot : (..., 3, 3) target sole orientation in the pelvis frame.
-    side : ``RIGHT`` or ``LEFT`` (static).
+    Args:
+      sole_pos: (..., 3) target sole-frame origin in the pelvis frame [m].
+      sole_rot: (..., 3, 3) target sole orientation in the pelvis frame.
+      side: ``RIGHT`` or ``LEFT`` (static).
 
-    Returns
-    -------
-    q : (..., 6) joint angles [rad], leg order of kernel.joints.
-    clamped : (...,) bool, True where the target was outside the workspace or a joint limit was hit (then ``q`` is
-        the clamped solution, not an exact one).
+    Returns:
+      (q, clamped):
+        q: (..., 6) joint angles [rad], leg order of kernel.joints.
+        clamped: (...,) bool, True where the target was outside the workspace or a joint limit was hit (then ``q``
+          is the clamped solution, not an exact one).
     """
     dtype = sole_pos.dtype
     hip = jnp.asarray(side.hip_centre, dtype)

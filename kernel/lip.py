@@ -17,10 +17,9 @@ from kernel.coman import GRAVITY
 def lip_omega(com_height: jax.Array, gravity: float = GRAVITY) -> jax.Array:
     """Natural frequency of the LIP, ``omega = sqrt(g / c_z)`` [1/s] (paper, below eq. 3).
 
-    Parameters
-    ----------
-    com_height : (...,) COM height above the support sole ``c_z`` [m], > 0.
-    gravity : gravitational acceleration ``g`` [m/s^2].
+    Args:
+      com_height: (...,) COM height above the support sole ``c_z`` [m], > 0.
+      gravity: gravitational acceleration ``g`` [m/s^2].
     """
     return jnp.sqrt(gravity / com_height)
 
@@ -42,18 +41,16 @@ def lip_bvp(
         c'(t)  = omega [(c_f - p) cosh(omega t) - (c_0 - p) cosh(omega (T - t))] / sinh(omega T)
         c''(t) = omega^2 (c(t) - p)
 
-    Parameters
-    ----------
-    com_start : (..., 2) COM ``c_0`` at the start of the step, world frame [m].
-    com_end : (..., 2) COM ``c_f`` at the end of the step, world frame [m].
-    zmp : (..., 2) ZMP ``p`` (support-foot sole origin), world frame [m].
-    omega : (...,) LIP natural frequency [1/s].
-    t : (...,) time since the start of the step [s].
-    duration : (...,) step duration ``T`` [s], > 0.
+    Args:
+      com_start: (..., 2) COM ``c_0`` at the start of the step, world frame [m].
+      com_end: (..., 2) COM ``c_f`` at the end of the step, world frame [m].
+      zmp: (..., 2) ZMP ``p`` (support-foot sole origin), world frame [m].
+      omega: (...,) LIP natural frequency [1/s].
+      t: (...,) time since the start of the step [s].
+      duration: (...,) step duration ``T`` [s], > 0.
 
-    Returns
-    -------
-    com : (..., 2) [m];  com_vel : (..., 2) [m/s];  com_acc : (..., 2) [m/s^2] (world frame).
+    Returns:
+      (com, com_vel, com_acc): (..., 2) each, world frame [m], [m/s], [m/s^2].
     """
     w = jnp.asarray(omega)[..., None]
     tt = jnp.asarray(t)[..., None]
@@ -70,9 +67,10 @@ def lip_bvp(
 def dcm_of(com: jax.Array, com_vel: jax.Array, omega: jax.Array) -> jax.Array:
     """Divergent component of motion ``zeta = c + c' / omega`` [m] (paper Section II-A, DCM equation).
 
-    Parameters
-    ----------
-    com : (..., 2) COM position [m];  com_vel : (..., 2) COM velocity [m/s];  omega : (...,) [1/s].
+    Args:
+      com: (..., 2) COM position [m].
+      com_vel: (..., 2) COM velocity [m/s].
+      omega: (...,) LIP natural frequency [1/s].
     """
     return com + com_vel / jnp.asarray(omega)[..., None]
 

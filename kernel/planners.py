@@ -31,17 +31,15 @@ def next_footstep(
     ``f_{i+1} = f_i + R_z(psi) [L_x, L_y + sigma d]``, with ``sigma = +1`` when the left foot swings and ``d`` the
     foot separation. With ``L = 0`` the robot walks in place.
 
-    Parameters
-    ----------
-    support_pos : (..., 2) current support foot ``f_i``, world frame [m].
-    support : (...,) int, 0 = right support, 1 = left support.
-    step_length : (..., 2) step length ``(L_x, L_y)`` in the heading frame [m].
-    foot_separation : (...,) lateral distance between the feet ``d`` [m].
-    heading : (...,) heading (torso yaw) ``psi`` [rad].
+    Args:
+      support_pos: (..., 2) current support foot ``f_i``, world frame [m].
+      support: (...,) int, 0 = right support, 1 = left support.
+      step_length: (..., 2) step length ``(L_x, L_y)`` in the heading frame [m].
+      foot_separation: (...,) lateral distance between the feet ``d`` [m].
+      heading: (...,) heading (torso yaw) ``psi`` [rad].
 
-    Returns
-    -------
-    (..., 2) next foothold ``f_{i+1}``, world frame [m].
+    Returns:
+      (..., 2) next foothold ``f_{i+1}``, world frame [m].
     """
     sigma = swing_side_sign(support)
     offset = jnp.stack([step_length[..., 0], step_length[..., 1] + sigma * foot_separation], axis=-1)
@@ -58,8 +56,12 @@ def plan_footsteps(
 ) -> jax.Array:
     """Footstep planner over a horizon: ``num_steps`` future footholds, alternating sides (Section II-A).
 
-    Parameters as ``next_footstep``; ``num_steps`` is static. Returns (num_steps, 2) world-frame footholds [m]
-    (unbatched: vmap it for batches).
+    Args:
+      support_pos, support, step_length, foot_separation, heading: as ``next_footstep`` (unbatched).
+      num_steps: number of footholds (static).
+
+    Returns:
+      (num_steps, 2) world-frame footholds [m] (vmap it for batches).
     """
     def body(carry, _):
         pos, sup = carry
@@ -76,14 +78,12 @@ def step_timing(step_time: jax.Array, ds_ratio: jax.Array) -> tuple[jax.Array, j
     A step lasts ``T``; it starts with a double-support phase of ``ds_ratio * T`` (both feet on the ground, the swing
     foot at its lift-off pose) and ends with the swing foot landing at ``T``, when support switches.
 
-    Parameters
-    ----------
-    step_time : (...,) stride (step) duration ``T`` [s].
-    ds_ratio : (...,) double-support fraction of the step, in [0, 1).
+    Args:
+      step_time: (...,) stride (step) duration ``T`` [s].
+      ds_ratio: (...,) double-support fraction of the step, in [0, 1).
 
-    Returns
-    -------
-    t_lift : (...,) lift-off time of the swing foot [s];  t_land : (...,) landing time [s] (= T).
+    Returns:
+      (t_lift, t_land): (...,) each, the lift-off time of the swing foot and its landing time (= T) [s].
     """
     return ds_ratio * step_time, step_time + 0.0 * ds_ratio
 
@@ -100,21 +100,20 @@ def support_switch(
     The step ends at the first control cycle with ``phase_time > T - control_dt / 2`` (robust to the rounding of the
     accumulated phase); the new step starts at phase 0.
 
-    Parameters
-    ----------
-    phase_time : (...,) time since the start of the current step [s].
-    step_time : (...,) step duration ``T`` [s].
-    support : (...,) int, 0 = right support, 1 = left support.
-    foot_pos : (..., 2, 3) measured sole positions [right, left], world frame [m].
-    control_dt : control period [s] (static).
+    Args:
+      phase_time: (...,) time since the start of the current step [s].
+      step_time: (...,) step duration ``T`` [s].
+      support: (...,) int, 0 = right support, 1 = left support.
+      foot_pos: (..., 2, 3) measured sole positions [right, left], world frame [m].
+      control_dt: control period [s] (static).
 
-    Returns
-    -------
-    switch : (...,) bool, True when the step is over.
-    new_support : (...,) int, the support side after switching.
-    new_phase_time : (...,) time since the start of the (possibly new) step [s].
-    support_pos : (..., 3) measured sole of the (new) support foot [m].
-    swing_pos : (..., 3) measured sole of the (new) swing foot, i.e. its lift-off pose [m].
+    Returns:
+      (switch, new_support, new_phase_time, support_pos, swing_pos):
+        switch: (...,) bool, True when the step is over.
+        new_support: (...,) int, the support side after switching.
+        new_phase_time: (...,) time since the start of the (possibly new) step [s].
+        support_pos: (..., 3) measured sole of the (new) support foot [m].
+        swing_pos: (..., 3) measured sole of the (new) swing foot, i.e. its lift-off pose [m].
     """
     switch = phase_time > step_time - 0.5 * control_dt
     new_support = jnp.where(switch, 1 - support, support)

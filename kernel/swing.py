@@ -35,17 +35,15 @@ def swing_foot_trajectory(
 ) -> tuple[jax.Array, jax.Array]:
     """Swing-foot position and velocity at time ``t`` (cubic spline lift-off -> landing, paper Section II-A).
 
-    Parameters
-    ----------
-    lift_off : (..., 3) sole position at lift-off, world frame [m].
-    landing : (..., 3) sole position at landing, world frame [m].
-    swing_height : (...,) apex height above the straight lift-off/landing line [m].
-    t : (...,) time since the start of the step [s].
-    t_lift, t_land : (...,) lift-off and landing times from the step-time planner [s], t_lift < t_land.
+    Args:
+      lift_off: (..., 3) sole position at lift-off, world frame [m].
+      landing: (..., 3) sole position at landing, world frame [m].
+      swing_height: (...,) apex height above the straight lift-off/landing line [m].
+      t: (...,) time since the start of the step [s].
+      t_lift, t_land: (...,) lift-off and landing times from the step-time planner [s], t_lift < t_land.
 
-    Returns
-    -------
-    pos : (..., 3) [m];  vel : (..., 3) [m/s] (world frame). ``vel`` is zero at lift-off and at landing.
+    Returns:
+      (pos, vel): (..., 3) each, world frame [m], [m/s]; ``vel`` is zero at lift-off and at landing.
     """
     span = jnp.maximum(t_land - t_lift, 1e-6)
     s_raw = (t - t_lift) / span

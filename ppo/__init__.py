@@ -1,18 +1,23 @@
 """Hand-written PPO with symmetric partial data augmentation (Kasaei et al., Sec. III), in JAX.
 
-Modules (each a set of pure functions joined by ``lax.scan``):
+Modules (pure functions, except ``checkpoint``, ``runner`` and ``logger``):
 
 * ``networks``      actor (diagonal Gaussian, state-independent log-std, env-side clip to [-1, 1]) and critic MLPs.
 * ``normalization`` running observation statistics shared between mirrored pairs: normalise(f(s)) == f(normalise(s)).
 * ``symmetry``      mirror maps f, g, minibatch augmentation u(W) = {f(S), g(A), Ad, V}, the MSI (paper eq. MSI).
 * ``gae``           GAE / lambda-returns, termination and truncation kept apart.
-* ``losses``        clipped surrogate (dual-clipped for negative advantages) + value loss + entropy bonus.
+* ``value_norm``    PopArt normalisation of the value targets (unit-scale critic regression, outputs preserved).
+* ``losses``        clipped surrogate (dual-clipped for negative advantages) + value loss + entropy bonus + mirror
+                    loss.
 * ``rollout``       ``lax.scan`` over ``unroll_length`` steps of vmapped envs, true terminal observations.
 * ``train``         ``PPOConfig``, ``TrainingState``, the pure ``training_step``, ``make_train`` -> ``Trainer``
                     (shard_map over all devices, several iterations per jitted host call, donated buffers, NaN guard).
 * ``checkpoint``    orbax checkpoints: full state (exact resume) and a template-free policy for evaluation.
 * ``evaluation``    deterministic- or stochastic-policy episodes, with the paper's MSI.
-* ``runner`` / ``logger``  the impure host loop (progress bar, CSV, tensorboard, PNG, checkpoints) used by the CLI.
+* ``runner`` / ``logger``  the impure host loop (progress bar, CSV, tensorboard, PNG, checkpoints) used by
+                    ``experiments.train``.
+
+The data flow from the gait kernel to the runner: docs/architecture.md.
 
 Minimal use::
 

@@ -1,4 +1,4 @@
-"""``PPOConfig`` and ``RunOptions``: the one declaration of every training and run setting -- its default, its allowed range and what it means.
+"""``PPOConfig`` and ``RunOptions``: the one declaration of every training and run setting (default, range, meaning).
 
 Each field is a ``setting(default, ok, allowed, doc)``: ``ok`` is the predicate the dataclass checks on construction,
 ``allowed`` and ``doc`` are the words the command line shows (``experiments.common.config`` builds its keys, ``--help``

@@ -58,8 +58,8 @@ def network_act(env: Env, networks: nets.Networks, obs_clip: float = 5.0, stocha
         extra = {}
         if symmetry is not None:
             for name, a in (("msi_deterministic", mean), ("msi_stochastic", sample)):
-                d, d_m = sym_lib.mirrored_residuals(a[0], a[1], symmetry.action, scale)
-                extra[name] = sym_lib.mirror_symmetry_index(d, d_m)
+                residuals, mirrored = sym_lib.mirrored_residuals(a[0], a[1], symmetry.action, scale)
+                extra[name] = sym_lib.mirror_symmetry_index(residuals, mirrored)
         return nets.env_action(sample[0] if stochastic else mean[0]), extra
 
     return act

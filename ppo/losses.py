@@ -17,7 +17,7 @@ objective is unbounded for a negative advantage once the ratio exceeds 1 + eps (
 mirrored samples of the symmetric augmentation make this bite: a mirrored pair (f(S), g(A)) is in general far from
 the behaviour policy's mean (until the policy is symmetric), so its log-probability is very sensitive to the
 parameters and its ratio can leave [1 - eps, 1 + eps] by orders of magnitude within one epoch; the dual clip caps
-such a sample's term at c Ad, with no gradient (docs/benchmarks.md, "PPO stability").
+such a sample's term at c Ad, with no gradient (docs/learning.md, "PPO stability with mirrored samples").
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import jax.numpy as jnp
 
 from ppo import networks as nets
 from ppo import normalization
-from ppo.symmetry import MirrorMap, Minibatch
+from ppo.symmetry import MirrorMap, Samples
 
 
 LOG_RATIO_MAX = 20.0  # |log ratio| beyond this is clamped (no gradient): exp stays finite, so no inf * 0 = NaN
@@ -103,7 +103,7 @@ def mirror_loss(mean: jax.Array, num_original: int, action_mirror: MirrorMap) ->
 
 def ppo_loss(
     params: nets.AgentParams,
-    minibatch: Minibatch,
+    minibatch: Samples,
     networks: nets.Networks,
     normalizer: normalization.RunningStats,
     config: LossConfig,

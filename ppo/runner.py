@@ -137,7 +137,7 @@ def run_training(
         state, env_state = trainer.init(options.seed)
     num_seeds = trainer.num_seeds
     watchdog = _Watchdog(log)
-    watchdog.arm_fixed(_Watchdog.STARTUP_S, "the first read of the initial state")  # where the hang was seen most
+    watchdog.arm_fixed(_Watchdog.STARTUP_S, "the first read of the initial state")  # the read most exposed to the hang
     start_iter = int(np.asarray(jax.device_get(state.iteration)).reshape(-1)[0])
     watchdog.disarm(None)
     total_iters = config.num_iterations

@@ -18,18 +18,25 @@ Old log-probability of a mirrored sample (``mirror_logprob``), used in its PPO r
 * ``recompute`` (the paper read literally): the behaviour policy's own log pi_old(g(A) | f(S)). For an asymmetric
   policy this is not the density the pair was drawn from: the pair lies delta / sigma standard deviations from the
   behaviour mean (delta = g(mu(S)) - mu(f(S))), and its gradient carries a zero-mean term of size |Ad delta| / sigma^2
-  that is pure noise. On CPU it diverged without the dual clip and std floor, and with them it did not make the
-  policy symmetric (docs/benchmarks.md, docs/learning.md). The paper-literal configuration is
+  that is pure noise; its ratios leave the clip range by orders of magnitude, which the dual clip of ``ppo.losses``
+  bounds (docs/learning.md, "PPO stability with mirrored samples"). The paper-literal configuration is
   ``mirror_logprob=recompute mirror_weight_clip=0 mirror_loss_coef=0 tie_log_std=false``.
 
 Off-policy weight of a mirrored sample (``mirror_weight_clip`` = c_w > 0; 0: off, every weight 1): the surrogate of
 each mirrored sample is weighted by the truncated importance weight w = min(c_w, pi_old(g(A) | f(S)) / pi_old(A | S))
 (Retrace/ACER-style truncation; a stop-gradient constant): 1 for a symmetric policy, small for pairs the current policy
-would not produce. It was the remedy for ``recompute``, but it also turns the augmentation off as soon as the policy
-is asymmetric (the measurements: docs/benchmarks.md, "PPO stability", and docs/learning.md).
+would not produce. It keeps ``recompute`` stable, but it also turns the augmentation off as soon as the policy is
+asymmetric (docs/learning.md).
 
 The mirror loss (``ppo.losses.mirror_loss``, Yu et al. 2018) and the mirror-tied log-std (``ppo.networks``) act on the
 policy directly; ``mirror_symmetry_index`` is the paper's MSI (Sec. V-C) used to measure the result.
+
+References:
+  Kasaei et al., "Learning Hybrid Locomotion Skills -- Learn to Exploit Residual Dynamics and Modulate Model-based
+  Gait Control", Sec. III-B (symmetric partial data augmentation), Sec. V-C (MSI).
+  Abdolhosseini et al. 2019, "On Learning Symmetric Locomotion" (the mirrored behaviour policy's density).
+  Yu, Turk and Liu 2018, "Learning Symmetric and Low-Energy Locomotion" (the mirror loss).
+  GitHub leggedrobotics/rsl_rl, ``rsl_rl/extensions/symmetry.py`` (augmentation and mirror loss in PPO).
 """
 
 from __future__ import annotations
@@ -104,8 +111,8 @@ def symmetry_from_env(env: Any) -> Symmetry | None:
 
 
 @struct.dataclass
-class Minibatch:
-    """One SGD minibatch (flat samples).
+class Samples:
+    """Flat samples: an iteration's whole batch [N] or one SGD minibatch [M] of it.
 
     Attributes:
       obs: [M, D] raw (unnormalised) observations S.
@@ -140,13 +147,13 @@ def num_mirrored(minibatch_size: int, sym_ratio: float) -> int:
 
 
 def augment_minibatch(
-    minibatch: Minibatch,
+    minibatch: Samples,
     k: int,
     symmetry: Symmetry,
     behaviour_log_prob: Callable[[jax.Array, jax.Array], jax.Array],
     weight_clip: float = 0.0,
     mirror_logprob: str = "copy",
-) -> Minibatch:
+) -> Samples:
     """Appends u(W) = {f(S), g(A), Ad, V} for the first ``k`` samples: [M, ...] -> [M + k, ...].
 
     Args:
@@ -181,7 +188,7 @@ def augment_minibatch(
     else:
         weight_m = jnp.ones_like(log_prob_m)
     originals = minibatch.weight if minibatch.weight is not None else jnp.ones_like(minibatch.log_prob)
-    mirrored = Minibatch(
+    mirrored = Samples(
         obs=obs_m,
         action=action_m,
         log_prob=log_prob_m,
@@ -198,8 +205,8 @@ def needs_behaviour_log_prob(mirror_logprob: str, weight_clip: float) -> bool:
     return mirror_logprob == "recompute" or weight_clip > 0.0
 
 
-def mirror_log_probs(batch: Minibatch, symmetry: Symmetry,
-                     behaviour_log_prob: Callable[[jax.Array, jax.Array], jax.Array]) -> Minibatch:
+def mirror_log_probs(batch: Samples, symmetry: Symmetry,
+                     behaviour_log_prob: Callable[[jax.Array, jax.Array], jax.Array]) -> Samples:
     """``batch`` with ``mirror_log_prob`` = log pi_old(g(A) | f(S)) of every sample [N]: one batched forward pass of
     the behaviour policy per iteration, instead of one per minibatch and epoch (the value depends only on the
     rollout's params, so every epoch would recompute the same numbers)."""
@@ -211,8 +218,8 @@ def mirror_symmetry_index(delta: jax.Array, delta_mirror: jax.Array, eps: float 
 
         MSI_t = ||delta_t - delta'_t||_1 / (0.5 (||delta_t||_1 + ||delta'_t||_1))
 
-    ``delta``: the residuals applied at S_t; ``delta_mirror``: the residuals the policy gives on f(S_t), mapped back onto
-    the same joints by the action mirror map. 0 for a mirror-symmetric policy, at most 2; 0 where both are 0.
+    ``delta``: the residuals applied at S_t; ``delta_mirror``: the residuals the policy gives on f(S_t), mapped back
+    onto the same joints by the action mirror map. 0 for a mirror-symmetric policy, at most 2; 0 where both are 0.
     """
     num = jnp.sum(jnp.abs(delta - delta_mirror), axis=-1)
     den = 0.5 * (jnp.sum(jnp.abs(delta), axis=-1) + jnp.sum(jnp.abs(delta_mirror), axis=-1))

@@ -271,7 +271,7 @@ def std_by_group(ctx: StepContext, params: nets.AgentParams, obs: jax.Array) -> 
 
 def sgd_minibatch_step(
     carry: tuple[nets.AgentParams, optax.OptState],
-    minibatch: sym_lib.Minibatch,
+    minibatch: sym_lib.Samples,
     *,
     ctx: StepContext,
     behaviour: nets.AgentParams,
@@ -307,7 +307,7 @@ def sgd_epoch(
     key_shuffle: jax.Array,
     *,
     ctx: StepContext,
-    batch: sym_lib.Minibatch,
+    batch: sym_lib.Samples,
     behaviour: nets.AgentParams,
     normalizer: normalization.RunningStats,
 ) -> tuple[tuple[nets.AgentParams, optax.OptState], Metrics]:
@@ -323,7 +323,7 @@ def sgd_epoch(
 
 def advantage_batch(ctx: StepContext, behaviour: nets.AgentParams, normalizer: normalization.RunningStats,
                     traj: rollout_lib.Transition, value_stats: value_norm.ValueStats | None = None,
-                    ) -> tuple[sym_lib.Minibatch, jax.Array]:
+                    ) -> tuple[sym_lib.Samples, jax.Array]:
     """The rollout [T, B] -> the SGD batch [T * B] (obs, action, old log-prob, advantage, value target -- the raw
     lambda-return --; the mirrored behaviour log-probs where the config needs them) and the behaviour values V(s_t)
     [T, B] (denormalised with ``value_stats`` under ``normalize_value``).
@@ -350,7 +350,7 @@ def advantage_batch(ctx: StepContext, behaviour: nets.AgentParams, normalizer: n
         advantages = (advantages - adv_mean) / (jnp.sqrt(adv_var) + 1e-8)
 
     flat = lambda x: x.reshape((-1,) + x.shape[2:])  # [T, B, ...] -> [T * B, ...]
-    batch = sym_lib.Minibatch(
+    batch = sym_lib.Samples(
         obs=flat(traj.obs), action=flat(traj.action), log_prob=flat(traj.log_prob),
         advantage=flat(advantages), target_value=flat(returns),
     )
@@ -458,7 +458,7 @@ class Trainer:
         self.action_groups = action_groups_of(env)
         self.networks = make_networks(config, self.action_size, self.symmetry, self.action_groups)
         self.optimizer = make_optimizer(config)
-        # one device: no collectives at all (same numbers; a psum under the seed vmap hung XLA:CPU at run time)
+        # one device: no collectives at all (the same numbers; a psum under the seed vmap can hang XLA:CPU)
         self.axis_name = AXIS if num_devices > 1 else None
         self.ctx = StepContext(self.env, self.networks, self.optimizer, config, self.symmetry, num_local_envs,
                                num_devices, axis_name=self.axis_name, residual_scale=sym_lib.residual_scale_of(env),
@@ -488,7 +488,7 @@ class Trainer:
 
     def _init_seeds(self, keys: jax.Array) -> tuple[TrainingState, State]:
         """K seeds: the init vmapped over keys [K, 2]; the normaliser seeding per seed by ``lax.map`` (under jit, the
-        vmapped statistics update hung XLA:CPU at run time, jax 0.10.2)."""
+        vmapped statistics update can hang XLA:CPU: docs/benchmarks.md, "Known problems")."""
         state, env_state = jax.vmap(functools.partial(self._init_local, seed_normalizer=False))(keys)
         normalizer = jax.lax.map(self._seed_normalizer, env_state.obs)
         return state.replace(normalizer=normalizer), env_state

@@ -33,6 +33,7 @@ class ValueStats:
 
 
 def init() -> ValueStats:
+    """Empty statistics: ``denormalize`` gives 0 and ``normalize`` is the identity until the first ``update``."""
     zero = jnp.zeros((), jnp.float32)
     return ValueStats(m1=zero, m2=zero, weight=zero)
 
@@ -91,5 +92,6 @@ def denormalize(stats: ValueStats, v: jax.Array) -> jax.Array:
 
 
 def normalize(stats: ValueStats, g: jax.Array) -> jax.Array:
+    """(G - mu) / sigma: the critic's regression target for the value targets ``g`` [...]."""
     mu, sigma = mean_std(stats)
     return (g - mu) / sigma

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Generate the COMAN MJCF model and its three scenes from the IIT URDF.
+"""Generate the COMAN MJCF model and its four scenes (flat, uneven, tilt, rotate) from the IIT URDF.
 
     python xml/build_coman.py            # rewrites xml/coman.xml and xml/scene_*.xml
     python xml/build_coman.py --out DIR  # writes them into DIR instead (the test compares the two)
@@ -57,12 +57,13 @@ FOOT_HALF = (0.10, 0.05, 0.02)  # [m] sole box 0.20 x 0.10 x 0.04 (URDF collisio
 FOOT_POS = (0.03, 0.0, -0.07)  # [m] box centre in the foot (ankle) frame
 SHIN_RADIUS = 0.035  # [m] slim shank capsule, only for leg-crossing contacts
 # On the heightfield the soles collide through 6 small spheres each (corners and mid-edges of the sole, bottoms on
-# the sole plane): MJX's hfield-sphere test is about 5x cheaper than its hfield-box (convex) test.
+# the sole plane): MJX's hfield-sphere test is about 5x cheaper than its hfield-box (convex) test (the uneven
+# scene's throughput with either: docs/benchmarks.md, "Raw MJX physics").
 SOLE_SPHERE_RADIUS = 0.01  # [m]
 SOLE_SPHERE_XY = ((0.12, 0.04), (0.12, -0.04), (0.03, 0.04), (0.03, -0.04), (-0.06, 0.04), (-0.06, -0.04))
 
-# Torso and pelvis shells look better as their mesh bounding boxes (coman_summary.md section 6, link frame
-# min/max corners) than as the upstream capsules; the torso box top sets the robot's standing height.
+# Torso and pelvis shells look better as their mesh bounding boxes (min/max corners of the IIT meshes in the link
+# frame) than as the upstream capsules; the torso box top sets the robot's standing height.
 SHELL_BOXES = {
     "DWYTorso": ((-0.1387, -0.1108, -0.01378), (0.07116, 0.1108, 0.2401)),
     "Waist": ((-0.1039, -0.06298, -0.0516), (0.053, 0.06295, 0.1507)),
@@ -78,7 +79,8 @@ SITES = {
     "LSoftHand": "l_hand", "RSoftHand": "r_hand",
 }
 
-# Walking crouch of the kernel (the paper author's public COMAN code, GitHub MohammadKasaei/HumanoidWalking: hip-to-ankle height 0.365 m), used as the "home" keyframe.
+# Walking crouch of the kernel, used as the "home" keyframe (the paper author's public COMAN code, GitHub
+# MohammadKasaei/HumanoidWalking: hip-to-ankle height 0.365 m).
 THIGH, SHANK, ANKLE_TO_SOLE = 0.2258, 0.2010, 0.090
 HIP_TO_ANKLE = 0.365
 
@@ -405,7 +407,8 @@ def uneven_elevation() -> np.ndarray:
 
 
 def prism_vertices() -> np.ndarray:
-    """A convex 16-sided prism (MJX warns above 20 vertices per face) standing for the cylindrical platform (MJX collides boxes with meshes, not cylinders)."""
+    """A convex 16-sided prism standing for the cylindrical platform (MJX collides boxes with meshes, not with
+    cylinders; it warns above 20 vertices per face)."""
     ang = np.linspace(0, 2 * np.pi, PLATFORM_SIDES, endpoint=False)
     ring = np.stack([PLATFORM_RADIUS * np.cos(ang), PLATFORM_RADIUS * np.sin(ang)], -1)
     top = np.concatenate([ring, np.full((PLATFORM_SIDES, 1), PLATFORM_THICK)], -1)

@@ -1,7 +1,6 @@
 #!/usr/bin/env bash
 # One device call measuring GPU figures; each part runs under its own time limit so that a slow compile cannot
-# swallow the rest, and writes its log to OUTDIR (at most 8 files come back from a device call: each part writes 1,
-# plus card.txt).
+# swallow the rest, and writes its log to OUTDIR (each part writes one file, plus card.txt).
 #   bash experiments/bench/gpu.sh OUTDIR [part ...]      parts: physics env kernel scenes train learn arms
 # physics: the flat scene at 1024-16384; scenes: the other scenes at 8192 (compiles cost about 20 s each).
 # Knobs (environment): PHYS_BATCHES PHYS_SCENES SCENE_BATCHES ENV_BATCHES KERNEL_BATCHES TRAIN_ENVS TRAIN_SYM LEARN_STEPS

@@ -6,9 +6,9 @@ without a candidate setting, alternating (ABAB), so that load and time of day fa
 
 Arm ``default``: JAX as installed. Arm ``no_eigen_mt``: ``XLA_FLAGS=--xla_cpu_multi_thread_eigen=false`` (the
 setting that removed the same stacks in PyAutoLabs/PyAutoFit issues 1528 and 1530); ``sync_dispatch``:
-``JAX_CPU_ENABLE_ASYNC_DISPATCH=false`` (synchronous CPU execution, the test suite's setting). A block is one child process
-of ``inits`` inits; a hang (no result within ``timeout_s``) ends its block and is counted. Prints hangs per arm and
-the inits run; a JSON line.
+``JAX_CPU_ENABLE_ASYNC_DISPATCH=false`` (synchronous CPU execution, the test suite's setting). A block is one child
+process of ``inits`` inits; a hang (no result within ``timeout_s``) ends its block and is counted. Prints hangs per
+arm and the inits run; a JSON line.
 """
 
 from __future__ import annotations

@@ -22,7 +22,6 @@ from experiments.common import cli
 from experiments.common import config as cfg_lib
 from experiments import evaluate
 from experiments.common import policies
-from experiments.common.config import ConfigError
 
 
 def defaults() -> ml_collections.ConfigDict:

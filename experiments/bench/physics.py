@@ -23,11 +23,11 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from envs import constants as C
+from envs import constants
 from envs.base import home_pose
 from experiments.common import cli
 
-SCENES = tuple(C.SCENE_XML)
+SCENES = tuple(constants.SCENE_XML)
 
 
 def home_batch(m: mujoco.MjModel, batch: int, seed: int = 0) -> mjx.Data:
@@ -41,7 +41,7 @@ def home_batch(m: mujoco.MjModel, batch: int, seed: int = 0) -> mjx.Data:
 
 
 def bench(scene: str, batch: int, steps: int, repeats: int) -> dict:
-    m = mujoco.MjModel.from_xml_path(str(C.SCENE_XML[scene]))
+    m = mujoco.MjModel.from_xml_path(str(constants.SCENE_XML[scene]))
     mx = mjx.put_model(m)
 
     def rollout(d):

@@ -1,6 +1,6 @@
-"""The shared frame of the paper's experiment commands (``experiments.paper.radial``, ``.noise``, ``.behaviour``, ``.table``,
-``.walk``) and the benchmarks (``experiments.bench_*``): ``key=value`` arguments parsed by ``experiments.common.config`` (the same parser as ``experiments.train``), bad
-input reported in one line with exit code 2 before anything is written, an output folder, CSV / PNG / JSON writers.
+"""The shared frame of every command (``run``): ``key=value`` arguments parsed by ``experiments.common.config``, bad
+input reported in one line with exit code 2 before anything is written; and the helpers of the paper's commands
+(``experiments.paper.*``) and the benchmarks (``experiments.bench.*``): an output folder, lists, CSV / PNG / JSON.
 """
 
 from __future__ import annotations

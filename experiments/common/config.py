@@ -216,8 +216,8 @@ def read_json(path) -> Any:
 
 
 def from_saved(saved: dict[str, Any], backend: str | None = None) -> ml_collections.ConfigDict:
-    """Rebuilds a ConfigDict from a saved ``config.json`` (lists back to tuples). Keys it lacks keep the defaults,
-    named in a one-line note (such a run was written by an older version: its settings may have differed)."""
+    """Rebuilds a ConfigDict from a saved ``config.json`` (lists back to tuples). Keys it lacks take the defaults,
+    named in a one-line note (the run may have trained with other values)."""
     config = default_config(backend)
     missing = [key for key in config.keys() if key not in saved]
     if missing:

@@ -1,6 +1,6 @@
 """Table I of the paper: episode duration on L1, L2 and T1, NNI and MSI of the baseline and four models.
 
-    python -m experiments.paper.table l1_asym=runs/l1_sym0 l1_sym=runs/l1_sym0.5 l2_asym=runs/l2_sym0 l2_sym=runs/l2_sym0.5
+    python -m experiments.paper.table l1_asym=<run> l1_sym=<run> l2_asym=<run> l2_sym=<run>
     python -m experiments.paper.table sweep=runs/sweep                # the best model of each configuration of a sweep
     python -m experiments.paper.table l1_sym=runs/cpu/l1_sym0.5@1 episodes=64 max_seconds=20 out=results/table_cpu
 

@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from envs import constants as C
+from envs import constants
 from envs.registry import make_env
 from envs.t1_tilt import MAX_TILT_DEG, tilt_targets
 
@@ -36,7 +36,7 @@ def test_l2_spawns_on_varied_ground_within_002():
 
 
 def test_tilt_correction_recentres_and_saturates():
-    m = mujoco.MjModel.from_xml_path(str(C.SCENE_XML["tilt"]))
+    m = mujoco.MjModel.from_xml_path(str(constants.SCENE_XML["tilt"]))
     d = mujoco.MjData(m)
     top = m.body("platform_y").id  # (the mesh geom frame is its principal-axes frame, not the face normal)
     rng = np.random.default_rng(0)

@@ -5,7 +5,6 @@ one-line refusals (duplicate keys, close keys, the seed range)."""
 import csv
 import errno
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from envs import constants as C
+from envs import constants
 from envs.base import home_pose
 from kernel.joints import JOINT_NAMES
 
@@ -23,7 +23,7 @@ STEPS_PER_CALL = 400  # 1 s of sim at the 2.5 ms timestep
 
 
 def _load(scene: str) -> mujoco.MjModel:
-    return mujoco.MjModel.from_xml_path(str(C.SCENE_XML[scene]))
+    return mujoco.MjModel.from_xml_path(str(constants.SCENE_XML[scene]))
 
 
 def _home_qpos(m: mujoco.MjModel) -> np.ndarray:
@@ -71,16 +71,16 @@ def test_scene_loads_in_mujoco_and_mjx(scene):
     mx = mjx.put_model(m)
     assert mx.nq == m.nq and mx.nu == m.nu
     assert m.opt.timestep in (0.001, 0.00125, 0.0025)  # divides the 5 ms control period
-    assert round(C.CONTROL_DT / m.opt.timestep, 6) == int(round(C.CONTROL_DT / m.opt.timestep))
+    assert round(constants.CONTROL_DT / m.opt.timestep, 6) == int(round(constants.CONTROL_DT / m.opt.timestep))
 
 
 def test_actuators_names_ranges_and_limits():
-    m = mujoco.MjModel.from_xml_path(str(C.ROBOT_XML))
+    m = mujoco.MjModel.from_xml_path(str(constants.ROBOT_XML))
     assert m.nu == 23
     assert tuple(m.actuator(i).name for i in range(m.nu)) == JOINT_NAMES
     assert tuple(m.joint(i).name for i in range(1, m.njnt)) == JOINT_NAMES  # qpos[7:] in canonical order
     assert m.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE
-    # ranges from the URDF (coman_summary.md, section 3)
+    # ranges from the URDF (source/coman_no_xtion.urdf)
     expected = {"RHipSag": (-1.9199, 0.7854), "LHipLat": (-0.4363, 1.0472), "RKneeSag": (-0.1745, 1.9199),
                 "RAnkLat": (-0.6109, 0.6109), "WaistSag": (-0.3491, 0.8727), "LElbj": (-2.3562, 0.0),
                 "RShLat": (-2.094, 0.31415)}
@@ -92,7 +92,7 @@ def test_actuators_names_ranges_and_limits():
 
 
 def test_mass_height_and_com():
-    m = mujoco.MjModel.from_xml_path(str(C.ROBOT_XML))
+    m = mujoco.MjModel.from_xml_path(str(constants.ROBOT_XML))
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     assert abs(m.body_subtreemass[1] - 31.0) <= 0.7
@@ -178,9 +178,9 @@ def test_platform_reaches_and_holds_fifteen_degrees(rollouts):
 
 
 def test_generator_reproduces_committed_files(tmp_path: pathlib.Path):
-    spec = importlib.util.spec_from_file_location("build_coman", C.XML_DIR / "build_coman.py")
+    spec = importlib.util.spec_from_file_location("build_coman", constants.XML_DIR / "build_coman.py")
     build = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(build)
     build.main(["--out", str(tmp_path)])
     for name in ("coman.xml", "scene_flat.xml", "scene_uneven.xml", "scene_tilt.xml", "scene_rotate.xml"):
-        assert (tmp_path / name).read_text() == (C.XML_DIR / name).read_text(), name
+        assert (tmp_path / name).read_text() == (constants.XML_DIR / name).read_text(), name

@@ -96,5 +96,5 @@ def test_reset_pool_is_taken_by_done_envs_and_redrawn_every_n_steps():
 
 
 def test_refresh_every_rejects_negative():
-    with pytest.raises(ValueError, match="refresh_every must be >= 0"):
+    with pytest.raises(ValueError, match="reset_refresh must be >= 0"):
         wrap_for_training(MirrorPointMass(), CAP, -1)

@@ -7,7 +7,7 @@ import pytest
 from envs.toy import MirrorPointMass
 
 from ppo import normalization
-from ppo.symmetry import Minibatch, augment_minibatch, make_mirror_map, num_mirrored, symmetry_from_env
+from ppo.symmetry import Samples, augment_minibatch, make_mirror_map, num_mirrored, symmetry_from_env
 
 SYM = symmetry_from_env(MirrorPointMass())
 
@@ -66,7 +66,7 @@ def test_nonfinite_rows_are_left_out():
 
 def _minibatch(m):
     rng = np.random.default_rng(0)
-    return Minibatch(
+    return Samples(
         obs=jnp.asarray(rng.normal(size=(m, 6)), jnp.float32),
         action=jnp.asarray(rng.normal(size=(m, 4)), jnp.float32),
         log_prob=jnp.asarray(rng.normal(size=(m,)), jnp.float32),
@@ -122,15 +122,15 @@ def test_msi_hand_computed_and_zero_for_mirrored_actions():
     # a policy whose action at f(S) is g(action at S) is symmetric: delta' == delta
     a = jnp.array([[0.3, -0.5, 0.9, 2.0]])  # the last entry beyond the clip: clipped before scaling
     scale = np.array([0.1, 0.2, 0.3, 0.4], np.float32)
-    d, d_m = mirrored_residuals(a, SYM.action(a), SYM.action, scale)
+    d, mirrored = mirrored_residuals(a, SYM.action(a), SYM.action, scale)
     np.testing.assert_allclose(d, [[0.03, -0.1, 0.27, 0.4]], rtol=1e-6)
-    np.testing.assert_allclose(d_m, d, rtol=1e-6)
-    np.testing.assert_allclose(mirror_symmetry_index(d, d_m), [0.0], atol=1e-7)
+    np.testing.assert_allclose(mirrored, d, rtol=1e-6)
+    np.testing.assert_allclose(mirror_symmetry_index(d, mirrored), [0.0], atol=1e-7)
     # the same action at S and f(S) (a state-blind policy with a lateral component) is not: g(a) = [0.3, 0.5, 2, 0.9]
     # gives delta' = [0.03, 0.1, 0.3, 0.36]; |difference| 0 + 0.2 + 0.03 + 0.04 over 0.5 (0.8 + 0.79)
-    d, d_m = mirrored_residuals(a, a, SYM.action, scale)
-    np.testing.assert_allclose(d_m, [[0.03, 0.1, 0.3, 0.36]], rtol=1e-6)
-    np.testing.assert_allclose(mirror_symmetry_index(d, d_m), [0.27 / 0.795], rtol=1e-5)
+    d, mirrored = mirrored_residuals(a, a, SYM.action, scale)
+    np.testing.assert_allclose(mirrored, [[0.03, 0.1, 0.3, 0.36]], rtol=1e-6)
+    np.testing.assert_allclose(mirror_symmetry_index(d, mirrored), [0.27 / 0.795], rtol=1e-5)
 
 
 def test_copy_keeps_the_originals_log_prob_and_recompute_does_not():

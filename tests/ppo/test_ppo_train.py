@@ -40,7 +40,7 @@ def test_full_symmetry_doubles_the_minibatch(full_sym):
 
 def _minibatch(obs_size, action_size, m=32):
     rng = np.random.default_rng(1)
-    return sym_lib.Minibatch(
+    return sym_lib.Samples(
         obs=jnp.asarray(rng.normal(size=(m, obs_size)), jnp.float32),
         action=jnp.asarray(rng.normal(scale=0.5, size=(m, action_size)), jnp.float32),
         log_prob=jnp.zeros(m),  # replaced below by the behaviour log-probs of the originals
@@ -361,7 +361,7 @@ def test_augmented_update_equals_the_loss_on_the_explicit_batch(full_sym):
     k = sym_lib.num_mirrored(16, 0.5)
     assert k == 8
     o, a = np.asarray(mb.obs), np.asarray(mb.action)
-    explicit = sym_lib.Minibatch(
+    explicit = sym_lib.Samples(
         obs=jnp.asarray(np.concatenate([o, o[:k][:, sym.obs.perm] * sym.obs.sign])),
         action=jnp.asarray(np.concatenate([a, a[:k][:, sym.action.perm] * sym.action.sign])),
         log_prob=jnp.concatenate([mb.log_prob, mb.log_prob[:k]]),  # copy: the original's old log-prob
