@@ -1,6 +1,6 @@
 """Render the README picture of COMAN on the flat scene (``MUJOCO_GL=egl`` or ``osmesa`` without a display).
 
-    MUJOCO_GL=osmesa python docs/render_coman.py   # writes docs/coman.png
+MUJOCO_GL=osmesa python docs/render_coman.py   # writes docs/coman.png
 """
 
 import pathlib

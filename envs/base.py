@@ -30,8 +30,7 @@ from ml_collections import config_dict
 from mujoco import mjx
 
 import kernel
-from envs import constants
-from envs import mirror, pushes
+from envs import constants, mirror, pushes
 from envs.sensors import SceneIds, measure
 from kernel import joints
 
@@ -40,17 +39,26 @@ GROUPS = {"legs": joints.LEG_IDX, "arms": joints.ARM_IDX, "waist": joints.WAIST_
 
 def default_config() -> config_dict.ConfigDict:
     """Tunables shared by every scenario (each scenario module copies and edits this)."""
-    return config_dict.ConfigDict({
-        "scene": "flat",
-        "control_dt": constants.CONTROL_DT,  # [s]
-        "termination_height": 0.35,  # [m] pelvis height below which an episode terminates
-        "residual_limits": {"hip": 0.30, "knee": 0.30, "ankle": 0.20, "waist": 0.20, "shoulder": 0.50, "elbow": 0.50},
-        "obs_noise": 1.0,  # N of the paper's z ~ U(1, N) multiplicative observation noise (1.0 = off, 1.4 = 40 %)
-        "init_joint_noise": 0.02,  # [rad] U(-x, x) on every joint at reset
-        "init_vel_noise": 0.02,  # [m/s, rad/s] U(-x, x) on the root velocity at reset
-        "step_length_command": (0.0, 0.0),  # [m] per step (x, y); the policy modulates around it
-        "push": pushes.default_push_config(),
-    })
+    return config_dict.ConfigDict(
+        {
+            "scene": "flat",
+            "control_dt": constants.CONTROL_DT,  # [s]
+            "termination_height": 0.35,  # [m] pelvis height below which an episode terminates
+            "residual_limits": {
+                "hip": 0.30,
+                "knee": 0.30,
+                "ankle": 0.20,
+                "waist": 0.20,
+                "shoulder": 0.50,
+                "elbow": 0.50,
+            },
+            "obs_noise": 1.0,  # N of the paper's z ~ U(1, N) multiplicative observation noise (1.0 = off, 1.4 = 40 %)
+            "init_joint_noise": 0.02,  # [rad] U(-x, x) on every joint at reset
+            "init_vel_noise": 0.02,  # [m/s, rad/s] U(-x, x) on the root velocity at reset
+            "step_length_command": (0.0, 0.0),  # [m] per step (x, y); the policy modulates around it
+            "push": pushes.default_push_config(),
+        }
+    )
 
 
 def with_options(cfg: config_dict.ConfigDict, overrides: dict[str, Any]) -> config_dict.ConfigDict:
@@ -106,9 +114,21 @@ def home_pose(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _residual_scale(limits) -> np.ndarray:
-    kinds = {"HipSag": "hip", "HipLat": "hip", "HipYaw": "hip", "KneeSag": "knee", "AnkLat": "ankle",
-             "AnkSag": "ankle", "WaistLat": "waist", "WaistSag": "waist", "WaistYaw": "waist", "ShSag": "shoulder",
-             "ShLat": "shoulder", "ShYaw": "shoulder", "Elbj": "elbow"}
+    kinds = {
+        "HipSag": "hip",
+        "HipLat": "hip",
+        "HipYaw": "hip",
+        "KneeSag": "knee",
+        "AnkLat": "ankle",
+        "AnkSag": "ankle",
+        "WaistLat": "waist",
+        "WaistSag": "waist",
+        "WaistYaw": "waist",
+        "ShSag": "shoulder",
+        "ShLat": "shoulder",
+        "ShYaw": "shoulder",
+        "Elbj": "elbow",
+    }
     return np.array([limits[kinds[n if n.startswith("Waist") else n[1:]]] for n in joints.JOINT_NAMES], np.float32)
 
 
@@ -126,8 +146,10 @@ class ComanEnv(Env):
         self.ids = SceneIds.from_model(self.mj_model)
         self.dt = float(cfg.control_dt)
         if abs(self.dt - kernel.CONTROL_DT) > 1e-12:
-            raise ValueError(f"control_dt={self.dt!r} differs from the gait kernel's period kernel.CONTROL_DT="
-                             f"{kernel.CONTROL_DT} (its planners and filters assume it)")
+            raise ValueError(
+                f"control_dt={self.dt!r} differs from the gait kernel's period kernel.CONTROL_DT="
+                f"{kernel.CONTROL_DT} (its planners and filters assume it)"
+            )
         self.n_substeps = int(round(self.dt / self.mj_model.opt.timestep))
         if abs(self.n_substeps * self.mj_model.opt.timestep - self.dt) > 1e-9:
             raise ValueError(f"control_dt {self.dt} is not a multiple of the timestep {self.mj_model.opt.timestep}")
@@ -136,13 +158,16 @@ class ComanEnv(Env):
         self.ctrl_hi = jnp.asarray(self.mj_model.actuator_ctrlrange[constants.JOINT_CTRL, 1])
         self.residual_scale = jnp.asarray(_residual_scale(cfg.residual_limits))
         self.base_params = kernel.default_params()._replace(
-            step_length=jnp.asarray(cfg.step_length_command, jnp.float32))
+            step_length=jnp.asarray(cfg.step_length_command, jnp.float32)
+        )
         self.obs_mirror_perm, self.obs_mirror_sign = mirror.OBS_PERM, mirror.OBS_SIGN
         self.action_mirror_perm, self.action_mirror_sign = mirror.ACT_PERM, mirror.ACT_SIGN
         # action indices by group: the residuals of each joint group (GROUPS) and the kernel parameters; read by the
         # trainer for the per-group initial std (``init_std_params``) and the per-group std in the logs
-        self.action_groups = {**{g: np.asarray(idx, np.int32) for g, idx in GROUPS.items()},
-                              "params": np.arange(mirror.PARAMS.start, mirror.PARAMS.stop, dtype=np.int32)}
+        self.action_groups = {
+            **{g: np.asarray(idx, np.int32) for g, idx in GROUPS.items()},
+            "params": np.arange(mirror.PARAMS.start, mirror.PARAMS.stop, dtype=np.int32),
+        }
 
     # ---- Brax Env API ---------------------------------------------------------------------------------------------
     @property
@@ -163,10 +188,14 @@ class ComanEnv(Env):
         k_q, k_v, k_side, k_push, k_scene, k_obs, rng = jax.random.split(rng, 7)
         cfg = self.config
         qpos = jnp.asarray(self.home_qpos, jnp.float32)
-        qpos = qpos.at[constants.JOINT_QPOS].add(jax.random.uniform(k_q, (constants.NUM_JOINTS,), minval=-1.0, maxval=1.0)
-                                         * cfg.init_joint_noise)
-        qvel = jnp.zeros(self.mj_model.nv).at[0:6].set(
-            jax.random.uniform(k_v, (6,), minval=-1.0, maxval=1.0) * cfg.init_vel_noise)
+        qpos = qpos.at[constants.JOINT_QPOS].add(
+            jax.random.uniform(k_q, (constants.NUM_JOINTS,), minval=-1.0, maxval=1.0) * cfg.init_joint_noise
+        )
+        qvel = (
+            jnp.zeros(self.mj_model.nv)
+            .at[0:6]
+            .set(jax.random.uniform(k_v, (6,), minval=-1.0, maxval=1.0) * cfg.init_vel_noise)
+        )
         qpos, scene_info = self._scene_reset(k_scene, qpos)
         first_swing_left = jax.random.bernoulli(k_side)
         return self.reset_to(qpos, qvel, first_swing_left, scene_info, k_push, k_obs, rng)
@@ -191,8 +220,17 @@ class ComanEnv(Env):
         }
         obs = self._obs(data, sensors, cop, linvel, k_obs, info["obs_noise"])
         zero = jnp.zeros(())
-        metrics = {"nni": zero, "nni_legs": zero, "nni_arms": zero, "nni_waist": zero, "push_active": zero,
-                   "pushes": zero, "fell": zero, "nonfinite": zero, "torso_height": data.qpos[2]}
+        metrics = {
+            "nni": zero,
+            "nni_legs": zero,
+            "nni_arms": zero,
+            "nni_waist": zero,
+            "push_active": zero,
+            "pushes": zero,
+            "fell": zero,
+            "nonfinite": zero,
+            "torso_height": data.qpos[2],
+        }
         return State(pipeline_state=data, obs=obs, reward=zero, done=zero, metrics=metrics, info=info)
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -209,7 +247,7 @@ class ComanEnv(Env):
         scene_ctrl, scene_info = self._scene_ctrl(k_scene, info["scene"], data0, info["step"])
         ctrl = data0.ctrl.at[constants.JOINT_CTRL].set(q_des)
         if scene_ctrl is not None:
-            ctrl = ctrl.at[constants.JOINT_CTRL.stop:].set(scene_ctrl)
+            ctrl = ctrl.at[constants.JOINT_CTRL.stop :].set(scene_ctrl)
         xfrc = data0.xfrc_applied.at[self.ids.torso_body, :3].set(force)
         data = data0.replace(ctrl=ctrl, xfrc_applied=xfrc)
         for _ in range(self.n_substeps):
@@ -245,20 +283,29 @@ class ComanEnv(Env):
         the scenario's command, +1 high)."""
         return kernel.params_from_action(a, self.base_params)
 
-    def _obs(self, data: mjx.Data, sensors: kernel.Sensors, cop: jax.Array, linvel: jax.Array,
-             rng: jax.Array, noise: jax.Array) -> jax.Array:
+    def _obs(
+        self,
+        data: mjx.Data,
+        sensors: kernel.Sensors,
+        cop: jax.Array,
+        linvel: jax.Array,
+        rng: jax.Array,
+        noise: jax.Array,
+    ) -> jax.Array:
         """The paper's 38 observations (layout: ``envs.mirror.OBS_BLOCKS``) times z ~ U(1, N), N = ``noise``
         (N = 1: exactly the noiseless observation); non-finite entries are replaced by 0."""
-        obs = mirror.assemble_obs({  # the blocks of mirror.OBS_BLOCKS, in its order
-            "joint_pos": sensors.joint_pos,  # [rad], kernel.joints order
-            "right_foot": jnp.append(cop[0], sensors.foot_force[0]),  # CoP x, y in the sole frame [m], force [N]
-            "left_foot": jnp.append(cop[1], sensors.foot_force[1]),
-            "torso_linvel": linvel,  # IMU (pelvis) frame [m/s]
-            "torso_gyro": sensors.torso_gyro,  # IMU (pelvis) frame [rad/s]
-            "torso_height": data.qpos[2:3],  # pelvis height [m]
-            "torso_pitch": sensors.torso_rpy[1:2],
-            "torso_roll": sensors.torso_rpy[0:1],
-        })
+        obs = mirror.assemble_obs(
+            {  # the blocks of mirror.OBS_BLOCKS, in its order
+                "joint_pos": sensors.joint_pos,  # [rad], kernel.joints order
+                "right_foot": jnp.append(cop[0], sensors.foot_force[0]),  # CoP x, y in the sole frame [m], force [N]
+                "left_foot": jnp.append(cop[1], sensors.foot_force[1]),
+                "torso_linvel": linvel,  # IMU (pelvis) frame [m/s]
+                "torso_gyro": sensors.torso_gyro,  # IMU (pelvis) frame [rad/s]
+                "torso_height": data.qpos[2:3],  # pelvis height [m]
+                "torso_pitch": sensors.torso_rpy[1:2],
+                "torso_roll": sensors.torso_rpy[0:1],
+            }
+        )
         obs = obs * jax.random.uniform(rng, obs.shape, minval=1.0, maxval=noise)
         return jnp.where(jnp.isfinite(obs), obs, 0.0)
 

@@ -28,7 +28,7 @@ class L2Uneven(base.ComanEnv):
         heights = m.hfield_data.reshape(n, n) * amp
         w = int(np.ceil(0.2 / (2 * half / (n - 1))))
         padded = np.pad(heights, w, mode="edge")
-        local_max = np.max([padded[i:i + n, j:j + n] for i in range(2 * w + 1) for j in range(2 * w + 1)], axis=0)
+        local_max = np.max([padded[i : i + n, j : j + n] for i in range(2 * w + 1) for j in range(2 * w + 1)], axis=0)
         self._local_max = jnp.asarray(local_max, jnp.float32)
         self._half, self._n = half, n
 

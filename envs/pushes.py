@@ -18,13 +18,15 @@ def default_push_config() -> config_dict.ConfigDict:
     ``interval`` or ``force`` with equal bounds fix them (the noise test's 3.5 s interval; the radial test's fixed
     force); ``direction_deg`` None draws the direction, a number fixes it (0 = +x, the robot's front; 90 = +y, left).
     """
-    return config_dict.ConfigDict({
-        "enabled": True,
-        "interval": (2.5, 3.0),  # [s] time between push onsets (and from reset to the first push)
-        "force": (500.0, 850.0),  # [N]
-        "duration": 0.025,  # [s]
-        "direction_deg": config_dict.placeholder(float),  # None: uniform in [0, 360)
-    })
+    return config_dict.ConfigDict(
+        {
+            "enabled": True,
+            "interval": (2.5, 3.0),  # [s] time between push onsets (and from reset to the first push)
+            "force": (500.0, 850.0),  # [N]
+            "duration": 0.025,  # [s]
+            "direction_deg": config_dict.placeholder(float),  # None: uniform in [0, 360)
+        }
+    )
 
 
 def check_push_config(cfg) -> None:
@@ -32,7 +34,9 @@ def check_push_config(cfg) -> None:
     and shorter than the interval (a push ends before the next one starts)."""
     lo, hi = (float(v) for v in cfg.interval)
     if not 0.0 < lo <= hi:
-        raise ValueError(f"push.interval={tuple(cfg.interval)} is out of range; allowed: (lo, hi) with 0 < lo <= hi [s]")
+        raise ValueError(
+            f"push.interval={tuple(cfg.interval)} is out of range; allowed: (lo, hi) with 0 < lo <= hi [s]"
+        )
     f_lo, f_hi = (float(v) for v in cfg.force)
     if not 0.0 <= f_lo <= f_hi:
         raise ValueError(f"push.force={tuple(cfg.force)} is out of range; allowed: (lo, hi) with 0 <= lo <= hi [N]")
@@ -70,9 +74,13 @@ def scheduled_push(time_s: float, force, cfg, dt: float) -> PushState:
     only push (the closed-loop test's one push per direction)."""
     start = int(round(time_s / dt))
     duration = int(round(cfg.duration / dt))
-    return PushState(next_onset=jnp.asarray(start + int(round(cfg.interval[0] / dt)), jnp.int32),
-                     start=jnp.asarray(start, jnp.int32), end=jnp.asarray(start + duration, jnp.int32),
-                     force=jnp.asarray(force, jnp.float32), count=jnp.zeros((), jnp.int32))
+    return PushState(
+        next_onset=jnp.asarray(start + int(round(cfg.interval[0] / dt)), jnp.int32),
+        start=jnp.asarray(start, jnp.int32),
+        end=jnp.asarray(start + duration, jnp.int32),
+        force=jnp.asarray(force, jnp.float32),
+        count=jnp.zeros((), jnp.int32),
+    )
 
 
 def update_push(push: PushState, step: jax.Array, rng: jax.Array, cfg, dt: float) -> tuple[PushState, jax.Array]:

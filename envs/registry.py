@@ -16,8 +16,14 @@ from envs.t1_tilt import T1Tilt
 from envs.toy import MirrorPointMass
 from envs.walk import WalkForward
 
-_ENVS = {"l1": L1Flat, "l2": L2Uneven, "t1": T1Tilt, "walk": WalkForward, "rotate": RotatingPlatform,
-         "toy": MirrorPointMass}
+_ENVS = {
+    "l1": L1Flat,
+    "l2": L2Uneven,
+    "t1": T1Tilt,
+    "walk": WalkForward,
+    "rotate": RotatingPlatform,
+    "toy": MirrorPointMass,
+}
 SCENARIOS: tuple[str, ...] = tuple(_ENVS)
 ROBOT_SCENARIOS: tuple[str, ...] = tuple(s for s in SCENARIOS if s != "toy")  # the COMAN scenes
 

@@ -38,16 +38,22 @@ class SceneIds:
     com_vel_adr: int
 
     @classmethod
-    def from_model(cls, model: mujoco.MjModel) -> "SceneIds":
+    def from_model(cls, model: mujoco.MjModel) -> SceneIds:
         def sensor_adr(name: str) -> int:
             return int(model.sensor_adr[model.sensor(name).id])
 
-        grounds = tuple(model.geom(g).id for g in constants.GROUND_GEOMS if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g) >= 0)
+        grounds = tuple(
+            model.geom(g).id
+            for g in constants.GROUND_GEOMS
+            if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g) >= 0
+        )
         return cls(
             imu_site=model.site(constants.IMU_SITE).id,
             sole_sites=tuple(model.site(s).id for s in constants.SOLE_SITES),
-            foot_geoms=tuple((model.geom(box).id, *(model.geom(s).id for s in spheres))
-                             for box, spheres in zip(constants.FOOT_GEOMS, constants.SOLE_SPHERES)),
+            foot_geoms=tuple(
+                (model.geom(box).id, *(model.geom(s).id for s in spheres))
+                for box, spheres in zip(constants.FOOT_GEOMS, constants.SOLE_SPHERES)
+            ),
             ground_geoms=grounds,
             root_body=model.body(constants.ROOT_BODY).id,
             torso_body=model.body(constants.TORSO_BODY).id,

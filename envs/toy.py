@@ -106,4 +106,3 @@ class MirrorPointMass(Env):
             metrics={**state.metrics, "nni": nni, "nonfinite": nonfinite},  # keys a wrapper added are kept
             info={**state.info, "rng": key_next},
         )
-

@@ -75,8 +75,13 @@ class EpisodeWrapper(Wrapper):
             "length": restart(totals["length"]) + 1.0,
             **{k: restart(totals[k]) + nstate.metrics[k] for k in nstate.metrics if k in totals},
         }
-        info = {**nstate.info, "steps": steps, "truncation": truncation, "episode_done": done,
-                "episode_metrics": new_totals}
+        info = {
+            **nstate.info,
+            "steps": steps,
+            "truncation": truncation,
+            "episode_done": done,
+            "episode_metrics": new_totals,
+        }
         return nstate.replace(done=done, info=info)
 
 
@@ -165,16 +170,21 @@ class AutoResetWrapper(Wrapper):
             pipeline_state, obs, info = merge(state.info["reset_pool"])
             age = state.info["pool_age"] + 1
             pool, reset_key = jax.lax.cond(
-                jnp.max(age) >= self.reset_refresh, self._draw, lambda k: (state.info["reset_pool"], k), reset_key)
+                jnp.max(age) >= self.reset_refresh, self._draw, lambda k: (state.info["reset_pool"], k), reset_key
+            )
             extra = {"reset_pool": pool, "pool_age": jnp.where(age >= self.reset_refresh, 0, age)}
         else:
+
             def on_demand(key):
                 fresh, carry_key = self._draw(key)
                 return (*merge(fresh), _select(done, carry_key, key))
 
             pipeline_state, obs, info, reset_key = jax.lax.cond(
-                jnp.any(done > 0), on_demand, lambda key: (nstate.pipeline_state, nstate.obs, nstate.info, key),
-                reset_key)
+                jnp.any(done > 0),
+                on_demand,
+                lambda key: (nstate.pipeline_state, nstate.obs, nstate.info, key),
+                reset_key,
+            )
         info = {**info, **extra, "terminal_obs": nstate.obs, "reset_key": reset_key}
         return nstate.replace(pipeline_state=pipeline_state, obs=obs, info=info)
 

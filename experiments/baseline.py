@@ -47,25 +47,41 @@ def run_baseline(cfg: ml_collections.ConfigDict, progress: bool = True) -> np.nd
     from ppo import evaluation
 
     # the push keys act only where the scenario enables pushes (l1, l2, walk); elsewhere they are inert
-    env = make_env(cfg.scenario, **{"push.interval": (cfg.push_interval_lo, cfg.push_interval_hi),
-                                    "push.force": (cfg.push_force_lo, cfg.push_force_hi),
-                                    "push.duration": cfg.push_duration})
+    env = make_env(
+        cfg.scenario,
+        **{
+            "push.interval": (cfg.push_interval_lo, cfg.push_interval_hi),
+            "push.force": (cfg.push_force_lo, cfg.push_force_hi),
+            "push.duration": cfg.push_duration,
+        },
+    )
     chunk = max(1, int(round(cfg.chunk_seconds / env.dt)))
     max_steps = int(round(cfg.max_seconds / env.dt))
     # the same episode accounting as every evaluation (ppo.evaluation): the falling step counts
     runner = evaluation.make_runner(env, evaluation.zero_act(env), cfg.episodes, chunk)
-    result = evaluation.run_episodes(runner, (), cfg.episodes, max_steps, cfg.seed, progress=progress,
-                                     desc=f"baseline {cfg.scenario}")
+    result = evaluation.run_episodes(
+        runner, (), cfg.episodes, max_steps, cfg.seed, progress=progress, desc=f"baseline {cfg.scenario}"
+    )
     return np.asarray(result["length"]) * env.dt
 
 
 def prepare(args: ml_collections.ConfigDict) -> None:
     cli.scenarios("scenario", args.scenario)
-    cli.positive(args, "episodes", "max_seconds", "chunk_seconds", "push_duration", "push_force_lo",
-                 "push_interval_lo", "seed", allow_zero=("seed", "push_force_lo", "push_interval_lo"))
+    cli.positive(
+        args,
+        "episodes",
+        "max_seconds",
+        "chunk_seconds",
+        "push_duration",
+        "push_force_lo",
+        "push_interval_lo",
+        "seed",
+        allow_zero=("seed", "push_force_lo", "push_interval_lo"),
+    )
     if args.push_force_lo > args.push_force_hi or args.push_interval_lo > args.push_interval_hi:
-        raise ConfigError("push ranges must have lo <= hi (push_force_lo <= push_force_hi, "
-                          "push_interval_lo <= push_interval_hi)")
+        raise ConfigError(
+            "push ranges must have lo <= hi (push_force_lo <= push_force_hi, push_interval_lo <= push_interval_hi)"
+        )
 
 
 def execute(args: ml_collections.ConfigDict, _) -> int:
@@ -73,8 +89,10 @@ def execute(args: ml_collections.ConfigDict, _) -> int:
 
     t0 = time.time()
     durations = run_baseline(args, progress=args.progress)
-    print(f"device: {jax.devices()[0].device_kind}; scenario {args.scenario}; {args.episodes} episodes; "
-          f"max {args.max_seconds:g} s; wall {time.time() - t0:.1f} s")
+    print(
+        f"device: {jax.devices()[0].device_kind}; scenario {args.scenario}; {args.episodes} episodes; "
+        f"max {args.max_seconds:g} s; wall {time.time() - t0:.1f} s"
+    )
     print("episode durations [s]: " + " ".join(f"{d:.2f}" for d in durations))
     print(f"mean episode duration: {durations.mean():.2f} s")
     return 0

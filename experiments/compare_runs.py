@@ -16,8 +16,8 @@ from __future__ import annotations
 import csv
 import json
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import ml_collections
 import numpy as np
@@ -36,7 +36,7 @@ def _smooth(x: np.ndarray, y: np.ndarray, window: int) -> tuple[np.ndarray, np.n
     window = min(window, len(y))
     if window <= 1:
         return x, y
-    return x[window - 1:], np.convolve(y, np.ones(window) / window, mode="valid")
+    return x[window - 1 :], np.convolve(y, np.ones(window) / window, mode="valid")
 
 
 def _saved_config(path: Path) -> dict:
@@ -100,8 +100,9 @@ def prepare(args: ml_collections.ConfigDict) -> tuple:
     columns = set().union(*(set(rows[0]) if rows else set() for rows in tables))
     missing = [m for m in metrics if m not in columns]
     if missing:  # a column only some runs have (e.g. *_mirrored of augmented runs) is drawn for those
-        raise ConfigError(f"{missing[0]!r} is not a column of any run's metrics.csv; allowed: "
-                          + ", ".join(sorted(columns)))
+        raise ConfigError(
+            f"{missing[0]!r} is not a column of any run's metrics.csv; allowed: " + ", ".join(sorted(columns))
+        )
     return runs, out, metrics, args.smooth, labels, tables, configs
 
 
@@ -132,7 +133,7 @@ def execute(args: ml_collections.ConfigDict, prepared) -> int:
         if metric == "approx_kl":
             ax.set_yscale("log")
         ax.grid(alpha=0.3)
-    for ax in list(axes.flat)[len(metrics):]:
+    for ax in list(axes.flat)[len(metrics) :]:
         ax.axis("off")
     axes.flat[0].legend(fontsize=8)
     fig.tight_layout()

@@ -20,14 +20,13 @@ from __future__ import annotations
 
 import json
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 import ml_collections
 import numpy as np
 
-from experiments.common import cli
+from experiments.common import cli, policies
 from experiments.common import config as cfg_lib
-from experiments.common import policies
 from experiments.common.config import ConfigError
 from ppo import evaluation
 
@@ -50,24 +49,28 @@ def eval_defaults() -> ml_collections.ConfigDict:
 
 def check_counts(args: ml_collections.ConfigDict) -> None:
     """The shared range checks of the episode keys (``episodes``, ``eval_envs``, ``max_seconds``, ...)."""
-    for key, ok, allowed in (("episodes", args.episodes >= 1, "an int >= 1"),
-                             ("eval_envs", args.eval_envs >= 0, "an int >= 0 (0: automatic)"),
-                             ("max_seconds", args.max_seconds > 0, "a float > 0"),
-                             ("chunk_seconds", args.chunk_seconds > 0, "a float > 0"),
-                             ("seed", args.seed >= 0, "an int >= 0")):
+    for key, ok, allowed in (
+        ("episodes", args.episodes >= 1, "an int >= 1"),
+        ("eval_envs", args.eval_envs >= 0, "an int >= 0 (0: automatic)"),
+        ("max_seconds", args.max_seconds > 0, "a float > 0"),
+        ("chunk_seconds", args.chunk_seconds > 0, "a float > 0"),
+        ("seed", args.seed >= 0, "an int >= 0"),
+    ):
         if not ok:
             raise ConfigError(f"{key}={args[key]!r} is out of range; allowed: {allowed}")
 
 
-def evaluate_model(model: policies.Model, scenario: str, overrides: dict, args: ml_collections.ConfigDict,
-                   desc: str = "evaluate") -> dict:
+def evaluate_model(
+    model: policies.Model, scenario: str, overrides: dict, args: ml_collections.ConfigDict, desc: str = "evaluate"
+) -> dict:
     """Plays ``args.episodes`` episodes of ``model`` in ``scenario`` with env ``overrides`` (on top of the run's own
     where it is the training scenario); returns the summary dict (``summarize_episodes``)."""
     num_envs = args.eval_envs or min(args.episodes, policies.default_envs())
     env, runner = policies.runner(model, scenario, overrides, num_envs, args.chunk_seconds, args.stochastic)
     max_steps = int(round(args.max_seconds / env.dt))
-    result = evaluation.run_episodes(runner, model.act_args, args.episodes, max_steps, args.seed,
-                                     progress=args.progress, desc=desc)
+    result = evaluation.run_episodes(
+        runner, model.act_args, args.episodes, max_steps, args.seed, progress=args.progress, desc=desc
+    )
     return summarize_episodes(result, max_steps, env.dt)
 
 
@@ -77,8 +80,10 @@ def summarize_episodes(result: dict, episode_length: int, dt: float | None) -> d
     lengths = result["length"]
     n = int(lengths.shape[0])
     out = {
-        "episodes": n, "episode_length_cap": episode_length,
-        "mean_episode_length": float(np.mean(lengths)), "std_episode_length": float(np.std(lengths)),
+        "episodes": n,
+        "episode_length_cap": episode_length,
+        "mean_episode_length": float(np.mean(lengths)),
+        "std_episode_length": float(np.std(lengths)),
         "truncated_fraction": float(np.mean(lengths >= episode_length)),
         "mean_return": float(np.mean(result["return"])),
     }
@@ -86,8 +91,10 @@ def summarize_episodes(result: dict, episode_length: int, dt: float | None) -> d
         half = 1.96 * float(np.std(lengths, ddof=1)) / np.sqrt(n) if n > 1 else float("nan")
         out["mean_episode_duration_s"] = out["mean_episode_length"] * float(dt)
         out["std_episode_duration_s"] = out["std_episode_length"] * float(dt)
-        out["ci95_episode_duration_s"] = [out["mean_episode_duration_s"] - half * float(dt),
-                                          out["mean_episode_duration_s"] + half * float(dt)]
+        out["ci95_episode_duration_s"] = [
+            out["mean_episode_duration_s"] - half * float(dt),
+            out["mean_episode_duration_s"] + half * float(dt),
+        ]
     for key in ("nni", "msi_deterministic", "msi_stochastic"):
         if f"metric/{key}" in result:
             out[key] = float(np.mean(result[f"metric/{key}"]))
@@ -111,15 +118,25 @@ def prepare(args: ml_collections.ConfigDict) -> policies.Model:
 
 def execute(args: ml_collections.ConfigDict, model: policies.Model) -> int:
     scenario = args.scenario or model.scenario
-    summary = {"path": str(args.path), "scenario": scenario, "seed_index": args.seed_index,
-               "iteration": model.meta.get("iteration"), "env_steps": model.meta.get("env_steps"),
-               "policy": "baseline" if model.is_baseline else ("stochastic" if args.stochastic else "deterministic"),
-               **evaluate_model(model, args.scenario, cfg_lib.env_overrides(args), args)}
-    msi = (f", MSI {summary['msi_deterministic']:.3f} (mean actions) / {summary['msi_stochastic']:.3f} (sampled)"
-           if "msi_deterministic" in summary else "")
-    print(f"{scenario}: {summary['policy']} policy, {summary['episodes']} episodes: mean episode duration "
-          f"{summary['mean_episode_duration_s']:.3f} s ({100 * summary['truncated_fraction']:.0f}% reached the "
-          f"{args.max_seconds:g} s cap), NNI {summary['nni']:.3f}{msi}")
+    summary = {
+        "path": str(args.path),
+        "scenario": scenario,
+        "seed_index": args.seed_index,
+        "iteration": model.meta.get("iteration"),
+        "env_steps": model.meta.get("env_steps"),
+        "policy": "baseline" if model.is_baseline else ("stochastic" if args.stochastic else "deterministic"),
+        **evaluate_model(model, args.scenario, cfg_lib.env_overrides(args), args),
+    }
+    msi = (
+        f", MSI {summary['msi_deterministic']:.3f} (mean actions) / {summary['msi_stochastic']:.3f} (sampled)"
+        if "msi_deterministic" in summary
+        else ""
+    )
+    print(
+        f"{scenario}: {summary['policy']} policy, {summary['episodes']} episodes: mean episode duration "
+        f"{summary['mean_episode_duration_s']:.3f} s ({100 * summary['truncated_fraction']:.0f}% reached the "
+        f"{args.max_seconds:g} s cap), NNI {summary['nni']:.3f}{msi}"
+    )
     print(json.dumps(summary))
     return 0
 

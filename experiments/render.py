@@ -18,8 +18,8 @@ process (``experiments.common.video``), which ends with its parent. Writes the m
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import ml_collections
 import numpy as np
@@ -90,13 +90,28 @@ def play(model, scenario: str, args, overrides: dict | None = None, push=None) -
     from experiments.common import policies
     from ppo import evaluation
 
-    env, runner = policies.runner(model, scenario, {**cli.cfg_lib.env_overrides(args), **(overrides or {})}, 1,
-                                  args.chunk_seconds, args.stochastic, record=qpos_record, record_name="qpos")
+    env, runner = policies.runner(
+        model,
+        scenario,
+        {**cli.cfg_lib.env_overrides(args), **(overrides or {})},
+        1,
+        args.chunk_seconds,
+        args.stochastic,
+        record=qpos_record,
+        record_name="qpos",
+    )
     max_steps = int(round(args.seconds / env.dt))
     extra = int(round(args.tail_seconds / env.dt))
-    result = evaluation.run_episodes(runner, model.act_args, 1, max_steps, args.seed,
-                                     overrides=(lambda r: {"push": push}) if push is not None else None,
-                                     progress=args.progress, desc=f"play {model.label} on {scenario}")
+    result = evaluation.run_episodes(
+        runner,
+        model.act_args,
+        1,
+        max_steps,
+        args.seed,
+        overrides=(lambda r: {"push": push}) if push is not None else None,
+        progress=args.progress,
+        desc=f"play {model.label} on {scenario}",
+    )
     lived = int(result["length"][0])
     qpos = np.asarray(jax.device_get(result["records"]["qpos"]))[:, 0]
     return env, qpos[: min(len(qpos), lived + extra, max_steps)], lived, max_steps
@@ -115,8 +130,16 @@ def execute(args, prepared) -> int:
     cli.cfg_lib.enable_compilation_cache(args.compilation_cache)
     env, qpos, lived, cap = play(model, scenario, args)
     frames = write_video(env, qpos, path, args)
-    cli.emit({"video": str(path), "model": model.label, "scenario": scenario, "frames": frames,
-              "seconds_lived": lived * env.dt, "fell": bool(lived < cap)})
+    cli.emit(
+        {
+            "video": str(path),
+            "model": model.label,
+            "scenario": scenario,
+            "frames": frames,
+            "seconds_lived": lived * env.dt,
+            "fell": bool(lived < cap),
+        }
+    )
     return 0
 
 

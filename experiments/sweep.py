@@ -24,8 +24,8 @@ import json
 import math
 import shlex
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import ml_collections
 import numpy as np
@@ -84,8 +84,14 @@ def train_argv(out: Path, scenario: str, ratio: float, args, extra: list[str]) -
     progress = [f"progress={str(args.progress).lower()}"]
     if (run / "config.json").is_file():
         return [f"resume={run}", *[a for a in extra if a.partition("=")[0] in RESUME_MUTABLE], *progress]
-    return [f"scenario={scenario}", f"sym_ratio={ratio:g}", f"num_seeds={args.seeds}", f"run_dir={run}", *extra,
-            *progress]
+    return [
+        f"scenario={scenario}",
+        f"sym_ratio={ratio:g}",
+        f"num_seeds={args.seeds}",
+        f"run_dir={run}",
+        *extra,
+        *progress,
+    ]
 
 
 def seed_curves(run: Path, seeds: int) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -94,14 +100,15 @@ def seed_curves(run: Path, seeds: int) -> list[tuple[np.ndarray, np.ndarray]]:
     for i in range(seeds):
         path = (run / "metrics.csv") if seeds == 1 else (run / f"seed_{i}" / "metrics.csv")
         rows = [r for r in cli.read_csv(path) if r.get("episode_duration_s", "") not in ("", "nan")]
-        curves.append((np.array([float(r["env_steps"]) for r in rows]),
-                       np.array([float(r["episode_duration_s"]) for r in rows])))
+        curves.append(
+            (np.array([float(r["env_steps"]) for r in rows]), np.array([float(r["episode_duration_s"]) for r in rows]))
+        )
     return curves
 
 
 def best_seed(curves: list[tuple[np.ndarray, np.ndarray]]) -> tuple[int, float]:
     """(seed, score): the largest mean duration over the last tenth (at least one row) of each seed's curve."""
-    scores = [float(np.mean(y[-max(1, math.ceil(len(y) / 10)):])) if len(y) else -np.inf for _, y in curves]
+    scores = [float(np.mean(y[-max(1, math.ceil(len(y) / 10)) :])) if len(y) else -np.inf for _, y in curves]
     i = int(np.argmax(scores))
     return i, scores[i]
 
@@ -157,8 +164,16 @@ def _sweep(args, out: Path, scenarios: list[str], ratios: list[float], extra: li
             steps = sorted(set.intersection(*(set(x.tolist()) for x, _ in curves))) if curves else []
             for s in steps:
                 ys = [y[np.flatnonzero(x == s)[0]] for x, y in curves]
-                curves_rows.append({"scenario": sc, "ratio": ratio, "env_steps": s, "mean_duration_s": float(np.mean(ys)),
-                                    "min_duration_s": float(np.min(ys)), "max_duration_s": float(np.max(ys))})
+                curves_rows.append(
+                    {
+                        "scenario": sc,
+                        "ratio": ratio,
+                        "env_steps": s,
+                        "mean_duration_s": float(np.mean(ys)),
+                        "min_duration_s": float(np.min(ys)),
+                        "max_duration_s": float(np.max(ys)),
+                    }
+                )
     (out / "best.json").write_text(json.dumps(best, indent=2) + "\n")
     cli.write_csv(out / "curves.csv", curves_rows)
     plot(out / "learning_curves.png", curves_rows, scenarios)

@@ -23,8 +23,8 @@ import json
 import shutil
 import sys
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import jax
 import ml_collections
@@ -47,15 +47,21 @@ def _fail(message: str) -> int:
 
 def _maybe_init_distributed(pairs: list[tuple[str, str]]) -> None:
     """``jax.distributed.initialize`` must run before any backend use, so it is parsed ahead of the rest."""
-    pre = cfg_lib.apply_overrides(cfg_lib.default_config("cpu"),
-                                  [(k, v) for k, v in pairs if k in ("distributed", "coordinator_address",
-                                                                     "num_processes", "process_id")])
+    pre = cfg_lib.apply_overrides(
+        cfg_lib.default_config("cpu"),
+        [(k, v) for k, v in pairs if k in ("distributed", "coordinator_address", "num_processes", "process_id")],
+    )
     if pre.distributed:
-        jax.distributed.initialize(
-            coordinator_address=pre.coordinator_address or None,
-            num_processes=pre.num_processes if pre.num_processes > 0 else None,
-            process_id=pre.process_id if pre.process_id >= 0 else None,
-        )
+        try:
+            jax.distributed.initialize(
+                coordinator_address=pre.coordinator_address or None,
+                num_processes=pre.num_processes if pre.num_processes > 0 else None,
+                process_id=pre.process_id if pre.process_id >= 0 else None,
+            )
+        except (RuntimeError, ValueError) as e:  # no cluster found, a bad address, a backend started too early
+            raise ConfigError(
+                f"distributed=true: jax.distributed.initialize failed: {str(e).splitlines()[0]}"
+            ) from None
 
 
 def parse(pairs: list[tuple[str, str]]) -> ml_collections.ConfigDict:
@@ -90,8 +96,10 @@ def check_run(config: ml_collections.ConfigDict):
     try:
         env = registry.make_env(config.scenario, **cfg_lib.env_overrides(config))
     except (TypeError, ValueError, KeyError) as e:
-        raise ConfigError(f"env overrides {cfg_lib.env_overrides(config)} rejected by make_env({config.scenario!r}): "
-                          f"{str(e).splitlines()[0] if str(e) else type(e).__name__}") from None
+        raise ConfigError(
+            f"env overrides {cfg_lib.env_overrides(config)} rejected by make_env({config.scenario!r}): "
+            f"{str(e).splitlines()[0] if str(e) else type(e).__name__}"
+        ) from None
     if not config.run_dir:
         stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
         config.run_dir = str(Path("runs") / f"{config.scenario}_sym{config.sym_ratio:g}_seed{config.seed}_{stamp}")
@@ -127,16 +135,19 @@ def claim(config: ml_collections.ConfigDict, run_dir: Path, log=print) -> Folder
                 raise ConfigError(f"run_dir={str(run_dir)!r} already holds a run; pass resume=true or another run_dir")
             return lock
         if (run_dir / "damaged_checkpoints").is_dir():
-            raise ConfigError(f"run_dir={str(run_dir)!r} has no checkpoint that can be restored (see its "
-                              "damaged_checkpoints/); allowed: move damaged_checkpoints/ away to start it again")
+            raise ConfigError(
+                f"run_dir={str(run_dir)!r} has no checkpoint that can be restored (see its "
+                "damaged_checkpoints/); allowed: move damaged_checkpoints/ away to start it again"
+            )
         if (run_dir / "config.json").is_file():  # a run that died before its first checkpoint: only its own files
             leftovers = [p for p in run_dir.iterdir() if p.name in RUN_FILES or p.name.startswith("seed_")]
-            aside = Path(tempfile.mkdtemp(prefix=f"abandoned_{datetime.datetime.now():%Y%m%d-%H%M%S}_",
-                                          dir=run_dir))
+            aside = Path(tempfile.mkdtemp(prefix=f"abandoned_{datetime.datetime.now():%Y%m%d-%H%M%S}_", dir=run_dir))
             for p in leftovers:
                 shutil.move(str(p), str(aside / p.name))
-            log(f"note: run_dir={str(run_dir)!r} held a run that never wrote a checkpoint; starting it again from "
-                f"step 0 (its files moved to {aside.name}/)")
+            log(
+                f"note: run_dir={str(run_dir)!r} held a run that never wrote a checkpoint; starting it again from "
+                f"step 0 (its files moved to {aside.name}/)"
+            )
         config.resume = False
         return lock
     except BaseException:
@@ -164,8 +175,16 @@ def defaults() -> ml_collections.ConfigDict:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return cli.run(__doc__, defaults, prepare, execute, argv, parse=parse, key_docs=cfg_lib.key_docs(),
-                   interrupted="interrupted: stopped (checkpoints written before are kept)")
+    return cli.run(
+        __doc__,
+        defaults,
+        prepare,
+        execute,
+        argv,
+        parse=parse,
+        key_docs=cfg_lib.key_docs(),
+        interrupted="interrupted: stopped (checkpoints written before are kept)",
+    )
 
 
 def prepare(config: ml_collections.ConfigDict):
@@ -180,8 +199,9 @@ def prepare(config: ml_collections.ConfigDict):
     except ValueError as e:  # e.g. num_envs not divisible by the device count (ConfigError is one too)
         raise ConfigError(str(e).splitlines()[0]) from None
     except OSError as e:
-        raise ConfigError(f"run_dir={str(run_dir)!r} cannot be written ({e.strerror}); allowed: a path in a folder "
-                          "you can write") from None
+        raise ConfigError(
+            f"run_dir={str(run_dir)!r} cannot be written ({e.strerror}); allowed: a path in a folder you can write"
+        ) from None
     return trainer, run_dir, lock
 
 
@@ -204,10 +224,13 @@ def _train(config: ml_collections.ConfigDict, trainer, run_dir: Path, log) -> in
         try:
             (run_dir / "config.json").write_text(json.dumps(cfg_lib.to_json_dict(config), indent=2) + "\n")
         except OSError as e:  # e.g. /proc, a read-only mount: the folder checks cannot see every such case
-            return _fail(f"run_dir={str(run_dir)!r} cannot be written ({e.strerror}); allowed: a path in a folder "
-                         "you can write")
-    log(f"run_dir: {run_dir}  backend: {jax.default_backend()} x{jax.device_count()}  "
-        f"{ppo_config.num_iterations} iterations of {ppo_config.steps_per_iteration} steps")
+            return _fail(
+                f"run_dir={str(run_dir)!r} cannot be written ({e.strerror}); allowed: a path in a folder you can write"
+            )
+    log(
+        f"run_dir: {run_dir}  backend: {jax.default_backend()} x{jax.device_count()}  "
+        f"{ppo_config.num_iterations} iterations of {ppo_config.steps_per_iteration} steps"
+    )
     meta = {"config": cfg_lib.to_json_dict(config), "obs_size": trainer.obs_size, "action_size": trainer.action_size}
     try:
         result = run_training(trainer, cfg_lib.run_options(config), meta, log=log)
@@ -217,8 +240,10 @@ def _train(config: ml_collections.ConfigDict, trainer, run_dir: Path, log) -> in
         if not _is_disk_full(e):
             raise
         free = shutil.disk_usage(run_dir).free / 2**20
-        _fail(f"no space left on device in run_dir={str(run_dir)!r} ({free:.1f} MiB free; a checkpoint of this run "
-              f"needs about {checkpoint_mib(run_dir):.1f} MiB); the checkpoints written before are kept")
+        _fail(
+            f"no space left on device in run_dir={str(run_dir)!r} ({free:.1f} MiB free; a checkpoint of this run "
+            f"needs about {checkpoint_mib(run_dir):.1f} MiB); the checkpoints written before are kept"
+        )
         return 1  # a failure of the run, not of its input (2)
     summary = {k: v for k, v in result.items() if k != "state" and isinstance(v, (int, float))}
     log(json.dumps(summary))
@@ -241,9 +266,11 @@ def check_memory(trainer) -> None:
     need = 3 * state_bytes + rollout_bytes
     have = available_memory()
     if have is not None and need > have:
-        raise ConfigError(f"num_envs={cfg.num_envs} (x num_seeds={cfg.num_seeds}) needs at least {need / 2**30:.1f} GiB "
-                          f"for its state and one rollout; this machine has {have / 2**30:.1f} GiB available; allowed: "
-                          f"num_envs up to about {int(cfg.num_envs * have / need)}")
+        raise ConfigError(
+            f"num_envs={cfg.num_envs} (x num_seeds={cfg.num_seeds}) needs at least {need / 2**30:.1f} GiB "
+            f"for its state and one rollout; this machine has {have / 2**30:.1f} GiB available; allowed: "
+            f"num_envs up to about {int(cfg.num_envs * have / need)}"
+        )
 
 
 def available_memory() -> int | None:
@@ -274,8 +301,11 @@ def _is_disk_full(e: BaseException) -> bool:
 
 def checkpoint_mib(run_dir: Path) -> float:
     """Size of the largest finished checkpoint step (the space the next one needs; 0 when none was written)."""
-    sizes = [sum(f.stat().st_size for f in p.rglob("*") if f.is_file())
-             for p in (run_dir / "checkpoints").glob("*") if p.name.isdigit()]
+    sizes = [
+        sum(f.stat().st_size for f in p.rglob("*") if f.is_file())
+        for p in (run_dir / "checkpoints").glob("*")
+        if p.name.isdigit()
+    ]
     return max(sizes, default=0) / 2**20
 
 

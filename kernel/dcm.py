@@ -61,7 +61,7 @@ def clamp_footstep(
     support_pos: jax.Array,
     support: jax.Array,
     heading: jax.Array,
-    limits: StepLimits = StepLimits(),
+    limits: StepLimits = StepLimits(),  # noqa: B008 (an immutable NamedTuple)
 ) -> jax.Array:
     """Clamp a foothold to the kinematically feasible region around the support foot (eq. 1 bounds).
 

@@ -93,23 +93,29 @@ class State(NamedTuple):
     com_bias: jax.Array  # (2,) estimated COM offset error (measured - planned), heading frame [m]
 
 
+def _default_values() -> dict[str, np.ndarray]:
+    """``default_params`` as float32 numpy arrays (no JAX backend needed: the envs' tables are built from these at
+    import, before ``jax.distributed.initialize`` may run)."""
+    f32 = np.float32
+    return {
+        "step_length": np.zeros(2, f32),
+        "com_height": np.asarray(coman.HIP_TO_ANKLE_HEIGHT + coman.ANKLE_TO_SOLE + coman.COM_ABOVE_PELVIS, f32),
+        "k_torso": np.asarray([0.5, 0.05, 1.0, 0.05], f32),
+        "k_dcm": np.asarray([1.0, 0.0, 1.0, 0.0], f32),
+        "step_time": np.asarray(0.30, f32),
+        "swing_height": np.asarray(0.03, f32),
+        "foot_separation": np.asarray(0.17, f32),
+        "ds_ratio": np.asarray(0.1, f32),
+    }
+
+
 def default_params() -> Params:
     """COMAN defaults that walk in place.
 
     Values from the paper author's COMAN code (GitHub MohammadKasaei/HumanoidWalking): step time 0.30 s, swing
     height 0.03 m, feet 0.17 m apart, hip-to-ankle height 0.365 m.
     """
-    f32 = jnp.float32
-    return Params(
-        step_length=jnp.zeros(2, f32),
-        com_height=jnp.asarray(coman.HIP_TO_ANKLE_HEIGHT + coman.ANKLE_TO_SOLE + coman.COM_ABOVE_PELVIS, f32),
-        k_torso=jnp.asarray([0.5, 0.05, 1.0, 0.05], f32),
-        k_dcm=jnp.asarray([1.0, 0.0, 1.0, 0.0], f32),
-        step_time=jnp.asarray(0.30, f32),
-        swing_height=jnp.asarray(0.03, f32),
-        foot_separation=jnp.asarray(0.17, f32),
-        ds_ratio=jnp.asarray(0.1, f32),
-    )
+    return Params(**{name: jnp.asarray(value) for name, value in _default_values().items()})
 
 
 # Policy-modulated fields, in the order of a flat action vector (see params_from_action).
@@ -128,11 +134,10 @@ def policy_param_ranges() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     - ``k_torso``, ``k_dcm``: each gain in [0, 2 x default] (rate gains whose default is 0 or small: [0, 0.1] s);
     - ``step_time``: [0.2, 0.5] s (the author's COMAN clamp).
     """
-    with jax.ensure_compile_time_eval():  # concrete numbers even when called while tracing
-        d = default_params()
-    ch = float(d.com_height)
-    k_torso_hi = np.maximum(2.0 * np.asarray(d.k_torso), [0.0, 0.1, 0.0, 0.1])
-    k_dcm_hi = np.maximum(2.0 * np.asarray(d.k_dcm), [0.0, 0.1, 0.0, 0.1])
+    d = _default_values()
+    ch = float(d["com_height"])
+    k_torso_hi = np.maximum(2.0 * d["k_torso"], [0.0, 0.1, 0.0, 0.1])
+    k_dcm_hi = np.maximum(2.0 * d["k_dcm"], [0.0, 0.1, 0.0, 0.1])
     return {
         "step_length": (np.array([-0.05, -0.03], np.float32), np.array([0.05, 0.03], np.float32)),
         "com_height": (np.array(ch - 0.03, np.float32), np.array(ch + 0.03, np.float32)),
@@ -143,8 +148,9 @@ def policy_param_ranges() -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 
 def num_modulated() -> int:
-    """Length of the flat action vector of ``params_from_action`` (12)."""
-    return int(sum(np.size(v[0]) for v in policy_param_ranges().values()))
+    """Length of the flat action vector of ``params_from_action`` (12); from shapes alone, so that importing the
+    envs does not start a JAX backend (``jax.distributed.initialize`` must come first)."""
+    return int(sum(np.size(lo) for lo, _ in policy_param_ranges().values()))
 
 
 def params_from_action(action: jax.Array, base: Params | None = None) -> Params:
@@ -182,14 +188,13 @@ def param_mirror_signs() -> np.ndarray:
     """(12,) sign of each parameter action under the sagittal mirror, in ``params_from_action`` order: the lateral
     step length flips, every other parameter (forward step, COM height, gains, step time) is its own mirror."""
     signs = {"step_length": np.array([1.0, -1.0])}
-    return np.concatenate([signs.get(name, np.ones(int(np.size(lo))))
-                           for name, (lo, _) in policy_param_ranges().items()]).astype(np.float32)
+    return np.concatenate(
+        [signs.get(name, np.ones(int(np.size(lo)))) for name, (lo, _) in policy_param_ranges().items()]
+    ).astype(np.float32)
 
 
 def _upper_body_targets(dtype) -> jax.Array:
-    return jnp.asarray(
-        np.concatenate([coman.WAIST_TARGETS, coman.RIGHT_ARM_TARGETS, coman.LEFT_ARM_TARGETS]), dtype
-    )
+    return jnp.asarray(np.concatenate([coman.WAIST_TARGETS, coman.RIGHT_ARM_TARGETS, coman.LEFT_ARM_TARGETS]), dtype)
 
 
 def standing_targets(params: Params | None = None) -> jax.Array:
@@ -322,8 +327,9 @@ class _Support(NamedTuple):
     step_count: jax.Array  # [...] int32
 
 
-def _switch_support(params: Params, state: State, sensors: Sensors, heading: jax.Array, step_time: jax.Array,
-                    dtype) -> _Support:
+def _switch_support(
+    params: Params, state: State, sensors: Sensors, heading: jax.Array, step_time: jax.Array, dtype
+) -> _Support:
     """Stage 1: support switching; the previous plan's end point is the new plan's start (a continuous COM
     reference)."""
     old_f_sup = state.support_pos[..., :2]
@@ -335,7 +341,9 @@ def _switch_support(params: Params, state: State, sensors: Sensors, heading: jax
     )
     sw = switch[..., None]
     return _Support(
-        switch=switch, support=support, t=t,
+        switch=switch,
+        support=support,
+        t=t,
         support_pos=jnp.where(sw, sup_meas, state.support_pos),
         swing_start=jnp.where(sw, swing_meas, state.swing_start),
         com_start=jnp.where(sw, old_com_end, state.com_start),
@@ -357,8 +365,9 @@ def _plan(params: Params, sup: _Support, heading: jax.Array, omega: jax.Array, s
     return f_sup, f_nom, zmp, c_d, dcm_of(c_d, cd_d, omega), dcm_rate_of(cd_d, cdd_d, omega)
 
 
-def _feedback(params: Params, state: State, sensors: Sensors, omega: jax.Array, dcm_d: jax.Array,
-              dcm_rate_d: jax.Array, dtype):
+def _feedback(
+    params: Params, state: State, sensors: Sensors, omega: jax.Array, dcm_d: jax.Array, dcm_rate_d: jax.Array, dtype
+):
     """Stage 4: the measured DCM and its filtered rate; DCM tracker eq. (4) and torso PD eq. (2), saturated.
 
     Returns (dcm, dcm_rate, u_dcm, u_torso)."""
@@ -366,14 +375,13 @@ def _feedback(params: Params, state: State, sensors: Sensors, omega: jax.Array, 
     alpha = float(np.exp(-CONTROL_DT / DCM_RATE_FILTER_TAU))
     dcm_rate = alpha * state.dcm_rate + (1.0 - alpha) * (dcm - state.dcm_prev) / CONTROL_DT
     u_dcm = saturate(dcm_tracker(params.k_dcm, dcm_d, dcm_rate_d, dcm, dcm_rate), DCM_U_MAX)
-    u_torso = saturate(
-        torso_pd(params.k_torso, sensors.torso_rpy, sensors.torso_gyro), jnp.asarray(TORSO_U_MAX, dtype)
-    )
+    u_torso = saturate(torso_pd(params.k_torso, sensors.torso_rpy, sensors.torso_gyro), jnp.asarray(TORSO_U_MAX, dtype))
     return dcm, dcm_rate, u_dcm, u_torso
 
 
-def _adjust_next_step(params: Params, state: State, sup: _Support, f_sup, f_nom, zmp, dcm, dcm_d, omega,
-                      step_time, heading):
+def _adjust_next_step(
+    params: Params, state: State, sup: _Support, f_sup, f_nom, zmp, dcm, dcm_d, omega, step_time, heading
+):
     """Stage 5: eq. (1) next-step adjustment from the second step on (on the DCM deviation beyond
     ``DCM_STEP_DEADBAND``), clamped to ``STEP_LIMITS``, frozen after ``SWING_FREEZE`` of the swing.
 
@@ -453,9 +461,7 @@ def step(params: Params, state: State, sensors: Sensors) -> tuple[jax.Array, Sta
       waist 3, R arm 4, L arm 4); state the updated ``State``.
     """
     dtype = sensors.com_pos.dtype
-    state = jax.tree.map(
-        lambda a, b: jnp.where(_expand(state.anchored, a), a, b), state, _anchored(state, sensors)
-    )
+    state = jax.tree.map(lambda a, b: jnp.where(_expand(state.anchored, a), a, b), state, _anchored(state, sensors))
     step_time = jnp.clip(params.step_time, *STEP_TIME_BOUNDS)
     com_height = jnp.clip(params.com_height, *COM_HEIGHT_BOUNDS)
     omega = lip_omega(com_height)
@@ -464,14 +470,17 @@ def step(params: Params, state: State, sensors: Sensors) -> tuple[jax.Array, Sta
     sup = _switch_support(params, state, sensors, heading, step_time, dtype)  # 1
     f_sup, f_nom, zmp, c_d, dcm_d, dcm_rate_d = _plan(params, sup, heading, omega, step_time, dtype)  # 2, 3
     dcm, dcm_rate, u_dcm, u_torso = _feedback(params, state, sensors, omega, dcm_d, dcm_rate_d, dtype)  # 4
-    swing_target, t_lift, t_land = _adjust_next_step(params, state, sup, f_sup, f_nom, zmp, dcm, dcm_d, omega,
-                                                     step_time, heading)  # 5
+    swing_target, t_lift, t_land = _adjust_next_step(
+        params, state, sup, f_sup, f_nom, zmp, dcm, dcm_d, omega, step_time, heading
+    )  # 5
     landing = jnp.concatenate([swing_target, sup.support_pos[..., 2:]], axis=-1)  # 6
     swing_pos, _ = swing_foot_trajectory(sup.swing_start, landing, params.swing_height, sup.t, t_lift, t_land)
-    pelvis_pos, r_pelvis, com_bias = _pelvis_command(state, sensors, sup, c_d, u_dcm, u_torso, com_height, heading,
-                                                     dtype)
-    q_right, q_left, ik_clamped = _leg_joint_targets(sensors, sup.support, sup.support_pos, swing_pos, pelvis_pos,
-                                                     r_pelvis, heading)
+    pelvis_pos, r_pelvis, com_bias = _pelvis_command(
+        state, sensors, sup, c_d, u_dcm, u_torso, com_height, heading, dtype
+    )
+    q_right, q_left, ik_clamped = _leg_joint_targets(
+        sensors, sup.support, sup.support_pos, swing_pos, pelvis_pos, r_pelvis, heading
+    )
     upper = jnp.broadcast_to(_upper_body_targets(dtype), q_right.shape[:-1] + (11,))
     targets = jnp.concatenate([q_right, q_left, upper], axis=-1)
 

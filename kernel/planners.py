@@ -63,6 +63,7 @@ def plan_footsteps(
     Returns:
       (num_steps, 2) world-frame footholds [m] (vmap it for batches).
     """
+
     def body(carry, _):
         pos, sup = carry
         nxt = next_footstep(pos, sup, step_length, foot_separation, heading)

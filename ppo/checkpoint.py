@@ -73,8 +73,11 @@ def _unpack(packed: dict[str, Any], template: Any) -> Any:
             out.append(packed[key])
         else:
             sharding = getattr(t, "sharding", None)
-            out.append(jax.device_put(jnp.zeros(t.shape, t.dtype), sharding) if sharding is not None
-                       else jnp.zeros(t.shape, t.dtype))
+            out.append(
+                jax.device_put(jnp.zeros(t.shape, t.dtype), sharding)
+                if sharding is not None
+                else jnp.zeros(t.shape, t.dtype)
+            )
     return jax.tree.unflatten(treedef, out)
 
 
@@ -145,8 +148,9 @@ class Checkpointer:
         env_state = _data_to_keys(env_state, abstract_env_state)
         return train_state, env_state, dict(restored["meta"])
 
-    def restore_latest_good(self, abstract_train_state: Any, abstract_env_state: Any,
-                            warn=lambda message: None) -> tuple[Any, Any, dict]:
+    def restore_latest_good(
+        self, abstract_train_state: Any, abstract_env_state: Any, warn=lambda message: None
+    ) -> tuple[Any, Any, dict]:
         """The newest step that restores completely. A step that cannot be read (a truncated or missing file, a
         missing item) is moved to ``<run dir>/damaged_checkpoints/<step>`` (kept for inspection, out of the way of
         the step the resumed run will write again) with a one-line ``warn``. Raises FileNotFoundError when none
@@ -166,8 +170,10 @@ class Checkpointer:
                 if target.exists():
                     shutil.rmtree(target)
                 shutil.move(str(self.directory / str(step)), str(target))
-                warn(f"WARNING: checkpoint step {step} cannot be restored ({type(e).__name__}: {reason}); moved to "
-                     f"{target}; {after}")
+                warn(
+                    f"WARNING: checkpoint step {step} cannot be restored ({type(e).__name__}: {reason}); moved to "
+                    f"{target}; {after}"
+                )
                 continue
             if i > 0:
                 self._manager.reload()
@@ -211,16 +217,22 @@ class DamagedCheckpoint(FileNotFoundError):
     """No step of the given path can be read; ``str()`` names the step(s) and why."""
 
 
-def load_policy(path: str | os.PathLike, warn=lambda message: None
-                ) -> tuple[dict, normalization.RunningStats, dict[str, Any]]:
+def load_policy(
+    path: str | os.PathLike, warn=lambda message: None
+) -> tuple[dict, normalization.RunningStats, dict[str, Any]]:
     """Loads (actor params, normaliser, meta) from a run dir, a checkpoints dir or a step dir, no template needed.
 
     From a run or checkpoints dir a damaged newest step is passed over for the next older one, with a one-line
     ``warn`` naming the step used (as training's resume does); a step dir given explicitly is read or refused."""
     directory, step = resolve_checkpoint(path)
     explicit = Path(path).absolute().name.isdigit() and (Path(path) / "policy").is_dir()
-    steps = [step] if explicit else sorted((int(p.name) for p in directory.glob("*")
-                                            if p.name.isdigit() and (p / "policy").is_dir()), reverse=True)
+    steps = (
+        [step]
+        if explicit
+        else sorted(
+            (int(p.name) for p in directory.glob("*") if p.name.isdigit() and (p / "policy").is_dir()), reverse=True
+        )
+    )
     reasons = []
     for s in steps:
         try:

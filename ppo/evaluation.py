@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import math
 import sys
-from typing import Any, Callable, NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -100,7 +101,7 @@ def _episode_step(step_env, act: Act, act_args, carry: EpisodeCarry, record=None
     values = {**nstate.metrics, **extra}
     sums = {k: jnp.where(live, carry.sums[k] + values[k], carry.sums[k]) for k in carry.sums}
     alive = jnp.where(live, 1.0 - nstate.done, 0.0)
-    out = (record(carry.state, action) if record is not None else None)
+    out = record(carry.state, action) if record is not None else None
     return carry._replace(state=nstate, alive=alive, length=length, ret=ret, sums=sums, t=carry.t + 1), out
 
 
@@ -112,8 +113,16 @@ def _init_carry(env_reset, act: Act, act_args, key: jax.Array, num_envs: int, ma
     zeros = jnp.zeros((num_envs,), jnp.float32)
     _, extra = act(act_args, state.obs, key_act)
     sums = {name: zeros for name in (*state.metrics, *extra)}
-    return EpisodeCarry(state=state, alive=jnp.ones((num_envs,), jnp.float32), length=zeros, ret=zeros, sums=sums,
-                        t=jnp.zeros((), jnp.int32), max_steps=jnp.asarray(max_steps, jnp.int32), key=key_act)
+    return EpisodeCarry(
+        state=state,
+        alive=jnp.ones((num_envs,), jnp.float32),
+        length=zeros,
+        ret=zeros,
+        sums=sums,
+        t=jnp.zeros((), jnp.int32),
+        max_steps=jnp.asarray(max_steps, jnp.int32),
+        key=key_act,
+    )
 
 
 def _results(carry: EpisodeCarry) -> dict[str, jax.Array]:
@@ -123,7 +132,11 @@ def _results(carry: EpisodeCarry) -> dict[str, jax.Array]:
 
 
 def make_evaluator(
-    env: Env, networks: nets.Networks, episode_length: int, num_envs: int, obs_clip: float = 5.0,
+    env: Env,
+    networks: nets.Networks,
+    episode_length: int,
+    num_envs: int,
+    obs_clip: float = 5.0,
     stochastic: bool = False,
 ) -> Callable[[dict, normalization.RunningStats, jax.Array], dict[str, jax.Array]]:
     """Returns jitted ``evaluate(policy_params, normalizer, key) -> {'length', 'return', 'metric/<name>'}`` ([num_envs]
@@ -135,23 +148,29 @@ def make_evaluator(
     def evaluate(policy_params: dict, normalizer: normalization.RunningStats, key: jax.Array) -> dict[str, jax.Array]:
         args = (policy_params, normalizer)
         carry = _init_carry(eval_env.reset, act, args, key, num_envs, episode_length, None)
-        carry, _ = jax.lax.scan(lambda c, _: _episode_step(eval_env.step, act, args, c), carry, None,
-                                length=episode_length)
+        carry, _ = jax.lax.scan(
+            lambda c, _: _episode_step(eval_env.step, act, args, c), carry, None, length=episode_length
+        )
         return _results(carry)
 
     return jax.jit(evaluate)
 
 
 def evaluate_episodes(
-    evaluator: Callable, policy_params: dict, normalizer: normalization.RunningStats, num_episodes: int,
-    num_envs: int, seed: int = 0,
+    evaluator: Callable,
+    policy_params: dict,
+    normalizer: normalization.RunningStats,
+    num_episodes: int,
+    num_envs: int,
+    seed: int = 0,
 ) -> dict[str, np.ndarray]:
     """Runs ``ceil(num_episodes / num_envs)`` rounds of ``make_evaluator``; returns per-episode arrays
     [num_episodes]."""
     rounds = math.ceil(num_episodes / num_envs)
     key_eval = jax.random.PRNGKey(seed)
-    results = [jax.device_get(evaluator(policy_params, normalizer, jax.random.fold_in(key_eval, r)))
-               for r in range(rounds)]
+    results = [
+        jax.device_get(evaluator(policy_params, normalizer, jax.random.fold_in(key_eval, r))) for r in range(rounds)
+    ]
     return {k: np.concatenate([r[k] for r in results])[:num_episodes] for k in results[0]}
 
 
@@ -167,8 +186,13 @@ class Runner(NamedTuple):
     dt: float | None
 
 
-def make_runner(env: Env, act: Act, num_envs: int, chunk_steps: int = 200,
-                record: Callable[[Any, jax.Array], dict[str, jax.Array]] | None = None) -> Runner:
+def make_runner(
+    env: Env,
+    act: Act,
+    num_envs: int,
+    chunk_steps: int = 200,
+    record: Callable[[Any, jax.Array], dict[str, jax.Array]] | None = None,
+) -> Runner:
     """Chunked episodes of the raw scenario env ``env`` (no length cap but the traced ``max_steps``).
 
     ``record(state, action)`` (optional) gives per-step values of the state an action was taken in, e.g. the torso
@@ -179,16 +203,30 @@ def make_runner(env: Env, act: Act, num_envs: int, chunk_steps: int = 200,
         return _init_carry(batched.reset, act, act_args, key, num_envs, max_steps, overrides)
 
     def advance(act_args, carry):
-        return jax.lax.scan(lambda c, _: _episode_step(batched.step, act, act_args, c, record), carry, None,
-                            length=chunk_steps)
+        return jax.lax.scan(
+            lambda c, _: _episode_step(batched.step, act, act_args, c, record), carry, None, length=chunk_steps
+        )
 
-    return Runner(init=jax.jit(init), advance=jax.jit(advance, donate_argnums=1), results=jax.jit(_results),
-                  num_envs=num_envs, chunk_steps=chunk_steps, dt=getattr(env, "dt", None))
+    return Runner(
+        init=jax.jit(init),
+        advance=jax.jit(advance, donate_argnums=1),
+        results=jax.jit(_results),
+        num_envs=num_envs,
+        chunk_steps=chunk_steps,
+        dt=getattr(env, "dt", None),
+    )
 
 
-def run_episodes(runner: Runner, act_args: Any, num_episodes: int, max_steps: int, seed: int = 0,
-                 overrides: Callable[[int], dict] | None = None, progress: bool = False,
-                 desc: str = "episodes") -> dict[str, np.ndarray]:
+def run_episodes(
+    runner: Runner,
+    act_args: Any,
+    num_episodes: int,
+    max_steps: int,
+    seed: int = 0,
+    overrides: Callable[[int], dict] | None = None,
+    progress: bool = False,
+    desc: str = "episodes",
+) -> dict[str, np.ndarray]:
     """Plays ``num_episodes`` episodes of at most ``max_steps`` steps in rounds of ``runner.num_envs``; returns
     per-episode arrays [num_episodes] (``length``, ``return``, ``metric/<name>``; with ``record``, ``records`` holds
     {name: [T, num_episodes, ...]} for the steps played, T the longest episode rounded up to whole chunks).
@@ -201,12 +239,20 @@ def run_episodes(runner: Runner, act_args: Any, num_episodes: int, max_steps: in
     total = rounds * max_steps * (runner.dt or 1.0)
     unit = "sim s" if runner.dt else "step"
     digits = 0 if total >= 10 else 2  # short episodes: "0.50/1.00 sim s", not "0/1"
-    with tqdm(total=total, unit=unit, desc=desc, disable=not progress, file=sys.stderr, dynamic_ncols=True,
-              bar_format=f"{{l_bar}}{{bar}}| {{n:.{digits}f}}/{{total:.{digits}f}} {{unit}} "
-                         "[{elapsed}<{remaining}{postfix}]") as bar:
+    with tqdm(
+        total=total,
+        unit=unit,
+        desc=desc,
+        disable=not progress,
+        file=sys.stderr,
+        dynamic_ncols=True,
+        bar_format=f"{{l_bar}}{{bar}}| {{n:.{digits}f}}/{{total:.{digits}f}} {{unit}} "
+        "[{elapsed}<{remaining}{postfix}]",
+    ) as bar:
         for r in range(rounds):
-            carry = runner.init(act_args, jax.random.fold_in(key_eval, r), max_steps,
-                                overrides(r) if overrides is not None else None)
+            carry = runner.init(
+                act_args, jax.random.fold_in(key_eval, r), max_steps, overrides(r) if overrides is not None else None
+            )
             chunks, done_steps = [], 0
             while done_steps < max_steps:
                 carry, rec = runner.advance(act_args, carry)
@@ -227,6 +273,5 @@ def run_episodes(runner: Runner, act_args: Any, num_episodes: int, max_steps: in
     if records:
         steps = max(r[next(iter(r))].shape[0] for r in records)
         pad = lambda x: np.concatenate([x, np.repeat(x[-1:], steps - x.shape[0], axis=0)]) if x.shape[0] < steps else x
-        out["records"] = {k: np.concatenate([pad(r[k]) for r in records], axis=1)[:, :num_episodes]
-                          for k in records[0]}
+        out["records"] = {k: np.concatenate([pad(r[k]) for r in records], axis=1)[:, :num_episodes] for k in records[0]}
     return out

@@ -42,8 +42,12 @@ def compute_gae(
       (advantages [T, B], lambda-returns [T, B]), with stopped gradients.
     """
     chex_shape = rewards.shape
-    for name, x in (("values", values), ("next_values", next_values), ("terminations", terminations),
-                    ("truncations", truncations)):
+    for name, x in (
+        ("values", values),
+        ("next_values", next_values),
+        ("terminations", terminations),
+        ("truncations", truncations),
+    ):
         if x.shape != chex_shape:
             raise ValueError(f"{name} has shape {x.shape}, rewards {chex_shape}")
     not_term = 1.0 - terminations

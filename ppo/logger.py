@@ -9,22 +9,58 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 from tensorboardX import SummaryWriter
 
 BASE_COLUMNS: tuple[str, ...] = (
-    "iteration", "env_steps", "wall_time_s", "steps_per_s",
-    "episodes", "episode_return", "episode_length", "episode_duration_s", "nni",
-    "loss", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "grad_norm", "learning_rate",
-    "explained_variance", "pushes_per_episode", "pushes_any_frac",
-    "nan_skips", "nan_skips_total", "obs_nonfinite", "reward", "value", "minibatch_samples",
-    "eval_episodes", "eval_episode_duration_s", "eval_episode_length", "eval_return", "eval_nni",
+    "iteration",
+    "env_steps",
+    "wall_time_s",
+    "steps_per_s",
+    "episodes",
+    "episode_return",
+    "episode_length",
+    "episode_duration_s",
+    "nni",
+    "loss",
+    "policy_loss",
+    "value_loss",
+    "entropy",
+    "approx_kl",
+    "clip_frac",
+    "grad_norm",
+    "learning_rate",
+    "explained_variance",
+    "pushes_per_episode",
+    "pushes_any_frac",
+    "nan_skips",
+    "nan_skips_total",
+    "obs_nonfinite",
+    "reward",
+    "value",
+    "minibatch_samples",
+    "eval_episodes",
+    "eval_episode_duration_s",
+    "eval_episode_length",
+    "eval_return",
+    "eval_nni",
 )
-_MEAN_KEYS = ("loss", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "grad_norm", "reward", "value",
-              "explained_variance")
+_MEAN_KEYS = (
+    "loss",
+    "policy_loss",
+    "value_loss",
+    "entropy",
+    "approx_kl",
+    "clip_frac",
+    "grad_norm",
+    "reward",
+    "value",
+    "explained_variance",
+)
 # present only with a symmetry (ppo.train.symmetry_diagnostics) or augmentation (mirror loss)
 _OPTIONAL_MEAN_KEYS = ("msi", "mirror_mse", "delta_sigma_sq", "policy_std", "mirror_loss")
 
@@ -45,8 +81,9 @@ def summarize_chunk(metrics: Mapping[str, np.ndarray], wall_s: float, steps: int
         "obs_nonfinite": int(np.sum(metrics["obs_nonfinite"])),
         "minibatch_samples": int(metrics["minibatch_samples"][-1]),
     }
-    optional = tuple(k for k in metrics
-                     if k.endswith("_mirrored") or k in _OPTIONAL_MEAN_KEYS or k.startswith("policy_std/"))
+    optional = tuple(
+        k for k in metrics if k.endswith("_mirrored") or k in _OPTIONAL_MEAN_KEYS or k.startswith("policy_std/")
+    )
     for key in _MEAN_KEYS + optional:
         row[key] = float(np.mean(metrics[key]))
     episodes = float(np.sum(metrics["episode/episodes"]))
@@ -58,12 +95,12 @@ def summarize_chunk(metrics: Mapping[str, np.ndarray], wall_s: float, steps: int
             row["episode_duration_s"] = row["episode_length"] * dt
         for key, value in metrics.items():
             if key.startswith("episode/metric/"):
-                name = key[len("episode/metric/"):]
+                name = key[len("episode/metric/") :]
                 row["nni" if name == "nni" else f"env/{name}"] = float(np.sum(value) / episodes)
             elif key.startswith("episode/count/"):  # e.g. pushes per finished episode
-                row[f"{key[len('episode/count/'):]}_per_episode"] = float(np.sum(value) / episodes)
+                row[f"{key[len('episode/count/') :]}_per_episode"] = float(np.sum(value) / episodes)
             elif key.startswith("episode/any/"):  # e.g. the fraction of finished episodes pushed at least once
-                row[f"{key[len('episode/any/'):]}_any_frac"] = float(np.sum(value) / episodes)
+                row[f"{key[len('episode/any/') :]}_any_frac"] = float(np.sum(value) / episodes)
     return row
 
 
@@ -103,8 +140,13 @@ def summarize_eval(result: Mapping[str, np.ndarray], dt: float | None) -> dict[s
 class MetricsLogger:
     """CSV + tensorboardX + PNG under ``run_dir`` (no-op when ``enabled`` is False)."""
 
-    def __init__(self, run_dir: Path, enabled: bool = True, resume_iteration: int | None = None,
-                 resume_env_steps: int | None = None):
+    def __init__(
+        self,
+        run_dir: Path,
+        enabled: bool = True,
+        resume_iteration: int | None = None,
+        resume_env_steps: int | None = None,
+    ):
         """``resume_iteration``: rows after it are dropped from the CSV; ``resume_env_steps``: tensorboard events after
         that step are purged (``SummaryWriter(purge_step=...)``), so both logs describe one continuous run."""
         self.run_dir = Path(run_dir)
@@ -136,8 +178,10 @@ class MetricsLogger:
                 raise ValueError("a row has more fields than the header")
             kept = [r for r in rows if r.get("iteration") and int(r["iteration"]) <= resume_iteration]
         except (UnicodeDecodeError, csv.Error, ValueError) as e:
-            raise CorruptLog(f"{self.csv_path} is not a training log ({str(e).splitlines()[0][:80]}); move it away "
-                             "to resume (a new one is written)") from None
+            raise CorruptLog(
+                f"{self.csv_path} is not a training log ({str(e).splitlines()[0][:80]}); move it away "
+                "to resume (a new one is written)"
+            ) from None
         self._columns = columns
         tmp = self.csv_path.with_suffix(".csv.tmp")
         with tmp.open("w", newline="") as f:
@@ -178,8 +222,11 @@ class MetricsLogger:
         series = lambda key: metric_series(rows, key)
 
         has_seconds = any(r.get("episode_duration_s") for r in rows)
-        dur_key, eval_key, unit = (("episode_duration_s", "eval_episode_duration_s", "s") if has_seconds
-                                   else ("episode_length", "eval_episode_length", "steps"))
+        dur_key, eval_key, unit = (
+            ("episode_duration_s", "eval_episode_duration_s", "s")
+            if has_seconds
+            else ("episode_length", "eval_episode_length", "steps")
+        )
         fig, axes = plt.subplots(1, 2, figsize=(11, 4))
         x, y = series(dur_key)
         axes[0].plot(x, y, label="training (stochastic policy)")

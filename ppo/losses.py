@@ -5,7 +5,7 @@
     s_i      = max(s_i, c Ad_i)  where Ad_i < 0                            (dual clip, c = ``dual_clip`` > 1; 0: off)
     L_clip   = -mean_i w_i s_i          (w_i: 1, or a mirrored sample's truncated importance weight, ppo.symmetry)
     L_value  = 0.5 * mean_i (V_theta(S_i) - G_i)^2
-    L_mirror = mean_{i < k} ||mu_theta(f(S_i)) - g(sg mu_theta(S_i))||^2   (over the k mirrored samples; ``mirror_loss``)
+    L_mirror = mean_{i < k} ||mu_theta(f(S_i)) - g(sg mu_theta(S_i))||^2   (the k mirrored samples; ``mirror_loss``)
     L        = L_clip + vf_coef * L_value - ent_coef * mean_i H[pi_theta(. | S_i)] + mirror_loss_coef * L_mirror
 
 Diagnostics: approx KL  = mean((ratio - 1) - log ratio)  (Schulman's unbiased, non-negative k3 estimator),
@@ -30,7 +30,6 @@ import jax.numpy as jnp
 from ppo import networks as nets
 from ppo import normalization
 from ppo.symmetry import MirrorMap, Samples
-
 
 LOG_RATIO_MAX = 20.0  # |log ratio| beyond this is clamped (no gradient): exp stays finite, so no inf * 0 = NaN
 
@@ -119,7 +118,12 @@ def ppo_loss(
     mean, log_std = networks.policy.apply(params.policy, obs)
     log_prob = nets.gaussian_log_prob(minibatch.action, mean, log_std)
     policy_loss, diag = clipped_surrogate(
-        log_prob, minibatch.log_prob, minibatch.advantage, config.clip_eps, config.dual_clip, num_original,
+        log_prob,
+        minibatch.log_prob,
+        minibatch.advantage,
+        config.clip_eps,
+        config.dual_clip,
+        num_original,
         minibatch.weight,
     )
     v_loss = value_loss(networks.value.apply(params.value, obs), minibatch.target_value)

@@ -20,7 +20,8 @@ entirely: the paper's reward R = 1 - NNI penalises the sampled residuals, i.e. t
 from __future__ import annotations
 
 import math
-from typing import Callable, NamedTuple, Sequence
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
 
 import flax.linen as nn
 import jax
@@ -130,8 +131,7 @@ def make_networks(
     perm = None if log_std_perm is None else tuple(int(i) for i in log_std_perm)
     init_log_std = math.log(stds[0]) if len(stds) == 1 else tuple(math.log(v) for v in stds)
     return Networks(
-        policy=GaussianPolicy(action_size, tuple(hidden_sizes), activation, init_log_std, perm,
-                              math.log(min_std)),
+        policy=GaussianPolicy(action_size, tuple(hidden_sizes), activation, init_log_std, perm, math.log(min_std)),
         value=ValueNetwork(tuple(value_hidden_sizes or hidden_sizes), activation),
     )
 

@@ -52,8 +52,11 @@ def episode_summary(state: State) -> dict[str, jax.Array]:
     totals = state.info["episode_metrics"]
     length = jnp.maximum(totals["length"], 1.0)
     at_end = lambda x: jnp.sum(jnp.where(done, x, 0.0))  # where: a running env's total never leaks in, NaN or not
-    out = {"episodes": jnp.sum(done.astype(jnp.float32)), "return": at_end(totals["return"]),
-           "length": at_end(totals["length"])}
+    out = {
+        "episodes": jnp.sum(done.astype(jnp.float32)),
+        "return": at_end(totals["return"]),
+        "length": at_end(totals["length"]),
+    }
     for name, value in totals.items():
         if name not in ("return", "length"):
             out[f"metric/{name}"] = at_end(value / length)

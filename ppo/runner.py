@@ -19,8 +19,9 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import jax
 import numpy as np
@@ -28,8 +29,8 @@ from tqdm import tqdm
 
 from ppo import checkpoint as ckpt_lib
 from ppo import evaluation
-from ppo.logger import MetricsLogger, summarize_chunk, summarize_eval
 from ppo.config import RunOptions  # noqa: F401 (re-exported: run_training's options)
+from ppo.logger import MetricsLogger, summarize_chunk, summarize_eval
 from ppo.train import Trainer
 
 
@@ -62,8 +63,10 @@ class _StopOnSignal:
             self.restore()
             raise KeyboardInterrupt
         self.signum = signum
-        self._log(f"{signal.Signals(signum).name}: stopping after this chunk (checkpoint and logs are written); "
-                  "again to abort")
+        self._log(
+            f"{signal.Signals(signum).name}: stopping after this chunk (checkpoint and logs are written); "
+            "again to abort"
+        )
 
     def restore(self) -> None:
         for sig, previous in self._previous.items():
@@ -90,16 +93,21 @@ class _Watchdog:
             return
         median = float(np.median(self._per_iter))
         limit = max(self.FACTOR * median * num_iterations, self.FLOOR_S)
-        self._start(limit, f"the chunk after iteration {iteration} has not returned in {limit:.0f} s "
-                           f"({self.FACTOR:g}x the median {median:.2f} s per iteration)")
+        self._start(
+            limit,
+            f"the chunk after iteration {iteration} has not returned in {limit:.0f} s "
+            f"({self.FACTOR:g}x the median {median:.2f} s per iteration)",
+        )
 
     def arm_fixed(self, limit: float, what: str) -> None:
         self._start(limit, f"{what} has not returned in {limit:.0f} s")
 
     def _start(self, limit: float, message: str) -> None:
         def fire():
-            self._log(f"error: {message}: a hung XLA execution (docs/benchmarks.md, known problems); resume from "
-                      "the last checkpoint")
+            self._log(
+                f"error: {message}: a hung XLA execution (docs/benchmarks.md, known problems); resume from "
+                "the last checkpoint"
+            )
             os._exit(3)
 
         self._timer = threading.Timer(limit, fire)
@@ -150,12 +158,20 @@ def run_training(
     loggers = [MetricsLogger(d, is_main, *resume_at) for d in log_dirs]
     evaluator = None
     if options.eval_every > 0:
-        evaluator = evaluation.make_evaluator(trainer.raw_env, trainer.networks, config.episode_length,
-                                              options.eval_envs, config.obs_clip)
+        evaluator = evaluation.make_evaluator(
+            trainer.raw_env, trainer.networks, config.episode_length, options.eval_envs, config.obs_clip
+        )
     bar = None
     if is_main and options.progress:
-        bar = tqdm(total=total_iters * config.steps_per_iteration, initial=start_iter * config.steps_per_iteration,
-                   unit="step", unit_scale=True, dynamic_ncols=True, file=sys.stderr, smoothing=0.1)
+        bar = tqdm(
+            total=total_iters * config.steps_per_iteration,
+            initial=start_iter * config.steps_per_iteration,
+            unit="step",
+            unit_scale=True,
+            dynamic_ncols=True,
+            file=sys.stderr,
+            smoothing=0.1,
+        )
 
     def save(iteration: int) -> None:
         info = {**meta, "iteration": iteration, "env_steps": iteration * config.steps_per_iteration}
@@ -170,8 +186,12 @@ def run_training(
     stop = _StopOnSignal(log)
     try:
         while it < stop_iter and not stop.requested:
-            n = min(options.iters_per_call, stop_iter - it, _next_multiple(it, options.eval_every) - it,
-                    _next_multiple(it, options.checkpoint_every) - it)
+            n = min(
+                options.iters_per_call,
+                stop_iter - it,
+                _next_multiple(it, options.eval_every) - it,
+                _next_multiple(it, options.checkpoint_every) - it,
+            )
             compile_s += trainer.compile(options.iters_per_call, state, env_state)  # one executable for every n
             if stop.requested:  # a signal during the compile: the checkpoint below, no chunk
                 break
@@ -191,9 +211,14 @@ def run_training(
                 row["wall_time_s"] = time.perf_counter() - t_start
                 if evaluator is not None and (it % options.eval_every == 0 or it == total_iters):
                     seed_state = trainer.seed_slice(state, i)
-                    result = evaluation.evaluate_episodes(evaluator, jax.device_get(seed_state.params.policy),
-                                                          jax.device_get(seed_state.normalizer), options.eval_envs,
-                                                          options.eval_envs, seed=it)
+                    result = evaluation.evaluate_episodes(
+                        evaluator,
+                        jax.device_get(seed_state.params.policy),
+                        jax.device_get(seed_state.normalizer),
+                        options.eval_envs,
+                        options.eval_envs,
+                        seed=it,
+                    )
                     row.update(summarize_eval(result, dt))
                 logger.write(row)
                 rows.append(row)

@@ -41,13 +41,13 @@ References:
 
 from __future__ import annotations
 
-from typing import Any, Callable, NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
-
 
 MIRROR_LOGPROB = ("copy", "recompute")  # old log-prob of a mirrored sample (module docstring)
 
@@ -179,8 +179,11 @@ def augment_minibatch(
     action_m = symmetry.action(minibatch.action[:k])
     recomputed = None
     if needs_behaviour_log_prob(mirror_logprob, weight_clip):
-        recomputed = (minibatch.mirror_log_prob[:k] if minibatch.mirror_log_prob is not None
-                      else behaviour_log_prob(obs_m, action_m))
+        recomputed = (
+            minibatch.mirror_log_prob[:k]
+            if minibatch.mirror_log_prob is not None
+            else behaviour_log_prob(obs_m, action_m)
+        )
     log_prob_m = minibatch.log_prob[:k] if mirror_logprob == "copy" else recomputed
     if weight_clip > 0.0:
         log_w = jnp.minimum(recomputed - minibatch.log_prob[:k], jnp.log(weight_clip))
@@ -196,8 +199,11 @@ def augment_minibatch(
         target_value=minibatch.target_value[:k],
         weight=weight_m,
     )
-    return jax.tree.map(lambda a, b: jnp.concatenate([a, b], axis=0),
-                        minibatch.replace(weight=originals, mirror_log_prob=None), mirrored)
+    return jax.tree.map(
+        lambda a, b: jnp.concatenate([a, b], axis=0),
+        minibatch.replace(weight=originals, mirror_log_prob=None),
+        mirrored,
+    )
 
 
 def needs_behaviour_log_prob(mirror_logprob: str, weight_clip: float) -> bool:
@@ -205,8 +211,9 @@ def needs_behaviour_log_prob(mirror_logprob: str, weight_clip: float) -> bool:
     return mirror_logprob == "recompute" or weight_clip > 0.0
 
 
-def mirror_log_probs(batch: Samples, symmetry: Symmetry,
-                     behaviour_log_prob: Callable[[jax.Array, jax.Array], jax.Array]) -> Samples:
+def mirror_log_probs(
+    batch: Samples, symmetry: Symmetry, behaviour_log_prob: Callable[[jax.Array, jax.Array], jax.Array]
+) -> Samples:
     """``batch`` with ``mirror_log_prob`` = log pi_old(g(A) | f(S)) of every sample [N]: one batched forward pass of
     the behaviour policy per iteration, instead of one per minibatch and epoch (the value depends only on the
     rollout's params, so every epoch would recompute the same numbers)."""
@@ -226,8 +233,9 @@ def mirror_symmetry_index(delta: jax.Array, delta_mirror: jax.Array, eps: float 
     return num / jnp.maximum(den, eps)
 
 
-def mirrored_residuals(action: jax.Array, action_at_mirror: jax.Array, action_map: MirrorMap,
-                       residual_scale: Any) -> tuple[jax.Array, jax.Array]:
+def mirrored_residuals(
+    action: jax.Array, action_at_mirror: jax.Array, action_map: MirrorMap, residual_scale: Any
+) -> tuple[jax.Array, jax.Array]:
     """(delta, delta') for the MSI from the policy's actions at S ([..., A]) and at f(S) ([..., A]).
 
     delta = S * clip(a)[:J] (what the env applies, ``envs.base``), delta' the same of g(a'): the residuals of the

@@ -34,7 +34,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import time
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -47,12 +48,10 @@ from jax.sharding import PartitionSpec as P
 
 from envs.wrappers import wrap_for_training
 from ppo import gae as gae_lib
-from ppo import losses
+from ppo import losses, normalization, value_norm
 from ppo import networks as nets
-from ppo import normalization
 from ppo import rollout as rollout_lib
 from ppo import symmetry as sym_lib
-from ppo import value_norm
 from ppo.config import ADAPTIVE_LR_BOUNDS, ADAPTIVE_LR_FACTOR, MAX_STEPS, PPOConfig  # noqa: F401 (re-exported)
 
 AXIS = "data"  # the mesh axis envs are split over
@@ -114,8 +113,11 @@ def clip_by_part_norm(max_norm: float) -> optax.GradientTransformation:
 def make_optimizer(config: PPOConfig) -> optax.GradientTransformation:
     """Gradient-norm clipping (per network, or one global norm) then Adam, its learning rate a hyper-parameter held in
     the optimiser state (``current_learning_rate``): the linear schedule's value, or the adaptive rule's."""
-    clip = (clip_by_part_norm(config.max_grad_norm) if config.separate_grad_clip
-            else optax.clip_by_global_norm(config.max_grad_norm))
+    clip = (
+        clip_by_part_norm(config.max_grad_norm)
+        if config.separate_grad_clip
+        else optax.clip_by_global_norm(config.max_grad_norm)
+    )
     lr = learning_rate_schedule(config) if config.lr_schedule == "linear" else config.learning_rate
     adam = optax.inject_hyperparams(optax.adam, static_args=("eps",))
     return optax.chain(clip, adam(learning_rate=lr, eps=config.adam_eps))
@@ -154,14 +156,25 @@ def initial_std(config: PPOConfig, action_size: int, action_groups: dict[str, np
     return tuple(float(v) for v in std)
 
 
-def make_networks(config: PPOConfig, action_size: int, symmetry: sym_lib.Symmetry | None,
-                  action_groups: dict[str, np.ndarray] | None = None) -> nets.Networks:
+def make_networks(
+    config: PPOConfig,
+    action_size: int,
+    symmetry: sym_lib.Symmetry | None,
+    action_groups: dict[str, np.ndarray] | None = None,
+) -> nets.Networks:
     """The actor and critic of a config (the one place they are built from it: training and evaluation alike)."""
     if config.tie_log_std and symmetry is None:
         raise ValueError("tie_log_std=true needs an env with mirror maps (action_mirror_perm/sign)")
     perm = symmetry.action.perm if (config.tie_log_std and symmetry is not None) else None
-    return nets.make_networks(action_size, config.hidden_sizes, config.value_hidden_sizes, config.activation,
-                              initial_std(config, action_size, action_groups or {}), perm, config.min_std)
+    return nets.make_networks(
+        action_size,
+        config.hidden_sizes,
+        config.value_hidden_sizes,
+        config.activation,
+        initial_std(config, action_size, action_groups or {}),
+        perm,
+        config.min_std,
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -237,8 +250,9 @@ def symmetry_diagnostics(
     """
     sym = ctx.symmetry
     both = jnp.stack([obs, sym.obs(obs)])
-    mean, log_std = ctx.networks.policy.apply(params.policy,
-                                              normalization.normalize(normalizer, both, clip=ctx.config.obs_clip))
+    mean, log_std = ctx.networks.policy.apply(
+        params.policy, normalization.normalize(normalizer, both, clip=ctx.config.obs_clip)
+    )
     delta = sym.action(mean[0]) - mean[1]
     residuals, mirrored = sym_lib.mirrored_residuals(mean[0], mean[1], sym.action, ctx.residual_scale)
     out = {
@@ -281,12 +295,23 @@ def sgd_minibatch_step(
     params, opt_state = carry
     if ctx.num_mirrored > 0:
         minibatch = sym_lib.augment_minibatch(
-            minibatch, ctx.num_mirrored, ctx.symmetry, behaviour_log_prob_fn(ctx, behaviour, normalizer),
-            ctx.config.mirror_weight_clip, ctx.config.mirror_logprob,
+            minibatch,
+            ctx.num_mirrored,
+            ctx.symmetry,
+            behaviour_log_prob_fn(ctx, behaviour, normalizer),
+            ctx.config.mirror_weight_clip,
+            ctx.config.mirror_logprob,
         )
     grad_fn = jax.value_and_grad(losses.ppo_loss, has_aux=True)
-    (loss, metrics), grads = grad_fn(params, minibatch, ctx.networks, normalizer, loss_config(ctx.config),
-                                     ctx.local_minibatch_size, None if ctx.symmetry is None else ctx.symmetry.action)
+    (loss, metrics), grads = grad_fn(
+        params,
+        minibatch,
+        ctx.networks,
+        normalizer,
+        loss_config(ctx.config),
+        ctx.local_minibatch_size,
+        None if ctx.symmetry is None else ctx.symmetry.action,
+    )
     grads, metrics = _pmean((grads, metrics), ctx.axis_name)
     if ctx.config.lr_schedule == "adaptive":  # rsl_rl: the KL of the policy before this step sets this step's lr
         lr = adaptive_learning_rate(current_learning_rate(opt_state), metrics["approx_kl"], ctx.config.desired_kl)
@@ -321,9 +346,13 @@ def sgd_epoch(
     return jax.lax.scan(step, carry, shuffled)
 
 
-def advantage_batch(ctx: StepContext, behaviour: nets.AgentParams, normalizer: normalization.RunningStats,
-                    traj: rollout_lib.Transition, value_stats: value_norm.ValueStats | None = None,
-                    ) -> tuple[sym_lib.Samples, jax.Array]:
+def advantage_batch(
+    ctx: StepContext,
+    behaviour: nets.AgentParams,
+    normalizer: normalization.RunningStats,
+    traj: rollout_lib.Transition,
+    value_stats: value_norm.ValueStats | None = None,
+) -> tuple[sym_lib.Samples, jax.Array]:
     """The rollout [T, B] -> the SGD batch [T * B] (obs, action, old log-prob, advantage, value target -- the raw
     lambda-return --; the mirrored behaviour log-probs where the config needs them) and the behaviour values V(s_t)
     [T, B] (denormalised with ``value_stats`` under ``normalize_value``).
@@ -340,8 +369,13 @@ def advantage_batch(ctx: StepContext, behaviour: nets.AgentParams, normalizer: n
     if config.normalize_value:
         values, next_values = (value_norm.denormalize(value_stats, v) for v in (values, next_values))
     advantages, returns = gae_lib.compute_gae(
-        traj.reward * config.reward_scaling, values, next_values, traj.termination, traj.truncation,
-        config.discount, config.gae_lambda,
+        traj.reward * config.reward_scaling,
+        values,
+        next_values,
+        traj.termination,
+        traj.truncation,
+        config.discount,
+        config.gae_lambda,
     )
     if config.normalize_advantage:
         count = float(advantages.size * ctx.num_devices)
@@ -351,8 +385,11 @@ def advantage_batch(ctx: StepContext, behaviour: nets.AgentParams, normalizer: n
 
     flat = lambda x: x.reshape((-1,) + x.shape[2:])  # [T, B, ...] -> [T * B, ...]
     batch = sym_lib.Samples(
-        obs=flat(traj.obs), action=flat(traj.action), log_prob=flat(traj.log_prob),
-        advantage=flat(advantages), target_value=flat(returns),
+        obs=flat(traj.obs),
+        action=flat(traj.action),
+        log_prob=flat(traj.log_prob),
+        advantage=flat(advantages),
+        target_value=flat(returns),
     )
     if ctx.num_mirrored > 0 and sym_lib.needs_behaviour_log_prob(config.mirror_logprob, config.mirror_weight_clip):
         batch = sym_lib.mirror_log_probs(batch, ctx.symmetry, behaviour_log_prob_fn(ctx, behaviour, normalizer))
@@ -370,7 +407,14 @@ def training_step(state: TrainingState, env_state: State, *, ctx: StepContext) -
     env_ids = local_env_ids(ctx.num_local_envs, ctx.axis_name)
 
     env_state, traj, episodes = rollout_lib.collect_rollout(
-        ctx.env, ctx.networks, behaviour, state.normalizer, env_state, key_rollout, config.unroll_length, env_ids,
+        ctx.env,
+        ctx.networks,
+        behaviour,
+        state.normalizer,
+        env_state,
+        key_rollout,
+        config.unroll_length,
+        env_ids,
         config.obs_clip,
     )
     batch, values = advantage_batch(ctx, behaviour, state.normalizer, traj, state.value_stats)
@@ -460,9 +504,18 @@ class Trainer:
         self.optimizer = make_optimizer(config)
         # one device: no collectives at all (the same numbers; a psum under the seed vmap can hang XLA:CPU)
         self.axis_name = AXIS if num_devices > 1 else None
-        self.ctx = StepContext(self.env, self.networks, self.optimizer, config, self.symmetry, num_local_envs,
-                               num_devices, axis_name=self.axis_name, residual_scale=sym_lib.residual_scale_of(env),
-                               action_groups=self.action_groups)
+        self.ctx = StepContext(
+            self.env,
+            self.networks,
+            self.optimizer,
+            config,
+            self.symmetry,
+            num_local_envs,
+            num_devices,
+            axis_name=self.axis_name,
+            residual_scale=sym_lib.residual_scale_of(env),
+            action_groups=self.action_groups,
+        )
         self.num_seeds = config.num_seeds
         # with several seeds every array gets a leading seed axis [K, ...]; envs stay split over devices on axis 1
         env_spec = P(AXIS) if self.num_seeds == 1 else P(None, AXIS)
@@ -470,8 +523,9 @@ class Trainer:
         self._replicated = NamedSharding(self.mesh, P())
         self._sharded = NamedSharding(self.mesh, env_spec)
         init_local = self._init_local if self.num_seeds == 1 else self._init_seeds
-        self._init = jax.jit(jax.shard_map(init_local, mesh=self.mesh, in_specs=P(), out_specs=(P(), env_spec),
-                                           check_vma=CHECK_VMA))
+        self._init = jax.jit(
+            jax.shard_map(init_local, mesh=self.mesh, in_specs=P(), out_specs=(P(), env_spec), check_vma=CHECK_VMA)
+        )
         self._chunks: dict[int, Callable] = {}
         self._abstract: tuple[TrainingState, State] | None = None
         self._compiled: dict[int, Any] = {}
@@ -533,9 +587,11 @@ class Trainer:
         the start-up's memory check and a resume's restore both ask)."""
         if self._abstract is None:
             shapes = jax.eval_shape(self._init, jax.ShapeDtypeStruct(self._keys(0).shape, jnp.uint32))
-            attach = lambda sharding: (lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding))
-            self._abstract = (jax.tree.map(attach(self._replicated), shapes[0]),
-                              jax.tree.map(attach(self._sharded), shapes[1]))
+            attach = lambda sharding: lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding)
+            self._abstract = (
+                jax.tree.map(attach(self._replicated), shapes[0]),
+                jax.tree.map(attach(self._sharded), shapes[1]),
+            )
         return self._abstract
 
     # ---- training ---------------------------------------------------------------------------------------------
@@ -573,8 +629,13 @@ class Trainer:
                 (state, env_state), metrics = jax.lax.scan(body, (state, env_state), jnp.arange(capacity))
                 return state, env_state, metrics
 
-            mapped = jax.shard_map(chunk, mesh=self.mesh, in_specs=(P(), self._env_spec, P()),
-                                   out_specs=(P(), self._env_spec, P()), check_vma=CHECK_VMA)
+            mapped = jax.shard_map(
+                chunk,
+                mesh=self.mesh,
+                in_specs=(P(), self._env_spec, P()),
+                out_specs=(P(), self._env_spec, P()),
+                check_vma=CHECK_VMA,
+            )
             self._chunks[capacity] = jax.jit(mapped, donate_argnums=(0, 1))
         return self._chunks[capacity]
 
@@ -592,8 +653,16 @@ class Trainer:
                 env_state, key = carry
                 key, k = jax.random.split(key)
                 env_state, traj, _ = rollout_lib.collect_rollout(
-                    ctx.env, ctx.networks, state.params, state.normalizer, env_state, k, ctx.config.unroll_length,
-                    env_ids, ctx.config.obs_clip)
+                    ctx.env,
+                    ctx.networks,
+                    state.params,
+                    state.normalizer,
+                    env_state,
+                    k,
+                    ctx.config.unroll_length,
+                    env_ids,
+                    ctx.config.obs_clip,
+                )
                 return (env_state, key), jnp.sum(traj.reward)
 
             (env_state, _), rewards = jax.lax.scan(body, (env_state, state.rng), None, length=num_iterations)
@@ -601,8 +670,9 @@ class Trainer:
 
         if self.num_seeds > 1:
             local = jax.vmap(local)
-        mapped = jax.shard_map(local, mesh=self.mesh, in_specs=(P(), self._env_spec),
-                               out_specs=(self._env_spec, P()), check_vma=CHECK_VMA)
+        mapped = jax.shard_map(
+            local, mesh=self.mesh, in_specs=(P(), self._env_spec), out_specs=(self._env_spec, P()), check_vma=CHECK_VMA
+        )
         return jax.jit(mapped, donate_argnums=(1,))
 
     def compile(self, num_iterations: int, state: TrainingState, env_state: State) -> float:

@@ -53,8 +53,9 @@ def update(stats: ValueStats, targets: jax.Array, axis_name: str | None = None) 
     if axis_name is not None:
         n, s1, s2 = jax.lax.psum((n, s1, s2), axis_name)
     keep = 1.0 - RATE
-    return ValueStats(m1=keep * stats.m1 + RATE * s1 / n, m2=keep * stats.m2 + RATE * s2 / n,
-                      weight=keep * stats.weight + RATE)
+    return ValueStats(
+        m1=keep * stats.m1 + RATE * s1 / n, m2=keep * stats.m2 + RATE * s2 / n, weight=keep * stats.weight + RATE
+    )
 
 
 def preserve_outputs(value_params: Any, old: ValueStats, new: ValueStats) -> Any:
@@ -71,8 +72,10 @@ def preserve_outputs(value_params: Any, old: ValueStats, new: ValueStats) -> Any
         if isinstance(tree, dict) and "out" in tree and set(tree["out"]) == {"kernel", "bias"}:
             out = tree["out"]
             found.append(1)
-            scaled = {"kernel": out["kernel"] * (sigma / sigma_new),
-                      "bias": (sigma * out["bias"] + mu - mu_new) / sigma_new}
+            scaled = {
+                "kernel": out["kernel"] * (sigma / sigma_new),
+                "bias": (sigma * out["bias"] + mu - mu_new) / sigma_new,
+            }
             return {**tree, "out": scaled}
         if isinstance(tree, dict):
             return {k: rescale(v) for k, v in tree.items()}

@@ -1,7 +1,7 @@
 """Suite-wide settings.
 
-* No persistent JAX compilation cache. The commands turn it on by default (experiments.common.config); tests compile fresh,
-  as on a clean CI machine, and no two test processes share cache entries.
+* No persistent JAX compilation cache. The commands turn it on by default (experiments.common.config); tests
+  compile fresh, as on a clean CI machine, and no two test processes share cache entries.
 * Synchronous CPU execution (``jax_cpu_enable_async_dispatch=False``), set before any computation: with XLA:CPU's
   asynchronous dispatch, test processes hung now and then at the first host read of a result (every XLA thread
   idle, the completion never signalled; docs/benchmarks.md, "An intermittent XLA:CPU hang").
@@ -29,6 +29,9 @@ def _no_persistent_compilation_cache():
 def pytest_collection_modifyitems(config, items):
     for item in items:
         info = getattr(item, "_fixtureinfo", None)
-        shared = sorted(name for name, defs in (info.name2fixturedefs.items() if info else ())
-                        if defs and defs[-1].scope == "session" and not name.startswith("_"))
+        shared = sorted(
+            name
+            for name, defs in (info.name2fixturedefs.items() if info else ())
+            if defs and defs[-1].scope == "session" and not name.startswith("_")
+        )
         item.add_marker(pytest.mark.xdist_group(shared[0] if shared else item.nodeid.split("::")[0]))

@@ -74,9 +74,16 @@ VISUAL_SHRINK = {"LSoftHand": 0.45, "RSoftHand": 0.45, "LForearm": 0.65, "RForea
 
 # --- named frames kept as sites: URDF link -> site name ---
 SITES = {
-    "r_sole": "r_sole", "l_sole": "l_sole", "r_toe": "r_toe", "l_toe": "l_toe",
-    "imu_link": "imu", "torso": "torso", "r_wrist": "r_wrist", "l_wrist": "l_wrist",
-    "LSoftHand": "l_hand", "RSoftHand": "r_hand",
+    "r_sole": "r_sole",
+    "l_sole": "l_sole",
+    "r_toe": "r_toe",
+    "l_toe": "l_toe",
+    "imu_link": "imu",
+    "torso": "torso",
+    "r_wrist": "r_wrist",
+    "l_wrist": "l_wrist",
+    "LSoftHand": "l_hand",
+    "RSoftHand": "r_hand",
 }
 
 # Walking crouch of the kernel, used as the "home" keyframe (the paper author's public COMAN code, GitHub
@@ -123,12 +130,18 @@ class Urdf:
             if inertial is None:
                 continue
             origin = inertial.find("origin")
-            com = np.array([float(v) for v in origin.get("xyz", "0 0 0").split()]) if origin is not None else np.zeros(3)
+            com = (
+                np.array([float(v) for v in origin.get("xyz", "0 0 0").split()]) if origin is not None else np.zeros(3)
+            )
             assert origin is None or all(abs(float(v)) < 1e-12 for v in origin.get("rpy", "0 0 0").split())
             i = inertial.find("inertia").attrib
-            inertia = np.array([[float(i["ixx"]), float(i["ixy"]), float(i["ixz"])],
-                                [float(i["ixy"]), float(i["iyy"]), float(i["iyz"])],
-                                [float(i["ixz"]), float(i["iyz"]), float(i["izz"])]])
+            inertia = np.array(
+                [
+                    [float(i["ixx"]), float(i["ixy"]), float(i["ixz"])],
+                    [float(i["ixy"]), float(i["iyy"]), float(i["iyz"])],
+                    [float(i["ixz"]), float(i["iyz"]), float(i["izz"])],
+                ]
+            )
             self.inertial[link.get("name")] = (float(inertial.find("mass").get("value")), com, inertia)
         self.children: dict[str, list[dict]] = {}
         for joint in root.findall("joint"):
@@ -139,12 +152,17 @@ class Urdf:
             rpy = np.array([float(v) for v in origin.get("rpy").split()]) if origin is not None else np.zeros(3)
             limit = joint.find("limit")
             axis = joint.find("axis")
-            self.children.setdefault(joint.find("parent").get("link"), []).append({
-                "name": joint.get("name"), "type": joint.get("type"), "child": joint.find("child").get("link"),
-                "pos": xyz, "rot": rpy_to_mat(rpy),
-                "axis": np.array([float(v) for v in axis.get("xyz").split()]) if axis is not None else None,
-                "range": (float(limit.get("lower")), float(limit.get("upper"))) if limit is not None else None,
-            })
+            self.children.setdefault(joint.find("parent").get("link"), []).append(
+                {
+                    "name": joint.get("name"),
+                    "type": joint.get("type"),
+                    "child": joint.find("child").get("link"),
+                    "pos": xyz,
+                    "rot": rpy_to_mat(rpy),
+                    "axis": np.array([float(v) for v in axis.get("xyz").split()]) if axis is not None else None,
+                    "range": (float(limit.get("lower")), float(limit.get("upper"))) if limit is not None else None,
+                }
+            )
 
 
 def load_capsules() -> dict[str, tuple[np.ndarray, np.ndarray, float, float]]:
@@ -185,8 +203,11 @@ def fuse(urdf: Urdf, link: str, pos: np.ndarray, rot: np.ndarray, parts: list, s
 
 def lumped_inertial(urdf: Urdf, parts: list) -> tuple[float, np.ndarray, np.ndarray]:
     """Mass, COM and inertia about the COM (body frame) of rigidly joined links (parallel-axis theorem)."""
-    items = [(urdf.inertial[n][0], p + r @ urdf.inertial[n][1], r @ urdf.inertial[n][2] @ r.T)
-             for n, p, r in parts if n in urdf.inertial]
+    items = [
+        (urdf.inertial[n][0], p + r @ urdf.inertial[n][1], r @ urdf.inertial[n][2] @ r.T)
+        for n, p, r in parts
+        if n in urdf.inertial
+    ]
     mass = sum(m for m, _, _ in items)
     com = sum(m * c for m, c, _ in items) / mass
     inertia = np.zeros((3, 3))
@@ -209,38 +230,82 @@ def emit_body(urdf: Urdf, caps: dict, parent: ET.Element, link: str, joint: dict
     parts, sites = [], []
     children = fuse(urdf, link, np.zeros(3), np.eye(3), parts, sites)
     mass, com, inertia = lumped_inertial(urdf, parts)
-    ET.SubElement(body, "inertial", pos=fmt(com), mass=f"{mass:.6g}",
-                  fullinertia=fmt([inertia[0, 0], inertia[1, 1], inertia[2, 2],
-                                   inertia[0, 1], inertia[0, 2], inertia[1, 2]]))
+    ET.SubElement(
+        body,
+        "inertial",
+        pos=fmt(com),
+        mass=f"{mass:.6g}",
+        fullinertia=fmt([inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]]),
+    )
     if joint is not None:
         group = joint_group(joint["name"])
-        ET.SubElement(body, "joint", name=joint["name"], axis=fmt(joint["axis"]), range=fmt(joint["range"]),
-                      armature=f"{ARMATURE[group]}")
+        ET.SubElement(
+            body,
+            "joint",
+            name=joint["name"],
+            axis=fmt(joint["axis"]),
+            range=fmt(joint["range"]),
+            armature=f"{ARMATURE[group]}",
+        )
     for name, p, r in parts:  # visual-only capsules of every fused link
         if name in SHELL_BOXES:
             lo, hi = (np.array(v) for v in SHELL_BOXES[name])
-            ET.SubElement(body, "geom", name=f"{name}_visual", type="box", pos=fmt(p + r @ ((lo + hi) / 2)),
-                          size=fmt((hi - lo) / 2), **{"class": "visual"})
+            ET.SubElement(
+                body,
+                "geom",
+                name=f"{name}_visual",
+                type="box",
+                pos=fmt(p + r @ ((lo + hi) / 2)),
+                size=fmt((hi - lo) / 2),
+                **{"class": "visual"},
+            )
             continue
         if name not in caps:
             continue
         c, cr, radius, length = caps[name]
-        ET.SubElement(body, "geom", name=f"{name}_visual", type="capsule", pos=fmt(p + r @ c),
-                      quat=fmt(mat_to_quat(r @ cr)),
-                      size=f"{radius * VISUAL_SHRINK.get(name, 0.8):.4g} {length / 2 + 1e-4:.4g}",
-                      **{"class": "visual"})
+        ET.SubElement(
+            body,
+            "geom",
+            name=f"{name}_visual",
+            type="capsule",
+            pos=fmt(p + r @ c),
+            quat=fmt(mat_to_quat(r @ cr)),
+            size=f"{radius * VISUAL_SHRINK.get(name, 0.8):.4g} {length / 2 + 1e-4:.4g}",
+            **{"class": "visual"},
+        )
     if link in ("RFoot", "LFoot"):
         side = link[0].lower()
-        ET.SubElement(body, "geom", name=f"{side}_foot", type="box", size=fmt(FOOT_HALF), pos=fmt(FOOT_POS),
-                      **{"class": "collision_foot"})
+        ET.SubElement(
+            body,
+            "geom",
+            name=f"{side}_foot",
+            type="box",
+            size=fmt(FOOT_HALF),
+            pos=fmt(FOOT_POS),
+            **{"class": "collision_foot"},
+        )
         z = FOOT_POS[2] - FOOT_HALF[2] + SOLE_SPHERE_RADIUS
         for i, (x, y) in enumerate(SOLE_SPHERE_XY):
-            ET.SubElement(body, "geom", name=f"{side}_sole{i}", type="sphere", size=f"{SOLE_SPHERE_RADIUS}",
-                          pos=fmt((x, y, z)), **{"class": "collision"})
+            ET.SubElement(
+                body,
+                "geom",
+                name=f"{side}_sole{i}",
+                type="sphere",
+                size=f"{SOLE_SPHERE_RADIUS}",
+                pos=fmt((x, y, z)),
+                **{"class": "collision"},
+            )
     if link in ("RLowLeg", "LLowLeg"):
         side = link[0].lower()
-        ET.SubElement(body, "geom", name=f"{side}_shin", type="capsule", fromto="0 0 -0.03 0 0 -0.17",
-                      size=f"{SHIN_RADIUS}", **{"class": "collision"})
+        ET.SubElement(
+            body,
+            "geom",
+            name=f"{side}_shin",
+            type="capsule",
+            fromto="0 0 -0.03 0 0 -0.17",
+            size=f"{SHIN_RADIUS}",
+            **{"class": "collision"},
+        )
     for name, p, r in sites:
         s = ET.SubElement(body, "site", name=name, pos=fmt(p), size="0.01")
         if name not in ("imu",) and not np.allclose(r, np.eye(3)):
@@ -267,8 +332,16 @@ def build_robot() -> ET.Element:
     urdf, caps = Urdf(URDF), load_capsules()
     mj = ET.Element("mujoco", model="coman")
     ET.SubElement(mj, "compiler", angle="radian", autolimits="true")
-    ET.SubElement(mj, "option", timestep=f"{TIMESTEP}", iterations=f"{ITERATIONS}",
-                  ls_iterations=f"{LS_ITERATIONS}", integrator="Euler", cone="pyramidal", jacobian="dense")
+    ET.SubElement(
+        mj,
+        "option",
+        timestep=f"{TIMESTEP}",
+        iterations=f"{ITERATIONS}",
+        ls_iterations=f"{LS_ITERATIONS}",
+        integrator="Euler",
+        cone="pyramidal",
+        jacobian="dense",
+    )
     ET.SubElement(ET.SubElement(mj, "option"), "flag", eulerdamp="disable")
     default = ET.SubElement(ET.SubElement(mj, "default"), "default", **{"class": "coman"})
     ET.SubElement(default, "joint", damping=f"{DAMPING}", frictionloss="0")
@@ -276,8 +349,9 @@ def build_robot() -> ET.Element:
     ET.SubElement(default, "site", group="4", rgba="1 0.5 0 1")
     for group, (kp, kv) in GAINS.items():
         d = ET.SubElement(default, "default", **{"class": group})
-        ET.SubElement(d, "position", kp=f"{kp}", kv=f"{kv}", inheritrange="1",
-                      forcerange=f"{-TORQUE_LIMIT} {TORQUE_LIMIT}")
+        ET.SubElement(
+            d, "position", kp=f"{kp}", kv=f"{kv}", inheritrange="1", forcerange=f"{-TORQUE_LIMIT} {TORQUE_LIMIT}"
+        )
     vis = ET.SubElement(default, "default", **{"class": "visual"})
     ET.SubElement(vis, "geom", group="2", rgba="0.75 0.75 0.78 1", density="0", contype="0", conaffinity="0")
     col = ET.SubElement(default, "default", **{"class": "collision"})
@@ -316,54 +390,134 @@ def scene(kind: str) -> ET.Element:
     ET.SubElement(visual, "headlight", diffuse="0.6 0.6 0.6", ambient="0.3 0.3 0.3", specular="0 0 0")
     ET.SubElement(visual, "global", azimuth="150", elevation="-20", offwidth="1280", offheight="960")
     asset = ET.SubElement(mj, "asset")
-    ET.SubElement(asset, "texture", name="sky", type="skybox", builtin="gradient", rgb1="0.55 0.7 0.85",
-                  rgb2="0.15 0.2 0.3", width="256", height="256")
-    ET.SubElement(asset, "texture", name="grid", type="2d", builtin="checker", rgb1="0.2 0.3 0.4",
-                  rgb2="0.1 0.2 0.3", width="512", height="512", mark="edge", markrgb="0.8 0.8 0.8")
-    ET.SubElement(asset, "material", name="grid", texture="grid", texrepeat="1 1", texuniform="true",
-                  reflectance="0.1")
+    ET.SubElement(
+        asset,
+        "texture",
+        name="sky",
+        type="skybox",
+        builtin="gradient",
+        rgb1="0.55 0.7 0.85",
+        rgb2="0.15 0.2 0.3",
+        width="256",
+        height="256",
+    )
+    ET.SubElement(
+        asset,
+        "texture",
+        name="grid",
+        type="2d",
+        builtin="checker",
+        rgb1="0.2 0.3 0.4",
+        rgb2="0.1 0.2 0.3",
+        width="512",
+        height="512",
+        mark="edge",
+        markrgb="0.8 0.8 0.8",
+    )
+    ET.SubElement(asset, "material", name="grid", texture="grid", texrepeat="1 1", texuniform="true", reflectance="0.1")
     world = ET.SubElement(mj, "worldbody")
     ET.SubElement(world, "light", pos="0 0 3", dir="0 0 -1", directional="true")
     grounds = ["floor"]
     if kind == "uneven":
         nrow, half, amp = UNEVEN_NROW, UNEVEN_HALF, UNEVEN_AMPLITUDE
-        ET.SubElement(asset, "hfield", name="terrain", nrow=str(nrow), ncol=str(nrow),
-                      size=f"{half} {half} {amp} 0.05", elevation=fmt(uneven_elevation(), 4))
-        ET.SubElement(world, "geom", name="floor", type="hfield", hfield="terrain", material="grid",
-                      contype="0", conaffinity="0", friction=FRICTION)
+        ET.SubElement(
+            asset,
+            "hfield",
+            name="terrain",
+            nrow=str(nrow),
+            ncol=str(nrow),
+            size=f"{half} {half} {amp} 0.05",
+            elevation=fmt(uneven_elevation(), 4),
+        )
+        ET.SubElement(
+            world,
+            "geom",
+            name="floor",
+            type="hfield",
+            hfield="terrain",
+            material="grid",
+            contype="0",
+            conaffinity="0",
+            friction=FRICTION,
+        )
     else:
-        floor = ET.SubElement(world, "geom", name="floor", type="plane", size="0 0 0.05", material="grid",
-                              contype="0", conaffinity="0", friction=FRICTION)
+        floor = ET.SubElement(
+            world,
+            "geom",
+            name="floor",
+            type="plane",
+            size="0 0 0.05",
+            material="grid",
+            contype="0",
+            conaffinity="0",
+            friction=FRICTION,
+        )
         if kind in ("tilt", "rotate"):  # the platform's top face is the z = 0 ground; the floor lies below its reach
             floor.set("pos", f"0 0 {-TILT_FLOOR_DEPTH}")
     if kind == "tilt":
         ET.SubElement(asset, "mesh", name="platform_prism", vertex=fmt(prism_vertices(), 5))
         # Two stacked hinges (x then y) driven by stiff position actuators; the platform top is at z = 0.
         bx = ET.SubElement(world, "body", name="platform_x", pos=f"0 0 {-PLATFORM_THICK}")
-        ET.SubElement(bx, "joint", name="platform_x", axis="1 0 0", range=fmt(PLATFORM_RANGE), damping="50",
-                      armature="1")
+        ET.SubElement(
+            bx, "joint", name="platform_x", axis="1 0 0", range=fmt(PLATFORM_RANGE), damping="50", armature="1"
+        )
         ET.SubElement(bx, "inertial", pos="0 0 0", mass="5", diaginertia="0.5 0.5 0.5")
         by = ET.SubElement(bx, "body", name="platform_y")
-        ET.SubElement(by, "joint", name="platform_y", axis="0 1 0", range=fmt(PLATFORM_RANGE), damping="50",
-                      armature="1")
-        ET.SubElement(by, "geom", name="platform", type="mesh", mesh="platform_prism", rgba="0.55 0.5 0.45 1",
-                      contype="0", conaffinity="0", friction=FRICTION, mass="20")
+        ET.SubElement(
+            by, "joint", name="platform_y", axis="0 1 0", range=fmt(PLATFORM_RANGE), damping="50", armature="1"
+        )
+        ET.SubElement(
+            by,
+            "geom",
+            name="platform",
+            type="mesh",
+            mesh="platform_prism",
+            rgba="0.55 0.5 0.45 1",
+            contype="0",
+            conaffinity="0",
+            friction=FRICTION,
+            mass="20",
+        )
         grounds.append("platform")
         act = ET.SubElement(mj, "actuator")
         for axis in "xy":
-            ET.SubElement(act, "position", name=f"platform_{axis}", joint=f"platform_{axis}",
-                          kp=f"{PLATFORM_KP}", kv=f"{PLATFORM_KV}", ctrlrange=fmt(PLATFORM_RANGE))
+            ET.SubElement(
+                act,
+                "position",
+                name=f"platform_{axis}",
+                joint=f"platform_{axis}",
+                kp=f"{PLATFORM_KP}",
+                kv=f"{PLATFORM_KV}",
+                ctrlrange=fmt(PLATFORM_RANGE),
+            )
     if kind == "rotate":
         ET.SubElement(asset, "mesh", name="platform_prism", vertex=fmt(prism_vertices(), 5))
         # One vertical hinge; the env drives its position actuator along yaw(t) = rate x t.
         bz = ET.SubElement(world, "body", name="platform_z", pos=f"0 0 {-PLATFORM_THICK}")
         ET.SubElement(bz, "joint", name="platform_z", axis="0 0 1", damping="50", armature="1")
-        ET.SubElement(bz, "geom", name="platform", type="mesh", mesh="platform_prism", rgba="0.45 0.5 0.55 1",
-                      contype="0", conaffinity="0", friction=FRICTION, mass="20")
+        ET.SubElement(
+            bz,
+            "geom",
+            name="platform",
+            type="mesh",
+            mesh="platform_prism",
+            rgba="0.45 0.5 0.55 1",
+            contype="0",
+            conaffinity="0",
+            friction=FRICTION,
+            mass="20",
+        )
         grounds.append("platform")
         act = ET.SubElement(mj, "actuator")
-        ET.SubElement(act, "position", name="platform_z", joint="platform_z", kp=f"{PLATFORM_KP}",
-                      kv=f"{PLATFORM_KV}", ctrllimited="false")
+        ET.SubElement(
+            act,
+            "position",
+            name="platform_z",
+            joint="platform_z",
+            kp=f"{PLATFORM_KP}",
+            kv=f"{PLATFORM_KV}",
+            ctrllimited="false",
+        )
     contact = ET.SubElement(mj, "contact")
     for g in grounds:
         for side in "rl":

@@ -30,6 +30,7 @@ def bench_env(scenario: str, batch: int, steps: int, repeats: int) -> dict:
     def rollout(state, key):
         def body(s, k):
             return env.step(s, jax.random.uniform(k, (env.action_size,), minval=-1.0, maxval=1.0)), None
+
         return jax.lax.scan(body, state, jax.random.split(key, steps))[0]
 
     fn = jax.jit(jax.vmap(rollout), donate_argnums=0)
@@ -46,9 +47,15 @@ def bench_env(scenario: str, batch: int, steps: int, repeats: int) -> dict:
         state = jax.block_until_ready(compiled(state, keys))
         times.append(time.perf_counter() - t0)
     t = statistics.median(times)
-    return {"scenario": scenario, "batch": batch, "env_steps_per_s": batch * steps / t,
-            "us_per_env_step": t / (batch * steps) * 1e6, "compile_s": compile_s, "substeps": env.n_substeps,
-            "scene": env.config.scene}
+    return {
+        "scenario": scenario,
+        "batch": batch,
+        "env_steps_per_s": batch * steps / t,
+        "us_per_env_step": t / (batch * steps) * 1e6,
+        "compile_s": compile_s,
+        "substeps": env.n_substeps,
+        "scene": env.config.scene,
+    }
 
 
 def defaults() -> ml_collections.ConfigDict:
@@ -74,15 +81,20 @@ def execute(a, batches) -> int:
         ph = bench_physics.bench(e["scene"], batch, a.steps * e["substeps"], a.repeats)
         e["raw_us_per_env_step"] = e["substeps"] / ph["physics_steps_per_s"] * 1e6
         rows.append(e)
-        print(f"  batch {batch}: env {e['env_steps_per_s']:,.0f} steps/s, raw physics "
-              f"{1e6 / e['raw_us_per_env_step']:,.0f} env-step equivalents/s", flush=True)
+        print(
+            f"  batch {batch}: env {e['env_steps_per_s']:,.0f} steps/s, raw physics "
+            f"{1e6 / e['raw_us_per_env_step']:,.0f} env-step equivalents/s",
+            flush=True,
+        )
     print(f"\nEnv step cost, scenario {a.scenario}, device: {jax.devices()[0].device_kind}")
     print("| batch | env steps/s | us per env step (all) | us per env step (raw physics) | overhead | compile (s) |")
     print("|---:|---:|---:|---:|---:|---:|")
     for r in rows:
-        print(f"| {r['batch']} | {r['env_steps_per_s']:,.0f} | {r['us_per_env_step']:.3f} | "
-              f"{r['raw_us_per_env_step']:.3f} | {r['us_per_env_step'] / r['raw_us_per_env_step']:.2f}x | "
-              f"{r['compile_s']:.1f} |")
+        print(
+            f"| {r['batch']} | {r['env_steps_per_s']:,.0f} | {r['us_per_env_step']:.3f} | "
+            f"{r['raw_us_per_env_step']:.3f} | {r['us_per_env_step'] / r['raw_us_per_env_step']:.2f}x | "
+            f"{r['compile_s']:.1f} |"
+        )
     return 0
 
 

@@ -17,14 +17,17 @@ import os
 import subprocess
 import sys
 import time
-from typing import Sequence
+from collections.abc import Sequence
 
 import ml_collections
 
 from experiments.common import cli
 
-ARMS = {"default": {}, "no_eigen_mt": {"XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false"},
-        "sync_dispatch": {"JAX_CPU_ENABLE_ASYNC_DISPATCH": "false"}}  # the test suite's setting (tests/conftest.py)
+ARMS = {
+    "default": {},
+    "no_eigen_mt": {"XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false"},
+    "sync_dispatch": {"JAX_CPU_ENABLE_ASYNC_DISPATCH": "false"},
+}  # the test suite's setting (tests/conftest.py)
 
 LOOP = """
 import os, sys, threading
@@ -65,14 +68,21 @@ def execute(args: ml_collections.ConfigDict, arms: list[str]) -> int:
         for arm in arms:
             env = {**os.environ, **ARMS[arm], "PYTHONUNBUFFERED": "1"}
             t0 = time.perf_counter()
-            proc = subprocess.run([sys.executable, "-c", LOOP, str(block * args.inits), str(args.inits),
-                                   str(args.timeout_s)], env=env, capture_output=True, text=True)
+            proc = subprocess.run(
+                [sys.executable, "-c", LOOP, str(block * args.inits), str(args.inits), str(args.timeout_s)],
+                env=env,
+                capture_output=True,
+                text=True,
+            )
             lines = proc.stdout.splitlines()
             stats[arm]["inits"] += sum(ln.startswith(("OK", "HANG")) for ln in lines)
             stats[arm]["hangs"] += sum(ln.startswith("HANG") for ln in lines)
             stats[arm]["seconds"] += time.perf_counter() - t0
-            print(f"block {block + 1}/{args.blocks} {arm}: {stats[arm]['hangs']} hangs in {stats[arm]['inits']} "
-                  f"inits (exit {proc.returncode})", file=sys.stderr)
+            print(
+                f"block {block + 1}/{args.blocks} {arm}: {stats[arm]['hangs']} hangs in {stats[arm]['inits']} "
+                f"inits (exit {proc.returncode})",
+                file=sys.stderr,
+            )
     print(f"{'arm':<14} {'inits':>6} {'hangs':>6} {'s per init':>11}")
     for arm, s in stats.items():
         print(f"{arm:<14} {s['inits']:>6} {s['hangs']:>6} {s['seconds'] / max(s['inits'], 1):>11.2f}")

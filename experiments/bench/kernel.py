@@ -41,7 +41,9 @@ def random_inputs(batch: int, key: jax.Array) -> tuple[kernel.Params, kernel.Sta
     )
     phase = jax.random.uniform(k1, (batch,))
     left = jax.random.bernoulli(k2, 0.5, (batch,))
-    state = jax.vmap(lambda s, p, l: kernel.init_state(s, phase=p, first_swing_left=l))(sensors, phase, left)
+    state = jax.vmap(lambda s, p, left_first: kernel.init_state(s, phase=p, first_swing_left=left_first))(
+        sensors, phase, left
+    )
     return params, state, sensors
 
 
@@ -55,6 +57,7 @@ def bench(batch: int, steps: int, repeats: int) -> tuple[float, float]:
         def body(s, _):
             q, s = vstep(params, s, sensors)
             return s, q[:, 0]
+
         return jax.lax.scan(body, state, None, length=steps)
 
     jax.block_until_ready(run(state))  # compile + warm-up

@@ -14,14 +14,13 @@ per setting and a JSON line.
 from __future__ import annotations
 
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 import ml_collections
 
-from experiments.common import cli
-from experiments.common import config as cfg_lib
 from experiments import evaluate
-from experiments.common import policies
+from experiments.common import cli, policies
+from experiments.common import config as cfg_lib
 
 
 def defaults() -> ml_collections.ConfigDict:
@@ -43,12 +42,24 @@ def prepare(args: ml_collections.ConfigDict):
 
     cli.scenarios("scenario", args.scenario, registry.ROBOT_SCENARIOS)
     stds = cli.float_list("init_std", args.init_std)
-    cli.positive(args, "episodes", "eval_envs", "max_seconds", "chunk_seconds", "init_std_params", "seed",
-                 allow_zero=("init_std_params", "seed"))
+    cli.positive(
+        args,
+        "episodes",
+        "eval_envs",
+        "max_seconds",
+        "chunk_seconds",
+        "init_std_params",
+        "seed",
+        allow_zero=("init_std_params", "seed"),
+    )
     configs = []
     for std in stds:
-        pairs = [("scenario", args.scenario), ("init_std", str(std)), ("init_std_params", str(args.init_std_params)),
-                 ("min_std", str(min(std, args.init_std_params or std, 0.1)))]
+        pairs = [
+            ("scenario", args.scenario),
+            ("init_std", str(std)),
+            ("init_std_params", str(args.init_std_params)),
+            ("min_std", str(min(std, args.init_std_params or std, 0.1))),
+        ]
         config = cfg_lib.apply_overrides(cfg_lib.default_config("cpu"), pairs)
         cfg_lib.validate(config, tuple(registry.SCENARIOS))  # the same rules as experiments.train
         configs.append(config)
@@ -69,23 +80,37 @@ def initial_model(config: ml_collections.ConfigDict, env, num_envs: int, seed: i
     key_params, key_env = jax.random.split(jax.random.PRNGKey(seed))
     params = networks.init(key_params, int(env.observation_size))
     reset_obs = jax.jit(jax.vmap(env.reset))(jax.random.split(key_env, num_envs)).obs
-    normalizer, _ = normalization.update(normalization.init(int(env.observation_size)), reset_obs,
-                                         symmetry.obs if (ppo_config.sym_normalization and symmetry) else None)
+    normalizer, _ = normalization.update(
+        normalization.init(int(env.observation_size)),
+        reset_obs,
+        symmetry.obs if (ppo_config.sym_normalization and symmetry) else None,
+    )
     saved = cfg_lib.to_json_dict(config)
     # the std lives in the params (log_std), so every setting plays through one compiled runner: the key that
     # selects the runner (policies.ARCH_KEYS) is given one init_std for all
     saved["init_std"] = 1.0
-    return policies.Model(path=f"init_std={config.init_std:g}", label=f"init_std={config.init_std:g}",
-                          train_cfg=saved, act_args=(params.policy, normalizer),
-                          meta={"action_size": int(env.action_size)})
+    return policies.Model(
+        path=f"init_std={config.init_std:g}",
+        label=f"init_std={config.init_std:g}",
+        train_cfg=saved,
+        act_args=(params.policy, normalizer),
+        meta={"action_size": int(env.action_size)},
+    )
 
 
 def execute(args: ml_collections.ConfigDict, configs) -> int:
     cfg_lib.enable_compilation_cache(cfg_lib.DEFAULT_COMPILATION_CACHE)
-    eval_args = cfg_lib.apply_overrides(evaluate.eval_defaults(), [
-        ("episodes", str(args.episodes)), ("eval_envs", str(args.eval_envs)), ("max_seconds", str(args.max_seconds)),
-        ("chunk_seconds", str(args.chunk_seconds)), ("seed", str(args.seed)),
-        ("progress", str(args.progress).lower())])
+    eval_args = cfg_lib.apply_overrides(
+        evaluate.eval_defaults(),
+        [
+            ("episodes", str(args.episodes)),
+            ("eval_envs", str(args.eval_envs)),
+            ("max_seconds", str(args.max_seconds)),
+            ("chunk_seconds", str(args.chunk_seconds)),
+            ("seed", str(args.seed)),
+            ("progress", str(args.progress).lower()),
+        ],
+    )
     rows = []
     baseline = policies.load(policies.BASELINE)
     summary = evaluate.evaluate_model(baseline, args.scenario, {}, eval_args, desc="kernel alone")
@@ -99,10 +124,19 @@ def execute(args: ml_collections.ConfigDict, configs) -> int:
     print(f"{'policy at iteration 0':<36} {'duration [s] (95 % CI)':>26} {'at cap':>7} {'NNI':>6}")
     for r in rows:
         lo, hi = r["ci95_episode_duration_s"]
-        print(f"{r['policy']:<36} {r['mean_episode_duration_s']:>9.2f} ({lo:5.2f}-{hi:5.2f}) "
-              f"{100 * r['truncated_fraction']:>6.0f}% {r['nni']:>6.3f}")
-    cli.emit({"scenario": args.scenario, "episodes": args.episodes, "max_seconds": args.max_seconds,
-              "seed": args.seed, "rows": rows})
+        print(
+            f"{r['policy']:<36} {r['mean_episode_duration_s']:>9.2f} ({lo:5.2f}-{hi:5.2f}) "
+            f"{100 * r['truncated_fraction']:>6.0f}% {r['nni']:>6.3f}"
+        )
+    cli.emit(
+        {
+            "scenario": args.scenario,
+            "episodes": args.episodes,
+            "max_seconds": args.max_seconds,
+            "seed": args.seed,
+            "rows": rows,
+        }
+    )
     return 0
 
 

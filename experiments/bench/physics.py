@@ -61,9 +61,17 @@ def bench(scene: str, batch: int, steps: int, repeats: int) -> dict:
     finite = bool(np.isfinite(np.asarray(d.qpos)).all())
     t = statistics.median(times)
     sps = batch * steps / t
-    return {"scene": scene, "batch": batch, "steps": steps, "physics_steps_per_s": sps,
-            "realtime_factor": sps * m.opt.timestep, "compile_s": compile_s, "call_s": t, "finite": finite,
-            "device": jax.devices()[0].device_kind}
+    return {
+        "scene": scene,
+        "batch": batch,
+        "steps": steps,
+        "physics_steps_per_s": sps,
+        "realtime_factor": sps * m.opt.timestep,
+        "compile_s": compile_s,
+        "call_s": t,
+        "finite": finite,
+        "device": jax.devices()[0].device_kind,
+    }
 
 
 def defaults() -> ml_collections.ConfigDict:
@@ -88,8 +96,11 @@ def execute(a, prepared) -> int:
         for batch in batches:
             rows.append(bench(scene, batch, a.steps, a.repeats))
             r = rows[-1]
-            print(f"  {scene:7s} batch {batch:6d}: {r['physics_steps_per_s']:12,.0f} steps/s "
-                  f"(compile {r['compile_s']:.1f} s)", flush=True)
+            print(
+                f"  {scene:7s} batch {batch:6d}: {r['physics_steps_per_s']:12,.0f} steps/s "
+                f"(compile {r['compile_s']:.1f} s)",
+                flush=True,
+            )
     if a.json:
         with open(a.json, "w") as f:
             json.dump(rows, f, indent=1)
@@ -97,8 +108,10 @@ def execute(a, prepared) -> int:
     print("| scene | batch | physics steps/s | realtime factor | compile (s) | finite |")
     print("|---|---:|---:|---:|---:|---|")
     for r in rows:
-        print(f"| {r['scene']} | {r['batch']} | {r['physics_steps_per_s']:,.0f} | {r['realtime_factor']:,.0f} | "
-              f"{r['compile_s']:.1f} | {r['finite']} |")
+        print(
+            f"| {r['scene']} | {r['batch']} | {r['physics_steps_per_s']:,.0f} | {r['realtime_factor']:,.0f} | "
+            f"{r['compile_s']:.1f} | {r['finite']} |"
+        )
     return 0
 
 

@@ -54,9 +54,15 @@ def bench_ours(env, num_envs: int, args, sym_ratio: float) -> dict:
 
     from ppo.train import PPOConfig, make_train
 
-    config = PPOConfig(num_envs=num_envs, unroll_length=args.unroll, num_minibatches=args.num_minibatches,
-                       num_epochs=args.num_epochs, total_steps=10**9, sym_ratio=sym_ratio,
-                       episode_length=args.episode_length)
+    config = PPOConfig(
+        num_envs=num_envs,
+        unroll_length=args.unroll,
+        num_minibatches=args.num_minibatches,
+        num_epochs=args.num_epochs,
+        total_steps=10**9,
+        sym_ratio=sym_ratio,
+        episode_length=args.episode_length,
+    )
     trainer = make_train(env, config, devices=jax.devices()[:1])
     t0 = time.perf_counter()
     state, env_state = trainer.init(0)
@@ -76,10 +82,19 @@ def bench_ours(env, num_envs: int, args, sym_ratio: float) -> dict:
     wall = statistics.median(walls)
     steps = args.iters * config.steps_per_iteration
     rollout_sps = bench_rollout(trainer, *start, args.iters)
-    return {"impl": "ours", "sym_ratio": sym_ratio, "num_envs": num_envs, "compile_s": compile_s,
-            "init_s": init_s, **trainer.compile_times, "steps_per_s": steps / wall,
-            "ms_per_iter": 1e3 * wall / args.iters, "nan_skips": skips, "rollout_steps_per_s": rollout_sps,
-            "learner_share": 1.0 - steps / wall / rollout_sps}  # of the iteration time
+    return {
+        "impl": "ours",
+        "sym_ratio": sym_ratio,
+        "num_envs": num_envs,
+        "compile_s": compile_s,
+        "init_s": init_s,
+        **trainer.compile_times,
+        "steps_per_s": steps / wall,
+        "ms_per_iter": 1e3 * wall / args.iters,
+        "nan_skips": skips,
+        "rollout_steps_per_s": rollout_sps,
+        "learner_share": 1.0 - steps / wall / rollout_sps,
+    }  # of the iteration time
 
 
 def bench_rollout(trainer, state, env_state, iters: int) -> float:
@@ -111,28 +126,49 @@ def bench_brax(env, num_envs: int, args) -> dict:
 
     epochs_seen: list[dict] = []
     steps_per_iter = num_envs * args.unroll
-    factory = functools.partial(brax_networks.make_ppo_networks, policy_hidden_layer_sizes=(64, 64),
-                                value_hidden_layer_sizes=(64, 64))
+    factory = functools.partial(
+        brax_networks.make_ppo_networks, policy_hidden_layer_sizes=(64, 64), value_hidden_layer_sizes=(64, 64)
+    )
     t0 = time.perf_counter()
     brax_ppo.train(
-        environment=env, num_timesteps=BRAX_EPOCHS * args.iters * steps_per_iter, max_devices_per_host=1,
-        num_envs=num_envs, episode_length=args.episode_length, unroll_length=args.unroll,
-        batch_size=num_envs // args.num_minibatches, num_minibatches=args.num_minibatches,
+        environment=env,
+        num_timesteps=BRAX_EPOCHS * args.iters * steps_per_iter,
+        max_devices_per_host=1,
+        num_envs=num_envs,
+        episode_length=args.episode_length,
+        unroll_length=args.unroll,
+        batch_size=num_envs // args.num_minibatches,
+        num_minibatches=args.num_minibatches,
         num_updates_per_batch=args.num_epochs,
-        learning_rate=3e-4, entropy_cost=0.0, discounting=0.99, gae_lambda=0.95, clipping_epsilon=0.2,
-        max_grad_norm=1.0, normalize_observations=True, network_factory=factory, num_evals=BRAX_EPOCHS + 1,
-        run_evals=False, num_eval_envs=num_envs, seed=0,
-        progress_fn=lambda step, metrics: epochs_seen.append({k: float(v) for k, v in metrics.items()
-                                                              if k.startswith("training/")}),
+        learning_rate=3e-4,
+        entropy_cost=0.0,
+        discounting=0.99,
+        gae_lambda=0.95,
+        clipping_epsilon=0.2,
+        max_grad_norm=1.0,
+        normalize_observations=True,
+        network_factory=factory,
+        num_evals=BRAX_EPOCHS + 1,
+        run_evals=False,
+        num_eval_envs=num_envs,
+        seed=0,
+        progress_fn=lambda step, metrics: epochs_seen.append(
+            {k: float(v) for k, v in metrics.items() if k.startswith("training/")}
+        ),
     )
     total = time.perf_counter() - t0
     walltimes = [0.0] + [e["training/walltime"] for e in epochs_seen]
     epoch_s = [b - a for a, b in zip(walltimes[:-1], walltimes[1:])]
     steady_s = min(epoch_s[-2:])  # brax 0.14.2 under jax 0.10 traces its epoch twice: epochs 1 and 2 compile
-    return {"impl": "brax", "sym_ratio": 0.0, "num_envs": num_envs,
-            "compile_s": max(sum(epoch_s[:2]) - 2 * steady_s, 0.0),
-            "steps_per_s": args.iters * steps_per_iter / steady_s, "ms_per_iter": 1e3 * steady_s / args.iters,
-            "total_s": total}
+    return {
+        "impl": "brax",
+        "sym_ratio": 0.0,
+        "num_envs": num_envs,
+        "compile_s": max(sum(epoch_s[:2]) - 2 * steady_s, 0.0),
+        "steps_per_s": args.iters * steps_per_iter / steady_s,
+        "ms_per_iter": 1e3 * steady_s / args.iters,
+        "total_s": total,
+    }
 
 
 def defaults() -> ml_collections.ConfigDict:
@@ -170,9 +206,12 @@ def execute(args, env_counts) -> int:
     jax.config.update("jax_default_matmul_precision", args.matmul_precision)
     env = load_env(args.scenario)
     device = jax.devices()[0]
-    print(f"device: {device.device_kind} ({jax.default_backend()}), scenario {args.scenario}, unroll {args.unroll}, "
-          f"{args.num_minibatches} minibatches, {args.num_epochs} epochs, {args.iters} timed iterations, matmul precision "
-          f"{args.matmul_precision}", file=sys.stderr)
+    print(
+        f"device: {device.device_kind} ({jax.default_backend()}), scenario {args.scenario}, unroll {args.unroll}, "
+        f"{args.num_minibatches} minibatches, {args.num_epochs} epochs, {args.iters} timed iterations, "
+        f"matmul precision {args.matmul_precision}",
+        file=sys.stderr,
+    )
     rows = []
     for n in env_counts:
         runs = [lambda: bench_ours(env, n, args, 0.0)]
@@ -184,23 +223,37 @@ def execute(args, env_counts) -> int:
             try:
                 rows.append(run())
             except Exception as e:  # noqa: BLE001 -- report the failing peer/size, keep the other rows
-                print(f"FAILED at num_envs={n}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}",
-                      file=sys.stderr, flush=True)
+                print(
+                    f"FAILED at num_envs={n}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 continue
             print(json.dumps(rows[-1]), flush=True)
-    header = (f"{'impl':<6}{'sym':>6}{'envs':>8}{'init_s':>8}{'compile_s':>11}{'(trace':>8}{'xla)':>7}"
-              f"{'env steps/s':>14}{'ms/iter':>10}"
-              f"{'rollout-only steps/s':>22}{'of rollout':>12}{'learner share':>15}")
+    header = (
+        f"{'impl':<6}{'sym':>6}{'envs':>8}{'init_s':>8}{'compile_s':>11}{'(trace':>8}{'xla)':>7}"
+        f"{'env steps/s':>14}{'ms/iter':>10}"
+        f"{'rollout-only steps/s':>22}{'of rollout':>12}{'learner share':>15}"
+    )
     print(header)
     print("-" * len(header))
     for r in rows:
         ceiling = r.get("rollout_steps_per_s")
-        extra = (f"{ceiling:>22,.0f}{r['steps_per_s'] / ceiling:>12.0%}{r['learner_share']:>15.0%}" if ceiling
-                 else f"{'':>22}{'':>12}{'':>15}")
-        split = (f"{r['trace_s']:>8.1f}{r['xla_s']:>7.1f}" if "trace_s" in r else f"{'':>8}{'':>7}")
+        extra = (
+            f"{ceiling:>22,.0f}{r['steps_per_s'] / ceiling:>12.0%}{r['learner_share']:>15.0%}"
+            if ceiling
+            else f"{'':>22}{'':>12}{'':>15}"
+        )
+        split = f"{r['trace_s']:>8.1f}{r['xla_s']:>7.1f}" if "trace_s" in r else f"{'':>8}{'':>7}"
         init = f"{r['init_s']:>8.1f}" if "init_s" in r else f"{'':>8}"
-        print(f"{r['impl']:<6}{r['sym_ratio']:>6.3g}{r['num_envs']:>8}" + init + f"{r['compile_s']:>11.1f}" + split
-              + f"{r['steps_per_s']:>14,.0f}{r['ms_per_iter']:>10.1f}" + extra)
+        print(
+            f"{r['impl']:<6}{r['sym_ratio']:>6.3g}{r['num_envs']:>8}"
+            + init
+            + f"{r['compile_s']:>11.1f}"
+            + split
+            + f"{r['steps_per_s']:>14,.0f}{r['ms_per_iter']:>10.1f}"
+            + extra
+        )
     return 0
 
 

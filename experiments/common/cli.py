@@ -10,8 +10,9 @@ import json
 import os
 import sys
 import tempfile
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import ml_collections
 
@@ -21,10 +22,17 @@ from experiments.common import policies
 from experiments.common.config import ConfigError
 
 
-def run(doc: str, defaults: ml_collections.ConfigDict | Callable[[], ml_collections.ConfigDict],
-        prepare: Callable[[ml_collections.ConfigDict], Any], execute: Callable[[ml_collections.ConfigDict, Any], int],
-        argv: Sequence[str] | None = None, *, parse: Callable[[list[tuple[str, str]]], Any] | None = None,
-        key_docs: dict[str, str] | None = None, interrupted: str = "interrupted") -> int:
+def run(
+    doc: str,
+    defaults: ml_collections.ConfigDict | Callable[[], ml_collections.ConfigDict],
+    prepare: Callable[[ml_collections.ConfigDict], Any],
+    execute: Callable[[ml_collections.ConfigDict, Any], int],
+    argv: Sequence[str] | None = None,
+    *,
+    parse: Callable[[list[tuple[str, str]]], Any] | None = None,
+    key_docs: dict[str, str] | None = None,
+    interrupted: str = "interrupted",
+) -> int:
     """The frame of every command: ``--help`` prints ``doc`` and each key with its default (``defaults``: a ConfigDict
     or a function giving it) and its meaning (``key_docs``); ``parse(pairs)`` turns the key=value pairs into the
     command's arguments (default: the overrides applied to ``defaults``); ``prepare(args)`` checks everything (raising
@@ -110,8 +118,10 @@ def out_dir(path: str, key: str = "out") -> Path:
         except OSError:
             writable = False
     if not writable:
-        raise ConfigError(f"{key}={path!r} cannot be written ({probe} is not a writable folder); "
-                          "allowed: a path in a folder you can write")
+        raise ConfigError(
+            f"{key}={path!r} cannot be written ({probe} is not a writable folder); "
+            "allowed: a path in a folder you can write"
+        )
     if target.exists() and not target.is_dir():
         raise ConfigError(f"{key}={path!r} is a file; allowed: a folder")
     return target
@@ -141,16 +151,18 @@ def positive(args: ml_collections.ConfigDict, *keys: str, allow_zero: Sequence[s
         value = args[key]
         ok = value >= 0 if key in allow_zero else value > 0
         if not ok:
-            raise ConfigError(f"{key}={value!r} is out of range; allowed: "
-                              f"{'a number >= 0' if key in allow_zero else 'a number > 0'}")
+            raise ConfigError(
+                f"{key}={value!r} is out of range; allowed: {'a number >= 0' if key in allow_zero else 'a number > 0'}"
+            )
 
 
 def positive_ints(args: ml_collections.ConfigDict, key: str) -> tuple[int, ...]:
     """A non-empty comma-separated list of ints >= 1 (a tuple key such as ``batches``)."""
     values = tuple(args[key])
     if not values or min(values) < 1:
-        raise ConfigError(f"{key}={','.join(map(str, values))!r} is out of range; allowed: a comma-separated list "
-                          "of ints >= 1")
+        raise ConfigError(
+            f"{key}={','.join(map(str, values))!r} is out of range; allowed: a comma-separated list of ints >= 1"
+        )
     return values
 
 

@@ -17,8 +17,9 @@ import json
 import math
 import os
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import jax
 import ml_collections
@@ -26,11 +27,21 @@ import ml_collections
 from envs.base import flatten_options
 from ppo.config import DEFAULT_COMPILATION_CACHE, PPOConfig, RunOptions, rules  # noqa: F401 (the commands' cache default)
 
-SETTINGS: tuple[type, ...] = (RunOptions, PPOConfig)  # the declarations, in the order --help lists them
+SETTINGS: tuple[type, ...] = (RunOptions, PPOConfig)  # the declarations of the command's keys
 # the CPU scale: what differs from the dataclasses' defaults when jax.default_backend() is cpu
-CPU_SCALE: dict[str, Any] = {"num_envs": 8, "total_steps": 16_384, "unroll_length": 32, "num_minibatches": 4,
-                             "episode_length": 1000, "iters_per_call": 8, "eval_every": 32, "eval_envs": 8,
-                             "checkpoint_every": 32}
+CPU_SCALE: dict[str, Any] = {
+    "num_envs": 8,
+    "total_steps": 16_384,
+    "unroll_length": 32,
+    "num_minibatches": 4,
+    "episode_length": 1000,
+    "iters_per_call": 8,
+    "eval_every": 32,
+    "eval_envs": 8,
+    "checkpoint_every": 32,
+}
+if set(CPU_SCALE) - {f.name for cls in SETTINGS for f in dataclasses.fields(cls)}:
+    raise ValueError(f"CPU_SCALE names no setting: {set(CPU_SCALE) - set().union(*map(rules, SETTINGS))}")
 RULES = {key: rule for cls in SETTINGS for key, rule in rules(cls).items()}
 # keys that may differ from the saved config when resuming (everything else must match, so resume is exact)
 RESUME_MUTABLE: frozenset[str] = frozenset(
@@ -61,8 +72,11 @@ def default_config(backend: str | None = None) -> ml_collections.ConfigDict:
         backend = jax.default_backend()
     c = ml_collections.ConfigDict()
     for cls in SETTINGS:
+        names = {f.name for f in _fields(cls)}
+        scale = {key: value for key, value in CPU_SCALE.items() if key in names} if backend == "cpu" else {}
+        values = dataclasses.replace(cls(), **scale)  # the dataclass checks the CPU scale too
         for f in _fields(cls):
-            c[f.name] = CPU_SCALE.get(f.name, f.default) if backend == "cpu" else f.default
+            c[f.name] = getattr(values, f.name)
     c.env = ml_collections.ConfigDict()
     return c
 
@@ -73,8 +87,13 @@ def key_docs() -> dict[str, str]:
 
 
 def _type_name(default: Any) -> str:
-    return {bool: "a bool (true/false)", int: "an int", float: "a float", str: "a string",
-            tuple: "a comma-separated list of ints"}[type(default)]
+    return {
+        bool: "a bool (true/false)",
+        int: "an int",
+        float: "a float",
+        str: "a string",
+        tuple: "a comma-separated list of ints",
+    }[type(default)]
 
 
 def parse_value(key: str, raw: str, default: Any) -> Any:
@@ -144,8 +163,10 @@ def split_args(argv: Sequence[str]) -> list[tuple[str, str]]:
             raise ConfigError(f"argument {arg!r} is not key=value; run with --help for the keys")
         key = key.strip()
         if key in seen and seen[key] != value:  # defaults-then-override scripts stay usable, but not silently
-            print(f"note: {key} is given twice ({key}={seen[key]!r}, then {key}={value!r}); the last one counts",
-                  file=sys.stderr)
+            print(
+                f"note: {key} is given twice ({key}={seen[key]!r}, then {key}={value!r}); the last one counts",
+                file=sys.stderr,
+            )
         seen[key] = value
         pairs.append((key, value))
     return pairs
@@ -163,7 +184,7 @@ def apply_overrides(config: ml_collections.ConfigDict, pairs: Sequence[tuple[str
     config = ml_collections.ConfigDict(config.to_dict())
     for key, raw in pairs:
         if key.startswith("env."):
-            name = key[len("env."):]
+            name = key[len("env.") :]
             parts = name.split(".")
             if not all(p.isidentifier() for p in parts):
                 raise ConfigError(f"{key!r} is not a valid env override; allowed: env.<name>[.<name>...]=<value>")
@@ -201,8 +222,10 @@ def check_resume(saved: ml_collections.ConfigDict, resolved: ml_collections.Conf
         if isinstance(a, ml_collections.ConfigDict):
             a, b = a.to_dict(), b.to_dict()
         if a != b:
-            raise ConfigError(f"{key} cannot change on resume (saved {a!r}, given {b!r}); allowed to change: "
-                              + ", ".join(sorted(RESUME_MUTABLE)))
+            raise ConfigError(
+                f"{key} cannot change on resume (saved {a!r}, given {b!r}); allowed to change: "
+                + ", ".join(sorted(RESUME_MUTABLE))
+            )
 
 
 def read_json(path) -> Any:
@@ -219,7 +242,7 @@ def from_saved(saved: dict[str, Any], backend: str | None = None) -> ml_collecti
     """Rebuilds a ConfigDict from a saved ``config.json`` (lists back to tuples). Keys it lacks take the defaults,
     named in a one-line note (the run may have trained with other values)."""
     config = default_config(backend)
-    missing = [key for key in config.keys() if key not in saved]
+    missing = [key for key in config.keys() if key not in saved and key != "env"]
     if missing:
         print(f"note: the saved config has no {', '.join(missing)}; using the defaults for them", file=sys.stderr)
     for key, value in saved.items():

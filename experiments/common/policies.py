@@ -59,17 +59,20 @@ class Model:
             raise ConfigError(f"make_env({scenario!r}) rejected {options}: {str(e).splitlines()[0]}") from None
         sizes = (self.meta.get("obs_size"), self.meta.get("action_size"))
         if self.train_cfg is not None and None not in sizes and sizes != (env.observation_size, env.action_size):
-            raise ConfigError(f"path={self.path!r} was trained on {self.train_cfg['scenario']!r} ({sizes[0]} "
-                              f"observations, {sizes[1]} actions); scenario={scenario!r} has {env.observation_size} "
-                              f"and {env.action_size}; allowed: a scenario of the same sizes")
+            raise ConfigError(
+                f"path={self.path!r} was trained on {self.train_cfg['scenario']!r} ({sizes[0]} "
+                f"observations, {sizes[1]} actions); scenario={scenario!r} has {env.observation_size} "
+                f"and {env.action_size}; allowed: a scenario of the same sizes"
+            )
         return env
 
     def act(self, env, stochastic: bool = False):
         if self.is_baseline:
             return evaluation.zero_act(env)
         ppo_cfg = cfg_lib.ppo_config(cfg_lib.from_saved(self.train_cfg))
-        networks = make_networks(ppo_cfg, int(self.meta["action_size"]), sym_lib.symmetry_from_env(env),
-                                 action_groups_of(env))
+        networks = make_networks(
+            ppo_cfg, int(self.meta["action_size"]), sym_lib.symmetry_from_env(env), action_groups_of(env)
+        )
         return evaluation.network_act(env, networks, ppo_cfg.obs_clip, stochastic)
 
 
@@ -90,8 +93,10 @@ def load(path: str, seed_index: int = 0) -> Model:
     train_cfg = meta["config"]
     num_seeds = int(train_cfg.get("num_seeds", 1))
     if not 0 <= seed_index < num_seeds:
-        raise ConfigError(f"seed_index={seed_index} is out of range; allowed: 0..{num_seeds - 1} "
-                          f"(the run trained num_seeds={num_seeds})")
+        raise ConfigError(
+            f"seed_index={seed_index} is out of range; allowed: 0..{num_seeds - 1} "
+            f"(the run trained num_seeds={num_seeds})"
+        )
     if num_seeds > 1:
         policy, normalizer = jax.tree.map(lambda x: x[seed_index], (policy, normalizer))
     p = Path(path).absolute()
@@ -109,17 +114,46 @@ ARCH_KEYS = ("hidden_sizes", "activation", "obs_clip", "tie_log_std", "min_std",
 _RUNNERS: dict[str, Any] = {}
 
 
-def runner(model: Model, scenario: str, overrides: dict[str, Any] | None, num_envs: int, chunk_seconds: float,
-           stochastic: bool = False, record: Any = None, record_name: str = ""):
+def runner(
+    model: Model,
+    scenario: str,
+    overrides: dict[str, Any] | None,
+    num_envs: int,
+    chunk_seconds: float,
+    stochastic: bool = False,
+    record: Any = None,
+    record_name: str = "",
+):
     """(env, ``ppo.evaluation.Runner``) for ``model`` in ``scenario``; models of one architecture in the same env
     share one runner (one compile per process: the params are traced arguments)."""
     env = model.env(scenario, overrides)
-    arch = "baseline" if model.is_baseline else json.dumps(
-        {k: (model.train_cfg | {"action_size": model.meta.get("action_size")}).get(k) for k in ARCH_KEYS})
-    options = {**({} if model.train_cfg is None or (scenario or model.scenario) != model.scenario
-                  else flatten_options(model.train_cfg.get("env", {}))), **(overrides or {})}
-    key = json.dumps([scenario or model.scenario, sorted(options.items(), key=str), arch, num_envs, chunk_seconds,
-                      stochastic, record_name], default=str)
+    arch = (
+        "baseline"
+        if model.is_baseline
+        else json.dumps(
+            {k: (model.train_cfg | {"action_size": model.meta.get("action_size")}).get(k) for k in ARCH_KEYS}
+        )
+    )
+    options = {
+        **(
+            {}
+            if model.train_cfg is None or (scenario or model.scenario) != model.scenario
+            else flatten_options(model.train_cfg.get("env", {}))
+        ),
+        **(overrides or {}),
+    }
+    key = json.dumps(
+        [
+            scenario or model.scenario,
+            sorted(options.items(), key=str),
+            arch,
+            num_envs,
+            chunk_seconds,
+            stochastic,
+            record_name,
+        ],
+        default=str,
+    )
     if key not in _RUNNERS:
         chunk = max(1, int(round(chunk_seconds / env.dt)))
         _RUNNERS[key] = (env, evaluation.make_runner(env, model.act(env, stochastic), num_envs, chunk, record))

@@ -34,8 +34,10 @@ class FolderLock:
             owner = self._read_owner()
             os.close(self._fd)
             self._fd = None
-            raise ConfigError(f"{key}={str(folder)!r} is in use by another command ({owner}); allowed: another "
-                              f"{key}, or wait until that one ends") from None
+            raise ConfigError(
+                f"{key}={str(folder)!r} is in use by another command ({owner}); allowed: another "
+                f"{key}, or wait until that one ends"
+            ) from None
         previous = self._read_owner()
         if previous:
             log(f"note: {key}={str(folder)!r} was locked by {previous}, which is no longer running; taking it over")
@@ -66,7 +68,7 @@ class FolderLock:
             except OSError:
                 pass
 
-    def __enter__(self) -> "FolderLock":
+    def __enter__(self) -> FolderLock:
         return self
 
     def __exit__(self, *exc) -> None:

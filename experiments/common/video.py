@@ -50,8 +50,12 @@ def gl_works(timeout: float = 120.0) -> bool:
     """Whether a headless OpenGL context can be made here (in a child process, as the renderer makes it)."""
     code = "import mujoco; c = mujoco.GLContext(64, 48); c.make_current(); c.free()"
     try:
-        return subprocess.run([sys.executable, "-c", code], env=_child_env(), capture_output=True,
-                              timeout=timeout).returncode == 0
+        return (
+            subprocess.run(
+                [sys.executable, "-c", code], env=_child_env(), capture_output=True, timeout=timeout
+            ).returncode
+            == 0
+        )
     except subprocess.TimeoutExpired:
         return False
 
@@ -67,9 +71,14 @@ def write_video(mj_model, qpos: np.ndarray, dt: float, path: Path, args) -> int:
         mujoco.mj_saveModel(mj_model, os.path.join(folder, "model.mjb"), None)
         np.save(os.path.join(folder, "qpos.npy"), np.asarray(qpos, np.float64))
         Path(folder, "settings.json").write_text(json.dumps(settings))
-        # run as a script, not ``-m experiments.common.video``: the package's __init__ would import JAX and MJX for nothing
-        proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), folder], env=_child_env(),
-                              capture_output=True, text=True, preexec_fn=_die_with_parent)
+        # run as a script, not ``-m experiments.common.video``: the package's __init__ imports JAX and MJX
+        proc = subprocess.run(
+            [sys.executable, str(Path(__file__).resolve()), folder],
+            env=_child_env(),
+            capture_output=True,
+            text=True,
+            preexec_fn=_die_with_parent,
+        )
     if proc.returncode != 0:
         last = (proc.stderr.strip().splitlines() or [f"exit code {proc.returncode}"])[-1]
         raise RuntimeError(f"rendering {path} failed: {last}")
@@ -102,12 +111,16 @@ def _render(folder: Path) -> int:
     width, height = settings["width"], settings["height"]
     renderer = mujoco.Renderer(model, height, width)
     camera = mujoco.MjvCamera()
-    camera.distance, camera.azimuth, camera.elevation = (settings["distance"], settings["azimuth"],
-                                                         settings["elevation"])
+    camera.distance, camera.azimuth, camera.elevation = (
+        settings["distance"],
+        settings["azimuth"],
+        settings["elevation"],
+    )
     path = Path(settings["path"])
     path.parent.mkdir(parents=True, exist_ok=True)
-    writer = imageio_ffmpeg.write_frames(str(path), (width, height), fps=fps, codec="libx264",
-                                         pix_fmt_out="yuv420p", quality=7, macro_block_size=1)
+    writer = imageio_ffmpeg.write_frames(
+        str(path), (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p", quality=7, macro_block_size=1
+    )
     writer.send(None)
     frames = 0
     try:

@@ -19,13 +19,13 @@ with ``video=true`` (default) also ``out/behaviour.mp4`` (``experiments.render``
 from __future__ import annotations
 
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 import ml_collections
 import numpy as np
 
-from experiments.common import cli
 from experiments import render
+from experiments.common import cli
 from experiments.common.config import ConfigError
 
 GROUPS = ("legs", "arms", "waist")
@@ -51,8 +51,9 @@ def prepare(args):
     cli.positive(args, "seconds", "push_time", "bar_steps")
     cli.positive(args, "force", allow_zero=("force",))
     if args.push_time >= args.seconds:
-        raise ConfigError(f"push_time={args.push_time:g} is not before seconds={args.seconds:g}; allowed: "
-                          "0 < push_time < seconds")
+        raise ConfigError(
+            f"push_time={args.push_time:g} is not before seconds={args.seconds:g}; allowed: 0 < push_time < seconds"
+        )
     render.check_video_keys(args)
     from experiments.common import policies
 
@@ -72,8 +73,12 @@ def make_record(env):
         rot = state.pipeline_state.xmat[:, torso]  # [B, 3, 3] torso to world
         gravity = jnp.einsum("bji,j->bi", rot, jnp.array([0.0, 0.0, -1.0]))  # world -z in the torso frame
         nni_joint = jnp.abs(jnp.clip(action[:, :23], -1.0, 1.0))
-        out = {"gravity": gravity, "nni": nni_joint.mean(axis=1), "qpos": state.pipeline_state.qpos,
-               "foot_force": state.info["sensors"].foot_force / weight}
+        out = {
+            "gravity": gravity,
+            "nni": nni_joint.mean(axis=1),
+            "qpos": state.pipeline_state.qpos,
+            "foot_force": state.info["sensors"].foot_force / weight,
+        }
         out.update({f"nni_{g}": nni_joint[:, jnp.asarray(idx)].mean(axis=1) for g, idx in JOINT_GROUPS.items()})
         return out
 
@@ -90,14 +95,30 @@ def record_episode(model, scenario: str, args) -> tuple[dict, dict, object]:
 
     overrides = {**cli.cfg_lib.env_overrides(args), "push.interval": (1e4, 1e4)}
     probe = model.env(scenario, overrides)
-    env, runner = policies.runner(model, scenario, overrides, 1, args.chunk_seconds, args.stochastic,
-                                  record=make_record(probe), record_name="behaviour")
+    env, runner = policies.runner(
+        model,
+        scenario,
+        overrides,
+        1,
+        args.chunk_seconds,
+        args.stochastic,
+        record=make_record(probe),
+        record_name="behaviour",
+    )
     angle = np.deg2rad(args.direction_deg)
     force = args.force * np.array([[np.cos(angle), np.sin(angle), 0.0]])
     push = pushes.scheduled_pushes(args.push_time, force, env.config.push, env.dt)
     max_steps = int(round(args.seconds / env.dt))
-    result = evaluation.run_episodes(runner, model.act_args, 1, max_steps, args.seed, overrides=lambda r: {"push": push},
-                                     progress=args.progress, desc=f"behaviour {model.label}")
+    result = evaluation.run_episodes(
+        runner,
+        model.act_args,
+        1,
+        max_steps,
+        args.seed,
+        overrides=lambda r: {"push": push},
+        progress=args.progress,
+        desc=f"behaviour {model.label}",
+    )
     steps = int(result["length"][0])
     records = {k: np.asarray(jax.device_get(v))[:steps, 0] for k, v in result.pop("records").items()}
     return records, result, env
@@ -105,7 +126,7 @@ def record_episode(model, scenario: str, args) -> tuple[dict, dict, object]:
 
 def bar_means(x: np.ndarray, n: int) -> np.ndarray:
     """Means of consecutive blocks of ``n`` steps (the last block may be shorter)."""
-    return np.array([x[i:i + n].mean() for i in range(0, len(x), n)])
+    return np.array([x[i : i + n].mean() for i in range(0, len(x), n)])
 
 
 def plot(path, rec: dict, dt: float, args, title: str) -> None:
@@ -147,21 +168,37 @@ def execute(args, prepared) -> int:
     if args.video:
         render.write_video(env, rec["qpos"], out / "behaviour.mp4", args)
     steps = len(rec["nni"])
-    rows = [{"t_s": i * dt, **{f"gravity_{a}": rec["gravity"][i, j] for j, a in enumerate("xyz")},
-             "nni": rec["nni"][i], "foot_force_right": rec["foot_force"][i, 0], "foot_force_left": rec["foot_force"][i, 1],
-             **{f"nni_{g}": rec[f"nni_{g}"][i] for g in GROUPS}} for i in range(steps)]
+    rows = [
+        {
+            "t_s": i * dt,
+            **{f"gravity_{a}": rec["gravity"][i, j] for j, a in enumerate("xyz")},
+            "nni": rec["nni"][i],
+            "foot_force_right": rec["foot_force"][i, 0],
+            "foot_force_left": rec["foot_force"][i, 1],
+            **{f"nni_{g}": rec[f"nni_{g}"][i] for g in GROUPS},
+        }
+        for i in range(steps)
+    ]
     cli.write_csv(out / "behaviour.csv", rows)
     k = int(round(args.push_time / dt))
-    title = (f"{model.label} on {scenario}: {args.force:g} N push at {args.push_time:g} s towards "
-             f"{args.direction_deg:g} deg")
+    title = (
+        f"{model.label} on {scenario}: {args.force:g} N push at {args.push_time:g} s towards {args.direction_deg:g} deg"
+    )
     plot(out / "behaviour.png", rec, dt, args, title)
-    after = rec["nni"][k:k + int(round(0.5 / dt))]
-    summary = {"model": model.label, "scenario": scenario, "steps": steps, "seconds": steps * dt,
-               "stood": bool(steps >= int(round(args.seconds / dt))), "push_step": k,
-               "nni_mean_before_push": float(rec["nni"][:k].mean()) if k > 0 else None,
-               "nni_peak_after_push": float(after.max()) if len(after) else None,
-               "group_nni_after_push": {g: float(rec[f"nni_{g}"][k:k + int(round(0.5 / dt))].mean())
-                                        for g in GROUPS} if len(after) else None}
+    after = rec["nni"][k : k + int(round(0.5 / dt))]
+    summary = {
+        "model": model.label,
+        "scenario": scenario,
+        "steps": steps,
+        "seconds": steps * dt,
+        "stood": bool(steps >= int(round(args.seconds / dt))),
+        "push_step": k,
+        "nni_mean_before_push": float(rec["nni"][:k].mean()) if k > 0 else None,
+        "nni_peak_after_push": float(after.max()) if len(after) else None,
+        "group_nni_after_push": {g: float(rec[f"nni_{g}"][k : k + int(round(0.5 / dt))].mean()) for g in GROUPS}
+        if len(after)
+        else None,
+    }
     cli.emit(summary, out)
     return 0
 

@@ -18,7 +18,7 @@ paper: both of its L2 models stay above 30 s up to 20 % noise.
 from __future__ import annotations
 
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 import ml_collections
 import numpy as np
@@ -45,8 +45,10 @@ def prepare(args):
     cli.positive(args, "episodes", "max_seconds", "push_interval")
     levels = cli.float_list("levels", args.levels)
     if min(levels) < 0 or max(levels) > MAX_LEVEL:
-        raise ConfigError(f"levels={args.levels!r} has a level outside [0, {MAX_LEVEL:g}]; allowed: percentages in "
-                          f"[0, {MAX_LEVEL:g}] (the paper's range, Fig. 8)")
+        raise ConfigError(
+            f"levels={args.levels!r} has a level outside [0, {MAX_LEVEL:g}]; allowed: percentages in "
+            f"[0, {MAX_LEVEL:g}] (the paper's range, Fig. 8)"
+        )
     return out, cli.load_models(args), cli.scenarios("scenario", args.scenario)[0], np.asarray(levels)
 
 
@@ -68,17 +70,34 @@ def noise_test(model, scenario: str, levels: np.ndarray, args) -> list[dict]:
         idx = np.minimum(np.arange(r * num_envs, (r + 1) * num_envs), n - 1)
         return {"obs_noise": jnp.asarray(1.0 + level_of[idx] / 100.0, jnp.float32)}
 
-    result = evaluation.run_episodes(runner, model.act_args, n, max_steps, args.seed, overrides=noise_round,
-                                     progress=args.progress, desc=f"noise {model.label}")
+    result = evaluation.run_episodes(
+        runner,
+        model.act_args,
+        n,
+        max_steps,
+        args.seed,
+        overrides=noise_round,
+        progress=args.progress,
+        desc=f"noise {model.label}",
+    )
     rows = []
     for level in levels:
         sel = level_of == level
         s = summarize_episodes({k: v[sel] for k, v in result.items() if k != "records"}, max_steps, env.dt)
-        rows.append({"model": model.label, "scenario": scenario, "noise_pct": float(level),
-                     "episodes": s["episodes"], "mean_duration_s": s["mean_episode_duration_s"],
-                     "std_duration_s": s["std_episode_duration_s"], "ci95_lo_s": s["ci95_episode_duration_s"][0],
-                     "ci95_hi_s": s["ci95_episode_duration_s"][1], "truncated_fraction": s["truncated_fraction"],
-                     "nni": s["nni"]})
+        rows.append(
+            {
+                "model": model.label,
+                "scenario": scenario,
+                "noise_pct": float(level),
+                "episodes": s["episodes"],
+                "mean_duration_s": s["mean_episode_duration_s"],
+                "std_duration_s": s["std_episode_duration_s"],
+                "ci95_lo_s": s["ci95_episode_duration_s"][0],
+                "ci95_hi_s": s["ci95_episode_duration_s"][1],
+                "truncated_fraction": s["truncated_fraction"],
+                "nni": s["nni"],
+            }
+        )
     return rows
 
 
@@ -105,14 +124,23 @@ def execute(args, prepared) -> int:
     rows = []
     for model in models:
         rows += noise_test(model, scenario, levels, args)
-        for r in rows[-len(levels):]:
+        for r in rows[-len(levels) :]:
             print(f"{model.label}: noise {r['noise_pct']:g} %: {r['mean_duration_s']:.2f} s", file=sys.stderr)
     cli.write_csv(out / "noise.csv", rows)
     plot(out / "noise.png", rows, args.max_seconds)
-    cli.emit({"scenario": scenario, "push_interval_s": args.push_interval, "max_seconds": args.max_seconds,
-              "episodes_per_level": args.episodes,
-              "models": {m.label: {f"{r['noise_pct']:g}": r["mean_duration_s"] for r in rows if r["model"] == m.label}
-                         for m in models}}, out)
+    cli.emit(
+        {
+            "scenario": scenario,
+            "push_interval_s": args.push_interval,
+            "max_seconds": args.max_seconds,
+            "episodes_per_level": args.episodes,
+            "models": {
+                m.label: {f"{r['noise_pct']:g}": r["mean_duration_s"] for r in rows if r["model"] == m.label}
+                for m in models
+            },
+        },
+        out,
+    )
     return 0
 
 

@@ -22,7 +22,7 @@ The paper: 1300 N at 290 deg for its L2 model on flat ground.
 from __future__ import annotations
 
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 import ml_collections
 import numpy as np
@@ -50,8 +50,9 @@ def prepare(args: ml_collections.ConfigDict):
     out = cli.check_common(args)
     cli.positive(args, "directions", "trials", "force_step", "max_force", "push_time", "survive_seconds")
     if args.max_force < args.force_step:
-        raise ConfigError(f"max_force={args.max_force!r} is below force_step={args.force_step!r}; "
-                          "allowed: max_force >= force_step")
+        raise ConfigError(
+            f"max_force={args.max_force!r} is below force_step={args.force_step!r}; allowed: max_force >= force_step"
+        )
     return out, cli.load_models(args), cli.scenarios("scenarios", args.scenarios)
 
 
@@ -78,8 +79,9 @@ def radial_test(model, scenario: str, args) -> tuple[np.ndarray, np.ndarray]:
     overrides = {**cli.cfg_lib.env_overrides(args), "push.interval": (1e4, 1e4)}  # only the scheduled push
     levels = levels_of(args)
     angles = np.arange(args.directions) * 360.0 / args.directions
-    d_idx, l_idx, _ = np.meshgrid(np.arange(args.directions), np.arange(len(levels)), np.arange(args.trials),
-                                  indexing="ij")
+    d_idx, l_idx, _ = np.meshgrid(
+        np.arange(args.directions), np.arange(len(levels)), np.arange(args.trials), indexing="ij"
+    )
     d_idx, l_idx = d_idx.ravel(), l_idx.ravel()
     rad = np.deg2rad(angles[d_idx])
     forces = (levels[l_idx])[:, None] * np.stack([np.cos(rad), np.sin(rad), np.zeros_like(rad)], axis=1)
@@ -95,23 +97,39 @@ def radial_test(model, scenario: str, args) -> tuple[np.ndarray, np.ndarray]:
         return {"push": pushes.scheduled_pushes(args.push_time, forces[idx], push_cfg, env.dt)}
 
     max_steps = int(round((args.push_time + args.survive_seconds) / env.dt))
-    result = evaluation.run_episodes(runner, model.act_args, n, max_steps, args.seed, overrides=push_round,
-                                     progress=args.progress, desc=f"radial {model.label} {scenario}")
+    result = evaluation.run_episodes(
+        runner,
+        model.act_args,
+        n,
+        max_steps,
+        args.seed,
+        overrides=push_round,
+        progress=args.progress,
+        desc=f"radial {model.label} {scenario}",
+    )
     survived = (np.asarray(jax.device_get(result["length"])) >= max_steps).astype(np.float64)
     return angles, survived.reshape(args.directions, len(levels), args.trials).mean(axis=2)
 
 
 def plot(path, table: dict, models: list[str], scenarios: list[str], limit: float) -> None:
     plt = cli.pyplot()
-    fig, axes = plt.subplots(1, len(models), subplot_kw={"projection": "polar"}, figsize=(4.2 * len(models), 4.4),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(models), subplot_kw={"projection": "polar"}, figsize=(4.2 * len(models), 4.4), squeeze=False
+    )
     styles = {"l1": dict(color="tab:orange", ls="-"), "l2": dict(color="tab:blue", ls=":")}
     for ax, name in zip(axes[0], models):
         for sc in scenarios:
             angles, force = table[(name, sc)]
             th = np.deg2rad(np.append(angles, angles[0]))
-            ax.plot(th, np.append(force, force[0]), lw=2, marker="o", ms=3,
-                    label=SCENE_NAMES.get(sc, sc), **styles.get(sc, {}))
+            ax.plot(
+                th,
+                np.append(force, force[0]),
+                lw=2,
+                marker="o",
+                ms=3,
+                label=SCENE_NAMES.get(sc, sc),
+                **styles.get(sc, {}),
+            )
         ax.set_ylim(0, limit)
         ax.set_title(name, fontsize=10)
         ax.legend(loc="lower left", fontsize=8, bbox_to_anchor=(-0.1, -0.12))
@@ -125,23 +143,44 @@ def execute(args, prepared) -> int:
     out, models, scenarios = prepared
     cli.start(args, out)
     levels = levels_of(args)
-    rows, trial_rows, table, summary = [], [], {}, {"levels_N": [float(levels[0]), float(levels[-1])],
-                                                    "trials": args.trials, "models": {}}
+    rows, trial_rows, table, summary = (
+        [],
+        [],
+        {},
+        {"levels_N": [float(levels[0]), float(levels[-1])], "trials": args.trials, "models": {}},
+    )
     for model in models:
         for sc in scenarios:
             angles, frac = radial_test(model, sc, args)
             force = largest_survived(frac, levels)
             table[(model.label, sc)] = (angles, force)
-            rows += [{"model": model.label, "scenario": sc, "direction_deg": a, "max_force_N": f}
-                     for a, f in zip(angles, force)]
-            trial_rows += [{"model": model.label, "scenario": sc, "direction_deg": angles[d], "force_N": levels[j],
-                            "survived_fraction": frac[d, j]} for d in range(len(angles)) for j in range(len(levels))]
+            rows += [
+                {"model": model.label, "scenario": sc, "direction_deg": a, "max_force_N": f}
+                for a, f in zip(angles, force)
+            ]
+            trial_rows += [
+                {
+                    "model": model.label,
+                    "scenario": sc,
+                    "direction_deg": angles[d],
+                    "force_N": levels[j],
+                    "survived_fraction": frac[d, j],
+                }
+                for d in range(len(angles))
+                for j in range(len(levels))
+            ]
             best = int(np.argmax(force))
             summary["models"].setdefault(model.label, {})[sc] = {
-                "best_direction_deg": float(angles[best]), "best_force_N": float(force[best]),
-                "mean_force_N": float(np.mean(force)), "min_force_N": float(np.min(force))}
-            print(f"{model.label} on {SCENE_NAMES.get(sc, sc)} ground: largest push {force[best]:.0f} N at "
-                  f"{angles[best]:.0f} deg, mean over directions {np.mean(force):.0f} N", file=sys.stderr)
+                "best_direction_deg": float(angles[best]),
+                "best_force_N": float(force[best]),
+                "mean_force_N": float(np.mean(force)),
+                "min_force_N": float(np.min(force)),
+            }
+            print(
+                f"{model.label} on {SCENE_NAMES.get(sc, sc)} ground: largest push {force[best]:.0f} N at "
+                f"{angles[best]:.0f} deg, mean over directions {np.mean(force):.0f} N",
+                file=sys.stderr,
+            )
     cli.write_csv(out / "radial.csv", rows)
     cli.write_csv(out / "radial_trials.csv", trial_rows)
     plot(out / "radial.png", table, [m.label for m in models], scenarios, float(levels[-1]))

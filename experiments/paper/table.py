@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import ml_collections
 
@@ -29,8 +29,13 @@ from experiments.common import cli
 from experiments.common.config import ConfigError
 
 ROWS = ("baseline", "l1_asym", "l1_sym", "l2_asym", "l2_sym")
-ROW_NAMES = {"baseline": "Baseline", "l1_asym": "L1 Asym", "l1_sym": "L1 1/2 Sym", "l2_asym": "L2 Asym",
-             "l2_sym": "L2 1/2 Sym"}
+ROW_NAMES = {
+    "baseline": "Baseline",
+    "l1_asym": "L1 Asym",
+    "l1_sym": "L1 1/2 Sym",
+    "l2_asym": "L2 Asym",
+    "l2_sym": "L2 1/2 Sym",
+}
 SWEEP_CONFIGS = {"l1_asym": "l1_sym0", "l1_sym": "l1_sym0.5", "l2_asym": "l2_sym0", "l2_sym": "l2_sym0.5"}
 # Kasaei et al., Table I: durations [s] on L1, L2, T1, NNI, MSI (None: "-")
 PAPER = {
@@ -72,8 +77,10 @@ def prepare(args):
                 paths[row] = chosen[config]["path"]
     models = {row: policies.load(p, args.seed_index) for row, p in paths.items()}
     if not models:
-        raise ConfigError("no row to evaluate; allowed: baseline=baseline and/or l1_asym=, l1_sym=, l2_asym=, "
-                          "l2_sym=<run>, sweep=<dir>")
+        raise ConfigError(
+            "no row to evaluate; allowed: baseline=baseline and/or l1_asym=, l1_sym=, l2_asym=, "
+            "l2_sym=<run>, sweep=<dir>"
+        )
     return out, models, scenarios
 
 
@@ -82,11 +89,18 @@ def _cell(value, digits: int = 2) -> str:
 
 
 def markdown(results: dict, scenarios: list[str], args) -> str:
-    head = ("| Learning configuration | " + " | ".join(f"{s.upper()} duration (s)" for s in COLUMNS)
-            + " | NNI | MSI (sampled) | MSI (mean actions) |")
-    lines = [f"Each cell: ours (paper). Ours: {args.episodes} episodes per cell, deterministic policy, capped at "
-             f"{args.max_seconds:g} s; 'not run' where no model or scenario was given.", "", head,
-             "|" + "---|" * 7]
+    head = (
+        "| Learning configuration | "
+        + " | ".join(f"{s.upper()} duration (s)" for s in COLUMNS)
+        + " | NNI | MSI (sampled) | MSI (mean actions) |"
+    )
+    lines = [
+        f"Each cell: ours (paper). Ours: {args.episodes} episodes per cell, deterministic policy, capped at "
+        f"{args.max_seconds:g} s; 'not run' where no model or scenario was given.",
+        "",
+        head,
+        "|" + "---|" * 7,
+    ]
     for row in ROWS:
         paper = PAPER[row]
         got = results.get(row)
@@ -115,32 +129,55 @@ def execute(args, prepared) -> int:
             if line.strip():
                 rec = json.loads(line)
                 done[rec["key"]] = rec
-    protocol = {"episodes": args.episodes, "max_seconds": args.max_seconds, "seed": args.seed,
-                "env": cli.cfg_lib.env_overrides(args)}
+    protocol = {
+        "episodes": args.episodes,
+        "max_seconds": args.max_seconds,
+        "seed": args.seed,
+        "env": cli.cfg_lib.env_overrides(args),
+    }
     results, rows_csv = {}, []
     for row, model in models.items():
         got = {"model": model.label, "durations": {}, "nni": None, "msi_stochastic": None, "msi_deterministic": None}
         for sc in scenarios:
             key = json.dumps([model.path, model.label, sc, protocol], sort_keys=True, default=str)
             if key not in done:
-                evargs = ml_collections.ConfigDict({**protocol, "eval_envs": args.eval_envs, "stochastic": False,
-                                                    "chunk_seconds": args.chunk_seconds, "progress": args.progress})
-                summary = evaluate_model(model, sc, cli.cfg_lib.env_overrides(args), evargs,
-                                         desc=f"{ROW_NAMES[row]} on {sc}")
+                evargs = ml_collections.ConfigDict(
+                    {
+                        **protocol,
+                        "eval_envs": args.eval_envs,
+                        "stochastic": False,
+                        "chunk_seconds": args.chunk_seconds,
+                        "progress": args.progress,
+                    }
+                )
+                summary = evaluate_model(
+                    model, sc, cli.cfg_lib.env_overrides(args), evargs, desc=f"{ROW_NAMES[row]} on {sc}"
+                )
                 done[key] = {"key": key, "row": row, "scenario": sc, **summary}
                 with open(store, "a") as f:
                     f.write(json.dumps(done[key]) + "\n")
             s = done[key]
             got["durations"][sc] = s["mean_episode_duration_s"]
-            rows_csv.append({"row": row, "model": model.label, "scenario": sc,
-                             "mean_duration_s": s["mean_episode_duration_s"],
-                             "ci95_lo_s": s["ci95_episode_duration_s"][0], "ci95_hi_s": s["ci95_episode_duration_s"][1],
-                             "truncated_fraction": s["truncated_fraction"], "nni": s["nni"],
-                             "msi_deterministic": s.get("msi_deterministic"), "msi_stochastic": s.get("msi_stochastic"),
-                             "episodes": s["episodes"], "max_seconds": args.max_seconds})
+            rows_csv.append(
+                {
+                    "row": row,
+                    "model": model.label,
+                    "scenario": sc,
+                    "mean_duration_s": s["mean_episode_duration_s"],
+                    "ci95_lo_s": s["ci95_episode_duration_s"][0],
+                    "ci95_hi_s": s["ci95_episode_duration_s"][1],
+                    "truncated_fraction": s["truncated_fraction"],
+                    "nni": s["nni"],
+                    "msi_deterministic": s.get("msi_deterministic"),
+                    "msi_stochastic": s.get("msi_stochastic"),
+                    "episodes": s["episodes"],
+                    "max_seconds": args.max_seconds,
+                }
+            )
             if sc == model.scenario and not model.is_baseline:
-                got.update(nni=s["nni"], msi_stochastic=s.get("msi_stochastic"),
-                           msi_deterministic=s.get("msi_deterministic"))
+                got.update(
+                    nni=s["nni"], msi_stochastic=s.get("msi_stochastic"), msi_deterministic=s.get("msi_deterministic")
+                )
             print(f"{ROW_NAMES[row]} on {sc}: {s['mean_episode_duration_s']:.2f} s", file=sys.stderr)
         results[row] = got
     cli.write_csv(out / "table.csv", rows_csv)

@@ -16,12 +16,12 @@ distance walked in x per second of the video episode) and one JSON line (also ``
 from __future__ import annotations
 
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 import ml_collections
 
-from experiments.common import cli
 from experiments import render
+from experiments.common import cli
 
 SCENARIOS = ("walk", "rotate")
 
@@ -56,24 +56,41 @@ def execute(args, prepared) -> int:
     for model in models:
         for sc in scenarios:
             s = evaluate_model(model, sc, cli.cfg_lib.env_overrides(args), args, desc=f"{model.label} {sc}")
-            row = {"model": model.label, "scenario": sc, "episodes": s["episodes"],
-                   "mean_duration_s": s["mean_episode_duration_s"], "ci95_lo_s": s["ci95_episode_duration_s"][0],
-                   "ci95_hi_s": s["ci95_episode_duration_s"][1], "truncated_fraction": s["truncated_fraction"],
-                   "nni": s["nni"], "msi_stochastic": s.get("msi_stochastic")}
+            row = {
+                "model": model.label,
+                "scenario": sc,
+                "episodes": s["episodes"],
+                "mean_duration_s": s["mean_episode_duration_s"],
+                "ci95_lo_s": s["ci95_episode_duration_s"][0],
+                "ci95_hi_s": s["ci95_episode_duration_s"][1],
+                "truncated_fraction": s["truncated_fraction"],
+                "nni": s["nni"],
+                "msi_stochastic": s.get("msi_stochastic"),
+            }
             if args.video:
                 vargs = ml_collections.ConfigDict({**args.to_dict(), "seconds": args.video_seconds})
                 venv, qpos, lived, _ = render.play(model, sc, vargs)
                 path = out / f"{model.label.replace('/', '_')}_{sc}.mp4"
                 render.write_video(venv, qpos, path, vargs)
-                row.update(video=path.name, video_seconds_lived=lived * venv.dt,
-                           video_forward_speed_m_s=float(qpos[min(lived, len(qpos)) - 1, 0] - qpos[0, 0])
-                           / max(lived * venv.dt, venv.dt))
+                row.update(
+                    video=path.name,
+                    video_seconds_lived=lived * venv.dt,
+                    video_forward_speed_m_s=float(qpos[min(lived, len(qpos)) - 1, 0] - qpos[0, 0])
+                    / max(lived * venv.dt, venv.dt),
+                )
             rows.append(row)
             print(f"{model.label} {sc}: {row['mean_duration_s']:.2f} s", file=sys.stderr)
     cli.write_csv(out / "walk.csv", rows)
-    cli.emit({"max_seconds": args.max_seconds, "episodes": args.episodes,
-              "models": {m.label: {r["scenario"]: r["mean_duration_s"] for r in rows if r["model"] == m.label}
-                         for m in models}}, out)
+    cli.emit(
+        {
+            "max_seconds": args.max_seconds,
+            "episodes": args.episodes,
+            "models": {
+                m.label: {r["scenario"]: r["mean_duration_s"] for r in rows if r["model"] == m.label} for m in models
+            },
+        },
+        out,
+    )
     return 0
 
 

@@ -26,8 +26,15 @@ class Compiled:
             def body(s, a):
                 s = env.step(s, a)
                 d = s.pipeline_state
-                return s, {"obs": s.obs, "reward": s.reward, "done": s.done, "metrics": s.metrics,
-                           "xfrc": d.xfrc_applied[env.ids.torso_body, :3], "qpos": d.qpos}
+                return s, {
+                    "obs": s.obs,
+                    "reward": s.reward,
+                    "done": s.done,
+                    "metrics": s.metrics,
+                    "xfrc": d.xfrc_applied[env.ids.torso_body, :3],
+                    "qpos": d.qpos,
+                }
+
             return jax.lax.scan(body, state, actions)
 
         self.rollout = jax.jit(jax.vmap(rollout))

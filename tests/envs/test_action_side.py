@@ -14,8 +14,18 @@ from kernel import joints
 def _kind(name: str) -> str:
     if name.startswith("Waist"):
         return "waist"
-    return {"HipSag": "hip", "HipLat": "hip", "HipYaw": "hip", "KneeSag": "knee", "AnkLat": "ankle",
-            "AnkSag": "ankle", "ShSag": "shoulder", "ShLat": "shoulder", "ShYaw": "shoulder", "Elbj": "elbow"}[name[1:]]
+    return {
+        "HipSag": "hip",
+        "HipLat": "hip",
+        "HipYaw": "hip",
+        "KneeSag": "knee",
+        "AnkLat": "ankle",
+        "AnkSag": "ankle",
+        "ShSag": "shoulder",
+        "ShLat": "shoulder",
+        "ShYaw": "shoulder",
+        "Elbj": "elbow",
+    }[name[1:]]
 
 
 def test_residual_saturation_per_joint_follows_the_config():
@@ -37,15 +47,22 @@ def test_parameter_actions_map_minus_one_zero_plus_one_to_low_default_high():
                 want = np.asarray(getattr(default, field) if pick is None else ranges[field][pick], np.float32)
                 if field == "step_length":
                     want = want + np.asarray(command, np.float32)  # the command shifts the step-length range
-                np.testing.assert_allclose(np.asarray(getattr(params, field)), want, rtol=1e-6, atol=1e-7,
-                                           err_msg=f"{scenario} {field} at a={a}")
+                np.testing.assert_allclose(
+                    np.asarray(getattr(params, field)),
+                    want,
+                    rtol=1e-6,
+                    atol=1e-7,
+                    err_msg=f"{scenario} {field} at a={a}",
+                )
             for field in set(kernel.Params._fields) - set(kernel.MODULATED_FIELDS):  # untouched by the actions
-                np.testing.assert_array_equal(np.asarray(getattr(params, field)),
-                                              np.asarray(getattr(env.base_params, field)))
+                np.testing.assert_array_equal(
+                    np.asarray(getattr(params, field)), np.asarray(getattr(env.base_params, field))
+                )
         # half-way between default and high at a = +0.5 (piecewise linear)
         half = env.kernel_params(np.full(12, 0.5, np.float32))
-        np.testing.assert_allclose(np.asarray(half.step_time),
-                                   0.5 * (float(default.step_time) + float(ranges["step_time"][1])), rtol=1e-6)
+        np.testing.assert_allclose(
+            np.asarray(half.step_time), 0.5 * (float(default.step_time) + float(ranges["step_time"][1])), rtol=1e-6
+        )
     assert sum(int(np.size(getattr(kernel.default_params(), f))) for f in kernel.MODULATED_FIELDS) == 12
 
 

@@ -34,10 +34,22 @@ def test_brax_ppo_trains_l1_with_its_default_evaluation():
     brax_compat.install()  # brax 0.14.2 on jax >= 0.10
     seen, steps = [], []
     make_policy, params, _ = brax_ppo.train(
-        environment=registry.make_env("l1"), num_timesteps=2 * 8 * 8, num_envs=8, episode_length=16,
-        unroll_length=8, batch_size=4, num_minibatches=2, num_updates_per_batch=1, num_evals=2, num_eval_envs=8,
-        run_evals=True, max_devices_per_host=1, normalize_observations=True, seed=0,
-        progress_fn=lambda step, metrics: (seen.append(dict(metrics)), steps.append(step)))
+        environment=registry.make_env("l1"),
+        num_timesteps=2 * 8 * 8,
+        num_envs=8,
+        episode_length=16,
+        unroll_length=8,
+        batch_size=4,
+        num_minibatches=2,
+        num_updates_per_batch=1,
+        num_evals=2,
+        num_eval_envs=8,
+        run_evals=True,
+        max_devices_per_host=1,
+        normalize_observations=True,
+        seed=0,
+        progress_fn=lambda step, metrics: (seen.append(dict(metrics)), steps.append(step)),
+    )
     evals = [m for m in seen if "eval/episode_reward" in m]
     assert len(evals) == 2 and steps[-1] >= 2 * 8 * 8
     assert all(np.isfinite(float(m["eval/episode_reward"])) and float(m["eval/episode_reward"]) > 0 for m in evals)

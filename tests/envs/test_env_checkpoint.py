@@ -16,11 +16,20 @@ from ppo.train import TrainingState
 def _train_state(obs_size: int) -> TrainingState:
     """A small but complete TrainingState (the checkpoint writes its policy and normaliser as their own item)."""
     zero = jnp.zeros((), jnp.int32)
-    params = AgentParams(policy={"params": {"w": jnp.arange(6.0).reshape(2, 3)}},
-                         value={"params": {"w": jnp.ones((3,))}})
-    return TrainingState(params=params, opt_state=(jnp.zeros(3),), normalizer=normalization.init(obs_size),
-                         rng=jax.random.key_data(jax.random.PRNGKey(1)), env_steps=zero, iteration=zero,
-                         num_updates=zero, nan_skips=zero, value_stats=value_norm.init())
+    params = AgentParams(
+        policy={"params": {"w": jnp.arange(6.0).reshape(2, 3)}}, value={"params": {"w": jnp.ones((3,))}}
+    )
+    return TrainingState(
+        params=params,
+        opt_state=(jnp.zeros(3),),
+        normalizer=normalization.init(obs_size),
+        rng=jax.random.key_data(jax.random.PRNGKey(1)),
+        env_steps=zero,
+        iteration=zero,
+        num_updates=zero,
+        nan_skips=zero,
+        value_stats=value_norm.init(),
+    )
 
 
 def test_mjx_env_state_round_trip_and_a_missing_item(l1, tmp_path):

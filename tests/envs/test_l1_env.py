@@ -51,7 +51,7 @@ def test_pushes_every_window_with_paper_force_and_duration(l1, started):
         gaps = np.diff(np.concatenate([[0], onsets])) * dt
         assert ((gaps >= 2.5 - 1e-6) & (gaps <= 3.0 + dt)).all(), gaps
         for o in onsets:
-            assert on[o:o + 5].all() and not on[o + 5]  # 25 ms = 5 control steps
+            assert on[o : o + 5].all() and not on[o + 5]  # 25 ms = 5 control steps
             assert 500 <= mag[b, o] <= 850 and abs(f[b, o, 2]) < 1e-6
     angles = np.arctan2(f[..., 1], f[..., 0])[mag > 0]
     assert np.ptp(angles) > 1.0  # directions vary

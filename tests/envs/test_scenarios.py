@@ -62,6 +62,7 @@ def test_t1_platform_stays_within_15_degrees():
         def body(s, _):
             s = env.step(s, jnp.zeros(env.action_size))
             return s, s.pipeline_state.qpos[jnp.asarray(adr)]
+
         return jax.lax.scan(body, s, None, length=200)
 
     _, angles = jax.jit(jax.vmap(rollout))(state)

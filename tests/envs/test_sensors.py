@@ -14,8 +14,9 @@ def test_quat_to_rpy_matches_scipy_zyx_euler():
     got = np.asarray(quat_to_rpy(quat.astype(np.float32)))
     np.testing.assert_allclose(got, rpy, atol=2e-4)
     # a +0.1 rad roll (left side up about +x) reads +0.1 in roll and nothing else
-    np.testing.assert_allclose(np.asarray(quat_to_rpy(Rotation.from_euler("x", 0.1).as_quat(scalar_first=True))),
-                               [0.1, 0.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(
+        np.asarray(quat_to_rpy(Rotation.from_euler("x", 0.1).as_quat(scalar_first=True))), [0.1, 0.0, 0.0], atol=1e-6
+    )
 
 
 def test_foot_forces_and_cop_against_c_mujoco_on_the_same_standing_state():
@@ -44,7 +45,8 @@ def test_foot_forces_and_cop_against_c_mujoco_on_the_same_standing_state():
         mujoco.mj_contactForce(m, d, i, f)
         for side, geoms in enumerate(env.ids.foot_geoms):
             if (con.geom1 in geoms and con.geom2 in env.ids.ground_geoms) or (
-                    con.geom2 in geoms and con.geom1 in env.ids.ground_geoms):
+                con.geom2 in geoms and con.geom1 in env.ids.ground_geoms
+            ):
                 c_force[side] += f[0]
     dx = jax.jit(mjx.forward)(env.mjx_model, mjx.put_data(m, d))
     force, cop = jax.jit(lambda dd: foot_contacts(env.mjx_model, dd, env.ids))(dx)

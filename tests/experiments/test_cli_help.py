@@ -17,8 +17,25 @@ from experiments.common import config as cfg_lib
 from experiments.paper import behaviour, noise, radial, table, walk
 
 README = (Path(__file__).resolve().parents[2] / "README.md").read_text()
-COMMANDS = (train, evaluate, baseline, behaviour, compare_runs, noise, radial, render, sweep, table, walk, bench_env,
-            bench_hang, bench_kernel, bench_noise, bench_physics, bench_train)
+COMMANDS = (
+    train,
+    evaluate,
+    baseline,
+    behaviour,
+    compare_runs,
+    noise,
+    radial,
+    render,
+    sweep,
+    table,
+    walk,
+    bench_env,
+    bench_hang,
+    bench_kernel,
+    bench_noise,
+    bench_physics,
+    bench_train,
+)
 
 
 @pytest.mark.parametrize("module", COMMANDS, ids=lambda m: m.__name__)
@@ -35,14 +52,18 @@ def test_help_lists_every_key_and_each_listed_default_is_accepted(module, capsys
     assert f"python -m {module.__name__}" in README
 
 
-@pytest.mark.parametrize("module, argv, needle", [
-    (bench_kernel, ["batches=0"], "batches='0' is out of range"),
-    (bench_physics, ["scenes=flat,moon"], "scenes: 'moon' is unknown"),
-    (bench_env, ["scenario=toy"], "scenario='toy' is unknown; allowed: l1, l2, t1, walk, rotate"),
-    (bench_train, ["sym_ratio=2"], "sym_ratio=2.0 is out of range"),
-    (bench_train, ["envs=8,12", "num_minibatches=8"], "num_minibatches=8 does not divide envs=12"),
-    (bench_train, ["--envs", "8"], "is not key=value"),
-], ids=lambda v: getattr(v, "__name__", None))
+@pytest.mark.parametrize(
+    "module, argv, needle",
+    [
+        (bench_kernel, ["batches=0"], "batches='0' is out of range"),
+        (bench_physics, ["scenes=flat,moon"], "scenes: 'moon' is unknown"),
+        (bench_env, ["scenario=toy"], "scenario='toy' is unknown; allowed: l1, l2, t1, walk, rotate"),
+        (bench_train, ["sym_ratio=2"], "sym_ratio=2.0 is out of range"),
+        (bench_train, ["envs=8,12", "num_minibatches=8"], "num_minibatches=8 does not divide envs=12"),
+        (bench_train, ["--envs", "8"], "is not key=value"),
+    ],
+    ids=lambda v: getattr(v, "__name__", None),
+)
 def test_benchmarks_refuse_bad_input_in_one_line(module, argv, needle, capsys):
     assert module.main(argv) == 2
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]

@@ -16,11 +16,20 @@ def _run_dir(path, sym_ratio, n=30):
         writer = csv.DictWriter(f, fieldnames=COLUMNS)
         writer.writeheader()
         for i in range(1, n + 1):
-            writer.writerow({"iteration": i, "env_steps": 1024 * i, "episode_duration_s": 1 + 0.1 * i,
-                             "eval_episode_duration_s": 2 + 0.1 * i if i % 10 == 0 else "", "nni": 0.3,
-                             "entropy": 20 - 0.1 * i, "approx_kl": 0.01})
-    (path / "config.json").write_text(json.dumps({"scenario": "l1", "sym_ratio": sym_ratio, "seed": 0,
-                                                  "mirror_weight_clip": 1.0}))
+            writer.writerow(
+                {
+                    "iteration": i,
+                    "env_steps": 1024 * i,
+                    "episode_duration_s": 1 + 0.1 * i,
+                    "eval_episode_duration_s": 2 + 0.1 * i if i % 10 == 0 else "",
+                    "nni": 0.3,
+                    "entropy": 20 - 0.1 * i,
+                    "approx_kl": 0.01,
+                }
+            )
+    (path / "config.json").write_text(
+        json.dumps({"scenario": "l1", "sym_ratio": sym_ratio, "seed": 0, "mirror_weight_clip": 1.0})
+    )
     return path
 
 
@@ -30,9 +39,12 @@ def test_writes_one_png_for_several_runs(tmp_path, capsys):
     assert compare_runs.main([f"runs={a},{b}", f"out={out}", "smooth=5", "labels=plain,augmented"]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
     assert "2 runs, 5 panels" in capsys.readouterr().out
-    assert compare_runs._labels([{"scenario": "l1", "sym_ratio": 0.5, "seed": 0, "learning_rate": 1e-4},
-                                 {"scenario": "l1", "sym_ratio": 0.5, "seed": 0, "learning_rate": 3e-4}]
-                                )[1].endswith("learning_rate=0.0003")
+    assert compare_runs._labels(
+        [
+            {"scenario": "l1", "sym_ratio": 0.5, "seed": 0, "learning_rate": 1e-4},
+            {"scenario": "l1", "sym_ratio": 0.5, "seed": 0, "learning_rate": 3e-4},
+        ]
+    )[1].endswith("learning_rate=0.0003")
 
 
 def test_x_axis_is_env_steps_or_iterations(tmp_path):
@@ -48,17 +60,20 @@ def test_x_axis_is_env_steps_or_iterations(tmp_path):
     assert out.stat().st_size > 5_000
 
 
-@pytest.mark.parametrize("extra, needle", [
-    (["metrics=bogus"], "'bogus' is not a column of any run"),
-    (["smooth=0"], "smooth=0 is out of range"),
-    (["colour=red"], "unknown key 'colour'"),
-    (["out=cmp.svg"], "must end in .png"),
-    (["x=wall_time"], "x='wall_time' is not an x axis; allowed: env_steps, iteration"),
-    (["labels=one,two"], "labels= has 2 names for 1 run directories"),
-    (["MISSING"], "has no metrics.csv"),
-    (["runs="], "runs= is empty"),
-    (["a_path_without_a_key"], "is not key=value"),
-])
+@pytest.mark.parametrize(
+    "extra, needle",
+    [
+        (["metrics=bogus"], "'bogus' is not a column of any run"),
+        (["smooth=0"], "smooth=0 is out of range"),
+        (["colour=red"], "unknown key 'colour'"),
+        (["out=cmp.svg"], "must end in .png"),
+        (["x=wall_time"], "x='wall_time' is not an x axis; allowed: env_steps, iteration"),
+        (["labels=one,two"], "labels= has 2 names for 1 run directories"),
+        (["MISSING"], "has no metrics.csv"),
+        (["runs="], "runs= is empty"),
+        (["a_path_without_a_key"], "is not key=value"),
+    ],
+)
 def test_bad_input_exits_2_with_one_line(tmp_path, capsys, extra, needle):
     a = _run_dir(tmp_path / "a", 0.0)
     extra = [f"runs={a},{tmp_path / 'nope'}" if e == "MISSING" else e for e in extra]

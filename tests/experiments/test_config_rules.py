@@ -1,15 +1,16 @@
-"""Every range rule of ``experiments.common.config.RULES`` (the declarations of ``ppo.config``) rejects an out-of-range value through the training CLI: exit 2,
-one line naming the key (generated from the table, so a new key cannot skip it); nothing is written."""
-
-import pytest
+"""Every range rule of ``experiments.common.config.RULES`` (the declarations of ``ppo.config``) rejects an
+out-of-range value through the training CLI: exit 2, one line naming the key (generated from the table, so a new key
+cannot skip it); nothing is written."""
 
 import dataclasses
+
+import pytest
 
 from experiments import train as train_cli
 from experiments.common import config as cfg_lib
 from ppo.config import PPOConfig, RunOptions, anything, is_bool
 
-CANDIDATES = (-1, 0, -0.5, 0.5, 1.5, 2**40, "zzz", "0,0", "")
+CANDIDATES = (-1, 0, -0.5, 0.5, 1.5, 2**40, "zzz", "0,0", "", -2)
 
 
 def _bad_value(key: str) -> str:

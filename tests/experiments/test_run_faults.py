@@ -14,17 +14,27 @@ from pathlib import Path
 import pytest
 
 from experiments import compare_runs
-from experiments.common import config as cfg_lib
 from experiments import evaluate as evaluate_cli
 from experiments import sweep as sweep_cli
 from experiments import train as train_cli
+from experiments.common import config as cfg_lib
 from experiments.common.run_lock import FolderLock
 from ppo import checkpoint as ckpt_lib
 
 REPO = Path(__file__).resolve().parents[2]
-SMALL = {"scenario": "toy", "num_envs": 8, "unroll_length": 8, "num_minibatches": 2, "num_epochs": 2,
-         "episode_length": 10, "total_steps": 128, "seed": 3, "progress": "false", "iters_per_call": 1,
-         "checkpoint_every": 1}
+SMALL = {
+    "scenario": "toy",
+    "num_envs": 8,
+    "unroll_length": 8,
+    "num_minibatches": 2,
+    "num_epochs": 2,
+    "episode_length": 10,
+    "total_steps": 128,
+    "seed": 3,
+    "progress": "false",
+    "iters_per_call": 1,
+    "checkpoint_every": 1,
+}
 COMMON = [f"{k}={v}" for k, v in SMALL.items()]
 
 
@@ -63,8 +73,15 @@ def test_a_run_that_died_before_its_first_checkpoint_starts_again(workdir, capsy
     resume both start it again from step 0; an interrupted sweep continues there."""
     for name, argv in (("F", args(run_dir="F", total_steps=64)), ("S", ["resume=S"])):
         (workdir / name / "checkpoints").mkdir(parents=True)
-        (workdir / name / "config.json").write_text(json.dumps(cfg_lib.to_json_dict(cfg_lib.apply_overrides(
-            cfg_lib.default_config("cpu"), cfg_lib.split_args(args(total_steps=64, run_dir=name))))))
+        (workdir / name / "config.json").write_text(
+            json.dumps(
+                cfg_lib.to_json_dict(
+                    cfg_lib.apply_overrides(
+                        cfg_lib.default_config("cpu"), cfg_lib.split_args(args(total_steps=64, run_dir=name))
+                    )
+                )
+            )
+        )
         (workdir / name / "metrics.csv").write_text("iteration\n1\n")
         assert train_cli.main(argv) == 0, capsys.readouterr().err
         err = capsys.readouterr().err
@@ -145,8 +162,10 @@ def test_a_full_disk_is_one_line_and_keeps_the_checkpoints(workdir, capsys, monk
 
 def test_evaluate_passes_over_a_damaged_latest_checkpoint(workdir, capsys):
     assert train_cli.main(COMMON + ["run_dir=R"]) == 0
-    damaged = max((p for p in (workdir / "R" / "checkpoints" / "2" / "policy").rglob("*") if p.is_file()),
-                  key=lambda p: p.stat().st_size)
+    damaged = max(
+        (p for p in (workdir / "R" / "checkpoints" / "2" / "policy").rglob("*") if p.is_file()),
+        key=lambda p: p.stat().st_size,
+    )
     damaged.write_bytes(b"")
     capsys.readouterr()
     assert evaluate_cli.main(["path=R", "episodes=4", "eval_envs=4", "max_seconds=0.2", "progress=false"]) == 0
@@ -179,13 +198,16 @@ def test_a_key_given_twice_is_named(capsys):
     assert _err_lines(capsys) == ["note: seed is given twice (seed='1', then seed='2'); the last one counts"]
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["lerning_rate=1e-3"], "unknown key 'lerning_rate'; did you mean learning_rate"),
-    (["zzz=1"], "unknown key 'zzz'; run with --help for the keys"),
-    ([f"seed={2**40}"], "seed=1099511627776 is out of range; allowed: an int in [0, 2147483647]"),
-    (["lr_schedule=cosine"], "lr_schedule='cosine' is out of range; allowed: one of linear, adaptive"),
-    (["init_std_params=-1"], "init_std_params=-1.0 is out of range; allowed: a float >= 0 (0: init_std)"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["lerning_rate=1e-3"], "unknown key 'lerning_rate'; did you mean learning_rate"),
+        (["zzz=1"], "unknown key 'zzz'; run with --help for the keys"),
+        ([f"seed={2**40}"], "seed=1099511627776 is out of range; allowed: an int in [0, 2147483647]"),
+        (["lr_schedule=cosine"], "lr_schedule='cosine' is out of range; allowed: one of linear, adaptive"),
+        (["init_std_params=-1"], "init_std_params=-1.0 is out of range; allowed: a float >= 0 (0: init_std)"),
+    ],
+)
 def test_one_line_refusals(workdir, capsys, argv, needle):
     assert train_cli.main(["scenario=toy", "run_dir=R", *argv]) == 2
     err = _err_lines(capsys)
@@ -201,14 +223,20 @@ def test_checks_come_before_the_work(workdir, capsys):
     assert train_cli.main(args(run_dir="R", total_steps=64)) == 0
     capsys.readouterr()
     cases = [
-        (evaluate_cli.main, ["path=R", "scenario=l1"], "was trained on 'toy' (6 observations, 4 actions); "
-                                                       "scenario='l1' has 38 and 35"),
+        (
+            evaluate_cli.main,
+            ["path=R", "scenario=l1"],
+            "was trained on 'toy' (6 observations, 4 actions); scenario='l1' has 38 and 35",
+        ),
         (evaluate_cli.main, ["path=baseline", "env.push.interval=0,3"], "push.interval=(0, 3) is out of range"),
         (noise.main, ["paths=baseline", "levels=0,50", "out=N"], "has a level outside [0, 40]"),
         (behaviour.main, ["push_time=6", "seconds=5", "out=B"], "push_time=6 is not before seconds=5"),
         (train_cli.main, ["scenario=toy", "num_envs=2000000000", "run_dir=M"], "is out of range; allowed: at most"),
-        (train_cli.main, ["scenario=toy", "num_envs=400000000", "unroll_length=1", "num_minibatches=1",
-                          "run_dir=M"], "GiB available; allowed: num_envs up to about"),
+        (
+            train_cli.main,
+            ["scenario=toy", "num_envs=400000000", "unroll_length=1", "num_minibatches=1", "run_dir=M"],
+            "GiB available; allowed: num_envs up to about",
+        ),
     ]
     for main, argv, needle in cases:
         assert main(argv) == 2, argv

@@ -6,11 +6,13 @@ import json
 import numpy as np
 import pytest
 
-from experiments.common import cli
 from experiments import sweep
+from experiments.common import cli
 
-TRAIN = ("num_envs=8 unroll_length=8 num_minibatches=2 num_epochs=1 episode_length=10 total_steps=256 iters_per_call=2 "
-         "checkpoint_every=0 seed=1")
+TRAIN = (
+    "num_envs=8 unroll_length=8 num_minibatches=2 num_epochs=1 episode_length=10 total_steps=256 iters_per_call=2 "
+    "checkpoint_every=0 seed=1"
+)
 
 
 def test_sweep_trains_every_configuration_and_picks_the_best_seed(workdir, capsys):
@@ -38,12 +40,15 @@ def test_sweep_trains_every_configuration_and_picks_the_best_seed(workdir, capsy
     assert len(cli.read_csv(root / "sw" / "toy_sym0" / "seed_0" / "metrics.csv")) == 2
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["scenarios=toy", "ratios=0,2"], "has a ratio outside [0, 1]"),
-    (["scenarios=toy", "train_args=sym_ratio=0.5"], "'sym_ratio' is set by the sweep"),
-    (["scenarios=toy", "train_args=num_envs=x"], "num_envs='x' is not an int"),
-    (["scenarios=mars"], "scenarios: 'mars' is unknown"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["scenarios=toy", "ratios=0,2"], "has a ratio outside [0, 1]"),
+        (["scenarios=toy", "train_args=sym_ratio=0.5"], "'sym_ratio' is set by the sweep"),
+        (["scenarios=toy", "train_args=num_envs=x"], "num_envs='x' is not an int"),
+        (["scenarios=mars"], "scenarios: 'mars' is unknown"),
+    ],
+)
 def test_bad_input_exits_2_before_training(workdir, capsys, argv, needle):
     assert sweep.main(["out=sw", *argv]) == 2
     err = capsys.readouterr().err.strip()

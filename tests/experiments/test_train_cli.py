@@ -13,16 +13,28 @@ import pytest
 
 from envs import toy
 from envs.toy import MirrorPointMass
-from experiments.common import cli
-from experiments.common import config as cfg_lib
 from experiments import evaluate as evaluate_cli
 from experiments import train as train_cli
+from experiments.common import cli
+from experiments.common import config as cfg_lib
 from ppo.checkpoint import Checkpointer, all_finite
 from ppo.train import make_train
 
 REPO = Path(__file__).resolve().parents[2]
-COMMON = ["scenario=toy", "num_envs=8", "unroll_length=8", "num_minibatches=2", "num_epochs=2", "episode_length=10",
-          "total_steps=128", "seed=3", "sym_ratio=0.5", "progress=false", "iters_per_call=2", "checkpoint_every=0"]
+COMMON = [
+    "scenario=toy",
+    "num_envs=8",
+    "unroll_length=8",
+    "num_minibatches=2",
+    "num_epochs=2",
+    "episode_length=10",
+    "total_steps=128",
+    "seed=3",
+    "sym_ratio=0.5",
+    "progress=false",
+    "iters_per_call=2",
+    "checkpoint_every=0",
+]
 
 
 def _files(root: Path) -> set[str]:
@@ -39,24 +51,27 @@ def _restore(run_dir: Path):
     return out
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["bogus=1"], "unknown key 'bogus'"),
-    (["num_envs=abc"], "num_envs='abc' is not an int"),
-    (["sym_ratio=1.5"], "sym_ratio=1.5 is out of range; allowed: a float in [0, 1]"),
-    (["sym_ratio=-0.1"], "sym_ratio"),
-    (["dual_clip=0.5"], "dual_clip=0.5 is out of range; allowed: 0 (off) or a float > 1"),
-    (["scenario=mars"], "scenario='mars' is unknown; allowed: l1, l2, t1, walk, rotate, toy"),
-    (["progress=maybe"], "progress"),
-    (["num_minibatches=3"], "num_minibatches=3 does not divide"),
-    (["nokey"], "is not key=value"),
-    (["resume=true"], "resume=true needs run_dir"),
-    (["scenario=toy", "env.bogus=1"], "rejected by make_env"),
-    (["scenario=toy", "env.push..force=1"], "is not a valid env override"),
-    (["mirror_logprob=both"], "mirror_logprob='both' is out of range; allowed: one of copy, recompute"),
-    (["min_std=0.9"], "min_std=0.9 is above init_std"),
-    (["num_seeds=0"], "num_seeds=0 is out of range"),
-    (["scenario=l1", "env.obs_noise=0.5"], "obs_noise=0.5 must be >= 1"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["bogus=1"], "unknown key 'bogus'"),
+        (["num_envs=abc"], "num_envs='abc' is not an int"),
+        (["sym_ratio=1.5"], "sym_ratio=1.5 is out of range; allowed: a float in [0, 1]"),
+        (["sym_ratio=-0.1"], "sym_ratio"),
+        (["dual_clip=0.5"], "dual_clip=0.5 is out of range; allowed: 0 (off) or a float > 1"),
+        (["scenario=mars"], "scenario='mars' is unknown; allowed: l1, l2, t1, walk, rotate, toy"),
+        (["progress=maybe"], "progress"),
+        (["num_minibatches=3"], "num_minibatches=3 does not divide"),
+        (["nokey"], "is not key=value"),
+        (["resume=true"], "resume=true needs run_dir"),
+        (["scenario=toy", "env.bogus=1"], "rejected by make_env"),
+        (["scenario=toy", "env.push..force=1"], "is not a valid env override"),
+        (["mirror_logprob=both"], "mirror_logprob='both' is out of range; allowed: one of copy, recompute"),
+        (["min_std=0.9"], "min_std=0.9 is above init_std"),
+        (["num_seeds=0"], "num_seeds=0 is out of range"),
+        (["scenario=l1", "env.obs_noise=0.5"], "obs_noise=0.5 must be >= 1"),
+    ],
+)
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(workdir, capsys, argv, needle):
     before = _files(workdir)
     rc = train_cli.main(argv + ["run_dir=out"] if argv != ["resume=true"] else argv)
@@ -67,8 +82,13 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(workdir, capsys, arg
 
 
 def test_bad_input_through_the_real_entry_point(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "experiments.train", "sym_ratio=2", f"run_dir={tmp_path / 'r'}"],
-                          cwd=REPO, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "experiments.train", "sym_ratio=2", f"run_dir={tmp_path / 'r'}"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == ["error: sym_ratio=2.0 is out of range; allowed: a float in [0, 1]"]
     assert "Failed to import" not in proc.stdout + proc.stderr  # MJX's optional-Warp notices are filtered
@@ -104,8 +124,19 @@ def test_train_checkpoint_resume_is_bit_identical(workdir, capsys):
     assert config["env"] == {"nan_reward": False}  # an env.<option> reached the run's config
     rows = list(csv.DictReader((root / "A" / "metrics.csv").open()))
     assert [int(r["iteration"]) for r in rows] == [2]
-    for col in ("episode_duration_s", "episode_return", "nni", "loss", "value_loss", "approx_kl", "clip_frac",
-                "entropy", "steps_per_s", "nan_skips", "eval_episode_duration_s"):
+    for col in (
+        "episode_duration_s",
+        "episode_return",
+        "nni",
+        "loss",
+        "value_loss",
+        "approx_kl",
+        "clip_frac",
+        "entropy",
+        "steps_per_s",
+        "nan_skips",
+        "eval_episode_duration_s",
+    ):
         assert rows[0][col] != "", col
     assert int(rows[0]["minibatch_samples"]) == 32 + 16  # 64 samples / 2 minibatches, + 1/2 mirrored
     rows_b = list(csv.DictReader((root / "B" / "metrics.csv").open()))
@@ -140,11 +171,17 @@ def test_every_setting_is_one_cli_key_away_and_in_help(capsys):
             key, value = f.name, base[f.name]
             listed = dict(cli.help_keys(cfg_lib.default_config()))[key]
             assert f"  {key}={listed}  -- {f.metadata['doc']} [{f.metadata['allowed']}]" in text, key
-            new = {bool: lambda v: not v, int: lambda v: v * 2 if v else 1, float: lambda v: v * 0.5 if v > 0 else 0.3,
-                   tuple: lambda v: v + (7,),
-                   str: lambda v: [c for c in ("copy", "recompute", "relu", "adaptive", "linear", "high", "l2", "x")
-                                   if c != v and cfg_lib.RULES[key][0](c)][0],
-                   }[type(value)](value)
+            new = {
+                bool: lambda v: not v,
+                int: lambda v: v * 2 if v > 0 else v + 2,
+                float: lambda v: v * 0.5 if v > 0 else 0.3,
+                tuple: lambda v: v + (7,),
+                str: lambda v: [
+                    c
+                    for c in ("copy", "recompute", "relu", "adaptive", "linear", "high", "l2", "x")
+                    if c != v and cfg_lib.RULES[key][0](c)
+                ][0],
+            }[type(value)](value)
             raw = ",".join(map(str, new)) if isinstance(new, tuple) else str(new)
             changed = build(cfg_lib.apply_overrides(base, [(key, raw)]))
             diff = {name for name in fields if getattr(changed, name) != getattr(ref, name)}
@@ -161,8 +198,7 @@ def test_several_seeds_log_per_seed_and_evaluate_by_index(workdir, capsys):
     capsys.readouterr()
     summaries = []
     for i in (0, 1):
-        assert evaluate_cli.main(["path=K", "episodes=8", f"seed_index={i}", "max_seconds=0.5",
-                                  "progress=false"]) == 0
+        assert evaluate_cli.main(["path=K", "episodes=8", f"seed_index={i}", "max_seconds=0.5", "progress=false"]) == 0
         summaries.append(json.loads(capsys.readouterr().out.strip().splitlines()[-1]))
         assert 0.0 <= summaries[-1]["msi_deterministic"] <= 2.0 and "msi_stochastic" in summaries[-1]
     assert summaries[0]["mean_return"] != summaries[1]["mean_return"]  # two different policies
@@ -175,15 +211,19 @@ def test_unwritable_run_dir_and_resume_shorthand(workdir, capsys):
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert len(err) == 1 and "run_dir='/proc/x/run' cannot be written" in err[0]
     assert train_cli._resume_shorthand([("resume", "runs/a"), ("seed", "1")]) == [
-        ("resume", "true"), ("run_dir", "runs/a"), ("seed", "1")]
+        ("resume", "true"),
+        ("run_dir", "runs/a"),
+        ("seed", "1"),
+    ]
     assert train_cli._resume_shorthand([("resume", "false")]) == [("resume", "false")]
     assert train_cli.main(["resume=nowhere"]) == 2
     assert "run_dir='nowhere' has no config.json" in capsys.readouterr().err
 
 
 def test_nested_env_overrides_reach_make_env():
-    config = cfg_lib.apply_overrides(cfg_lib.default_config("cpu"), [("env.push.force", "(900,900)"),
-                                                                      ("env.obs_noise", "1.2")])
+    config = cfg_lib.apply_overrides(
+        cfg_lib.default_config("cpu"), [("env.push.force", "(900,900)"), ("env.obs_noise", "1.2")]
+    )
     assert cfg_lib.env_overrides(config) == {"push.force": (900, 900), "obs_noise": 1.2}
 
 
@@ -197,8 +237,10 @@ def test_resume_passes_over_a_damaged_latest_checkpoint(workdir, capsys):
         assert train_cli.main(args + [f"run_dir={name}"]) == 0
     steps = sorted(int(p.name) for p in (root / "B" / "checkpoints").iterdir() if p.name.isdigit())
     assert steps == [3, 4]  # two kept
-    damaged = max((p for p in (root / "B" / "checkpoints" / "4" / "train_state").rglob("*") if p.is_file()),
-                  key=lambda p: p.stat().st_size)
+    damaged = max(
+        (p for p in (root / "B" / "checkpoints" / "4" / "train_state").rglob("*") if p.is_file()),
+        key=lambda p: p.stat().st_size,
+    )
     damaged.write_bytes(damaged.read_bytes()[: damaged.stat().st_size // 3])
     capsys.readouterr()
     assert train_cli.main(["resume=B"]) == 0
@@ -212,3 +254,15 @@ def test_resume_passes_over_a_damaged_latest_checkpoint(workdir, capsys):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     rows = list(csv.DictReader((root / "B" / "metrics.csv").open()))
     assert [int(r["iteration"]) for r in rows] == [1, 2, 3, 4]
+
+
+def test_importing_the_commands_starts_no_backend():
+    """``jax.distributed.initialize`` must run before any backend starts: importing the training command (and the
+    envs, the trainer and the other commands with it) may not start one."""
+    code = (
+        "import experiments.train, experiments.evaluate, experiments.sweep, experiments.compare_runs\n"
+        "from jax._src import xla_bridge\n"
+        "print(sorted(xla_bridge._backends))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr

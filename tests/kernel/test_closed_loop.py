@@ -42,8 +42,13 @@ def closed_loop():
         def body(s, _):
             s = env.step(s, zeros)
             d = s.pipeline_state
-            return s, (d.qpos[2], d.qpos[:2], s.info["sensors"].foot_force, s.done,
-                       jnp.linalg.norm(d.xfrc_applied[env.ids.torso_body, :3]))
+            return s, (
+                d.qpos[2],
+                d.qpos[:2],
+                s.info["sensors"].foot_force,
+                s.done,
+                jnp.linalg.norm(d.xfrc_applied[env.ids.torso_body, :3]),
+            )
 
         return jax.lax.scan(body, state, None, length=n_steps)[1]
 

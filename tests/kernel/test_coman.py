@@ -20,8 +20,10 @@ def model():
 
 
 def test_leg_joint_limits_match_the_model(model):
-    for names, lo, hi in ((joints.RIGHT_LEG, coman.RIGHT_LEG_LOWER, coman.RIGHT_LEG_UPPER),
-                          (joints.LEFT_LEG, coman.LEFT_LEG_LOWER, coman.LEFT_LEG_UPPER)):
+    for names, lo, hi in (
+        (joints.RIGHT_LEG, coman.RIGHT_LEG_LOWER, coman.RIGHT_LEG_UPPER),
+        (joints.LEFT_LEG, coman.LEFT_LEG_LOWER, coman.LEFT_LEG_UPPER),
+    ):
         rng = np.array([model.jnt_range[model.joint(n).id] for n in names])
         np.testing.assert_allclose(rng[:, 0], lo, atol=1e-4)
         np.testing.assert_allclose(rng[:, 1], hi, atol=1e-4)

@@ -23,8 +23,11 @@ def test_torso_pd_is_eq2():
 
 def test_dcm_tracker_is_eq4():
     k = jnp.asarray([1.0, 0.1, 2.0, 0.0])
-    u = np.asarray(dcm_tracker(k, jnp.asarray([0.0, 0.0]), jnp.asarray([0.1, 0.2]),
-                               jnp.asarray([0.03, -0.01]), jnp.asarray([0.0, 0.0])))
+    u = np.asarray(
+        dcm_tracker(
+            k, jnp.asarray([0.0, 0.0]), jnp.asarray([0.1, 0.2]), jnp.asarray([0.03, -0.01]), jnp.asarray([0.0, 0.0])
+        )
+    )
     # u = -K [zeta_d - zeta, zeta'_d - zeta']: x = -(1 * -0.03 + 0.1 * 0.1), y = -(2 * 0.01 + 0)
     np.testing.assert_allclose(u, [0.03 - 0.01, -0.02], atol=1e-7)
     np.testing.assert_allclose(np.asarray(saturate(jnp.asarray([0.1, -0.1, 0.01]), 0.04)), [0.04, -0.04, 0.01])

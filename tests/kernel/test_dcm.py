@@ -19,14 +19,18 @@ def test_eq1_equals_formula(rng):
     want = f_i + (zeta - f_i) * np.exp(omega * (big_t - t))[:, None]
     np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6)
     # at the end of the step the foothold is the DCM itself (capture point)
-    at_end = next_step_eq1(jnp.asarray(f_i), jnp.asarray(zeta), jnp.asarray(omega), jnp.asarray(big_t), jnp.asarray(big_t))
+    at_end = next_step_eq1(
+        jnp.asarray(f_i), jnp.asarray(zeta), jnp.asarray(omega), jnp.asarray(big_t), jnp.asarray(big_t)
+    )
     np.testing.assert_allclose(np.asarray(at_end), zeta, atol=1e-6)
 
 
 def test_measured_dcm_uses_com_position_and_velocity():
     com = jnp.asarray([0.1, -0.02, 0.49])
     vel = jnp.asarray([0.3, 0.1, -0.5])  # the vertical component is ignored
-    np.testing.assert_allclose(np.asarray(measured_dcm(com, vel, jnp.asarray(4.0))), [0.1 + 0.075, -0.02 + 0.025], atol=1e-7)
+    np.testing.assert_allclose(
+        np.asarray(measured_dcm(com, vel, jnp.asarray(4.0))), [0.1 + 0.075, -0.02 + 0.025], atol=1e-7
+    )
 
 
 def test_clamp_respects_bounds_and_never_crosses(rng):
@@ -36,8 +40,11 @@ def test_clamp_respects_bounds_and_never_crosses(rng):
     support = rng.integers(0, 2, n)
     heading = rng.uniform(-np.pi, np.pi, n)
     candidate = support_pos + rng.uniform(-0.8, 0.8, (n, 2))
-    out = np.asarray(clamp_footstep(jnp.asarray(candidate), jnp.asarray(support_pos), jnp.asarray(support),
-                                    jnp.asarray(heading), lim))
+    out = np.asarray(
+        clamp_footstep(
+            jnp.asarray(candidate), jnp.asarray(support_pos), jnp.asarray(support), jnp.asarray(heading), lim
+        )
+    )
     rel = np.asarray(rotate_z_2d(jnp.asarray(out - support_pos), -jnp.asarray(heading)))
     sigma = np.where(support == 0, 1.0, -1.0)  # right support: the left foot lands at +y
     tol = 1e-5

@@ -34,9 +34,9 @@ def _random_inputs(key, n, make_sensors):
     )
     phase = jax.random.uniform(k[7], (n,))
     left = jax.random.bernoulli(k[0], 0.5, (n,))
-    state = jax.vmap(lambda s, p, l, pr: kernel.init_state(s, phase=p, first_swing_left=l, params=pr))(
-        sensors, phase, left, params
-    )
+    state = jax.vmap(
+        lambda s, p, left_first, pr: kernel.init_state(s, phase=p, first_swing_left=left_first, params=pr)
+    )(sensors, phase, left, params)
     return params, state, sensors
 
 
@@ -98,8 +98,9 @@ def test_mirrored_state_gives_mirrored_targets(make_sensors):
     params, state, sensors = _random_inputs(jax.random.PRNGKey(1), 64, make_sensors)
     run = jax.jit(jax.vmap(lambda p, s, x: kernel.step(p, s, x)))
     q, s1 = run(params, state, sensors)
-    qm, s1m = run(jax.vmap(kernel.mirror_params)(params), jax.vmap(kernel.mirror_state)(state),
-                  jax.vmap(_mirror_sensors)(sensors))
+    qm, s1m = run(
+        jax.vmap(kernel.mirror_params)(params), jax.vmap(kernel.mirror_state)(state), jax.vmap(_mirror_sensors)(sensors)
+    )
     np.testing.assert_allclose(np.asarray(qm), np.asarray(kernel.mirror_joints(q)), atol=2e-5)
     for a, b in zip(jax.tree.leaves(s1m), jax.tree.leaves(jax.vmap(kernel.mirror_state)(s1))):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=2e-5)
@@ -137,6 +138,7 @@ def _ideal_walk(params, n_steps, sensors0):
     loop, not a test of the kinematics.
     """
     params = params._replace(k_dcm=jnp.zeros_like(params.k_dcm))
+
     def body(carry, _):
         state, sensors = carry
         q, state = kernel.step(params, state, sensors)

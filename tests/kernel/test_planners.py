@@ -9,8 +9,9 @@ from kernel.planners import next_footstep, plan_footsteps, step_timing, support_
 
 
 def test_walking_in_place_alternates_feet():
-    steps = np.asarray(plan_footsteps(jnp.asarray([0.1, -0.085]), jnp.asarray(0), jnp.zeros(2),
-                                      jnp.asarray(0.17), jnp.asarray(0.0), 6))
+    steps = np.asarray(
+        plan_footsteps(jnp.asarray([0.1, -0.085]), jnp.asarray(0), jnp.zeros(2), jnp.asarray(0.17), jnp.asarray(0.0), 6)
+    )
     want_y = np.array([0.085, -0.085, 0.085, -0.085, 0.085, -0.085])
     np.testing.assert_allclose(steps[:, 1], want_y, atol=1e-6)
     np.testing.assert_allclose(steps[:, 0], 0.1, atol=1e-6)
@@ -18,12 +19,14 @@ def test_walking_in_place_alternates_feet():
 
 def test_stride_parameters_in_the_heading_frame():
     # heading 90 deg: forward is world +y, "left" is world -x
-    f = next_footstep(jnp.asarray([0.0, 0.0]), jnp.asarray(0), jnp.asarray([0.05, 0.01]), jnp.asarray(0.17),
-                      jnp.asarray(np.pi / 2))
+    f = next_footstep(
+        jnp.asarray([0.0, 0.0]), jnp.asarray(0), jnp.asarray([0.05, 0.01]), jnp.asarray(0.17), jnp.asarray(np.pi / 2)
+    )
     np.testing.assert_allclose(np.asarray(f), [-(0.01 + 0.17), 0.05], atol=1e-6)
     # left support: the right foot goes to -y
-    f = next_footstep(jnp.asarray([0.0, 0.085]), jnp.asarray(1), jnp.asarray([0.04, 0.0]), jnp.asarray(0.17),
-                      jnp.asarray(0.0))
+    f = next_footstep(
+        jnp.asarray([0.0, 0.085]), jnp.asarray(1), jnp.asarray([0.04, 0.0]), jnp.asarray(0.17), jnp.asarray(0.0)
+    )
     np.testing.assert_allclose(np.asarray(f), [0.04, -0.085], atol=1e-6)
 
 

@@ -42,6 +42,7 @@ def rollouts():
             def body(d, _):
                 d = mjx.step(mx, d.replace(ctrl=ctrl))
                 return d, (d.qpos[2], d.qpos)
+
             return jax.lax.scan(body, d, None, length=STEPS_PER_CALL)
 
         out[scene] = (m, mx, jax.jit(jax.vmap(rollout)))
@@ -81,9 +82,15 @@ def test_actuators_names_ranges_and_limits():
     assert tuple(m.joint(i).name for i in range(1, m.njnt)) == JOINT_NAMES  # qpos[7:] in canonical order
     assert m.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE
     # ranges from the URDF (source/coman_no_xtion.urdf)
-    expected = {"RHipSag": (-1.9199, 0.7854), "LHipLat": (-0.4363, 1.0472), "RKneeSag": (-0.1745, 1.9199),
-                "RAnkLat": (-0.6109, 0.6109), "WaistSag": (-0.3491, 0.8727), "LElbj": (-2.3562, 0.0),
-                "RShLat": (-2.094, 0.31415)}
+    expected = {
+        "RHipSag": (-1.9199, 0.7854),
+        "LHipLat": (-0.4363, 1.0472),
+        "RKneeSag": (-0.1745, 1.9199),
+        "RAnkLat": (-0.6109, 0.6109),
+        "WaistSag": (-0.3491, 0.8727),
+        "LElbj": (-2.3562, 0.0),
+        "RShLat": (-2.094, 0.31415),
+    }
     for name, (lo, hi) in expected.items():
         np.testing.assert_allclose(m.jnt_range[m.joint(name).id], (lo, hi), atol=1e-4)
         np.testing.assert_allclose(m.actuator_ctrlrange[m.actuator(name).id], (lo, hi), atol=1e-4)
@@ -98,8 +105,12 @@ def test_mass_height_and_com():
     assert abs(m.body_subtreemass[1] - 31.0) <= 0.7
     sole = d.site("r_sole").xpos[2]
     assert abs(d.site("l_sole").xpos[2] - sole) < 1e-9
-    tops = [d.geom_xpos[i][2] + d.geom_xmat[i].reshape(3, 3)[2] @ m.geom_aabb[i][:3]
-            + np.abs(d.geom_xmat[i].reshape(3, 3)[2]) @ m.geom_aabb[i][3:] for i in range(m.ngeom)]
+    tops = [
+        d.geom_xpos[i][2]
+        + d.geom_xmat[i].reshape(3, 3)[2] @ m.geom_aabb[i][:3]
+        + np.abs(d.geom_xmat[i].reshape(3, 3)[2]) @ m.geom_aabb[i][3:]
+        for i in range(m.ngeom)
+    ]
     assert 0.92 <= max(tops) - sole <= 0.96
     assert abs(d.subtree_com[1][2] - sole - 0.54) < 0.01  # COM about 0.54 m above the soles at q = 0
 
@@ -155,7 +166,7 @@ def test_heightfield_amplitude_and_variety():
     # random spawn points see different ground: local relief under a foot varies across the field
     rng = np.random.default_rng(0)
     n = m.hfield_nrow[hid]
-    patches = [heights[i:i + 4, j:j + 2] for i, j in rng.integers(0, n - 4, (50, 2))]
+    patches = [heights[i : i + 4, j : j + 2] for i, j in rng.integers(0, n - 4, (50, 2))]
     reliefs = np.array([p.max() - p.min() for p in patches])
     assert reliefs.std() > 1e-3 and reliefs.max() > 0.005
 

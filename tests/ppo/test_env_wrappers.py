@@ -4,8 +4,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from envs.toy import MirrorPointMass
 
+from envs.toy import MirrorPointMass
 from envs.wrappers import EpisodeWrapper, wrap_for_training
 
 CAP = 30
@@ -46,7 +46,7 @@ def test_auto_reset_keeps_true_terminal_obs(refresh):
     saw = {"termination": 0, "truncation": 0}
     lengths = np.zeros(4)
     returns = np.zeros(4)
-    for prev, reached, new in trace:
+    for _prev, reached, new in trace:
         done = new.done > 0
         lengths += 1
         returns += np.asarray(reached.reward)

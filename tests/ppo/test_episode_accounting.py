@@ -30,20 +30,32 @@ class FallsAtK(Env):
     def reset(self, rng):
         k = 5 + jax.random.randint(rng, (), 0, 8)
         zero = jnp.zeros(())
-        return State(pipeline_state=None, obs=jnp.zeros(1), reward=zero, done=zero,
-                     metrics={"one": zero}, info={"t": jnp.zeros((), jnp.int32), "k": k})
+        return State(
+            pipeline_state=None,
+            obs=jnp.zeros(1),
+            reward=zero,
+            done=zero,
+            metrics={"one": zero},
+            info={"t": jnp.zeros((), jnp.int32), "k": k},
+        )
 
     def step(self, state, action):
         t = state.info["t"] + 1
         done = (t >= state.info["k"]).astype(jnp.float32)
-        return state.replace(obs=state.obs + 1.0, reward=jnp.ones(()), done=done, metrics={"one": jnp.ones(())},
-                             info={**state.info, "t": t})
+        return state.replace(
+            obs=state.obs + 1.0,
+            reward=jnp.ones(()),
+            done=done,
+            metrics={"one": jnp.ones(())},
+            info={**state.info, "t": t},
+        )
 
 
 def test_runner_counts_the_terminating_step_and_stops_early():
     env = FallsAtK()
-    runner = evaluation.make_runner(env, evaluation.zero_act(env), num_envs=4, chunk_steps=3,
-                                    record=lambda s, a: {"obs": s.obs[:, 0]})
+    runner = evaluation.make_runner(
+        env, evaluation.zero_act(env), num_envs=4, chunk_steps=3, record=lambda s, a: {"obs": s.obs[:, 0]}
+    )
     ks = jnp.asarray([1, 4, 7, 30], jnp.int32)
     out = evaluation.run_episodes(runner, (), 4, max_steps=20, overrides=lambda r: {"k": ks})
     np.testing.assert_array_equal(out["length"], [1, 4, 7, 20])  # the last reaches the cap of 20

@@ -7,10 +7,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from envs.toy import MirrorPointMass
 
-from ppo import evaluation
-from ppo import normalization
+from envs.toy import MirrorPointMass
+from ppo import evaluation, normalization
 from ppo.train import PPOConfig, make_train, symmetry_diagnostics
 
 
@@ -44,8 +43,18 @@ def symmetric_policy_params(params, symmetry, seed=0):
 
 @pytest.fixture(scope="module")
 def trainer():
-    return make_train(MirrorPointMass(), PPOConfig(num_envs=8, unroll_length=8, num_minibatches=2, num_epochs=1,
-                                                   episode_length=30, total_steps=64, init_std=0.5))
+    return make_train(
+        MirrorPointMass(),
+        PPOConfig(
+            num_envs=8,
+            unroll_length=8,
+            num_minibatches=2,
+            num_epochs=1,
+            episode_length=30,
+            total_steps=64,
+            init_std=0.5,
+        ),
+    )
 
 
 def test_msi_zero_for_a_symmetric_policy_positive_for_an_asymmetric_one(trainer):

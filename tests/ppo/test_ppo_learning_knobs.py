@@ -6,8 +6,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from brax.envs.base import State
-from envs.toy import MirrorPointMass
 
+from envs.toy import MirrorPointMass
 from ppo import logger, rollout, value_norm
 from ppo.train import PPOConfig, adaptive_learning_rate, explained_variance, initial_std, make_networks, make_train
 
@@ -37,7 +37,8 @@ def test_adaptive_schedule_drives_the_training_learning_rate():
         lrs[desired] = float(np.asarray(m["learning_rate"]).reshape(-1)[0])
     updates = SMALL["num_epochs"] * SMALL["num_minibatches"]
     assert lrs[1e3] == pytest.approx(1e-4 * 1.5 ** (updates - 1), rel=1e-5) or lrs[1e3] == pytest.approx(
-        1e-4 * 1.5**updates, rel=1e-5)
+        1e-4 * 1.5**updates, rel=1e-5
+    )
     assert lrs[1e-12] < 1e-4 / 1.5 ** (updates - 2)
 
 
@@ -51,7 +52,9 @@ def _train_toy(n: int, **kw):
 def test_value_normalisation_makes_training_invariant_to_the_reward_scale():
     """PopArt: rewards x 4 (exact in floating point) give the same updates of actor and critic and statistics x 4;
     without it the same change of scale changes the updates."""
-    runs = {(norm, c): _train_toy(3, normalize_value=norm, reward_scaling=c) for norm in (True, False) for c in (1.0, 4.0)}
+    runs = {
+        (norm, c): _train_toy(3, normalize_value=norm, reward_scaling=c) for norm in (True, False) for c in (1.0, 4.0)
+    }
     a, b = runs[(True, 1.0)], runs[(True, 4.0)]
     for x, y in zip(jax.tree.leaves(a.params), jax.tree.leaves(b.params)):
         np.testing.assert_allclose(x, y, rtol=1e-4, atol=1e-6)
@@ -59,8 +62,12 @@ def test_value_normalisation_makes_training_invariant_to_the_reward_scale():
     mu_b, sigma_b = value_norm.mean_std(b.value_stats)
     np.testing.assert_allclose([mu_b, sigma_b], [4 * mu_a, 4 * sigma_a], rtol=1e-4)
     assert float(sigma_a) > 0
-    diff = max(float(np.max(np.abs(x - y))) for x, y in zip(jax.tree.leaves(runs[(False, 1.0)].params.policy),
-                                                           jax.tree.leaves(runs[(False, 4.0)].params.policy)))
+    diff = max(
+        float(np.max(np.abs(x - y)))
+        for x, y in zip(
+            jax.tree.leaves(runs[(False, 1.0)].params.policy), jax.tree.leaves(runs[(False, 4.0)].params.policy)
+        )
+    )
     assert diff > 1e-4
 
 
@@ -100,15 +107,35 @@ def test_explained_variance():
 
 def test_pushes_per_finished_episode_and_the_pushed_fraction():
     """Three envs: two end (2 pushes and 0 pushes), one runs on with 5: 1 push per finished episode, half pushed."""
-    totals = {"return": jnp.array([10.0, 5.0, 50.0]), "length": jnp.array([100.0, 50.0, 500.0]),
-              "pushes": jnp.array([2.0, 0.0, 5.0])}
-    state = State(pipeline_state=None, obs=jnp.zeros((3, 1)), reward=jnp.zeros(3), done=jnp.array([1.0, 1.0, 0.0]),
-                  info={"episode_metrics": totals})
+    totals = {
+        "return": jnp.array([10.0, 5.0, 50.0]),
+        "length": jnp.array([100.0, 50.0, 500.0]),
+        "pushes": jnp.array([2.0, 0.0, 5.0]),
+    }
+    state = State(
+        pipeline_state=None,
+        obs=jnp.zeros((3, 1)),
+        reward=jnp.zeros(3),
+        done=jnp.array([1.0, 1.0, 0.0]),
+        info={"episode_metrics": totals},
+    )
     out = rollout.episode_summary(state)
     assert float(out["count/pushes"]) == 2.0 and float(out["any/pushes"]) == 1.0
     metrics = {f"episode/{k}": np.asarray(v)[None] for k, v in out.items()}
-    metrics.update({k: np.zeros(1) for k in ("iteration", "env_steps", "learning_rate", "nan_skips", "obs_nonfinite",
-                                             "minibatch_samples", *logger._MEAN_KEYS)})
+    metrics.update(
+        {
+            k: np.zeros(1)
+            for k in (
+                "iteration",
+                "env_steps",
+                "learning_rate",
+                "nan_skips",
+                "obs_nonfinite",
+                "minibatch_samples",
+                *logger._MEAN_KEYS,
+            )
+        }
+    )
     row = logger.summarize_chunk(metrics, 1.0, 10, 0.005)
     assert row["pushes_per_episode"] == pytest.approx(1.0)
     assert row["pushes_any_frac"] == pytest.approx(0.5)

@@ -35,8 +35,9 @@ def test_gaussian_log_prob_and_entropy():
     # N(0.6; 0.1, 0.5) * N(1.7; -0.3, 2): z = (1, 1) -> log p = -1 - log(0.5) - log(2) - log(2 pi)
     expected = -1.0 - math.log(0.5) - math.log(2.0) - math.log(2 * math.pi)
     np.testing.assert_allclose(nets.gaussian_log_prob(x, mean, log_std), expected, rtol=1e-6)
-    np.testing.assert_allclose(nets.gaussian_entropy(log_std), math.log(0.5 * 2.0) + math.log(2 * math.pi * math.e),
-                               rtol=1e-6)
+    np.testing.assert_allclose(
+        nets.gaussian_entropy(log_std), math.log(0.5 * 2.0) + math.log(2 * math.pi * math.e), rtol=1e-6
+    )
 
 
 def test_dual_clip_bounds_negative_advantages_hand_computed():
@@ -79,15 +80,15 @@ def test_sample_weights_scale_the_surrogate():
     # weights [1, 0.5, 0] on s = [1.2, 0.5, -2.2] (the hand-computed case above): loss -(1.2 + 0.25 + 0) / 3
     ratios = jnp.array([1.5, 0.5, 1.1])
     adv = jnp.array([1.0, 1.0, -2.0])
-    loss, diag = clipped_surrogate(jnp.log(ratios), jnp.zeros(3), adv, 0.2, num_original=1,
-                                   weight=jnp.array([1.0, 0.5, 0.0]))
+    loss, diag = clipped_surrogate(
+        jnp.log(ratios), jnp.zeros(3), adv, 0.2, num_original=1, weight=jnp.array([1.0, 0.5, 0.0])
+    )
     np.testing.assert_allclose(loss, -(1.2 + 0.25) / 3, rtol=1e-6)
     np.testing.assert_allclose(diag["weight_mirrored"], 0.25)
 
 
 def test_mirror_loss_zero_for_symmetric_means_and_no_gradient_through_target():
     from envs.toy import MirrorPointMass
-
     from ppo.losses import mirror_loss
     from ppo.symmetry import symmetry_from_env
 

@@ -5,8 +5,8 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
-from envs.toy import MirrorPointMass
 
+from envs.toy import MirrorPointMass
 from ppo import networks as nets
 from ppo.symmetry import symmetry_from_env
 

@@ -4,8 +4,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from envs.toy import MirrorPointMass
 
+from envs.toy import MirrorPointMass
 from ppo import normalization
 from ppo.symmetry import Samples, augment_minibatch, make_mirror_map, num_mirrored, symmetry_from_env
 
@@ -28,8 +28,9 @@ def test_mirror_map_validation():
 def _obs(seed, n):
     rng = np.random.default_rng(seed)
     # deliberately asymmetric data (offsets, scales) so that unshared statistics would not commute with f
-    return jnp.asarray(rng.normal(size=(n, 6)) * [1.0, 3.0, 0.5, 2.0, 0.1, 4.0] + [0.5, 1.0, -2.0, 0.3, 1.0, -1.0],
-                       jnp.float32)
+    return jnp.asarray(
+        rng.normal(size=(n, 6)) * [1.0, 3.0, 0.5, 2.0, 0.1, 4.0] + [0.5, 1.0, -2.0, 0.3, 1.0, -1.0], jnp.float32
+    )
 
 
 def test_shared_statistics_commute_with_mirror():
@@ -115,8 +116,9 @@ def test_msi_hand_computed_and_zero_for_mirrored_actions():
     from ppo.symmetry import mirror_symmetry_index, mirrored_residuals
 
     # |0| + |-0.4| + |0.3| = 0.7 over 0.5 (0.6 + 0.3) = 0.45
-    np.testing.assert_allclose(mirror_symmetry_index(jnp.array([0.1, -0.2, 0.3]), jnp.array([0.1, 0.2, 0.0])),
-                               0.7 / 0.45, rtol=1e-6)
+    np.testing.assert_allclose(
+        mirror_symmetry_index(jnp.array([0.1, -0.2, 0.3]), jnp.array([0.1, 0.2, 0.0])), 0.7 / 0.45, rtol=1e-6
+    )
     np.testing.assert_allclose(mirror_symmetry_index(jnp.zeros(3), jnp.zeros(3)), 0.0)  # no residuals: symmetric
     np.testing.assert_allclose(mirror_symmetry_index(jnp.array([1.0, 0.0]), jnp.array([0.0, 1.0])), 2.0)  # maximum
     # a policy whose action at f(S) is g(action at S) is symmetric: delta' == delta

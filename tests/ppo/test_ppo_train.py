@@ -11,8 +11,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from envs.toy import MirrorPointMass
 
+from envs.toy import MirrorPointMass
 from ppo import checkpoint as ckpt_lib
 from ppo import normalization
 from ppo import symmetry as sym_lib
@@ -56,7 +56,8 @@ def test_mirrored_old_log_probs_recompute_and_copy(full_sym):
     params.policy["params"]["log_std"] = jnp.asarray(log_std)  # an asymmetric policy: log_std[g] != log_std
     ctx, sym = trainer.ctx, trainer.symmetry
     policy_mean = jax.jit(
-        lambda o: ctx.networks.policy.apply(params.policy, normalization.normalize(state.normalizer, o))[0])
+        lambda o: ctx.networks.policy.apply(params.policy, normalization.normalize(state.normalizer, o))[0]
+    )
 
     def np_log_prob(obs, action):  # independent numpy evaluation of log pi_old(action | obs)
         z = (np.asarray(action) - np.asarray(policy_mean(jnp.asarray(obs)))) / np.exp(log_std)
@@ -94,10 +95,12 @@ def test_mirrored_old_log_probs_recompute_and_copy(full_sym):
     carry = (params, trainer.optimizer.init(params))
     log_ratio = np_log_prob(obs_m, act_m) - np.asarray(mb.log_prob)
     for mode, kl_mirrored in (("recompute", 0.0), ("copy", np.mean(np.expm1(log_ratio) - log_ratio))):
-        one_device = dataclasses.replace(ctx, axis_name=None,
-                                         config=dataclasses.replace(ctx.config, mirror_logprob=mode))
-        step = jax.jit(lambda c, b: sgd_minibatch_step(c, b, ctx=one_device, behaviour=params,
-                                                       normalizer=state.normalizer))
+        one_device = dataclasses.replace(
+            ctx, axis_name=None, config=dataclasses.replace(ctx.config, mirror_logprob=mode)
+        )
+        step = jax.jit(
+            lambda c, b: sgd_minibatch_step(c, b, ctx=one_device, behaviour=params, normalizer=state.normalizer)
+        )
         _, metrics = step(carry, mb)
         assert float(metrics["approx_kl"]) < 1e-6 and float(metrics["clip_frac"]) == 0.0
         np.testing.assert_allclose(float(metrics["approx_kl_mirrored"]), kl_mirrored, rtol=1e-3, atol=1e-6)
@@ -132,7 +135,6 @@ def test_nan_guard_skips_poisoned_updates_and_no_nan_checkpoint(tmp_path, full_s
     assert not ckpt.save(3, bad, env2, {})
     assert ckpt.all_steps() == [2]
     ckpt.close()
-
 
 
 def test_long_run_with_injected_nan_physics_and_observations(tmp_path, full_sym):
@@ -210,12 +212,15 @@ print(json.dumps({"param_diff": diff, "obs_diff": float(np.max(np.abs(o1 - o2)))
 
 def test_two_devices_match_one_device():
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
-    proc = subprocess.run([sys.executable, "-c", MULTI_DEVICE_SCRIPT], env=env,
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-c", MULTI_DEVICE_SCRIPT], env=env, capture_output=True, text=True, timeout=300
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     assert result["devices_ok"] and result["replicated"]
-    assert result["env_steps"] == 72 and result["count"][0] == result["count"][1] == 152  # {s} U {f(s)}: 4 resets + 3 iters
+    assert (
+        result["env_steps"] == 72 and result["count"][0] == result["count"][1] == 152
+    )  # {s} U {f(s)}: 4 resets + 3 iters
     assert result["episodes"] == result["episodes_1"] > 0  # same episodes ended (resets included)
     assert result["obs_diff"] < 1e-4
     assert result["param_diff"] < 1e-5, result  # gradients averaged over devices == one-device gradient
@@ -272,8 +277,8 @@ def test_normaliser_is_seeded_from_the_reset_observations():
 
 def test_separate_gradient_clip_per_network():
     """Each of actor and critic is clipped to max_grad_norm on its own; one global norm would scale both together."""
-    from ppo.train import clip_by_part_norm
     from ppo.networks import AgentParams
+    from ppo.train import clip_by_part_norm
 
     grads = AgentParams(policy={"w": jnp.array([0.3, 0.4])}, value={"w": jnp.array([30.0, 40.0])})
     clip = clip_by_part_norm(1.0)
@@ -296,14 +301,29 @@ def test_rollout_to_gae_wiring_with_a_known_termination_and_truncation(full_sym)
     next_obs = rng.normal(size=(t_len, b, trainer.obs_size)).astype(np.float32)  # never the following obs
     term, trunc = np.zeros((t_len, b), np.float32), np.zeros((t_len, b), np.float32)
     term[1, 0], trunc[2, 1] = 1.0, 1.0
-    traj = Transition(obs=jnp.asarray(obs), action=jnp.zeros((t_len, b, trainer.action_size)),
-                      log_prob=jnp.zeros((t_len, b)), reward=jnp.asarray(rng.normal(size=(t_len, b)), jnp.float32),
-                      next_obs=jnp.asarray(next_obs), termination=jnp.asarray(term), truncation=jnp.asarray(trunc))
-    config = dataclasses.replace(trainer.config, discount=gamma, gae_lambda=lam, reward_scaling=scale,
-                                 normalize_advantage=False, normalize_value=False)
+    traj = Transition(
+        obs=jnp.asarray(obs),
+        action=jnp.zeros((t_len, b, trainer.action_size)),
+        log_prob=jnp.zeros((t_len, b)),
+        reward=jnp.asarray(rng.normal(size=(t_len, b)), jnp.float32),
+        next_obs=jnp.asarray(next_obs),
+        termination=jnp.asarray(term),
+        truncation=jnp.asarray(trunc),
+    )
+    config = dataclasses.replace(
+        trainer.config,
+        discount=gamma,
+        gae_lambda=lam,
+        reward_scaling=scale,
+        normalize_advantage=False,
+        normalize_value=False,
+    )
     ctx = dataclasses.replace(trainer.ctx, axis_name=None, config=config)
-    value = lambda o: np.asarray(ctx.networks.value.apply(
-        state.params.value, normalization.normalize(state.normalizer, jnp.asarray(o), clip=config.obs_clip)))
+    value = lambda o: np.asarray(
+        ctx.networks.value.apply(
+            state.params.value, normalization.normalize(state.normalizer, jnp.asarray(o), clip=config.obs_clip)
+        )
+    )
     v, v_next = value(obs), value(next_obs)
     r = np.asarray(traj.reward) * scale
     ref = np.zeros((t_len, b))
@@ -333,8 +353,11 @@ def test_collect_rollout_keeps_the_terminal_obs_and_the_flags_apart(full_sym):
 
     trainer, state, env_state, _ = full_sym
     ctx = trainer.ctx
-    run = jax.jit(lambda s, e: rollout_lib.collect_rollout(ctx.env, ctx.networks, s.params, s.normalizer, e,
-                                                           jax.random.PRNGKey(0), 30, local_env_ids(8, None)))
+    run = jax.jit(
+        lambda s, e: rollout_lib.collect_rollout(
+            ctx.env, ctx.networks, s.params, s.normalizer, e, jax.random.PRNGKey(0), 30, local_env_ids(8, None)
+        )
+    )
     _, traj, _ = run(state, env_state)
     obs, nxt = np.asarray(traj.obs), np.asarray(traj.next_obs)
     term, trunc = np.asarray(traj.termination), np.asarray(traj.truncation)
@@ -367,19 +390,22 @@ def test_augmented_update_equals_the_loss_on_the_explicit_batch(full_sym):
         log_prob=jnp.concatenate([mb.log_prob, mb.log_prob[:k]]),  # copy: the original's old log-prob
         advantage=jnp.concatenate([mb.advantage, mb.advantage[:k]]),
         target_value=jnp.concatenate([mb.target_value, mb.target_value[:k]]),
-        weight=jnp.ones(16 + k))
-    loss_fn = lambda p, batch: losses.ppo_loss(p, batch, ctx.networks, state.normalizer, loss_config(config), 16,
-                                               sym.action)
+        weight=jnp.ones(16 + k),
+    )
+    loss_fn = lambda p, batch: losses.ppo_loss(
+        p, batch, ctx.networks, state.normalizer, loss_config(config), 16, sym.action
+    )
     (loss_ref, _), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params, explicit)
 
     # the step's static sizes for M = 16: 16 originals, 8 mirrored
-    step_ctx = dataclasses.replace(ctx, config=dataclasses.replace(config, num_envs=16, unroll_length=1,
-                                                                    num_minibatches=1), num_local_envs=16)
+    step_ctx = dataclasses.replace(
+        ctx, config=dataclasses.replace(config, num_envs=16, unroll_length=1, num_minibatches=1), num_local_envs=16
+    )
     assert step_ctx.local_minibatch_size == 16 and step_ctx.num_mirrored == k
     opt_state = step_ctx.optimizer.init(state.params)
-    (params, _), metrics = jax.jit(lambda c, b: sgd_minibatch_step(c, b, ctx=step_ctx, behaviour=state.params,
-                                                                   normalizer=state.normalizer))(
-        (state.params, opt_state), mb)
+    (params, _), metrics = jax.jit(
+        lambda c, b: sgd_minibatch_step(c, b, ctx=step_ctx, behaviour=state.params, normalizer=state.normalizer)
+    )((state.params, opt_state), mb)
     np.testing.assert_allclose(float(metrics["loss"]), float(loss_ref), rtol=1e-5)
     updates, _ = step_ctx.optimizer.update(grads, opt_state, state.params)
     expected = optax.apply_updates(state.params, updates)
@@ -396,8 +422,11 @@ def test_first_minibatch_ratio_is_one_and_lr_follows_the_schedule(full_sym):
     _, _, metrics = linear.train(s, e, 1)
     cfg = linear.config
     updates = cfg.num_epochs * cfg.num_minibatches
-    np.testing.assert_allclose(float(np.asarray(metrics["learning_rate"]).reshape(-1)[0]),
-                               cfg.learning_rate * (1 - (updates - 1) / cfg.num_updates), rtol=1e-5)
+    np.testing.assert_allclose(
+        float(np.asarray(metrics["learning_rate"]).reshape(-1)[0]),
+        cfg.learning_rate * (1 - (updates - 1) / cfg.num_updates),
+        rtol=1e-5,
+    )
     one = make_train(MirrorPointMass(), PPOConfig(**{**SMALL, "num_minibatches": 1, "num_epochs": 1}))
     s, e = one.init(1)
     _, _, m = one.train(s, e, 1)

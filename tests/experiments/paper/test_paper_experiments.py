@@ -11,10 +11,10 @@ import json
 import numpy as np
 import pytest
 
-from experiments.paper import behaviour, noise, radial, table, walk
-from experiments.common import cli, video
-from experiments import render
 from experiments import evaluate as evaluate_cli
+from experiments import render
+from experiments.common import cli, video
+from experiments.paper import behaviour, noise, radial, table, walk
 
 FAST = ["progress=false", "eval_envs=8"]
 
@@ -23,25 +23,28 @@ def _last_json(capsys) -> dict:
     return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("module, argv, needle", [
-    (radial, ["directions=0"], "directions=0 is out of range"),
-    (radial, ["force_step=100", "max_force=50"], "max_force=50.0 is below force_step"),
-    (radial, ["scenarios=l1,moon"], "scenarios: 'moon' is unknown"),
-    (radial, ["paths=runs/none"], "path='runs/none'"),
-    (noise, ["levels=0,x"], "levels='0,x' is not a comma-separated list of numbers"),
-    (noise, ["levels=-5"], "has a level outside [0, 40]"),
-    (noise, ["levels=0,41"], "has a level outside [0, 40]"),
-    (behaviour, ["seconds=-1"], "seconds=-1.0 is out of range"),
-    (behaviour, ["fps=0"], "fps=0 is out of range"),
-    (table, ["baseline=", "l1_sym="], "no row to evaluate"),
-    (table, ["scenarios=l1,l3"], "scenarios: 'l3' is unknown"),
-    (table, ["sweep=/nonexistent"], "has no best.json"),
-    (walk, ["scenarios=l1"], "scenarios: 'l1' is unknown; allowed: walk, rotate"),
-    (render, ["out=video.avi"], "does not end in .mp4"),
-    (evaluate_cli, ["path=baseline", "max_seconds=0"], "max_seconds=0.0 is out of range"),
-    (radial, ["out=/proc/x/radial"], "cannot be written"),
-    (radial, ["bogus=1"], "unknown key 'bogus'"),
-])
+@pytest.mark.parametrize(
+    "module, argv, needle",
+    [
+        (radial, ["directions=0"], "directions=0 is out of range"),
+        (radial, ["force_step=100", "max_force=50"], "max_force=50.0 is below force_step"),
+        (radial, ["scenarios=l1,moon"], "scenarios: 'moon' is unknown"),
+        (radial, ["paths=runs/none"], "path='runs/none'"),
+        (noise, ["levels=0,x"], "levels='0,x' is not a comma-separated list of numbers"),
+        (noise, ["levels=-5"], "has a level outside [0, 40]"),
+        (noise, ["levels=0,41"], "has a level outside [0, 40]"),
+        (behaviour, ["seconds=-1"], "seconds=-1.0 is out of range"),
+        (behaviour, ["fps=0"], "fps=0 is out of range"),
+        (table, ["baseline=", "l1_sym="], "no row to evaluate"),
+        (table, ["scenarios=l1,l3"], "scenarios: 'l3' is unknown"),
+        (table, ["sweep=/nonexistent"], "has no best.json"),
+        (walk, ["scenarios=l1"], "scenarios: 'l1' is unknown; allowed: walk, rotate"),
+        (render, ["out=video.avi"], "does not end in .mp4"),
+        (evaluate_cli, ["path=baseline", "max_seconds=0"], "max_seconds=0.0 is out of range"),
+        (radial, ["out=/proc/x/radial"], "cannot be written"),
+        (radial, ["bogus=1"], "unknown key 'bogus'"),
+    ],
+)
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(module, argv, needle, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert module.main(argv) == 2
@@ -52,16 +55,35 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(module, argv, needle
 
 def test_largest_survived_is_the_last_level_before_the_first_failure():
     levels = np.array([100.0, 200.0, 300.0, 400.0])
-    frac = np.array([[1.0, 1.0, 0.5, 1.0],  # 0.5 is not "more than half": fails at 300, a later success ignored
-                     [0.0, 1.0, 1.0, 1.0],  # fails at once
-                     [1.0, 0.75, 1.0, 0.6]])  # never fails
+    frac = np.array(
+        [
+            [1.0, 1.0, 0.5, 1.0],  # 0.5 is not "more than half": fails at 300, a later success ignored
+            [0.0, 1.0, 1.0, 1.0],  # fails at once
+            [1.0, 0.75, 1.0, 0.6],
+        ]
+    )  # never fails
     np.testing.assert_array_equal(radial.largest_survived(frac, levels), [200.0, 0.0, 400.0])
 
 
 def test_radial_and_noise_on_the_kernel_alone(tmp_path, capsys):
     out = tmp_path / "radial"
-    assert radial.main(["paths=baseline", "scenarios=l1", "directions=2", "trials=2", "force_step=400",
-                        "max_force=1600", "push_time=0.3", "survive_seconds=1.2", f"out={out}", *FAST]) == 0
+    assert (
+        radial.main(
+            [
+                "paths=baseline",
+                "scenarios=l1",
+                "directions=2",
+                "trials=2",
+                "force_step=400",
+                "max_force=1600",
+                "push_time=0.3",
+                "survive_seconds=1.2",
+                f"out={out}",
+                *FAST,
+            ]
+        )
+        == 0
+    )
     summary = _last_json(capsys)
     trials = cli.read_csv(out / "radial_trials.csv")
     frac = np.array([float(r["survived_fraction"]) for r in trials]).reshape(2, 4)
@@ -69,16 +91,30 @@ def test_radial_and_noise_on_the_kernel_alone(tmp_path, capsys):
     np.testing.assert_array_equal(frac[:, 0], 1.0)
     np.testing.assert_array_equal(frac[:, 3], 0.0)
     best = cli.read_csv(out / "radial.csv")
-    np.testing.assert_array_equal([float(r["max_force_N"]) for r in best],
-                                  radial.largest_survived(frac, np.array([400.0, 800.0, 1200.0, 1600.0])))
+    np.testing.assert_array_equal(
+        [float(r["max_force_N"]) for r in best], radial.largest_survived(frac, np.array([400.0, 800.0, 1200.0, 1600.0]))
+    )
     assert summary["models"]["baseline"]["l1"]["best_force_N"] == max(float(r["max_force_N"]) for r in best)
     assert (out / "radial.png").stat().st_size > 10_000
 
     # noise (same env options: the compiled runner is shared): the kernel reads the sensors, not the observations,
     # so without pushes the kernel alone stands to the cap at every noise level
     out = tmp_path / "noise"
-    assert noise.main(["paths=baseline", "scenario=l1", "levels=0,40", "episodes=4", "max_seconds=1.5",
-                       "push_interval=10000", f"out={out}", *FAST]) == 0
+    assert (
+        noise.main(
+            [
+                "paths=baseline",
+                "scenario=l1",
+                "levels=0,40",
+                "episodes=4",
+                "max_seconds=1.5",
+                "push_interval=10000",
+                f"out={out}",
+                *FAST,
+            ]
+        )
+        == 0
+    )
     summary = _last_json(capsys)
     rows = cli.read_csv(out / "noise.csv")
     assert [float(r["noise_pct"]) for r in rows] == [0.0, 40.0]
@@ -118,8 +154,19 @@ HAVE_GL = video.gl_backend() is not None and video.gl_works()
 
 def test_behaviour_records_physics_of_one_episode(tmp_path, capsys):
     out = tmp_path / "behaviour"
-    argv = ["path=baseline", "scenario=l1", "seconds=1.5", "push_time=1.0", "force=0", f"out={out}",
-            "progress=false", f"video={str(HAVE_GL).lower()}", "width=64", "height=48", "fps=20"]
+    argv = [
+        "path=baseline",
+        "scenario=l1",
+        "seconds=1.5",
+        "push_time=1.0",
+        "force=0",
+        f"out={out}",
+        "progress=false",
+        f"video={str(HAVE_GL).lower()}",
+        "width=64",
+        "height=48",
+        "fps=20",
+    ]
     assert behaviour.main(argv) == 0
     summary = _last_json(capsys)
     assert summary["stood"] and summary["steps"] == 300 and summary["nni_mean_before_push"] == 0.0
