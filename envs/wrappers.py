@@ -126,7 +126,7 @@ class AutoResetWrapper(Wrapper):
         ``reset`` whenever some env ended.
     """
 
-    def __init__(self, env: Env, reset_refresh: int = 16):
+    def __init__(self, env: Env, reset_refresh: int):
         super().__init__(env)
         if int(reset_refresh) < 0:
             raise ValueError(f"reset_refresh must be >= 0 (0: reset on demand), got {reset_refresh}")
@@ -189,7 +189,7 @@ class AutoResetWrapper(Wrapper):
         return nstate.replace(pipeline_state=pipeline_state, obs=obs, info=info)
 
 
-def wrap_for_training(env: Env, episode_length: int, reset_refresh: int = 16) -> Env:
+def wrap_for_training(env: Env, episode_length: int, reset_refresh: int) -> Env:
     """``AutoReset(Vmap(Episode(env)))``: reset takes per-env keys ``[B, 2]``, step takes actions ``[B, A]``."""
     return AutoResetWrapper(VmapWrapper(EpisodeWrapper(env, episode_length)), reset_refresh)
 

@@ -45,7 +45,7 @@ from ppo import symmetry as sym_lib
 Act = Callable[[Any, jax.Array, jax.Array], tuple[jax.Array, dict[str, jax.Array]]]
 
 
-def network_act(env: Env, networks: nets.Networks, obs_clip: float = 5.0, stochastic: bool = False) -> Act:
+def network_act(env: Env, networks: nets.Networks, obs_clip: float, stochastic: bool = False) -> Act:
     """The trained policy; ``act_args = (policy_params, normalizer)``. Adds ``msi_deterministic`` and
     ``msi_stochastic`` where the env has mirror maps."""
     symmetry = sym_lib.symmetry_from_env(env)
@@ -136,7 +136,7 @@ def make_evaluator(
     networks: nets.Networks,
     episode_length: int,
     num_envs: int,
-    obs_clip: float = 5.0,
+    obs_clip: float,
     stochastic: bool = False,
 ) -> Callable[[dict, normalization.RunningStats, jax.Array], dict[str, jax.Array]]:
     """Returns jitted ``evaluate(policy_params, normalizer, key) -> {'length', 'return', 'metric/<name>'}`` ([num_envs]

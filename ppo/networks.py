@@ -61,9 +61,9 @@ class GaussianPolicy(nn.Module):
     when ``log_std_perm`` is given, clipped to [``min_log_std``, LOG_STD_MAX]."""
 
     action_size: int
-    hidden_sizes: Sequence[int] = (64, 64)
-    activation: str = "tanh"
-    init_log_std: float | tuple[float, ...] = math.log(0.5)  # one value, or one per action dimension
+    hidden_sizes: Sequence[int]
+    activation: str
+    init_log_std: float | tuple[float, ...]  # one value, or one per action dimension
     log_std_perm: tuple[int, ...] | None = None
     min_log_std: float = LOG_STD_MIN
 
@@ -81,8 +81,8 @@ class GaussianPolicy(nn.Module):
 class ValueNetwork(nn.Module):
     """Normalised obs [..., D] -> value [...]."""
 
-    hidden_sizes: Sequence[int] = (64, 64)
-    activation: str = "tanh"
+    hidden_sizes: Sequence[int]
+    activation: str
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
@@ -111,16 +111,17 @@ class Networks(NamedTuple):
 
 def make_networks(
     action_size: int,
-    hidden_sizes: Sequence[int] = (64, 64),
-    value_hidden_sizes: Sequence[int] | None = None,
-    activation: str = "tanh",
-    init_std: float | Sequence[float] = 0.5,
-    log_std_perm: Sequence[int] | None = None,
-    min_std: float = math.exp(LOG_STD_MIN),
+    hidden_sizes: Sequence[int],
+    value_hidden_sizes: Sequence[int],
+    activation: str,
+    init_std: float | Sequence[float],
+    log_std_perm: Sequence[int] | None,
+    min_std: float,
 ) -> Networks:
     """Actor (Gaussian, state-independent log-std initialised to log(init_std) -- one std, or one per action
     dimension --, mirror-tied over ``log_std_perm`` if given, floored at log(min_std)) and critic MLPs
-    (``value_hidden_sizes``, default the actor's)."""
+    (``value_hidden_sizes``). The settings are ``ppo.config.PPOConfig``'s (``ppo.train.make_networks`` passes
+    them)."""
     if activation not in ACTIVATIONS:
         raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
     stds = (float(init_std),) if isinstance(init_std, (int, float)) else tuple(float(v) for v in init_std)
@@ -132,7 +133,7 @@ def make_networks(
     init_log_std = math.log(stds[0]) if len(stds) == 1 else tuple(math.log(v) for v in stds)
     return Networks(
         policy=GaussianPolicy(action_size, tuple(hidden_sizes), activation, init_log_std, perm, math.log(min_std)),
-        value=ValueNetwork(tuple(value_hidden_sizes or hidden_sizes), activation),
+        value=ValueNetwork(tuple(value_hidden_sizes), activation),
     )
 
 

@@ -151,8 +151,8 @@ def augment_minibatch(
     k: int,
     symmetry: Symmetry,
     behaviour_log_prob: Callable[[jax.Array, jax.Array], jax.Array],
-    weight_clip: float = 0.0,
-    mirror_logprob: str = "copy",
+    weight_clip: float,
+    mirror_logprob: str,
 ) -> Samples:
     """Appends u(W) = {f(S), g(A), Ad, V} for the first ``k`` samples: [M, ...] -> [M + k, ...].
 

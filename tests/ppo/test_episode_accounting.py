@@ -77,7 +77,7 @@ def test_scan_evaluator_counts_like_the_runner():
             return jnp.zeros(obs.shape[:-1] + (2,)), jnp.zeros(obs.shape[:-1] + (2,))
 
     nets = type("Nets", (), {"policy": Zero})()
-    evaluate = evaluation.make_evaluator(env, nets, episode_length=9, num_envs=4)
+    evaluate = evaluation.make_evaluator(env, nets, episode_length=9, num_envs=4, obs_clip=5.0)
     from ppo import normalization
 
     out_scan = evaluation.evaluate_episodes(evaluate, {}, normalization.init(1), 8, 4, seed=2)

@@ -61,7 +61,7 @@ def test_msi_zero_for_a_symmetric_policy_positive_for_an_asymmetric_one(trainer)
     state, env_state = trainer.init(0)
     symmetric = symmetric_policy_params(state.params.policy, trainer.symmetry)
     identity = normalization.init(trainer.obs_size)
-    evaluate = evaluation.make_evaluator(trainer.raw_env, trainer.networks, 30, 8)
+    evaluate = evaluation.make_evaluator(trainer.raw_env, trainer.networks, 30, 8, trainer.config.obs_clip)
     sym = evaluation.evaluate_episodes(evaluate, symmetric, identity, 8, 8)
     np.testing.assert_allclose(sym["metric/msi_deterministic"], 0.0, atol=1e-5)
     assert np.all(sym["metric/msi_stochastic"] > 0.02)  # independent samples at S and f(S) differ

@@ -13,6 +13,20 @@ from ppo.symmetry import symmetry_from_env
 SYM = symmetry_from_env(MirrorPointMass())
 
 
+def _networks(**kw):
+    """The toy's 4-action networks with the given settings (the rest fixed here)."""
+    settings = {
+        "hidden_sizes": (16,),
+        "value_hidden_sizes": (16,),
+        "activation": "tanh",
+        "init_std": 0.5,
+        "log_std_perm": None,
+        "min_std": 1e-3,
+        **kw,
+    }
+    return nets.make_networks(4, **settings)
+
+
 def _with_log_std(networks, theta):
     params = networks.policy.init(jax.random.PRNGKey(0), jnp.zeros((1, 6)))
     params = jax.tree.map(lambda x: x, params)
@@ -22,11 +36,11 @@ def _with_log_std(networks, theta):
 
 def test_tied_log_std_is_the_mirror_average():
     theta = np.array([0.1, -0.3, -1.0, 0.4], np.float32)  # thrusters 2, 3 mirror each other
-    tied = nets.make_networks(4, log_std_perm=SYM.action.perm)
+    tied = _networks(log_std_perm=SYM.action.perm)
     _, log_std = tied.policy.apply(_with_log_std(tied, theta), jnp.ones((2, 6)))
     np.testing.assert_allclose(log_std[0], [0.1, -0.3, -0.3, -0.3], rtol=1e-6)  # 0.5 (theta + theta[perm])
     np.testing.assert_array_equal(log_std[..., SYM.action.perm], log_std)  # sigma == sigma[perm], bitwise
-    free = nets.make_networks(4)
+    free = _networks()
     _, log_std = free.policy.apply(_with_log_std(free, theta), jnp.ones((2, 6)))
     np.testing.assert_allclose(log_std[0], theta, rtol=1e-6)
     # the gradient reaches both entries of a mirrored pair equally
@@ -35,8 +49,8 @@ def test_tied_log_std_is_the_mirror_average():
 
 
 def test_log_std_floor():
-    floored = nets.make_networks(4, min_std=0.1)
+    floored = _networks(min_std=0.1)
     _, log_std = floored.policy.apply(_with_log_std(floored, [-9.0, 0.0, -2.0, -3.0]), jnp.ones((1, 6)))
     np.testing.assert_allclose(log_std[0], [math.log(0.1), 0.0, -2.0, math.log(0.1)], rtol=1e-6)
     with np.testing.assert_raises(ValueError):
-        nets.make_networks(4, init_std=0.5, min_std=0.6)
+        _networks(init_std=0.5, min_std=0.6)

@@ -81,7 +81,7 @@ def test_augmentation_counts_and_content(ratio, k):
     mb = _minibatch(64)
     assert num_mirrored(64, ratio) == k
     marker = lambda o, a: jnp.full(o.shape[:1], 123.0)  # stands in for the behaviour log-prob
-    out = augment_minibatch(mb, num_mirrored(64, ratio), SYM, marker, mirror_logprob="recompute")
+    out = augment_minibatch(mb, num_mirrored(64, ratio), SYM, marker, mirror_logprob="recompute", weight_clip=0.0)
     assert out.size == 64 + k and out.obs.shape == (64 + k, 6) and out.action.shape == (64 + k, 4)
     jax.tree.map(lambda a, b: np.testing.assert_array_equal(a[:64], b), out.replace(weight=None), mb)  # originals
     if k:  # weight_clip 0: the plain augmentation, all weights 1 (k = 0 returns the minibatch as it was)
@@ -99,12 +99,12 @@ def test_mirrored_samples_get_the_truncated_importance_weight():
     mb = _minibatch(8)
     shift = jnp.array([-2.0, 2.0, 0.0, -30.0])
     behaviour = lambda o, a: mb.log_prob[:4] + shift
-    out = augment_minibatch(mb, 4, SYM, behaviour, weight_clip=1.0)
+    out = augment_minibatch(mb, 4, SYM, behaviour, weight_clip=1.0, mirror_logprob="copy")
     np.testing.assert_allclose(out.weight, [1.0] * 8 + [np.exp(-2.0), 1.0, 1.0, np.exp(-30.0)], rtol=1e-5)
-    out = augment_minibatch(mb, 4, SYM, behaviour, weight_clip=3.0)
+    out = augment_minibatch(mb, 4, SYM, behaviour, weight_clip=3.0, mirror_logprob="copy")
     np.testing.assert_allclose(out.weight[8:], [np.exp(-2.0), 3.0, 1.0, np.exp(-30.0)], rtol=1e-5)
     with pytest.raises(ValueError, match="weight_clip"):
-        augment_minibatch(mb, 4, SYM, behaviour, weight_clip=-1.0)
+        augment_minibatch(mb, 4, SYM, behaviour, weight_clip=-1.0, mirror_logprob="copy")
 
 
 def test_num_mirrored_rejects_bad_ratio():
@@ -138,9 +138,9 @@ def test_msi_hand_computed_and_zero_for_mirrored_actions():
 def test_copy_keeps_the_originals_log_prob_and_recompute_does_not():
     mb = _minibatch(8)
     behaviour = lambda o, a: jnp.full(o.shape[:1], -7.0)
-    out = augment_minibatch(mb, 4, SYM, behaviour, mirror_logprob="copy")
+    out = augment_minibatch(mb, 4, SYM, behaviour, mirror_logprob="copy", weight_clip=0.0)
     np.testing.assert_array_equal(out.log_prob[8:], mb.log_prob[:4])
-    out = augment_minibatch(mb, 4, SYM, behaviour, mirror_logprob="recompute")
+    out = augment_minibatch(mb, 4, SYM, behaviour, mirror_logprob="recompute", weight_clip=0.0)
     np.testing.assert_array_equal(out.log_prob[8:], [-7.0] * 4)
     # the weight is the recomputed density over the original's whichever old log-prob the ratio uses
     out = augment_minibatch(mb, 4, SYM, behaviour, weight_clip=1.0, mirror_logprob="copy")

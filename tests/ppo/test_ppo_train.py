@@ -69,7 +69,9 @@ def test_mirrored_old_log_probs_recompute_and_copy(full_sym):
     obs_m = np.asarray(mb.obs)[:, sym.obs.perm] * sym.obs.sign  # f(S)
     act_m = np.asarray(mb.action)[:, sym.action.perm] * sym.action.sign  # g(A)
     # recompute: the behaviour policy's log pi_old(g(A) | f(S)), not a copy
-    aug = jax.jit(lambda b: sym_lib.augment_minibatch(b, 32, sym, behaviour, mirror_logprob="recompute"))(mb)
+    aug = jax.jit(
+        lambda b: sym_lib.augment_minibatch(b, 32, sym, behaviour, mirror_logprob="recompute", weight_clip=0.0)
+    )(mb)
     assert aug.size == 64
     np.testing.assert_allclose(aug.obs[32:], obs_m, rtol=1e-6)
     np.testing.assert_allclose(aug.log_prob[32:], np_log_prob(obs_m, act_m), rtol=1e-5, atol=1e-5)
@@ -77,11 +79,11 @@ def test_mirrored_old_log_probs_recompute_and_copy(full_sym):
     # copy: the original's log pi_old(A | S), the behaviour density of the mirrored pair; the behaviour policy is not
     # even evaluated (weight clip off)
     boom = lambda o, a: (_ for _ in ()).throw(AssertionError("behaviour log-prob evaluated"))
-    aug = sym_lib.augment_minibatch(mb, 32, sym, boom, mirror_logprob="copy")
+    aug = sym_lib.augment_minibatch(mb, 32, sym, boom, mirror_logprob="copy", weight_clip=0.0)
     np.testing.assert_array_equal(aug.log_prob[32:], mb.log_prob)
     np.testing.assert_allclose(aug.action[32:], act_m, rtol=1e-6)
     with pytest.raises(ValueError, match="mirror_logprob"):
-        sym_lib.augment_minibatch(mb, 32, sym, behaviour, mirror_logprob="copied")
+        sym_lib.augment_minibatch(mb, 32, sym, behaviour, mirror_logprob="copied", weight_clip=0.0)
     # once per iteration (the whole batch, one forward pass): the same numbers, and the minibatch step no longer
     # evaluates the behaviour policy
     pre = jax.jit(lambda b: sym_lib.mirror_log_probs(b, sym, behaviour))(mb)
