@@ -35,6 +35,7 @@ import ml_collections
 
 from experiments.common import brax_compat, cli
 from experiments.common import config as cfg_lib
+from ppo.config import PPOConfig, RunOptions
 
 
 def load_env(scenario: str):
@@ -52,7 +53,7 @@ def bench_ours(env, num_envs: int, args, sym_ratio: float) -> dict:
 
     import jax.numpy as jnp
 
-    from ppo.train import PPOConfig, make_train
+    from ppo.train import make_train
 
     config = PPOConfig(
         num_envs=num_envs,
@@ -176,13 +177,14 @@ def defaults() -> ml_collections.ConfigDict:
     c.scenario = "l1"
     c.envs = (1024, 4096, 8192, 16384)  # num_envs of each row
     c.iters = 5  # timed iterations per call
-    c.unroll = 16
-    c.num_minibatches = 8
-    c.num_epochs = 4
-    c.episode_length = 1000
-    c.sym_ratio = 0.5  # also time ours with this ratio (0: only the sym 0 row)
+    ppo, run = PPOConfig(), RunOptions()  # training's full-scale settings
+    c.unroll = ppo.unroll_length
+    c.num_minibatches = ppo.num_minibatches
+    c.num_epochs = ppo.num_epochs
+    c.episode_length = 1000  # the benchmark's protocol (docs/benchmarks.md): 5 s episodes, so resets are timed too
+    c.sym_ratio = ppo.sym_ratio  # also time ours with this ratio (0: only the sym 0 row)
     c.brax = True  # Brax PPO in the same call
-    c.matmul_precision = "highest"  # for both implementations, as the training CLI sets it
+    c.matmul_precision = run.matmul_precision  # for both implementations
     return c
 
 
