@@ -40,17 +40,12 @@ CPU_SCALE: dict[str, Any] = {
     "eval_envs": 8,
     "checkpoint_every": 32,
 }
-if set(CPU_SCALE) - {f.name for cls in SETTINGS for f in dataclasses.fields(cls)}:
-    raise ValueError(f"CPU_SCALE names no setting: {set(CPU_SCALE) - set().union(*map(rules, SETTINGS))}")
+FIELDS: tuple[dataclasses.Field, ...] = tuple(f for cls in SETTINGS for f in dataclasses.fields(cls))
+if set(CPU_SCALE) - {f.name for f in FIELDS}:
+    raise ValueError(f"CPU_SCALE names no setting: {sorted(set(CPU_SCALE) - {f.name for f in FIELDS})}")
 RULES = {key: rule for cls in SETTINGS for key, rule in rules(cls).items()}
 # keys that may differ from the saved config when resuming (everything else must match, so resume is exact)
-RESUME_MUTABLE: frozenset[str] = frozenset(
-    f.name for cls in SETTINGS for f in dataclasses.fields(cls) if f.metadata.get("on_resume")
-)
-
-
-def _fields(cls: type) -> tuple[dataclasses.Field, ...]:
-    return dataclasses.fields(cls)
+RESUME_MUTABLE: frozenset[str] = frozenset(f.name for f in FIELDS if f.metadata["on_resume"])
 
 
 def enable_compilation_cache(path: str) -> None:
@@ -72,10 +67,10 @@ def default_config(backend: str | None = None) -> ml_collections.ConfigDict:
         backend = jax.default_backend()
     c = ml_collections.ConfigDict()
     for cls in SETTINGS:
-        names = {f.name for f in _fields(cls)}
+        names = {f.name for f in dataclasses.fields(cls)}
         scale = {key: value for key, value in CPU_SCALE.items() if key in names} if backend == "cpu" else {}
         values = dataclasses.replace(cls(), **scale)  # the dataclass checks the CPU scale too
-        for f in _fields(cls):
+        for f in dataclasses.fields(cls):
             c[f.name] = getattr(values, f.name)
     c.env = ml_collections.ConfigDict()
     return c
@@ -83,7 +78,7 @@ def default_config(backend: str | None = None) -> ml_collections.ConfigDict:
 
 def key_docs() -> dict[str, str]:
     """key -> its one-line meaning and what is allowed (the --help text), from the declarations."""
-    return {f.name: f"{f.metadata['doc']} [{f.metadata['allowed']}]" for cls in SETTINGS for f in _fields(cls)}
+    return {f.name: f"{f.metadata['doc']} [{f.metadata['allowed']}]" for f in FIELDS}
 
 
 def _type_name(default: Any) -> str:
@@ -258,7 +253,8 @@ def to_json_dict(config: ml_collections.ConfigDict) -> dict[str, Any]:
 
 
 def _subset(config: ml_collections.ConfigDict, cls: type) -> dict[str, Any]:
-    return {f.name: tuple(config[f.name]) if isinstance(f.default, tuple) else config[f.name] for f in _fields(cls)}
+    """The fields of ``cls`` from a flat config (``PPOConfig`` turns its layer-size lists into tuples itself)."""
+    return {f.name: config[f.name] for f in dataclasses.fields(cls)}
 
 
 def ppo_config(config: ml_collections.ConfigDict) -> PPOConfig:
