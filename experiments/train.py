@@ -29,6 +29,7 @@ from pathlib import Path
 import jax
 import ml_collections
 import numpy as np
+from jax.experimental import multihost_utils
 
 from envs import registry
 from experiments.common import cli
@@ -78,7 +79,8 @@ def parse(pairs: list[tuple[str, str]]) -> ml_collections.ConfigDict:
         if not saved_path.is_file():
             raise ConfigError(f"run_dir={config.run_dir!r} has no config.json to resume from")
         saved = cfg_lib.from_saved(cfg_lib.read_json(saved_path))
-        saved.stop_after_steps = 0  # one-shot: a resumed run goes on to total_steps unless told again
+        if has_checkpoint(Path(config.run_dir)):  # a run restarted from step 0 (``claim``) keeps its own
+            saved.stop_after_steps = 0  # one-shot: a resumed run goes on to total_steps unless told again
         config = cfg_lib.apply_overrides(saved, pairs)
         cfg_lib.check_resume(saved, config)
     cfg_lib.validate(config, tuple(registry.SCENARIOS))
@@ -188,21 +190,49 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def prepare(config: ml_collections.ConfigDict):
-    """The env, run dir, trainer (its state's memory checked) and the run dir's lock (process 0) of a parsed config."""
-    env, run_dir = check_run(config)
-    jax.config.update("jax_default_matmul_precision", config.matmul_precision)
-    cfg_lib.enable_compilation_cache(config.compilation_cache)
+    """The trainer (its state's memory checked), run dir and the run dir's lock (process 0) of a parsed config; every
+    process refuses, or goes on, together (``agree_across_processes``)."""
+    trainer, lock, error = None, None, ""
     try:
+        env, _ = check_run(config)
+        jax.config.update("jax_default_matmul_precision", config.matmul_precision)
+        cfg_lib.enable_compilation_cache(config.compilation_cache)
         trainer = ppo_train.make_train(env, cfg_lib.ppo_config(config))
         check_memory(trainer)
-        lock = claim(config, run_dir, _log) if jax.process_index() == 0 else None
+        lock = claim(config, Path(config.run_dir), _log) if jax.process_index() == 0 else None
     except ValueError as e:  # e.g. num_envs not divisible by the device count (ConfigError is one too)
-        raise ConfigError(str(e).splitlines()[0]) from None
+        error = str(e).splitlines()[0]
     except OSError as e:
-        raise ConfigError(
-            f"run_dir={str(run_dir)!r} cannot be written ({e.strerror}); allowed: a path in a folder you can write"
-        ) from None
-    return trainer, run_dir, lock
+        error = (
+            f"run_dir={config.run_dir!r} cannot be written ({e.strerror}); allowed: a path in a folder you can write"
+        )
+    error = agree_across_processes(config, error)
+    if error:
+        if lock is not None:
+            lock.release(remove_empty_folder=True)
+        raise ConfigError(error)
+    return trainer, Path(config.run_dir), lock
+
+
+AGREE_BYTES = 4096  # room for one process's outcome (JSON) in the multi-host exchange
+
+
+def agree_across_processes(config: ml_collections.ConfigDict, error: str) -> str:
+    """Multi-host: only process 0 claims the run dir and names it, so every process takes process 0's ``run_dir`` and
+    ``resume`` (``claim`` may restart a run that never wrote a checkpoint) and the first error of any process: all
+    refuse in the same line, or all start the same run. One process: ``error`` as it is."""
+    if jax.process_count() == 1:
+        return error
+    mine = json.dumps({"error": error, "resume": bool(config.resume), "run_dir": config.run_dir}).encode()
+    if len(mine) > AGREE_BYTES:
+        mine = json.dumps({"error": error[:200], "resume": bool(config.resume), "run_dir": config.run_dir}).encode()
+    row = np.zeros(AGREE_BYTES, np.uint8)
+    row[: len(mine)] = np.frombuffer(mine, np.uint8)
+    rows = np.asarray(multihost_utils.process_allgather(row))  # (process_count, AGREE_BYTES), in process order
+    outcomes = [json.loads(bytes(r).rstrip(b"\0")) for r in rows]
+    config.resume, config.run_dir = outcomes[0]["resume"], outcomes[0]["run_dir"]
+    errors = [f"process {i}: {o['error']}" if i else o["error"] for i, o in enumerate(outcomes) if o["error"]]
+    return errors[0] if errors else ""
 
 
 def execute(config: ml_collections.ConfigDict, prepared) -> int:

@@ -5,7 +5,9 @@ one-line refusals (duplicate keys, close keys, the seed range)."""
 import csv
 import errno
 import json
+import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -70,14 +72,16 @@ def test_a_locked_run_dir_is_refused_and_a_dead_owners_lock_taken_over(workdir, 
 
 def test_a_run_that_died_before_its_first_checkpoint_starts_again(workdir, capsys):
     """config.json and an empty checkpoints/ (out of memory, Ctrl-C or kill -9 in start-up): a fresh start and a
-    resume both start it again from step 0; an interrupted sweep continues there."""
+    resume both start it again from step 0, the resume with the saved stop_after_steps (a restart is the run it
+    was); an interrupted sweep continues there."""
+    saved = {"F": {"total_steps": 64}, "S": {"total_steps": 128, "stop_after_steps": 64}}
     for name, argv in (("F", args(run_dir="F", total_steps=64)), ("S", ["resume=S"])):
         (workdir / name / "checkpoints").mkdir(parents=True)
         (workdir / name / "config.json").write_text(
             json.dumps(
                 cfg_lib.to_json_dict(
                     cfg_lib.apply_overrides(
-                        cfg_lib.default_config("cpu"), cfg_lib.split_args(args(total_steps=64, run_dir=name))
+                        cfg_lib.default_config("cpu"), cfg_lib.split_args(args(**saved[name], run_dir=name))
                     )
                 )
             )
@@ -106,6 +110,43 @@ def test_sigterm_stops_at_a_chunk_with_a_checkpoint_and_exit_143(tmp_path):
     assert "SIGTERM: stopping after this chunk" in err
     steps = [int(p.name) for p in (run / "checkpoints").iterdir() if p.name.isdigit()]
     assert steps and max(steps) == max(_rows(run / "metrics.csv"))  # the checkpoint is where the log ends
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        return s.getsockname()[1]
+
+
+def _two_processes(cwd: Path, extra: list[str]) -> list[subprocess.CompletedProcess]:
+    """The same training command as processes 0 and 1 of one ``jax.distributed`` job on this host (CPU, gloo)."""
+    common = [sys.executable, "-m", "experiments.train", *args(total_steps=64), "distributed=true", "num_processes=2"]
+    common += [f"coordinator_address=localhost:{_free_port()}", *extra]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    procs = [
+        subprocess.Popen(common + [f"process_id={i}"], cwd=cwd, env=env, stderr=subprocess.PIPE, text=True)
+        for i in (0, 1)
+    ]
+    return [subprocess.CompletedProcess(p.args, p.wait(timeout=240), "", p.stderr.read()) for p in procs]
+
+
+def _errors(err: str) -> list[str]:
+    return [ln for ln in err.splitlines() if ln.startswith(("error:", "Traceback"))]
+
+
+def test_multi_host_processes_refuse_or_start_together(tmp_path):
+    """Only process 0 claims the run dir (and names it): a refusal there is every process's one line and exit 2 (the
+    others used to go on into training and fail in a collective); a free folder is one run for all of them."""
+    lock = FolderLock(tmp_path / "R")
+    done = _two_processes(tmp_path, ["run_dir=R"])
+    lock.release()
+    for p in done:
+        assert p.returncode == 2 and len(_errors(p.stderr)) == 1, p.stderr
+        assert "run_dir='R' is in use by another command" in _errors(p.stderr)[0]
+    done = _two_processes(tmp_path, [])  # no run_dir: process 0 names it, process 1 follows
+    assert [p.returncode for p in done] == [0, 0], done[0].stderr + done[1].stderr
+    runs = list((tmp_path / "runs").iterdir())
+    assert len(runs) == 1 and _rows(runs[0] / "metrics.csv") == [1]  # 64 steps: one iteration of 8 envs x 8
 
 
 def test_ctrl_c_in_start_up_is_one_line_and_exit_130(workdir, capsys, monkeypatch):
