@@ -90,7 +90,7 @@ def prepare(args: ml_collections.ConfigDict) -> tuple:
     out = Path(args.out)
     if out.suffix.lower() != ".png":
         raise ConfigError(f"out={str(out)!r} must end in .png")
-    cli.out_dir(str(out.absolute().parent), "out")  # writable before any work
+    cli.out_file(args.out, "out")  # writable before any work
     cli.positive(args, "smooth")
     if args.x not in log_lib.X_AXES:
         raise ConfigError(f"x={args.x!r} is not an x axis; allowed: " + ", ".join(log_lib.X_AXES))

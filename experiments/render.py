@@ -20,10 +20,12 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from xml.etree import ElementTree
 
 import ml_collections
 import numpy as np
 
+from envs import constants
 from experiments.common import cli
 from experiments.common.config import ConfigError
 
@@ -52,8 +54,23 @@ def add_video_keys(c: ml_collections.ConfigDict) -> ml_collections.ConfigDict:
     return c
 
 
+def frame_limits() -> dict[str, float]:
+    """The largest ``fps`` (one frame per control step) and frame size (the scenes' offscreen buffer,
+    ``<visual><global offwidth offheight>``; all scenes share it) a video can have."""
+    visual = ElementTree.parse(constants.SCENE_XML["flat"]).getroot().find("visual/global")
+    return {
+        "fps": 1.0 / constants.CONTROL_DT,
+        "width": int(visual.get("offwidth")),
+        "height": int(visual.get("offheight")),
+    }
+
+
 def check_video_keys(args) -> None:
+    """Refuses (one line) frame settings the renderer cannot honour, before any work."""
     cli.positive(args, "fps", "width", "height", "distance")
+    for key, limit in frame_limits().items():
+        if args[key] > limit:
+            raise ConfigError(f"{key}={args[key]!r} is above {limit:g}; allowed: 0 < {key} <= {limit:g}")
 
 
 def video_path(args, model, scenario: str) -> Path:

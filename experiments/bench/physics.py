@@ -86,6 +86,8 @@ def defaults() -> ml_collections.ConfigDict:
 
 def prepare(args):
     cli.positive(args, "steps", "repeats")
+    if args.json:
+        cli.out_file(args.json, "json")  # writable before any work
     return cli.split_list("scenes", args.scenes, SCENES), cli.positive_ints(args, "batches")
 
 

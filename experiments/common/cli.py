@@ -127,6 +127,21 @@ def out_dir(path: str, key: str = "out") -> Path:
     return target
 
 
+def out_file(path: str, key: str = "out") -> Path:
+    """An output file (written by ``execute``, not here): its folder must be writable as in ``out_dir``, and the path
+    may not be a folder."""
+    target = Path(path).absolute()
+    try:
+        out_dir(str(target.parent), key)
+    except ConfigError:
+        raise ConfigError(
+            f"{key}={path!r} cannot be written (its folder is not writable); allowed: a path in a folder you can write"
+        ) from None
+    if target.is_dir():
+        raise ConfigError(f"{key}={path!r} is a folder; allowed: a file")
+    return target
+
+
 def split_list(key: str, raw: str, allowed: Sequence[str] | None = None) -> list[str]:
     """``a,b,c`` -> ['a', 'b', 'c'] (at least one item; each in ``allowed`` where given)."""
     items = [p.strip() for p in str(raw).split(",") if p.strip()]

@@ -230,7 +230,7 @@ def test_corrupt_files_name_themselves(workdir, capsys):
     assert compare_runs.main(["runs=R", "out=c.png"]) == 2
     assert "metrics.csv cannot be read as a training log" in _err_lines(capsys)[0]
     assert compare_runs.main(["runs=R", "out=/proc/c.png"]) == 2  # refused before any work
-    assert "out='/proc' cannot be written" in _err_lines(capsys)[0]
+    assert "out='/proc/c.png' cannot be written" in _err_lines(capsys)[0]
     assert not (workdir / "c.png").exists()
 
 
@@ -258,7 +258,9 @@ def test_one_line_refusals(workdir, capsys, argv, needle):
 
 def test_checks_come_before_the_work(workdir, capsys):
     """Refused in one line before anything runs: a toy model on a robot scenario, push schedules that cannot run,
-    noise levels beyond the paper's 40 %, a push after the episode, a num_envs that cannot fit in memory."""
+    noise levels beyond the paper's 40 %, a push after the episode, frames the renderer cannot make, an output file
+    that cannot be written, a num_envs that cannot fit in memory."""
+    from experiments.bench import physics
     from experiments.paper import behaviour, noise
 
     assert train_cli.main(args(run_dir="R", total_steps=64)) == 0
@@ -272,6 +274,10 @@ def test_checks_come_before_the_work(workdir, capsys):
         (evaluate_cli.main, ["path=baseline", "env.push.interval=0,3"], "push.interval=(0, 3) is out of range"),
         (noise.main, ["paths=baseline", "levels=0,50", "out=N"], "has a level outside [0, 40]"),
         (behaviour.main, ["push_time=6", "seconds=5", "out=B"], "push_time=6 is not before seconds=5"),
+        (behaviour.main, ["fps=500", "out=B"], "fps=500 is above 200; allowed: 0 < fps <= 200"),
+        (behaviour.main, ["width=4000", "out=B"], "width=4000 is above 1280; allowed: 0 < width <= 1280"),
+        (physics.main, ["json=/proc/x.json", "steps=1"], "json='/proc/x.json' cannot be written"),
+        (physics.main, ["json=.", "steps=1"], "json='.' is a folder; allowed: a file"),
         (train_cli.main, ["scenario=toy", "num_envs=2000000000", "run_dir=M"], "is out of range; allowed: at most"),
         (
             train_cli.main,
