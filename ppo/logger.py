@@ -1,8 +1,9 @@
 """Host-side training logs: summaries of a chunk of iterations, a CSV, tensorboard events and a learning-curve PNG.
 
-Only the main process (``jax.process_index() == 0``) writes. The CSV has a fixed header (chosen at the first row, or
-read back on resume); on resume, rows past the restored iteration (written after the last checkpoint by a run that
-then died) are dropped so the file describes one continuous run.
+Only the main process (``jax.process_index() == 0``) writes. The CSV's header is chosen at the first row (or read
+back on resume) and widened, the earlier rows kept with empty cells, when a row brings a metric it lacks. On resume,
+rows past the restored iteration (written after the last checkpoint by a run that then died) are dropped so the file
+describes one continuous run.
 """
 
 from __future__ import annotations
@@ -183,11 +184,15 @@ class MetricsLogger:
                 "to resume (a new one is written)"
             ) from None
         self._columns = columns
+        self._rewrite(kept)
+
+    def _rewrite(self, rows: list[dict[str, str]]) -> None:
+        """The CSV as ``rows`` under the current header (columns a row lacks left empty)."""
         tmp = self.csv_path.with_suffix(".csv.tmp")
         with tmp.open("w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=self._columns)
             writer.writeheader()
-            writer.writerows(kept)
+            writer.writerows(rows)
         tmp.replace(self.csv_path)  # atomic: the old rows are never lost half-way
 
     def write(self, row: Mapping[str, Any]) -> None:
@@ -198,6 +203,10 @@ class MetricsLogger:
             self._columns = list(BASE_COLUMNS) + extra
             with self.csv_path.open("w", newline="") as f:
                 csv.DictWriter(f, fieldnames=self._columns).writeheader()
+        new = sorted(k for k in row if k not in self._columns)
+        if new:  # a metric the header lacks (first seen later, or a run resumed by newer code): widen, keep every row
+            self._columns += new
+            self._rewrite(read_rows(self.csv_path))
         with self.csv_path.open("a", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=self._columns, extrasaction="ignore")
             writer.writerow({k: row.get(k, "") for k in self._columns})

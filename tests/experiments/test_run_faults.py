@@ -186,6 +186,26 @@ def test_tensorboard_is_cut_back_with_the_csv_on_resume(tmp_path):
     logger.close()
 
 
+def test_a_metric_the_header_lacks_widens_the_csv_and_keeps_its_rows(tmp_path):
+    """An old run's CSV resumed by code that logs more, or a metric first seen after the first row (env/* columns
+    come with the first finished episode): the header grows, every row stays."""
+    from ppo.logger import MetricsLogger
+
+    (tmp_path / "metrics.csv").write_text("iteration,env_steps,loss\n1,64,0.5\n2,128,0.4\n3,192,0.3\n")
+    logger = MetricsLogger(tmp_path, resume_iteration=2, resume_env_steps=128)
+    logger.write({"iteration": 3, "env_steps": 192, "loss": 0.2, "explained_variance": 0.7})
+    logger.write({"iteration": 4, "env_steps": 256, "loss": 0.1, "explained_variance": 0.8, "env/fell": 0.01})
+    logger.close()
+    rows = list(csv.DictReader((tmp_path / "metrics.csv").open()))
+    assert list(rows[0]) == ["iteration", "env_steps", "loss", "explained_variance", "env/fell"]
+    assert [(r["iteration"], r["loss"], r["explained_variance"], r["env/fell"]) for r in rows] == [
+        ("1", "0.5", "", ""),
+        ("2", "0.4", "", ""),
+        ("3", "0.2", "0.7", ""),
+        ("4", "0.1", "0.8", "0.01"),
+    ]
+
+
 def test_a_full_disk_is_one_line_and_keeps_the_checkpoints(workdir, capsys, monkeypatch):
     assert train_cli.main(args(run_dir="R", total_steps=64)) == 0
 
