@@ -12,7 +12,9 @@ tensorboard events under ``tb/``, ``learning_curve.png`` and orbax checkpoints u
 Multi-host: start the same command on every host with ``distributed=true``; ``jax.distributed.initialize`` reads the
 coordinator, process count and id from the cluster environment (SLURM, Open MPI, TPU pods) or from
 ``coordinator_address=host:port num_processes=N process_id=i``. Envs are split over all devices of all hosts
-(``num_envs`` must be divisible by the global device count); process 0 writes the logs, all write checkpoints.
+(``num_envs`` must be divisible by the global device count). Process 0 claims (locks) and names the run dir, and
+every process follows its outcome (a refusal is every process's one line); process 0 writes the logs, all write
+checkpoints.
 """
 
 from __future__ import annotations
