@@ -54,7 +54,7 @@ def add_video_keys(c: ml_collections.ConfigDict) -> ml_collections.ConfigDict:
     return c
 
 
-def frame_limits() -> dict[str, float]:
+def frame_limits() -> dict[str, int | float]:
     """The largest ``fps`` (one frame per control step) and frame size (the scenes' offscreen buffer,
     ``<visual><global offwidth offheight>``; all scenes share it) a video can have."""
     visual = ElementTree.parse(constants.SCENE_XML["flat"]).getroot().find("visual/global")

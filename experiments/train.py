@@ -13,8 +13,8 @@ Multi-host: start the same command on every host with ``distributed=true``; ``ja
 coordinator, process count and id from the cluster environment (SLURM, Open MPI, TPU pods) or from
 ``coordinator_address=host:port num_processes=N process_id=i``. Envs are split over all devices of all hosts
 (``num_envs`` must be divisible by the global device count). Process 0 claims (locks) and names the run dir, and
-every process follows its outcome (a refusal is every process's one line); process 0 writes the logs, all write
-checkpoints.
+every process follows its outcome (a refusal in start-up is every process's one line); process 0 writes the logs,
+all write checkpoints.
 """
 
 from __future__ import annotations
@@ -192,28 +192,49 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def prepare(config: ml_collections.ConfigDict):
-    """The trainer (its state's memory checked), run dir and the run dir's lock (process 0) of a parsed config; every
-    process refuses, or goes on, together (``agree_across_processes``)."""
-    trainer, lock, error = None, None, ""
+    """The trainer (its state's memory checked), run dir and the run dir's lock (process 0) of a parsed config. With
+    several processes (multi-host) they refuse, or go on, together: the checks' outcome is shared before process 0
+    claims the folder (``claim`` may move a dead start's files aside), and the claim's outcome after it."""
+    trainer, lock, failure = None, None, None
     try:
         env, _ = check_run(config)
         jax.config.update("jax_default_matmul_precision", config.matmul_precision)
         cfg_lib.enable_compilation_cache(config.compilation_cache)
         trainer = ppo_train.make_train(env, cfg_lib.ppo_config(config))
         check_memory(trainer)
+    except BaseException as e:  # noqa: BLE001 -- shared first, so no process waits for one that has given up
+        failure = e
+    _agree_or_raise(config, failure)
+    try:
         lock = claim(config, Path(config.run_dir), _log) if jax.process_index() == 0 else None
-    except ValueError as e:  # e.g. num_envs not divisible by the device count (ConfigError is one too)
-        error = str(e).splitlines()[0]
-    except OSError as e:
-        error = (
-            f"run_dir={config.run_dir!r} cannot be written ({e.strerror}); allowed: a path in a folder you can write"
-        )
-    error = agree_across_processes(config, error)
-    if error:
+    except BaseException as e:  # noqa: BLE001
+        failure = e
+    try:
+        _agree_or_raise(config, failure)
+    except BaseException:
         if lock is not None:
             lock.release(remove_empty_folder=True)
-        raise ConfigError(error)
+        raise
     return trainer, Path(config.run_dir), lock
+
+
+def _agree_or_raise(config: ml_collections.ConfigDict, failure: BaseException | None) -> None:
+    """Raises this process's ``failure`` (bad input as ``ConfigError``, one line), or another process's refusal."""
+    error = ""
+    if isinstance(failure, ValueError):  # e.g. num_envs not divisible by the device count (ConfigError is one too)
+        error = str(failure).splitlines()[0]
+    elif isinstance(failure, OSError):
+        error = (
+            f"run_dir={config.run_dir!r} cannot be written ({failure.strerror}); allowed: a path in a folder you can "
+            "write"
+        )
+    elif failure is not None:  # a bug or an interrupt: the others stop in one line, this process raises it as it is
+        error = f"start-up failed ({type(failure).__name__})"
+    error = agree_across_processes(config, error)
+    if failure is not None and not isinstance(failure, (ValueError, OSError)):
+        raise failure
+    if error:
+        raise ConfigError(error)
 
 
 AGREE_BYTES = 4096  # room for one process's outcome (JSON) in the multi-host exchange
@@ -221,18 +242,22 @@ AGREE_BYTES = 4096  # room for one process's outcome (JSON) in the multi-host ex
 
 def agree_across_processes(config: ml_collections.ConfigDict, error: str) -> str:
     """Multi-host: only process 0 claims the run dir and names it, so every process takes process 0's ``run_dir`` and
-    ``resume`` (``claim`` may restart a run that never wrote a checkpoint) and the first error of any process: all
-    refuse in the same line, or all start the same run. One process: ``error`` as it is."""
+    ``resume`` (``claim`` may restart a run that never wrote a checkpoint) and the first error of any process. One
+    process: ``error`` as it is."""
     if jax.process_count() == 1:
         return error
-    mine = json.dumps({"error": error, "resume": bool(config.resume), "run_dir": config.run_dir}).encode()
-    if len(mine) > AGREE_BYTES:
-        mine = json.dumps({"error": error[:200], "resume": bool(config.resume), "run_dir": config.run_dir}).encode()
+    mine = {"error": error}
+    if jax.process_index() == 0:
+        mine.update(resume=bool(config.resume), run_dir=config.run_dir)
+    encoded = json.dumps(mine).encode()
+    if len(encoded) > AGREE_BYTES:  # a very long path or message: the refusal still reaches everyone
+        encoded = json.dumps({"error": "start-up failed (a run_dir or message too long to share)"}).encode()
     row = np.zeros(AGREE_BYTES, np.uint8)
-    row[: len(mine)] = np.frombuffer(mine, np.uint8)
+    row[: len(encoded)] = np.frombuffer(encoded, np.uint8)
     rows = np.asarray(multihost_utils.process_allgather(row))  # (process_count, AGREE_BYTES), in process order
     outcomes = [json.loads(bytes(r).rstrip(b"\0")) for r in rows]
-    config.resume, config.run_dir = outcomes[0]["resume"], outcomes[0]["run_dir"]
+    if "run_dir" in outcomes[0]:
+        config.resume, config.run_dir = outcomes[0]["resume"], outcomes[0]["run_dir"]
     errors = [f"process {i}: {o['error']}" if i else o["error"] for i, o in enumerate(outcomes) if o["error"]]
     return errors[0] if errors else ""
 

@@ -183,17 +183,21 @@ class MetricsLogger:
                 f"{self.csv_path} is not a training log ({str(e).splitlines()[0][:80]}); move it away "
                 "to resume (a new one is written)"
             ) from None
-        self._columns = columns
-        self._rewrite(kept)
+        self._rewrite(kept, columns)
 
-    def _rewrite(self, rows: list[dict[str, str]]) -> None:
-        """The CSV as ``rows`` under the current header (columns a row lacks left empty)."""
+    def _rewrite(self, rows: list[dict[str, str]], columns: list[str]) -> None:
+        """The CSV as ``rows`` under the header ``columns`` (cells a row lacks left empty), then this logger's."""
         tmp = self.csv_path.with_suffix(".csv.tmp")
-        with tmp.open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=self._columns)
-            writer.writeheader()
-            writer.writerows(rows)
-        tmp.replace(self.csv_path)  # atomic: the old rows are never lost half-way
+        try:
+            with tmp.open("w", newline="") as f:
+                writer = csv.DictWriter(f, fieldnames=columns)
+                writer.writeheader()
+                writer.writerows(rows)
+            tmp.replace(self.csv_path)  # atomic: the old rows are never lost half-way
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+        self._columns = columns
 
     def write(self, row: Mapping[str, Any]) -> None:
         if not self.enabled:
@@ -205,8 +209,7 @@ class MetricsLogger:
                 csv.DictWriter(f, fieldnames=self._columns).writeheader()
         new = sorted(k for k in row if k not in self._columns)
         if new:  # a metric the header lacks (first seen later, or a run resumed by newer code): widen, keep every row
-            self._columns += new
-            self._rewrite(read_rows(self.csv_path))
+            self._rewrite(read_rows(self.csv_path), self._columns + new)
         with self.csv_path.open("a", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=self._columns, extrasaction="ignore")
             writer.writerow({k: row.get(k, "") for k in self._columns})

@@ -15,6 +15,7 @@ import json
 import statistics
 import sys
 import time
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -104,6 +105,7 @@ def execute(a, prepared) -> int:
                 flush=True,
             )
     if a.json:
+        Path(a.json).parent.mkdir(parents=True, exist_ok=True)
         with open(a.json, "w") as f:
             json.dump(rows, f, indent=1)
     print(f"\nRaw MJX physics, device: {rows[0]['device']}, jax {jax.__version__}, mujoco {mujoco.__version__}")

@@ -102,12 +102,8 @@ def start(args: ml_collections.ConfigDict, out: Path) -> Path:
     return out
 
 
-def out_dir(path: str, key: str = "out") -> Path:
-    """The output folder (created by ``execute``, not here); it, or the nearest folder above it that exists, must be
-    writable."""
-    if not path:
-        raise ConfigError(f"{key}=<folder> is required")
-    target = Path(path).absolute()
+def _writable_base(target: Path) -> tuple[Path, bool]:
+    """The nearest folder at or above ``target`` that exists, and whether a folder can be made in it."""
     probe = target
     while not probe.exists() and probe != probe.parent:
         probe = probe.parent
@@ -117,6 +113,16 @@ def out_dir(path: str, key: str = "out") -> Path:
             os.rmdir(tempfile.mkdtemp(dir=probe))
         except OSError:
             writable = False
+    return probe, writable
+
+
+def out_dir(path: str, key: str = "out") -> Path:
+    """The output folder (created by ``execute``, not here); it, or the nearest folder above it that exists, must be
+    writable."""
+    if not path:
+        raise ConfigError(f"{key}=<folder> is required")
+    target = Path(path).absolute()
+    probe, writable = _writable_base(target)
     if not writable:
         raise ConfigError(
             f"{key}={path!r} cannot be written ({probe} is not a writable folder); "
@@ -128,17 +134,17 @@ def out_dir(path: str, key: str = "out") -> Path:
 
 
 def out_file(path: str, key: str = "out") -> Path:
-    """An output file (written by ``execute``, not here): its folder must be writable as in ``out_dir``, and the path
-    may not be a folder."""
+    """An output file (written by ``execute``, which creates its folder, not here): not a folder, and its folder, or
+    the nearest one above it that exists, writable."""
     target = Path(path).absolute()
-    try:
-        out_dir(str(target.parent), key)
-    except ConfigError:
-        raise ConfigError(
-            f"{key}={path!r} cannot be written (its folder is not writable); allowed: a path in a folder you can write"
-        ) from None
     if target.is_dir():
         raise ConfigError(f"{key}={path!r} is a folder; allowed: a file")
+    probe, writable = _writable_base(target.parent)
+    if not writable:
+        raise ConfigError(
+            f"{key}={path!r} cannot be written ({probe} is not a writable folder); "
+            "allowed: a path in a folder you can write"
+        )
     return target
 
 

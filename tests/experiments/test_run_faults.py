@@ -127,7 +127,12 @@ def _two_processes(cwd: Path, extra: list[str]) -> list[subprocess.CompletedProc
         subprocess.Popen(common + [f"process_id={i}"], cwd=cwd, env=env, stderr=subprocess.PIPE, text=True)
         for i in (0, 1)
     ]
-    return [subprocess.CompletedProcess(p.args, p.wait(timeout=240), "", p.stderr.read()) for p in procs]
+    try:
+        errs = [p.communicate(timeout=240)[1] for p in procs]
+    finally:
+        for p in procs:
+            p.kill()
+    return [subprocess.CompletedProcess(p.args, p.returncode, "", err) for p, err in zip(procs, errs)]
 
 
 def _errors(err: str) -> list[str]:
@@ -147,6 +152,42 @@ def test_multi_host_processes_refuse_or_start_together(tmp_path):
     assert [p.returncode for p in done] == [0, 0], done[0].stderr + done[1].stderr
     runs = list((tmp_path / "runs").iterdir())
     assert len(runs) == 1 and _rows(runs[0] / "metrics.csv") == [1]  # 64 steps: one iteration of 8 envs x 8
+
+
+def _exchange(monkeypatch, outcomes: list[tuple[object, str]]) -> list[str]:
+    """``agree_across_processes`` on each simulated process of ``outcomes`` [(config, error)] through one all-gather:
+    a first pass collects every process's row, the second gives them all the stacked rows. Returns each one's error."""
+    import jax
+    import numpy as np
+    from jax.experimental import multihost_utils
+
+    monkeypatch.setattr(jax, "process_count", lambda: len(outcomes))
+    rows = []
+    for stacked in (None, True):
+        if stacked:
+            everyone = np.stack(rows)
+            monkeypatch.setattr(multihost_utils, "process_allgather", lambda row: everyone)
+        else:
+            monkeypatch.setattr(multihost_utils, "process_allgather", lambda row: rows.append(row) or row[None])
+        results = []
+        for index, (config, error) in enumerate(outcomes):
+            monkeypatch.setattr(jax, "process_index", lambda index=index: index)
+            results.append(
+                train_cli.agree_across_processes(config if stacked else config.copy_and_resolve_references(), error)
+            )
+    return results
+
+
+def test_every_process_takes_process_0s_run_dir_and_resume_and_the_first_error(monkeypatch):
+    """The exchange, two processes simulated: process 1 named its own run dir (a later second's stamp) and kept
+    resume=true where process 0's claim restarted the run from step 0; a refusal on process 1 is everyone's."""
+    first, second = cfg_lib.default_config("cpu"), cfg_lib.default_config("cpu")
+    first.run_dir, first.resume, second.run_dir, second.resume = "runs/a", False, "runs/b", True
+    assert _exchange(monkeypatch, [(first, ""), (second, "")]) == ["", ""]
+    assert (second.run_dir, second.resume) == ("runs/a", False)
+    refused = "num_envs=9 is not divisible by the device count 2"
+    both = [(cfg_lib.default_config("cpu"), ""), (cfg_lib.default_config("cpu"), refused)]
+    assert _exchange(monkeypatch, both) == [f"process 1: {refused}"] * 2
 
 
 def test_ctrl_c_in_start_up_is_one_line_and_exit_130(workdir, capsys, monkeypatch):
