@@ -61,6 +61,8 @@ _MEAN_KEYS = (
     "reward",
     "value",
     "explained_variance",
+    "policy_param_norm",
+    "obs_std_min",
 )
 # present only with a symmetry (ppo.train.symmetry_diagnostics) or augmentation (mirror loss)
 _OPTIONAL_MEAN_KEYS = ("msi", "mirror_mse", "delta_sigma_sq", "policy_std", "mirror_loss")

@@ -10,6 +10,7 @@ import sys
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 import pytest
 
 from envs.toy import MirrorPointMass
@@ -28,6 +29,15 @@ def full_sym():
     state, env_state = trainer.init(0)
     state, env_state, metrics = trainer.train(state, env_state, 1)
     return trainer, state, env_state, jax.device_get(metrics)
+
+
+def test_the_sensitivity_diagnostics_describe_the_behaviour_policy(full_sym):
+    """``policy_param_norm`` and ``obs_std_min`` of an iteration are those of the state it started from."""
+    trainer, _, _, metrics = full_sym
+    start, _ = trainer.init(0)
+    np.testing.assert_allclose(metrics["policy_param_norm"][0], optax.tree.norm(start.params.policy), rtol=1e-5)
+    np.testing.assert_allclose(metrics["obs_std_min"][0], jnp.min(normalization.std(start.normalizer)), rtol=1e-5)
+    assert 0 < float(metrics["obs_std_min"][0]) < 1  # seeded from the reset observations, not the identity
 
 
 def test_full_symmetry_doubles_the_minibatch(full_sym):
