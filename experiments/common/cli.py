@@ -102,9 +102,10 @@ def start(args: ml_collections.ConfigDict, out: Path) -> Path:
     return out
 
 
-def _writable_base(target: Path) -> tuple[Path, bool]:
-    """The nearest folder at or above ``target`` that exists, and whether a folder can be made in it."""
-    probe = target
+def _require_writable(folder: Path, key: str, path: str) -> None:
+    """Refuses ``key=path`` unless ``folder``, or the nearest folder above it that exists, lets a folder be made in
+    it."""
+    probe = folder
     while not probe.exists() and probe != probe.parent:
         probe = probe.parent
     writable = probe.is_dir() and os.access(probe, os.W_OK | os.X_OK)
@@ -113,7 +114,11 @@ def _writable_base(target: Path) -> tuple[Path, bool]:
             os.rmdir(tempfile.mkdtemp(dir=probe))
         except OSError:
             writable = False
-    return probe, writable
+    if not writable:
+        raise ConfigError(
+            f"{key}={path!r} cannot be written ({probe} is not a writable folder); "
+            "allowed: a path in a folder you can write"
+        )
 
 
 def out_dir(path: str, key: str = "out") -> Path:
@@ -122,12 +127,7 @@ def out_dir(path: str, key: str = "out") -> Path:
     if not path:
         raise ConfigError(f"{key}=<folder> is required")
     target = Path(path).absolute()
-    probe, writable = _writable_base(target)
-    if not writable:
-        raise ConfigError(
-            f"{key}={path!r} cannot be written ({probe} is not a writable folder); "
-            "allowed: a path in a folder you can write"
-        )
+    _require_writable(target, key, path)
     if target.exists() and not target.is_dir():
         raise ConfigError(f"{key}={path!r} is a file; allowed: a folder")
     return target
@@ -139,12 +139,7 @@ def out_file(path: str, key: str = "out") -> Path:
     target = Path(path).absolute()
     if target.is_dir():
         raise ConfigError(f"{key}={path!r} is a folder; allowed: a file")
-    probe, writable = _writable_base(target.parent)
-    if not writable:
-        raise ConfigError(
-            f"{key}={path!r} cannot be written ({probe} is not a writable folder); "
-            "allowed: a path in a folder you can write"
-        )
+    _require_writable(target.parent, key, path)
     return target
 
 

@@ -163,7 +163,7 @@ def _exchange(monkeypatch, outcomes: list[tuple[object, str]]) -> list[str]:
 
     monkeypatch.setattr(jax, "process_count", lambda: len(outcomes))
     rows = []
-    for stacked in (None, True):
+    for stacked in (False, True):
         if stacked:
             everyone = np.stack(rows)
             monkeypatch.setattr(multihost_utils, "process_allgather", lambda row: everyone)
