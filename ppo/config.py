@@ -118,6 +118,12 @@ class PPOConfig:
     final_learning_rate: float = setting(
         0.0, in_range(0.0, None), "a float >= 0", "end of the linear decay (lr_schedule=linear)"
     )
+    value_learning_rate: float = setting(
+        0.0,
+        in_range(0.0, None),
+        "a float >= 0 (0: the policy's)",
+        "the critic's own constant Adam rate (0: the critic shares the policy's rate and schedule)",
+    )
     lr_schedule: str = setting(
         "adaptive",
         one_of(LR_SCHEDULES),

@@ -35,7 +35,7 @@ import dataclasses
 import functools
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -110,9 +110,33 @@ def clip_by_part_norm(max_norm: float) -> optax.GradientTransformation:
     return optax.GradientTransformation(lambda params: optax.EmptyState(), update)
 
 
+class PartState(NamedTuple):
+    """The optimiser state of ``by_part``: the actor's and the critic's own."""
+
+    policy: optax.OptState
+    value: optax.OptState
+
+
+def by_part(policy: optax.GradientTransformation, value: optax.GradientTransformation) -> optax.GradientTransformation:
+    """``policy`` on the actor's updates (``AgentParams.policy``), ``value`` on the critic's, each with its own state."""
+
+    def init(params):
+        return PartState(policy.init(params.policy), value.init(params.value))
+
+    def update(updates, state, params=None):
+        p, sp = policy.update(updates.policy, state.policy, None if params is None else params.policy)
+        v, sv = value.update(updates.value, state.value, None if params is None else params.value)
+        return updates.replace(policy=p, value=v), PartState(sp, sv)
+
+    return optax.GradientTransformation(init, update)
+
+
 def make_optimizer(config: PPOConfig) -> optax.GradientTransformation:
     """Gradient-norm clipping (per network, or one global norm) then Adam, its learning rate a hyper-parameter held in
-    the optimiser state (``current_learning_rate``): the linear schedule's value, or the adaptive rule's."""
+    the optimiser state (``current_learning_rate``): the linear schedule's value, or the adaptive rule's. With
+    ``value_learning_rate`` > 0 the critic has its own Adam at that constant rate (``by_part``): the adaptive rule
+    lowers the shared rate to what the policy's KL allows (3-9e-5 late in the CPU ablation), which also slows the
+    critic's fit of the returns."""
     clip = (
         clip_by_part_norm(config.max_grad_norm)
         if config.separate_grad_clip
@@ -120,18 +144,30 @@ def make_optimizer(config: PPOConfig) -> optax.GradientTransformation:
     )
     lr = learning_rate_schedule(config) if config.lr_schedule == "linear" else config.learning_rate
     adam = optax.inject_hyperparams(optax.adam, static_args=("eps",))
+    if config.value_learning_rate:
+        value = optax.adam(config.value_learning_rate, eps=config.adam_eps)
+        return optax.chain(clip, by_part(adam(learning_rate=lr, eps=config.adam_eps), value))
     return optax.chain(clip, adam(learning_rate=lr, eps=config.adam_eps))
 
 
+def _policy_adam(opt_state: optax.OptState) -> Any:
+    adam = opt_state[1]
+    return adam.policy if isinstance(adam, PartState) else adam
+
+
 def current_learning_rate(opt_state: optax.OptState) -> jax.Array:
-    """The learning rate of the last Adam step (the initial one before any), from ``make_optimizer``'s state."""
-    return opt_state[1].hyperparams["learning_rate"]
+    """The policy's learning rate of the last Adam step (the initial one before any), from ``make_optimizer``'s
+    state."""
+    return _policy_adam(opt_state).hyperparams["learning_rate"]
 
 
 def with_learning_rate(opt_state: optax.OptState, lr: jax.Array) -> optax.OptState:
-    """``opt_state`` with the learning rate of the next Adam step set to ``lr`` (lr_schedule=adaptive)."""
-    adam = opt_state[1]
-    return (opt_state[0], adam._replace(hyperparams={**adam.hyperparams, "learning_rate": jnp.asarray(lr)}))
+    """``opt_state`` with the policy's learning rate of the next Adam step set to ``lr`` (lr_schedule=adaptive)."""
+    adam = _policy_adam(opt_state)
+    adam = adam._replace(hyperparams={**adam.hyperparams, "learning_rate": jnp.asarray(lr)})
+    if isinstance(opt_state[1], PartState):
+        adam = opt_state[1]._replace(policy=adam)
+    return (opt_state[0], adam)
 
 
 def adaptive_learning_rate(lr: jax.Array, kl: jax.Array, desired_kl: float) -> jax.Array:
