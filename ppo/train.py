@@ -118,7 +118,7 @@ class PartState(NamedTuple):
 
 
 def by_part(policy: optax.GradientTransformation, value: optax.GradientTransformation) -> optax.GradientTransformation:
-    """``policy`` on the actor's updates (``AgentParams.policy``), ``value`` on the critic's, each with its own state."""
+    """``policy`` on the actor's updates (``AgentParams.policy``), ``value`` on the critic's; each has its own state."""
 
     def init(params):
         return PartState(policy.init(params.policy), value.init(params.value))

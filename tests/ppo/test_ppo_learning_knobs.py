@@ -42,6 +42,31 @@ def test_adaptive_schedule_drives_the_training_learning_rate():
     assert lrs[1e-12] < 1e-4 / 1.5 ** (updates - 2)
 
 
+def test_value_learning_rate_gives_the_critic_its_own_adam():
+    """value_learning_rate > 0: the critic's first Adam step is that rate and stays so when the adaptive rule sets the
+    policy's; in a training iteration the actor's updates are those of the shared-rate optimiser, the critic's not."""
+    from ppo.networks import AgentParams
+    from ppo.train import current_learning_rate, make_optimizer, with_learning_rate
+
+    params = AgentParams(policy={"w": jnp.zeros(3)}, value={"w": jnp.zeros(2)})
+    grads = AgentParams(policy={"w": jnp.full(3, 0.1)}, value={"w": jnp.full(2, 0.1)})
+    opt = make_optimizer(PPOConfig(**SMALL, learning_rate=1e-4, value_learning_rate=1e-3))
+    state = with_learning_rate(opt.init(params), 5e-5)
+    updates, state = opt.update(grads, state, params)
+    np.testing.assert_allclose(updates.policy["w"], -5e-5, rtol=1e-3)  # Adam's first step: -lr * sign(g)
+    np.testing.assert_allclose(updates.value["w"], -1e-3, rtol=1e-3)
+    assert float(current_learning_rate(state)) == pytest.approx(5e-5)
+
+    runs = {v: _train_toy(1, learning_rate=1e-4, value_learning_rate=v) for v in (0.0, 1e-2)}
+    for x, y in zip(jax.tree.leaves(runs[0.0].params.policy), jax.tree.leaves(runs[1e-2].params.policy)):
+        np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-7)
+    diff = [
+        float(np.max(np.abs(x - y)))
+        for x, y in zip(jax.tree.leaves(runs[0.0].params.value), jax.tree.leaves(runs[1e-2].params.value))
+    ]
+    assert max(diff) > 1e-3
+
+
 def _train_toy(n: int, **kw):
     trainer = make_train(MirrorPointMass(), PPOConfig(**{**SMALL, "total_steps": 8 * 8 * n}, **kw))
     s, e = trainer.init(3)
