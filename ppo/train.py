@@ -134,9 +134,8 @@ def by_part(policy: optax.GradientTransformation, value: optax.GradientTransform
 def make_optimizer(config: PPOConfig) -> optax.GradientTransformation:
     """Gradient-norm clipping (per network, or one global norm) then Adam, its learning rate a hyper-parameter held in
     the optimiser state (``current_learning_rate``): the linear schedule's value, or the adaptive rule's. With
-    ``value_learning_rate`` > 0 the critic has its own Adam at that constant rate (``by_part``): the adaptive rule
-    lowers the shared rate to what the policy's KL allows (3-9e-5 late in the CPU ablation), which also slows the
-    critic's fit of the returns."""
+    ``value_learning_rate`` > 0 the critic has its own Adam at that constant rate (``by_part``); otherwise the rate the
+    adaptive rule sets for the policy's KL is also the critic's (docs/learning.md, arm J)."""
     clip = (
         clip_by_part_norm(config.max_grad_norm)
         if config.separate_grad_clip
