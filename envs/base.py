@@ -1,6 +1,7 @@
 """Base of the COMAN scenario envs: the gait kernel inside an MJX scene (paper Sections III and IV).
 
-One control step (200 Hz) of ``ComanEnv.step``:
+One control step (200 Hz) of ``ComanEnv.step`` (``action_repeat`` k > 1: the action is held for k control steps,
+one env step = k control steps, see ``ComanEnv.step``):
 
 1. the policy action a in [-1, 1]^35 is split into 23 joint residuals delta = S * a[:23] and the 12 kernel
    parameters a[23:] (``kernel_params``: a = 0 gives the kernel's defaults);
@@ -43,6 +44,10 @@ def default_config() -> config_dict.ConfigDict:
         {
             "scene": "flat",
             "control_dt": constants.CONTROL_DT,  # [s]
+            # control steps (kernel + physics at control_dt) each policy action is held for; one env step = this many
+            # control steps, ``env.dt`` = control_dt * action_repeat (Brax's ``action_repeat``, MuJoCo Playground's
+            # ctrl_dt / sim_dt). 1: the paper's 200 Hz policy.
+            "action_repeat": 1,
             "termination_height": 0.35,  # [m] pelvis height below which an episode terminates
             "residual_limits": {
                 "hip": 0.30,
@@ -144,15 +149,21 @@ class ComanEnv(Env):
         self.mj_model = mujoco.MjModel.from_xml_path(str(constants.SCENE_XML[cfg.scene]))
         self.mjx_model = mjx.put_model(self.mj_model)
         self.ids = SceneIds.from_model(self.mj_model)
-        self.dt = float(cfg.control_dt)
-        if abs(self.dt - kernel.CONTROL_DT) > 1e-12:
+        self.control_dt = float(cfg.control_dt)  # the kernel's, the physics' and the push schedule's step
+        if not (isinstance(cfg.action_repeat, int) and cfg.action_repeat >= 1):
+            raise ValueError(f"action_repeat={cfg.action_repeat!r} is out of range; allowed: an integer >= 1")
+        self.action_repeat = int(cfg.action_repeat)
+        self.dt = self.control_dt * self.action_repeat  # one env step (a policy decision)
+        if abs(self.control_dt - kernel.CONTROL_DT) > 1e-12:
             raise ValueError(
-                f"control_dt={self.dt!r} differs from the gait kernel's period kernel.CONTROL_DT="
+                f"control_dt={self.control_dt!r} differs from the gait kernel's period kernel.CONTROL_DT="
                 f"{kernel.CONTROL_DT} (its planners and filters assume it)"
             )
-        self.n_substeps = int(round(self.dt / self.mj_model.opt.timestep))
-        if abs(self.n_substeps * self.mj_model.opt.timestep - self.dt) > 1e-9:
-            raise ValueError(f"control_dt {self.dt} is not a multiple of the timestep {self.mj_model.opt.timestep}")
+        self.n_substeps = int(round(self.control_dt / self.mj_model.opt.timestep))
+        if abs(self.n_substeps * self.mj_model.opt.timestep - self.control_dt) > 1e-9:
+            raise ValueError(
+                f"control_dt {self.control_dt} is not a multiple of the timestep {self.mj_model.opt.timestep}"
+            )
         self.home_qpos = standing_qpos(self.mj_model)
         self.ctrl_lo = jnp.asarray(self.mj_model.actuator_ctrlrange[constants.JOINT_CTRL, 0])
         self.ctrl_hi = jnp.asarray(self.mj_model.actuator_ctrlrange[constants.JOINT_CTRL, 1])
@@ -212,7 +223,7 @@ class ComanEnv(Env):
             "step": jnp.zeros((), jnp.int32),
             "kernel": kernel_state,
             "sensors": sensors,
-            "push": pushes.init_push(k_push, self.config.push, self.dt),
+            "push": pushes.init_push(k_push, self.config.push, self.control_dt),
             "scene": scene_info,
             # N of the observation noise, per env: traced, so an experiment can set it after a reset
             # (experiments.paper.noise)
@@ -234,6 +245,38 @@ class ComanEnv(Env):
         return State(pipeline_state=data, obs=obs, reward=zero, done=zero, metrics=metrics, info=info)
 
     def step(self, state: State, action: jax.Array) -> State:
+        """One env step: ``action`` held for ``action_repeat`` control steps (``_control_step``).
+
+        With k > 1 the control steps after a termination do not run (the state stays the terminal one); the reward is
+        the sum of the control steps' rewards up to the termination over k (in [0, 1] like one control step's),
+        ``pushes`` the pushes begun in them, ``push_active`` the fraction of the k under a push; every other metric and
+        ``done`` are those of the last control step run."""
+        if self.action_repeat == 1:
+            return self._control_step(state, action)
+
+        def one(carry, _):
+            s, ended, reward, pushes_begun, pushed = carry
+            new = self._control_step(s, action)
+            keep = lambda old, nxt: jnp.where(ended, old, nxt)
+            live = 1.0 - ended
+            carry = (
+                jax.tree.map(keep, s, new),
+                jnp.maximum(ended, new.done * live),
+                reward + live * new.reward,
+                pushes_begun + live * new.metrics["pushes"],
+                pushed + live * new.metrics["push_active"],
+            )
+            return carry, None
+
+        first = self._control_step(state, action)  # the first control step always runs
+        init = (first, first.done, first.reward, first.metrics["pushes"], first.metrics["push_active"])
+        (last, _, reward, pushes_begun, pushed), _ = jax.lax.scan(one, init, None, length=self.action_repeat - 1)
+        k = float(self.action_repeat)
+        metrics = {**last.metrics, "pushes": pushes_begun, "push_active": pushed / k}
+        return last.replace(reward=reward / k, metrics=metrics)
+
+    def _control_step(self, state: State, action: jax.Array) -> State:
+        """One control step (the module doc's 1-5)."""
         info = dict(state.info)
         rng, k_push, k_scene, k_obs = jax.random.split(info["rng"], 4)
         a = jnp.clip(action, -1.0, 1.0)
@@ -243,7 +286,7 @@ class ComanEnv(Env):
         q_des = jnp.clip(targets + residual, self.ctrl_lo, self.ctrl_hi)
 
         data0 = state.pipeline_state
-        push, force = pushes.update_push(info["push"], info["step"], k_push, self.config.push, self.dt)
+        push, force = pushes.update_push(info["push"], info["step"], k_push, self.config.push, self.control_dt)
         scene_ctrl, scene_info = self._scene_ctrl(k_scene, info["scene"], data0, info["step"])
         ctrl = data0.ctrl.at[constants.JOINT_CTRL].set(q_des)
         if scene_ctrl is not None:

@@ -21,5 +21,5 @@ class RotatingPlatform(base.ComanEnv):
         super().__init__(config if config is not None else default_config(), **overrides)
 
     def _scene_ctrl(self, rng, scene, data, step):
-        yaw = self.config.rotation_rate * self.dt * (step + 1).astype(jnp.float32)
+        yaw = self.config.rotation_rate * self.control_dt * (step + 1).astype(jnp.float32)
         return yaw[None], scene

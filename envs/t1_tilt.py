@@ -41,7 +41,7 @@ def tilt_targets(random_deg: jax.Array, pelvis_xy: jax.Array, gain: float) -> ja
 class T1Tilt(base.ComanEnv):
     def __init__(self, config: config_dict.ConfigDict | None = None, **overrides):
         super().__init__(config if config is not None else default_config(), **overrides)
-        self._period_steps = int(round(self.config.tilt_period / self.dt))
+        self._period_steps = int(round(self.config.tilt_period / self.control_dt))
 
     def _draw(self, rng):
         a = self.config.tilt_random_deg

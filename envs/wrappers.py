@@ -189,6 +189,12 @@ class AutoResetWrapper(Wrapper):
         return nstate.replace(pipeline_state=pipeline_state, obs=obs, info=info)
 
 
+def episode_steps(env: Env, control_steps: int) -> int:
+    """An episode cap of ``control_steps`` control steps in env steps: ``ceil(control_steps / action_repeat)`` (an env
+    without ``action_repeat`` steps once per control step)."""
+    return -(-int(control_steps) // int(getattr(env, "action_repeat", 1)))
+
+
 def wrap_for_training(env: Env, episode_length: int, reset_refresh: int) -> Env:
     """``AutoReset(Vmap(Episode(env)))``: reset takes per-env keys ``[B, 2]``, step takes actions ``[B, A]``."""
     return AutoResetWrapper(VmapWrapper(EpisodeWrapper(env, episode_length)), reset_refresh)

@@ -95,10 +95,10 @@ class PPOConfig:
         50_000_000,
         in_range(1, MAX_STEPS),
         f"an int in [1, {MAX_STEPS}]",
-        "env steps per seed (the linear schedule's length)",
+        "env steps (policy steps) per seed (the linear schedule's length)",
         on_resume=True,
     )
-    episode_length: int = setting(4000, in_range(1, None), _INT, "control steps before truncation (200 Hz)")
+    episode_length: int = setting(4000, in_range(1, None), _INT, "control steps (200 Hz) before truncation")
     reset_refresh: int = setting(
         16,
         in_range(0, None),

@@ -27,6 +27,7 @@ import jax
 import numpy as np
 from tqdm import tqdm
 
+from envs.wrappers import episode_steps
 from ppo import checkpoint as ckpt_lib
 from ppo import evaluation
 from ppo.config import RunOptions  # noqa: F401 (re-exported: run_training's options)
@@ -159,7 +160,11 @@ def run_training(
     evaluator = None
     if options.eval_every > 0:
         evaluator = evaluation.make_evaluator(
-            trainer.raw_env, trainer.networks, config.episode_length, options.eval_envs, config.obs_clip
+            trainer.raw_env,
+            trainer.networks,
+            episode_steps(trainer.raw_env, config.episode_length),
+            options.eval_envs,
+            config.obs_clip,
         )
     bar = None
     if is_main and options.progress:

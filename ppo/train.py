@@ -46,7 +46,7 @@ from flax import struct
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from envs.wrappers import wrap_for_training
+from envs.wrappers import episode_steps, wrap_for_training
 from ppo import gae as gae_lib
 from ppo import losses, normalization, value_norm
 from ppo import networks as nets
@@ -535,7 +535,7 @@ class Trainer:
         self.symmetry = sym_lib.symmetry_from_env(env)
         if config.sym_ratio > 0 and self.symmetry is None:
             raise ValueError("sym_ratio > 0 needs an env with obs_mirror_perm/sign and action_mirror_perm/sign")
-        self.env = wrap_for_training(env, config.episode_length, config.reset_refresh)
+        self.env = wrap_for_training(env, episode_steps(env, config.episode_length), config.reset_refresh)
         self.obs_size = int(env.observation_size)
         self.action_size = int(env.action_size)
         self.action_groups = action_groups_of(env)

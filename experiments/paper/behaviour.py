@@ -107,7 +107,7 @@ def record_episode(model, scenario: str, args) -> tuple[dict, dict, object]:
     )
     angle = np.deg2rad(args.direction_deg)
     force = args.force * np.array([[np.cos(angle), np.sin(angle), 0.0]])
-    push = pushes.scheduled_pushes(args.push_time, force, env.config.push, env.dt)
+    push = pushes.scheduled_pushes(args.push_time, force, env.config.push, env.control_dt)
     max_steps = int(round(args.seconds / env.dt))
     result = evaluation.run_episodes(
         runner,

@@ -94,7 +94,7 @@ def radial_test(model, scenario: str, args) -> tuple[np.ndarray, np.ndarray]:
 
     def push_round(r: int) -> dict:
         idx = np.minimum(np.arange(r * num_envs, (r + 1) * num_envs), n - 1)
-        return {"push": pushes.scheduled_pushes(args.push_time, forces[idx], push_cfg, env.dt)}
+        return {"push": pushes.scheduled_pushes(args.push_time, forces[idx], push_cfg, env.control_dt)}
 
     max_steps = int(round((args.push_time + args.survive_seconds) / env.dt))
     result = evaluation.run_episodes(
