@@ -26,6 +26,8 @@ from ppo import symmetry as sym_lib
 from ppo.train import action_groups_of, make_networks
 
 BASELINE = "baseline"
+# env options that belong to the policy, not to the scene: carried from the training run to every scenario it plays
+POLICY_ENV_KEYS = ("action_repeat",)
 
 
 @dataclasses.dataclass
@@ -47,10 +49,7 @@ class Model:
     def env(self, scenario: str = "", overrides: dict[str, Any] | None = None):
         """The scenario env (default: the training one, with the run's env options) with ``overrides`` on top."""
         scenario = scenario or self.scenario
-        base = {}
-        if self.train_cfg is not None and scenario == self.train_cfg["scenario"]:
-            base = flatten_options(self.train_cfg.get("env", {}))
-        options = {**base, **(overrides or {})}
+        options = self.env_options(scenario, overrides)
         if scenario not in registry.SCENARIOS:
             raise ConfigError(f"scenario={scenario!r} is unknown; allowed: {', '.join(registry.SCENARIOS)}")
         try:
@@ -65,6 +64,14 @@ class Model:
                 f"and {env.action_size}; allowed: a scenario of the same sizes"
             )
         return env
+
+    def env_options(self, scenario: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+        """The env options ``scenario`` is built with: the run's own in its training scenario, only its
+        ``POLICY_ENV_KEYS`` (how the policy acts) in another; ``overrides`` on top."""
+        saved = {} if self.train_cfg is None else flatten_options(self.train_cfg.get("env", {}))
+        if scenario != self.scenario:
+            saved = {k: v for k, v in saved.items() if k in POLICY_ENV_KEYS}
+        return {**saved, **(overrides or {})}
 
     def act(self, env, stochastic: bool = False):
         if self.is_baseline:
@@ -134,14 +141,7 @@ def runner(
             {k: (model.train_cfg | {"action_size": model.meta.get("action_size")}).get(k) for k in ARCH_KEYS}
         )
     )
-    options = {
-        **(
-            {}
-            if model.train_cfg is None or (scenario or model.scenario) != model.scenario
-            else flatten_options(model.train_cfg.get("env", {}))
-        ),
-        **(overrides or {}),
-    }
+    options = model.env_options(scenario or model.scenario, overrides)
     key = json.dumps(
         [
             scenario or model.scenario,

@@ -266,3 +266,15 @@ def test_importing_the_commands_starts_no_backend():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
     assert out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
+def test_the_policy_rate_travels_to_every_scenario_and_the_scene_options_do_not():
+    from experiments.common.policies import Model
+
+    saved = {"scenario": "l1", "env": {"action_repeat": 4, "obs_noise": 1.2, "push": {"force": [900, 900]}}}
+    model = Model(path="run", label="run", train_cfg=saved, act_args=(), meta={})
+    assert model.env_options("l1") == {"action_repeat": 4, "obs_noise": 1.2, "push.force": [900, 900]}
+    assert model.env_options("t1") == {"action_repeat": 4}  # another scene: only how the policy acts
+    assert model.env_options("t1", {"action_repeat": 1}) == {"action_repeat": 1}
+    baseline = Model(path="baseline", label="baseline", train_cfg=None, act_args=(), meta={})
+    assert baseline.env_options("l2") == {}
