@@ -22,10 +22,10 @@ Training stack (``wrap_for_training``)::
   reset keys every N steps (1/N of a batched reset per step). Why: a batched ``reset`` costs a large fraction of a
   batched env step, and with thousands of envs some env ends in nearly every step, so resetting on demand would
   add a reset to almost every step (measured: docs/benchmarks.md, "Auto-reset"). An env that ends twice within one
-  refresh period starts its second episode from the same state as its first; with N = 16 (80 ms at 200 Hz)
-  against episodes of seconds this is rare. ``reset_refresh = 0`` resets on demand: a fresh draw at every end, one
-  batched ``reset`` in each step where any env ended (``lax.cond``). Brax's own ``AutoResetWrapper`` reuses each
-  env's first state forever.
+  refresh period starts its second episode from the same state as its first; with N = 16 (80 ms at 200 Hz, k times
+  that with ``action_repeat`` k) against episodes of seconds this is rare. ``reset_refresh = 0`` resets on demand:
+  a fresh draw at every end, one batched ``reset`` in each step where any env ended (``lax.cond``). Brax's own
+  ``AutoResetWrapper`` reuses each env's first state forever.
 
 The raw env may expose ``obs_mirror_perm`` / ``action_mirror_sign`` ...; ``brax.envs.base.Wrapper.__getattr__``
 forwards them.
