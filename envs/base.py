@@ -268,9 +268,9 @@ class ComanEnv(Env):
             )
             return carry, None
 
-        first = self._control_step(state, action)  # the first control step always runs
-        init = (first, first.done, first.reward, first.metrics["pushes"], first.metrics["push_active"])
-        (last, _, reward, pushes_begun, pushed), _ = jax.lax.scan(one, init, None, length=self.action_repeat - 1)
+        zero = jnp.zeros(())  # one scan of k: the control step is compiled once
+        init = (state, zero, zero, zero, zero)
+        (last, _, reward, pushes_begun, pushed), _ = jax.lax.scan(one, init, None, length=self.action_repeat)
         k = float(self.action_repeat)
         metrics = {**last.metrics, "pushes": pushes_begun, "push_active": pushed / k}
         return last.replace(reward=reward / k, metrics=metrics)
