@@ -61,6 +61,9 @@ def default_config() -> config_dict.ConfigDict:
             "init_joint_noise": 0.02,  # [rad] U(-x, x) on every joint at reset
             "init_vel_noise": 0.02,  # [m/s, rad/s] U(-x, x) on the root velocity at reset
             "step_length_command": (0.0, 0.0),  # [m] per step (x, y); the policy modulates around it
+            # append the push schedule (envs.mirror.PRIVILEGED_BLOCKS, 5 values) to the observation for the critic
+            # alone (an asymmetric actor-critic: the policy's input stays the first 38, ``policy_observation_size``)
+            "privileged_obs": False,
             "push": pushes.default_push_config(),
         }
     )
@@ -171,7 +174,8 @@ class ComanEnv(Env):
         self.base_params = kernel.default_params()._replace(
             step_length=jnp.asarray(cfg.step_length_command, jnp.float32)
         )
-        self.obs_mirror_perm, self.obs_mirror_sign = mirror.OBS_PERM, mirror.OBS_SIGN
+        self.privileged_obs = bool(cfg.privileged_obs)  # a bool field: the config refuses other types
+        self.obs_mirror_perm, self.obs_mirror_sign = mirror.obs_tables(self.privileged_obs)
         self.action_mirror_perm, self.action_mirror_sign = mirror.ACT_PERM, mirror.ACT_SIGN
         # action indices by group: the residuals of each joint group (GROUPS) and the kernel parameters; read by the
         # trainer for the per-group initial std (``init_std_params``) and the per-group std in the logs
@@ -183,6 +187,11 @@ class ComanEnv(Env):
     # ---- Brax Env API ---------------------------------------------------------------------------------------------
     @property
     def observation_size(self) -> int:
+        return mirror.NUM_OBS + (mirror.NUM_PRIVILEGED if self.privileged_obs else 0)
+
+    @property
+    def policy_observation_size(self) -> int:
+        """The policy reads the first this many observations (the paper's 38); the rest are the critic's."""
         return mirror.NUM_OBS
 
     @property
@@ -230,6 +239,7 @@ class ComanEnv(Env):
             "obs_noise": jnp.asarray(self.config.obs_noise, jnp.float32),
         }
         obs = self._obs(data, sensors, cop, linvel, k_obs, info["obs_noise"])
+        obs = self._with_privileged(obs, info["push"], info["step"], sensors)
         zero = jnp.zeros(())
         metrics = {
             "nni": zero,
@@ -300,7 +310,9 @@ class ComanEnv(Env):
         # a non-finite physics state never reaches the observation or the learner: keep the last finite one
         data = jax.tree.map(lambda new, old: jnp.where(finite, new, old), data, data0)
         sensors, cop, linvel = measure(self.mjx_model, data, self.ids)
-        obs = self._obs(data, sensors, cop, linvel, k_obs, info["obs_noise"])
+        obs = self._with_privileged(
+            self._obs(data, sensors, cop, linvel, k_obs, info["obs_noise"]), push, info["step"] + 1, sensors
+        )
 
         nni_joint = jnp.abs(a[mirror.RESIDUALS])  # |delta_i| / S_i
         nni = nni_joint.mean()
@@ -351,6 +363,15 @@ class ComanEnv(Env):
         )
         obs = obs * jax.random.uniform(rng, obs.shape, minval=1.0, maxval=noise)
         return jnp.where(jnp.isfinite(obs), obs, 0.0)
+
+    def _with_privileged(
+        self, obs: jax.Array, push: pushes.PushState, step: jax.Array, sensors: kernel.Sensors
+    ) -> jax.Array:
+        """``obs`` with the critic's push features at control step ``step`` appended (``privileged_obs``; noiseless)."""
+        if not self.privileged_obs:
+            return obs
+        features = pushes.critic_features(push, step, sensors.torso_rpy[2], self.config.push, self.control_dt)
+        return jnp.concatenate([obs, features])
 
     # ---- scenario hooks -------------------------------------------------------------------------------------------
     def _scene_reset(self, rng: jax.Array, qpos: jax.Array) -> tuple[jax.Array, Any]:

@@ -104,6 +104,26 @@ assert OBS_PERM.shape == (NUM_OBS,) and ACT_PERM.shape == (NUM_ACTIONS,)
 assert sorted(OBS_PERM) == list(range(NUM_OBS)) and sorted(ACT_PERM) == list(range(NUM_ACTIONS))
 
 
+# The critic's privileged block (env option ``privileged_obs=true``): appended after the 38 observations, read by the
+# critic only (the policy's input is the first NUM_OBS); the push schedule that the observations cannot show.
+PRIVILEGED_BLOCKS: tuple[tuple[str, int], ...] = (
+    ("time_to_push", 1),  # [s] to the next push onset
+    ("time_since_push", 1),  # [s] since the last push onset (or the reset), at most the push interval's upper bound
+    ("push_force", 2),  # [kN] the last push's horizontal force in the heading frame (x forward, y left); 0 before one
+    ("push_active", 1),  # 1 if the push acted in the control step just run
+)
+NUM_PRIVILEGED = sum(size for _, size in PRIVILEGED_BLOCKS)  # 5
+PRIVILEGED_SIGN = np.array([1.0, 1.0, 1.0, -1.0, 1.0], np.float32)  # mirrored: the lateral force inverted
+
+
+def obs_tables(privileged: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The observation mirror (perm, sign), with the privileged block (each entry mirrored in place) when asked."""
+    if not privileged:
+        return OBS_PERM, OBS_SIGN
+    perm = np.concatenate([OBS_PERM, NUM_OBS + np.arange(NUM_PRIVILEGED)])
+    return perm, np.concatenate([OBS_SIGN, PRIVILEGED_SIGN])
+
+
 def mirror_obs(obs: jax.Array) -> jax.Array:
     """f: the observation of the mirrored state (..., 38)."""
     return obs[..., OBS_PERM] * OBS_SIGN

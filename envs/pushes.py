@@ -11,6 +11,8 @@ import jax
 import jax.numpy as jnp
 from ml_collections import config_dict
 
+from envs.mirror import NUM_PRIVILEGED
+
 
 def default_push_config() -> config_dict.ConfigDict:
     """Paper L1: every U(2.5, 3.0) s a force of U(500, 850) N for 25 ms, direction uniform in the horizontal plane.
@@ -111,3 +113,24 @@ def scheduled_pushes(time_s: float, forces, cfg, dt: float) -> PushState:
     """``scheduled_push`` for a batch of forces ``[B, 3]`` [N]: every field gets a leading env axis (the radial test
     pushes each env with its own force and direction)."""
     return jax.vmap(lambda f: scheduled_push(time_s, f, cfg, dt))(jnp.asarray(forces, jnp.float32))
+
+
+def critic_features(push: PushState, step: jax.Array, yaw: jax.Array, cfg, dt: float) -> jax.Array:
+    """The critic's view of the schedule at control step ``step`` (the next to run), ``envs.mirror.PRIVILEGED_BLOCKS``:
+    (5,) time to the next onset [s], time since the last onset or the reset [s] (at most ``cfg.interval[1]``), the
+    last push's force rotated by -``yaw`` into the heading frame [kN] (x, y), 1 if it acted in the control step just
+    run. Zeros when pushes are off."""
+    if not cfg.enabled:
+        return jnp.zeros(NUM_PRIVILEGED)
+    c, s = jnp.cos(yaw), jnp.sin(yaw)
+    fx, fy = push.force[0], push.force[1]
+    heading = jnp.stack([c * fx + s * fy, -s * fx + c * fy]) / 1000.0
+    active = ((step > push.start) & (step <= push.end)).astype(jnp.float32)  # in control step ``step`` - 1
+    return jnp.concatenate(
+        [
+            jnp.maximum(push.next_onset - step, 0)[None] * dt,
+            jnp.minimum((step - push.start) * dt, float(cfg.interval[1]))[None],
+            heading,
+            active[None],
+        ]
+    ).astype(jnp.float32)

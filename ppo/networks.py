@@ -58,7 +58,8 @@ class MLP(nn.Module):
 
 class GaussianPolicy(nn.Module):
     """Normalised obs [..., D] -> (mean [..., A], log_std [..., A]); log_std from an (A,) parameter, mirror-averaged
-    when ``log_std_perm`` is given, clipped to [``min_log_std``, LOG_STD_MAX]."""
+    when ``log_std_perm`` is given, clipped to [``min_log_std``, LOG_STD_MAX]. With ``input_size`` the mean reads only
+    obs[..., :input_size] (the rest are the critic's privileged inputs: an asymmetric actor-critic)."""
 
     action_size: int
     hidden_sizes: Sequence[int]
@@ -66,9 +67,12 @@ class GaussianPolicy(nn.Module):
     init_log_std: float | tuple[float, ...]  # one value, or one per action dimension
     log_std_perm: tuple[int, ...] | None = None
     min_log_std: float = LOG_STD_MIN
+    input_size: int | None = None
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        if self.input_size is not None:
+            obs = obs[..., : self.input_size]
         mean = MLP(self.hidden_sizes, self.action_size, self.activation, out_scale=0.01, name="mean")(obs)
         init = lambda key, shape: jnp.broadcast_to(jnp.asarray(self.init_log_std, jnp.float32), shape)
         log_std = self.param("log_std", init, (self.action_size,))
@@ -117,10 +121,12 @@ def make_networks(
     init_std: float | Sequence[float],
     log_std_perm: Sequence[int] | None,
     min_std: float,
+    policy_input_size: int | None = None,
 ) -> Networks:
     """Actor (Gaussian, state-independent log-std initialised to log(init_std) -- one std, or one per action
-    dimension --, mirror-tied over ``log_std_perm`` if given, floored at log(min_std)) and critic MLPs
-    (``value_hidden_sizes``). The settings are ``ppo.config.PPOConfig``'s (``ppo.train.make_networks`` passes
+    dimension --, mirror-tied over ``log_std_perm`` if given, floored at log(min_std); reading the first
+    ``policy_input_size`` observations if given) and critic MLPs (``value_hidden_sizes``, every observation). The
+    settings are ``ppo.config.PPOConfig``'s (``ppo.train.make_networks`` passes
     them)."""
     if activation not in ACTIVATIONS:
         raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
@@ -132,7 +138,9 @@ def make_networks(
     perm = None if log_std_perm is None else tuple(int(i) for i in log_std_perm)
     init_log_std = math.log(stds[0]) if len(stds) == 1 else tuple(math.log(v) for v in stds)
     return Networks(
-        policy=GaussianPolicy(action_size, tuple(hidden_sizes), activation, init_log_std, perm, math.log(min_std)),
+        policy=GaussianPolicy(
+            action_size, tuple(hidden_sizes), activation, init_log_std, perm, math.log(min_std), policy_input_size
+        ),
         value=ValueNetwork(tuple(value_hidden_sizes), activation),
     )
 

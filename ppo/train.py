@@ -183,6 +183,13 @@ def action_groups_of(env: Any) -> dict[str, np.ndarray]:
     return {name: np.asarray(idx, np.int32) for name, idx in (getattr(env, "action_groups", None) or {}).items()}
 
 
+def policy_obs_size_of(env: Any) -> int | None:
+    """How many leading observations the policy reads (``policy_observation_size``: the rest are the critic's
+    privileged inputs), or None: all of them."""
+    size = getattr(env, "policy_observation_size", None)
+    return None if size is None or int(size) == int(env.observation_size) else int(size)
+
+
 def initial_std(config: PPOConfig, action_size: int, action_groups: dict[str, np.ndarray]) -> tuple[float, ...]:
     """(A,) initial policy std: ``init_std``, and ``init_std_params`` on the env's kernel-parameter actions."""
     std = np.full(action_size, config.init_std)
@@ -196,8 +203,10 @@ def make_networks(
     action_size: int,
     symmetry: sym_lib.Symmetry | None,
     action_groups: dict[str, np.ndarray] | None = None,
+    policy_obs_size: int | None = None,
 ) -> nets.Networks:
-    """The actor and critic of a config (the one place they are built from it: training and evaluation alike)."""
+    """The actor and critic of a config (the one place they are built from it: training and evaluation alike); the
+    actor reads the first ``policy_obs_size`` observations (``policy_obs_size_of(env)``), the critic all."""
     if config.tie_log_std and symmetry is None:
         raise ValueError("tie_log_std=true needs an env with mirror maps (action_mirror_perm/sign)")
     perm = symmetry.action.perm if (config.tie_log_std and symmetry is not None) else None
@@ -209,6 +218,7 @@ def make_networks(
         initial_std(config, action_size, action_groups or {}),
         perm,
         config.min_std,
+        policy_obs_size,
     )
 
 
@@ -539,7 +549,9 @@ class Trainer:
         self.obs_size = int(env.observation_size)
         self.action_size = int(env.action_size)
         self.action_groups = action_groups_of(env)
-        self.networks = make_networks(config, self.action_size, self.symmetry, self.action_groups)
+        self.networks = make_networks(
+            config, self.action_size, self.symmetry, self.action_groups, policy_obs_size_of(env)
+        )
         self.optimizer = make_optimizer(config)
         # one device: no collectives at all (the same numbers; a psum under the seed vmap can hang XLA:CPU)
         self.axis_name = AXIS if num_devices > 1 else None

@@ -72,11 +72,11 @@ def initial_model(config: ml_collections.ConfigDict, env, num_envs: int, seed: i
 
     from ppo import normalization
     from ppo import symmetry as sym_lib
-    from ppo.train import action_groups_of, make_networks
+    from ppo.train import action_groups_of, make_networks, policy_obs_size_of
 
     ppo_config = cfg_lib.ppo_config(config)
     symmetry = sym_lib.symmetry_from_env(env)
-    networks = make_networks(ppo_config, int(env.action_size), symmetry, action_groups_of(env))
+    networks = make_networks(ppo_config, int(env.action_size), symmetry, action_groups_of(env), policy_obs_size_of(env))
     key_params, key_env = jax.random.split(jax.random.PRNGKey(seed))
     params = networks.init(key_params, int(env.observation_size))
     reset_obs = jax.jit(jax.vmap(env.reset))(jax.random.split(key_env, num_envs)).obs

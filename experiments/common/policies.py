@@ -23,11 +23,11 @@ from experiments.common.config import ConfigError
 from ppo import checkpoint as ckpt_lib
 from ppo import evaluation
 from ppo import symmetry as sym_lib
-from ppo.train import action_groups_of, make_networks
+from ppo.train import action_groups_of, make_networks, policy_obs_size_of
 
 BASELINE = "baseline"
 # env options that belong to the policy, not to the scene: carried from the training run to every scenario it plays
-POLICY_ENV_KEYS = ("action_repeat",)
+POLICY_ENV_KEYS = ("action_repeat", "privileged_obs")  # privileged_obs: the saved normaliser's size
 
 
 @dataclasses.dataclass
@@ -78,7 +78,11 @@ class Model:
             return evaluation.zero_act(env)
         ppo_cfg = cfg_lib.ppo_config(cfg_lib.from_saved(self.train_cfg))
         networks = make_networks(
-            ppo_cfg, int(self.meta["action_size"]), sym_lib.symmetry_from_env(env), action_groups_of(env)
+            ppo_cfg,
+            int(self.meta["action_size"]),
+            sym_lib.symmetry_from_env(env),
+            action_groups_of(env),
+            policy_obs_size_of(env),
         )
         return evaluation.network_act(env, networks, ppo_cfg.obs_clip, stochastic)
 

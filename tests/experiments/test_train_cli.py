@@ -271,10 +271,16 @@ def test_importing_the_commands_starts_no_backend():
 def test_the_policy_rate_travels_to_every_scenario_and_the_scene_options_do_not():
     from experiments.common.policies import Model
 
-    saved = {"scenario": "l1", "env": {"action_repeat": 4, "obs_noise": 1.2, "push": {"force": [900, 900]}}}
-    model = Model(path="run", label="run", train_cfg=saved, act_args=(), meta={})
-    assert model.env_options("l1") == {"action_repeat": 4, "obs_noise": 1.2, "push.force": [900, 900]}
-    assert model.env_options("t1") == {"action_repeat": 4}  # another scene: only how the policy acts
-    assert model.env_options("t1", {"action_repeat": 1}) == {"action_repeat": 1}
+    env = {"action_repeat": 4, "privileged_obs": True, "obs_noise": 1.2, "push": {"force": [900, 900]}}
+    model = Model(path="run", label="run", train_cfg={"scenario": "l1", "env": env}, act_args=(), meta={})
+    assert model.env_options("l1") == {
+        "action_repeat": 4,
+        "privileged_obs": True,
+        "obs_noise": 1.2,
+        "push.force": [900, 900],
+    }
+    # another scene: only how the policy acts (its rate; the observation its saved normaliser has statistics for)
+    assert model.env_options("t1") == {"action_repeat": 4, "privileged_obs": True}
+    assert model.env_options("t1", {"action_repeat": 1}) == {"action_repeat": 1, "privileged_obs": True}
     baseline = Model(path="baseline", label="baseline", train_cfg=None, act_args=(), meta={})
     assert baseline.env_options("l2") == {}

@@ -54,3 +54,18 @@ def test_log_std_floor():
     np.testing.assert_allclose(log_std[0], [math.log(0.1), 0.0, -2.0, math.log(0.1)], rtol=1e-6)
     with np.testing.assert_raises(ValueError):
         _networks(init_std=0.5, min_std=0.6)
+
+
+def test_the_policy_reads_its_inputs_only_and_the_critic_all():
+    """``policy_input_size`` (an asymmetric actor-critic): the actor's first layer sees the first 6 observations, the
+    critic all 9; changing the last 3 moves the value, never the action."""
+    asym = _networks(policy_input_size=6)
+    params = asym.init(jax.random.PRNGKey(1), 9)
+    assert params.policy["params"]["mean"]["hidden_0"]["kernel"].shape == (6, 16)
+    assert params.value["params"]["value"]["hidden_0"]["kernel"].shape == (9, 16)
+    obs = jax.random.normal(jax.random.PRNGKey(2), (5, 9))
+    other = obs.at[:, 6:].add(1.0)
+    mean, _ = asym.policy.apply(params.policy, obs)
+    np.testing.assert_array_equal(asym.policy.apply(params.policy, other)[0], mean)
+    assert np.abs(asym.value.apply(params.value, other) - asym.value.apply(params.value, obs)).min() > 0
+    np.testing.assert_array_equal(asym.policy.apply(params.policy, obs[:, :6])[0], mean)  # the 6 alone act alike
