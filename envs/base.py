@@ -9,7 +9,8 @@ one env step = k control steps, see ``ComanEnv.step``):
    targets + delta (clipped to the joint ranges);
 3. the scene's own actuators (a tilting platform) and the push schedule set ``ctrl`` / ``xfrc_applied``;
 4. MJX runs ``control_dt / timestep`` physics steps;
-5. observation (38, see ``envs/mirror.py`` for the layout), reward R = 1 - NNI (eq. 5), termination.
+5. observation (38, see ``envs/mirror.py`` for the layout; with ``privileged_obs`` 5 more for the critic), reward
+   R = 1 - NNI (eq. 5), termination.
 
 Residual saturations S_i (rad), ``default_config().residual_limits``: hips 0.30, knees 0.30, ankles 0.20,
 waist 0.20, shoulders 0.50, elbows 0.50: large enough to change a step (hip/knee ~17 deg), to tilt the feet, and to
@@ -370,7 +371,8 @@ class ComanEnv(Env):
         """``obs`` with the critic's push features at control step ``step`` appended (``privileged_obs``; noiseless)."""
         if not self.privileged_obs:
             return obs
-        features = pushes.critic_features(push, step, sensors.torso_rpy[2], self.config.push, self.control_dt)
+        yaw = sensors.torso_rpy[2]
+        features = pushes.critic_features(push, step, yaw, self.config.push, self.control_dt, self.action_repeat)
         return jnp.concatenate([obs, features])
 
     # ---- scenario hooks -------------------------------------------------------------------------------------------

@@ -110,10 +110,11 @@ PRIVILEGED_BLOCKS: tuple[tuple[str, int], ...] = (
     ("time_to_push", 1),  # [s] to the next push onset
     ("time_since_push", 1),  # [s] since the last push onset (or the reset), at most the push interval's upper bound
     ("push_force", 2),  # [kN] the last push's horizontal force in the heading frame (x forward, y left); 0 before one
-    ("push_active", 1),  # 1 if the push acted in the control step just run
+    ("push_active", 1),  # 1 if the push acted in the env step just run (its action_repeat control steps)
 )
 NUM_PRIVILEGED = sum(size for _, size in PRIVILEGED_BLOCKS)  # 5
 PRIVILEGED_SIGN = np.array([1.0, 1.0, 1.0, -1.0, 1.0], np.float32)  # mirrored: the lateral force inverted
+assert PRIVILEGED_SIGN.shape == (NUM_PRIVILEGED,)
 
 
 def obs_tables(privileged: bool) -> tuple[np.ndarray, np.ndarray]:

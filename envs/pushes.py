@@ -115,21 +115,21 @@ def scheduled_pushes(time_s: float, forces, cfg, dt: float) -> PushState:
     return jax.vmap(lambda f: scheduled_push(time_s, f, cfg, dt))(jnp.asarray(forces, jnp.float32))
 
 
-def critic_features(push: PushState, step: jax.Array, yaw: jax.Array, cfg, dt: float) -> jax.Array:
+def critic_features(push: PushState, step: jax.Array, yaw: jax.Array, cfg, dt: float, window: int = 1) -> jax.Array:
     """The critic's view of the schedule at control step ``step`` (the next to run), ``envs.mirror.PRIVILEGED_BLOCKS``:
-    (5,) time to the next onset [s], time since the last onset or the reset [s] (at most ``cfg.interval[1]``), the
-    last push's force rotated by -``yaw`` into the heading frame [kN] (x, y), 1 if it acted in the control step just
-    run. Zeros when pushes are off."""
+    (5,) time to the next onset [s], time since the last onset or the reset [s] (within [0, ``cfg.interval[1]``]), the
+    last push's force rotated by -``yaw`` into the heading frame [kN] (x, y), 1 if it acted in one of the ``window``
+    control steps just run (the env step's ``action_repeat``). Zeros when pushes are off."""
     if not cfg.enabled:
         return jnp.zeros(NUM_PRIVILEGED)
     c, s = jnp.cos(yaw), jnp.sin(yaw)
     fx, fy = push.force[0], push.force[1]
     heading = jnp.stack([c * fx + s * fy, -s * fx + c * fy]) / 1000.0
-    active = ((step > push.start) & (step <= push.end)).astype(jnp.float32)  # in control step ``step`` - 1
+    active = ((push.start < step) & (push.end > step - window)).astype(jnp.float32)  # [start, end) meets the window
     return jnp.concatenate(
         [
             jnp.maximum(push.next_onset - step, 0)[None] * dt,
-            jnp.minimum((step - push.start) * dt, float(cfg.interval[1]))[None],
+            jnp.clip((step - push.start) * dt, 0.0, float(cfg.interval[1]))[None],
             heading,
             active[None],
         ]

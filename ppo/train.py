@@ -506,10 +506,10 @@ def training_step(state: TrainingState, env_state: State, *, ctx: StepContext) -
     metrics["learning_rate"] = current_learning_rate(opt_state)
     metrics.update(diagnostics)
     metrics.update(std_by_group(ctx, behaviour, traj.obs[0, :1]))
-    # how sensitive the policy is to a parameter step: its weights' size and the smallest observation std (an input
+    # how sensitive the policy is to a parameter step: its weights' size and the smallest std of its inputs (an input
     # scaled by 1 / std moves the action by as much)
     metrics["policy_param_norm"] = optax.tree.norm(behaviour.policy)
-    metrics["obs_std_min"] = jnp.min(normalization.std(state.normalizer))
+    metrics["obs_std_min"] = jnp.min(normalization.std(state.normalizer)[: ctx.networks.policy.input_size])
     metrics["reward"] = _pmean(jnp.mean(traj.reward), ctx.axis_name)
     metrics["value"] = _pmean(jnp.mean(values), ctx.axis_name)
     metrics.update({f"episode/{k}": v for k, v in _psum(episodes, ctx.axis_name).items()})

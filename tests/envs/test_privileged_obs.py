@@ -74,6 +74,10 @@ def test_critic_features_of_the_mirrored_schedule_are_mirrored():
     g = np.asarray(pushes.critic_features(twin, step, -yaw, cfg, dt))
     np.testing.assert_allclose(g, f * mirror.PRIVILEGED_SIGN, atol=1e-6)
     assert f[3] != 0 and f[4] == 1.0 and abs(f[0] - 507 * dt) < 1e-6 and abs(f[1] - 3 * dt) < 1e-6
+    # active: the push (control steps 190-194) acted in one of the ``window`` steps just run
+    active = lambda at, window: float(pushes.critic_features(push, jnp.asarray(at), yaw, cfg, dt, window)[4])
+    assert [active(at, 1) for at in (190, 191, 195, 196)] == [0.0, 1.0, 1.0, 0.0]
+    assert [active(at, 4) for at in (190, 191, 198, 199)] == [0.0, 1.0, 1.0, 0.0]
     perm, sign = mirror.obs_tables(True)
     np.testing.assert_array_equal(perm[38:], np.arange(38, 43))
     np.testing.assert_array_equal(sign[38:], mirror.PRIVILEGED_SIGN)
