@@ -83,3 +83,14 @@ def test_critic_features_of_the_mirrored_schedule_are_mirrored():
     np.testing.assert_array_equal(sign[38:], mirror.PRIVILEGED_SIGN)
     cfg.enabled = False  # no pushes: nothing to tell
     np.testing.assert_array_equal(pushes.critic_features(push, step, yaw, cfg, dt), 0.0)
+
+
+def test_the_trainer_gives_the_policy_the_38_and_the_critic_all():
+    from ppo.train import PPOConfig, make_train
+
+    trainer = make_train(make_env("l1", privileged_obs=True), PPOConfig(num_envs=8, unroll_length=4, num_minibatches=1))
+    assert (trainer.obs_size, trainer.networks.policy.input_size) == (43, 38)
+    assert (
+        make_train(make_env("l1"), PPOConfig(num_envs=8, unroll_length=4, num_minibatches=1)).networks.policy.input_size
+        is None
+    )
