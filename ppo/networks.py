@@ -126,8 +126,7 @@ def make_networks(
     """Actor (Gaussian, state-independent log-std initialised to log(init_std) -- one std, or one per action
     dimension --, mirror-tied over ``log_std_perm`` if given, floored at log(min_std); reading the first
     ``policy_input_size`` observations if given) and critic MLPs (``value_hidden_sizes``, every observation). The
-    settings are ``ppo.config.PPOConfig``'s (``ppo.train.make_networks`` passes
-    them)."""
+    settings are ``ppo.config.PPOConfig``'s (``ppo.train.make_networks`` passes them)."""
     if activation not in ACTIVATIONS:
         raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
     stds = (float(init_std),) if isinstance(init_std, (int, float)) else tuple(float(v) for v in init_std)
