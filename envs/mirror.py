@@ -48,15 +48,15 @@ OBS_BLOCKS: tuple[tuple[str, int], ...] = (
 )
 
 
-def _slices() -> dict[str, slice]:
+def _slices(layout: tuple[tuple[str, int], ...]) -> dict[str, slice]:
     out, start = {}, 0
-    for name, size in OBS_BLOCKS:
+    for name, size in layout:
         out[name] = slice(start, start + size)
         start += size
     return out
 
 
-OBS: dict[str, slice] = _slices()
+OBS: dict[str, slice] = _slices(OBS_BLOCKS)
 NUM_OBS = OBS["torso_roll"].stop  # 38
 NUM_RESIDUALS = len(coman.MIRROR_PERM)  # 23, one per joint
 NUM_PARAMS = kernel.num_modulated()  # 12, in kernel.MODULATED_FIELDS order
@@ -65,11 +65,12 @@ RESIDUALS = slice(0, NUM_RESIDUALS)  # a[:23]: joint residuals, kernel.joints or
 PARAMS = slice(NUM_RESIDUALS, NUM_ACTIONS)  # a[23:]: kernel parameters, kernel.MODULATED_FIELDS order
 
 
-def assemble_obs(blocks: dict[str, jax.Array]) -> jax.Array:
-    """The observation vector from its named blocks (each (size,)), checked against ``OBS_BLOCKS`` at trace time."""
-    if tuple(blocks) != tuple(name for name, _ in OBS_BLOCKS):
-        raise ValueError(f"observation blocks {tuple(blocks)} are not OBS_BLOCKS' {tuple(n for n, _ in OBS_BLOCKS)}")
-    for name, size in OBS_BLOCKS:
+def assemble_obs(blocks: dict[str, jax.Array], layout: tuple[tuple[str, int], ...] = OBS_BLOCKS) -> jax.Array:
+    """A vector from its named blocks (each (size,)), checked against ``layout`` (default ``OBS_BLOCKS``; the
+    critic's ``PRIVILEGED_BLOCKS``) at trace time."""
+    if tuple(blocks) != tuple(name for name, _ in layout):
+        raise ValueError(f"observation blocks {tuple(blocks)} are not the layout's {tuple(n for n, _ in layout)}")
+    for name, size in layout:
         if blocks[name].shape != (size,):
             raise ValueError(f"observation block {name!r} has shape {blocks[name].shape}; expected ({size},)")
     return jax.numpy.concatenate(list(blocks.values()))
@@ -112,9 +113,10 @@ PRIVILEGED_BLOCKS: tuple[tuple[str, int], ...] = (
     ("push_force", 2),  # [kN] the last push's horizontal force in the heading frame (x forward, y left); 0 before one
     ("push_active", 1),  # 1 if the push acted in the env step just run (its action_repeat control steps)
 )
-NUM_PRIVILEGED = sum(size for _, size in PRIVILEGED_BLOCKS)  # 5
-PRIVILEGED_SIGN = np.array([1.0, 1.0, 1.0, -1.0, 1.0], np.float32)  # mirrored: the lateral force inverted
-assert PRIVILEGED_SIGN.shape == (NUM_PRIVILEGED,)
+PRIVILEGED: dict[str, slice] = _slices(PRIVILEGED_BLOCKS)
+NUM_PRIVILEGED = PRIVILEGED["push_active"].stop  # 5
+PRIVILEGED_SIGN = np.ones(NUM_PRIVILEGED, np.float32)
+PRIVILEGED_SIGN[PRIVILEGED["push_force"].start + 1] = -1.0  # mirrored in place: the lateral force inverted
 
 
 def obs_tables(privileged: bool) -> tuple[np.ndarray, np.ndarray]:

@@ -11,7 +11,7 @@ import jax
 import jax.numpy as jnp
 from ml_collections import config_dict
 
-from envs.mirror import NUM_PRIVILEGED
+from envs import mirror
 
 
 def default_push_config() -> config_dict.ConfigDict:
@@ -121,16 +121,15 @@ def critic_features(push: PushState, step: jax.Array, yaw: jax.Array, cfg, dt: f
     last push's force rotated by -``yaw`` into the heading frame [kN] (x, y), 1 if it acted in one of the ``window``
     control steps just run (the env step's ``action_repeat``). Zeros when pushes are off."""
     if not cfg.enabled:
-        return jnp.zeros(NUM_PRIVILEGED)
+        return jnp.zeros(mirror.NUM_PRIVILEGED)
     c, s = jnp.cos(yaw), jnp.sin(yaw)
     fx, fy = push.force[0], push.force[1]
     heading = jnp.stack([c * fx + s * fy, -s * fx + c * fy]) / 1000.0
-    active = ((push.start < step) & (push.end > step - window)).astype(jnp.float32)  # [start, end) meets the window
-    return jnp.concatenate(
-        [
-            jnp.maximum(push.next_onset - step, 0)[None] * dt,
-            jnp.clip((step - push.start) * dt, 0.0, float(cfg.interval[1]))[None],
-            heading,
-            active[None],
-        ]
-    ).astype(jnp.float32)
+    active = (push.start < step) & (push.end > step - window)  # [start, end) meets the window
+    blocks = {  # in mirror.PRIVILEGED_BLOCKS' order, checked there
+        "time_to_push": jnp.maximum(push.next_onset - step, 0)[None] * dt,
+        "time_since_push": jnp.clip((step - push.start) * dt, 0.0, float(cfg.interval[1]))[None],
+        "push_force": heading,
+        "push_active": active.astype(jnp.float32)[None],
+    }
+    return mirror.assemble_obs(blocks, mirror.PRIVILEGED_BLOCKS).astype(jnp.float32)
