@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
 from envs.registry import make_env
@@ -47,3 +48,33 @@ class Compiled:
 @pytest.fixture(scope="session")
 def l1() -> Compiled:
     return Compiled(make_env("l1"))
+
+
+OPTIONS_REPEAT = 4
+
+
+@pytest.fixture(scope="session")
+def l1_options() -> Compiled:
+    """L1 with both env options on (``action_repeat=4``, ``privileged_obs=True``), shared by their tests (one compile
+    for the two): each test checks its option against the plain ``l1`` on the same keys and held actions."""
+    env = make_env("l1", action_repeat=OPTIONS_REPEAT, privileged_obs=True)
+    return Compiled(env, chunk=CHUNK // OPTIONS_REPEAT)
+
+
+def held_action_pair(plain: Compiled, held: Compiled, seed: int, onset: jax.Array):
+    """``plain`` (one control step per env step) and ``held`` (``action_repeat`` k) from the same reset keys, each
+    env's first push moved to control step ``onset`` [B], under the same actions: uniform in +-0.2, each held k
+    control steps. Returns ``(s1, r1), (sk, rk), ok``: the final states and per-step records of both, and ``ok``
+    [B, env steps], True where every control step of the env step ran alive in ``plain`` (an env that falls
+    diverges after: the held env runs no control step past a termination)."""
+    k = held.env.action_repeat
+    keys = jax.random.split(jax.random.PRNGKey(seed), NUM_ENVS)
+    early = lambda s: s.replace(info={**s.info, "push": s.info["push"]._replace(next_onset=onset)})
+    s1, sk = early(plain.reset(keys)), early(held.reset(keys))
+    ak = np.random.default_rng(seed).uniform(-0.2, 0.2, (NUM_ENVS, held.chunk, held.env.action_size))
+    ak = jnp.asarray(ak, jnp.float32)
+    s1, r1 = jax.device_get(plain.rollout(s1, jnp.repeat(ak, k, axis=1)))
+    sk, rk = jax.device_get(held.rollout(sk, ak))
+    first_fall = np.where(r1["done"].any(1), r1["done"].argmax(1), r1["done"].shape[1])
+    ok = (np.arange(held.chunk)[None] * k + k - 1) < first_fall[:, None]
+    return (s1, r1), (sk, rk), ok

@@ -12,33 +12,26 @@ from envs.base import ComanEnv
 from envs.registry import make_env
 from envs.wrappers import episode_steps
 
-from .conftest import NUM_ENVS, Compiled
+from .conftest import NUM_ENVS, OPTIONS_REPEAT, held_action_pair
 
-K = 4
+K = OPTIONS_REPEAT
 
 
-def test_held_action_equals_k_control_steps(l1):
+def test_held_action_equals_k_control_steps(l1, l1_options):
     """k = 4 against the shared 200 Hz env on the same keys and the same (held) actions over 0.5 s: the same physics,
-    the observation of every 4th control step, the mean reward, the pushes summed, and ``dt`` = 4 control steps."""
-    env4 = make_env("l1", action_repeat=K)
-    assert env4.dt == K * l1.env.dt == K * env4.control_dt
-    c4 = Compiled(env4, chunk=l1.chunk // K)
-    keys = jax.random.split(jax.random.PRNGKey(3), NUM_ENVS)
+    the observation of every 4th control step, the mean reward, the pushes summed, and ``dt`` = 4 control steps.
+    (The env under test also appends the privileged block, ``test_privileged_obs.py``: its first 38 are compared.)"""
+    env4 = l1_options.env
+    assert env4.action_repeat == K and env4.dt == K * l1.env.dt == K * env4.control_dt
     # each env's first push begins within the chunk, at a different control step of a held action (10, 13, 16, ...)
     onset = jnp.arange(NUM_ENVS, dtype=jnp.int32) * 3 + 10
-    early = lambda s: s.replace(info={**s.info, "push": s.info["push"]._replace(next_onset=onset)})
-    s1, s4 = early(l1.reset(keys)), early(c4.reset(keys))
-    a4 = np.random.default_rng(1).uniform(-0.2, 0.2, (NUM_ENVS, c4.chunk, env4.action_size)).astype(np.float32)
-    s1, r1 = jax.device_get(l1.rollout(s1, jnp.asarray(np.repeat(a4, K, axis=1))))
-    s4, r4 = jax.device_get(c4.rollout(s4, jnp.asarray(a4)))
-    # compared while every control step of the env step ran alive (an env that falls under a push diverges after)
-    first_fall = np.where(r1["done"].any(1), r1["done"].argmax(1), r1["done"].shape[1])
-    ok = (np.arange(c4.chunk)[None] * K + K - 1) < first_fall[:, None]  # [B, env steps]
+    (s1, r1), (s4, r4), ok = held_action_pair(l1, l1_options, 3, onset)
     assert ok.mean() > 0.5
     every_kth = lambda x: x[:, K - 1 :: K][ok]
-    blocks = lambda x: x.reshape(NUM_ENVS, c4.chunk, K)[ok]
+    blocks = lambda x: x.reshape(NUM_ENVS, l1_options.chunk, K)[ok]
     np.testing.assert_allclose(r4["qpos"][ok], every_kth(r1["qpos"]), atol=1e-4)
-    np.testing.assert_allclose(r4["obs"][ok], every_kth(r1["obs"]), rtol=1e-4, atol=1e-3)  # forces in N
+    obs = r4["obs"][..., : env4.policy_observation_size]
+    np.testing.assert_allclose(obs[ok], every_kth(r1["obs"]), rtol=1e-4, atol=1e-3)  # forces in N
     np.testing.assert_allclose(r4["reward"][ok], blocks(r1["reward"]).mean(-1), atol=1e-6)
     assert blocks(r1["metrics"]["pushes"]).sum() == NUM_ENVS  # every env's first push is among the compared steps
     np.testing.assert_array_equal(r4["metrics"]["pushes"][ok], blocks(r1["metrics"]["pushes"]).sum(-1))

@@ -11,49 +11,51 @@ from envs import mirror, pushes
 from envs.registry import make_env
 from envs.sensors import quat_to_rpy
 
-from .conftest import NUM_ENVS, Compiled
+from .conftest import NUM_ENVS, held_action_pair
 
 
-def test_privileged_block_is_the_push_schedule_and_the_policy_obs_are_unchanged(l1):
-    """Against the shared plain env on the same keys and actions over 0.5 s, with each env's first push at its own
-    control step: the first 38 observations are the plain ones; the 5 appended are the time to the next onset, the
-    time since the last one (or the reset), the pushing force in the heading frame [kN] and whether it acted."""
-    env = make_env("l1", privileged_obs=True)
+def test_privileged_block_is_the_push_schedule_and_the_policy_obs_are_unchanged(l1, l1_options):
+    """Against the shared plain env on the same keys and held actions over 0.5 s (the env under test also holds each
+    action k = 4 control steps, ``test_action_repeat.py``), with each env's first push at its own control step: the
+    first 38 observations are the plain ones; the 5 appended are the time to the next onset, the time since the last
+    one (or the reset), the pushing force in the heading frame [kN] and whether it acted in the env step just run."""
+    env, k = l1_options.env, l1_options.env.action_repeat
     assert (env.observation_size, env.policy_observation_size) == (mirror.NUM_OBS + 5, mirror.NUM_OBS)
     assert len(env.obs_mirror_perm) == len(env.obs_mirror_sign) == env.observation_size
-    cp = Compiled(env)
     keys = jax.random.split(jax.random.PRNGKey(5), NUM_ENVS)
-    onset = jnp.arange(NUM_ENVS, dtype=jnp.int32) * 7 + 20
-    early = lambda s: s.replace(info={**s.info, "push": s.info["push"]._replace(next_onset=onset)})
-    s1, sp = l1.reset(keys), cp.reset(keys)
+    s1, sp = l1.reset(keys), l1_options.reset(keys)
     np.testing.assert_array_equal(sp.obs[:, :38], s1.obs)
     dt, hi = env.control_dt, env.config.push.interval[1]
     np.testing.assert_allclose(sp.obs[:, 38], np.asarray(sp.info["push"].next_onset) * dt, rtol=1e-6)  # at reset
     assert np.all((sp.obs[:, 38] >= 2.5) & (sp.obs[:, 38] <= 3.0))
     np.testing.assert_array_equal(sp.obs[:, 39:], 0.0)
-    s1, sp = early(s1), early(sp)
-    actions = jnp.asarray(np.random.default_rng(2).uniform(-0.2, 0.2, (NUM_ENVS, l1.chunk, 35)), jnp.float32)
-    _, r1 = jax.device_get(l1.rollout(s1, actions))
-    _, rp = jax.device_get(cp.rollout(sp, actions))
-    np.testing.assert_allclose(rp["obs"][..., :38], r1["obs"], rtol=1e-5, atol=1e-4)
-    priv = rp["obs"][..., 38:]  # record t: after control step t, at step index t + 1
-    step = np.arange(1, l1.chunk + 1)[None]
+    onset = jnp.arange(NUM_ENVS, dtype=jnp.int32) * 7 + 20
+    (_, r1), (_, rp), ok = held_action_pair(l1, l1_options, 5, onset)
+    assert ok.mean() > 0.5
+    every_kth = lambda x: x[:, k - 1 :: k][ok]
+    np.testing.assert_allclose(rp["obs"][..., :38][ok], every_kth(r1["obs"]), rtol=1e-4, atol=1e-3)
+    priv = rp["obs"][..., 38:]  # record j: after control steps [k j, k j + k), at step index k (j + 1)
+    step = k * np.arange(1, l1_options.chunk + 1)[None]
     o = np.asarray(onset)[:, None]
     before = step <= o  # the push of onset o acts in control steps [o, o + 5)
-    np.testing.assert_allclose(priv[..., 0][before], ((o - step) * dt)[before], atol=1e-5)
-    next_after = (priv[..., 0] + (step - o) * dt)[~before]  # the next onset U(2.5, 3.0) s after the first
-    assert np.all((next_after >= 2.5 - 1e-4) & (next_after <= 3.0 + 1e-4))
+    np.testing.assert_allclose(priv[..., 0][before & ok], ((o - step) * dt)[before & ok], atol=1e-5)
+    next_after = (priv[..., 0] + (step - o) * dt)[~before & ok]  # the next onset U(2.5, 3.0) s after the first
+    assert next_after.size and np.all((next_after >= 2.5 - 1e-4) & (next_after <= 3.0 + 1e-4))
     since = np.where(before, np.minimum(step * dt, hi), (step - o) * dt)
-    np.testing.assert_allclose(priv[..., 1], since, atol=1e-5)
-    pushed = np.linalg.norm(rp["xfrc"], axis=-1) > 0  # [B, T] the force of control step t
-    np.testing.assert_array_equal(priv[..., 4] > 0, pushed)  # active: the force acted in the step just run
+    np.testing.assert_allclose(priv[..., 1][ok], since[ok], atol=1e-5)
+    pushed = np.linalg.norm(r1["xfrc"], axis=-1) > 0  # [B, control steps] the force of each control step
     assert pushed.sum() == 5 * NUM_ENVS
-    yaw = np.asarray(quat_to_rpy(jnp.asarray(rp["qpos"][..., 3:7])))[..., 2]
-    world = np.where(pushed[..., None], rp["xfrc"][..., :2], 0.0).sum(1) / 5  # [B, 2] each env's push [N]
-    t = np.asarray(onset) + 5  # record after the push: yaw of then
-    c, s = np.cos(yaw[np.arange(NUM_ENVS), t]), np.sin(yaw[np.arange(NUM_ENVS), t])
+    acted = pushed.reshape(NUM_ENVS, l1_options.chunk, k).any(-1)  # in one of the env step's k control steps
+    np.testing.assert_array_equal((priv[..., 4] > 0)[ok], acted[ok])
+    assert acted[ok].sum() >= NUM_ENVS  # the flag was seen on
+    j = (np.asarray(onset) + 5) // k  # each env's first record after its push
+    seen = ok[np.arange(NUM_ENVS), j]
+    assert seen.mean() >= 0.5
+    yaw = np.asarray(quat_to_rpy(jnp.asarray(rp["qpos"][..., 3:7])))[np.arange(NUM_ENVS), j, 2]
+    world = np.where(pushed[..., None], r1["xfrc"][..., :2], 0.0).sum(1) / 5  # [B, 2] each env's push [N]
+    c, s = np.cos(yaw), np.sin(yaw)
     heading = np.stack([c * world[:, 0] + s * world[:, 1], -s * world[:, 0] + c * world[:, 1]], -1) / 1000
-    np.testing.assert_allclose(priv[np.arange(NUM_ENVS), t, 2:4], heading, atol=5e-3)  # IMU yaw against the root's
+    np.testing.assert_allclose(priv[np.arange(NUM_ENVS), j, 2:4][seen], heading[seen], atol=5e-3)  # IMU yaw vs root's
     assert np.all(np.linalg.norm(heading, axis=-1) >= 0.5 - 1e-3)  # the push's U(500, 850) N
 
 
