@@ -1,7 +1,7 @@
 """Learning curves of several training runs in one figure (e.g. the sym_ratio sweep of the paper's Sec. V).
 
     python -m experiments.compare_runs runs=RUN_DIR,RUN_DIR,... [out=compare.png] [metrics=a,b,...] [smooth=10]
-                                       [labels=name1,name2,...] [x=env_steps|iteration]
+                                       [labels=name1,name2,...] [x=env_steps|control_steps|iteration]
 
 Each run directory is one written by ``experiments.train`` (its ``metrics.csv`` and ``config.json``; a column
 missing from a run is left out for it); the label of a run is its scenario, sym_ratio and seed (plus the PPO keys
@@ -49,6 +49,14 @@ def _saved_config(path: Path) -> dict:
     return saved
 
 
+def _action_repeat(run: Path, config: dict) -> int:
+    """The run's ``env.action_repeat`` (1 when unset): from its config, or for ``seed_<k>`` of a multi-seed run
+    (``num_seeds``) from the run directory above it."""
+    if not config and run.name.startswith("seed_"):
+        config = _saved_config(run.parent / "config.json")
+    return int((config.get("env") or {}).get("action_repeat", 1))
+
+
 def _read_log(path: Path) -> list[dict[str, str]]:
     """A run's metrics.csv rows; ``ConfigError`` naming the file when it is not a readable CSV."""
     try:
@@ -73,7 +81,7 @@ def defaults() -> ml_collections.ConfigDict:
     c.metrics = ",".join(DEFAULT_METRICS)  # CSV columns, one panel each
     c.smooth = 10  # moving average over this many rows (1: raw)
     c.labels = ""  # comma-separated, one per run ("": scenario, sym_ratio, seed and the keys that differ)
-    c.x = "env_steps"  # the x axis: env_steps (million) or iteration
+    c.x = "env_steps"  # the x axis: env_steps or control_steps (million; env steps x env.action_repeat), or iteration
     return c
 
 
@@ -109,6 +117,7 @@ def prepare(args: ml_collections.ConfigDict) -> tuple:
 def execute(args: ml_collections.ConfigDict, prepared) -> int:
     runs, out, metrics, smooth, labels, tables, configs = prepared
     labels = labels or _labels(configs)
+    repeats = [_action_repeat(run, c) for run, c in zip(runs, configs)]
 
     import matplotlib
 
@@ -122,7 +131,7 @@ def execute(args: ml_collections.ConfigDict, prepared) -> int:
         for i, (rows, label) in enumerate(zip(tables, labels)):
             if not rows or metric not in rows[0]:
                 continue
-            x, y = log_lib.metric_series(rows, metric, args.x)
+            x, y = log_lib.metric_series(rows, metric, args.x, repeats[i])
             color = f"C{i % 10}"  # one colour per run in every panel, also where some runs lack the column
             if metric.startswith("eval_"):
                 ax.plot(x, y, "o-", label=label, markersize=3, color=color)

@@ -113,14 +113,22 @@ def read_rows(csv_path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-X_AXES = {"env_steps": ("env_steps", 1e6, "million env steps"), "iteration": ("iteration", 1.0, "training iterations")}
+X_AXES = {
+    "env_steps": ("env_steps", 1e6, "million env steps"),
+    "control_steps": ("env_steps", 1e6, "million control steps (200 Hz)"),
+    "iteration": ("iteration", 1.0, "training iterations"),
+}
 
 
-def metric_series(rows: list[dict[str, str]], key: str, x: str = "env_steps") -> tuple[np.ndarray, np.ndarray]:
-    """(x, values) of the rows where ``key`` is filled (eval columns only on eval rows); x is million env steps or,
-    with ``x="iteration"``, the training iteration (one policy update each: what separates a run of 4096 envs from
-    one of 32 at equal env steps)."""
+def metric_series(
+    rows: list[dict[str, str]], key: str, x: str = "env_steps", action_repeat: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
+    """(x, values) of the rows where ``key`` is filled (eval columns only on eval rows); x is million env steps; with
+    ``x="control_steps"``, million control steps (env steps x the run's ``action_repeat``: equal simulated time and
+    physics for runs whose policies act at different rates); with ``x="iteration"``, the training iteration (one
+    policy update each: what separates a run of 4096 envs from one of 32 at equal env steps)."""
     column, scale, _ = X_AXES[x]
+    scale = scale / action_repeat if x == "control_steps" else scale
     pts = [(float(r[column]), float(r[key])) for r in rows if r.get(key) not in (None, "")]
     arr = np.array(pts, dtype=float).reshape(-1, 2)
     return arr[:, 0] / scale, arr[:, 1]

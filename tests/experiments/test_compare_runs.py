@@ -58,6 +58,22 @@ def test_x_axis_is_env_steps_or_iterations(tmp_path):
     out = tmp_path / "it.png"
     assert compare_runs.main([f"runs={tmp_path / 'a'}", f"out={out}", "x=iteration", "metrics=nni"]) == 0
     assert out.stat().st_size > 5_000
+    x, _ = log_lib.metric_series(rows, "eval_episode_duration_s", "control_steps", action_repeat=4)
+    assert x == pytest.approx([4 * 10 * 1024 / 1e6, 4 * 20 * 1024 / 1e6])  # env steps x the run's action repeat
+
+
+def test_control_steps_read_each_runs_action_repeat(tmp_path):
+    """A seed directory of a multi-seed run takes ``env.action_repeat`` from the run's config above it."""
+    run = tmp_path / "held"
+    run.mkdir()
+    (run / "config.json").write_text(json.dumps({"scenario": "l1", "num_seeds": 2, "env": {"action_repeat": 4}}))
+    seed = _run_dir(run / "seed_1", 0.5)
+    (seed / "config.json").unlink()
+    plain = _run_dir(tmp_path / "plain", 0.5)
+    assert compare_runs._action_repeat(seed, {}) == 4 and compare_runs._action_repeat(plain, {"sym_ratio": 0.5}) == 1
+    out = tmp_path / "ctl.png"
+    assert compare_runs.main([f"runs={seed},{plain}", f"out={out}", "x=control_steps", "metrics=nni"]) == 0
+    assert out.stat().st_size > 5_000
 
 
 @pytest.mark.parametrize(
@@ -67,7 +83,7 @@ def test_x_axis_is_env_steps_or_iterations(tmp_path):
         (["smooth=0"], "smooth=0 is out of range"),
         (["colour=red"], "unknown key 'colour'"),
         (["out=cmp.svg"], "must end in .png"),
-        (["x=wall_time"], "x='wall_time' is not an x axis; allowed: env_steps, iteration"),
+        (["x=wall_time"], "x='wall_time' is not an x axis; allowed: env_steps, control_steps, iteration"),
         (["labels=one,two"], "labels= has 2 names for 1 run directories"),
         (["MISSING"], "has no metrics.csv"),
         (["runs="], "runs= is empty"),
