@@ -62,8 +62,18 @@ def test_x_axis_is_env_steps_or_iterations(tmp_path):
     assert x == pytest.approx([4 * 10 * 1024 / 1e6, 4 * 20 * 1024 / 1e6])  # env steps x the run's action repeat
 
 
-def test_control_steps_read_each_runs_action_repeat(tmp_path):
-    """A seed directory of a multi-seed run takes ``env.action_repeat`` from the run's config above it."""
+def test_control_steps_read_each_runs_action_repeat(tmp_path, monkeypatch):
+    """A seed directory of a multi-seed run takes ``env.action_repeat`` from the run's config above it; each run's
+    curve is scaled by its own."""
+    from ppo import logger as log_lib
+
+    seen = []
+    series = log_lib.metric_series
+    monkeypatch.setattr(
+        log_lib,
+        "metric_series",
+        lambda rows, key, x, repeat=1: seen.append((x, repeat)) or series(rows, key, x, repeat),
+    )
     run = tmp_path / "held"
     run.mkdir()
     (run / "config.json").write_text(json.dumps({"scenario": "l1", "num_seeds": 2, "env": {"action_repeat": 4}}))
@@ -74,6 +84,7 @@ def test_control_steps_read_each_runs_action_repeat(tmp_path):
     out = tmp_path / "ctl.png"
     assert compare_runs.main([f"runs={seed},{plain}", f"out={out}", "x=control_steps", "metrics=nni"]) == 0
     assert out.stat().st_size > 5_000
+    assert seen == [("control_steps", 4), ("control_steps", 1)]
 
 
 @pytest.mark.parametrize(
