@@ -46,11 +46,14 @@ def test_privileged_block_is_the_push_schedule_and_the_policy_obs_are_unchanged(
     pushed = np.linalg.norm(r1["xfrc"], axis=-1) > 0  # [B, control steps] the force of each control step
     assert pushed.sum() == 5 * NUM_ENVS
     acted = pushed.reshape(NUM_ENVS, l1_options.chunk, k).any(-1)  # in one of the env step's k control steps
-    np.testing.assert_array_equal((priv[..., 4] > 0)[ok], acted[ok])
-    assert acted[ok].sum() >= NUM_ENVS  # the flag was seen on
-    j = (np.asarray(onset) + 5) // k  # each env's first record after its push
+    records = np.arange(l1_options.chunk)[None]
+    spans = (records >= o // k) & (records <= (o + 4) // k)  # the env steps that ran one of [o, o + 5)
+    np.testing.assert_array_equal(acted, spans)  # the plain env pushed when the schedule says
+    np.testing.assert_array_equal((priv[..., 4] > 0)[ok], spans[ok])
+    j = (np.asarray(onset) + 4) // k + 1  # each env's first record after the push's last control step
     seen = ok[np.arange(NUM_ENVS), j]
     assert seen.mean() >= 0.5
+    np.testing.assert_array_equal((priv[..., 4] > 0)[seen].sum(1), spans[seen].sum(1))  # its 2 flagged records
     yaw = np.asarray(quat_to_rpy(jnp.asarray(rp["qpos"][..., 3:7])))[np.arange(NUM_ENVS), j, 2]
     world = np.where(pushed[..., None], r1["xfrc"][..., :2], 0.0).sum(1) / 5  # [B, 2] each env's push [N]
     c, s = np.cos(yaw), np.sin(yaw)
