@@ -115,7 +115,7 @@ def read_rows(csv_path: Path) -> list[dict[str, str]]:
 
 X_AXES = {
     "env_steps": ("env_steps", 1e6, "million env steps"),
-    "control_steps": ("env_steps", 1e6, "million control steps (200 Hz)"),
+    "control_steps": ("env_steps", 1e6, "million control steps"),
     "iteration": ("iteration", 1.0, "training iterations"),
 }
 
