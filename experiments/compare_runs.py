@@ -52,8 +52,10 @@ def _saved_config(path: Path) -> dict:
 def _action_repeat(run: Path, config: dict) -> int:
     """The run's ``env.action_repeat`` (1 when unset): from its config, or for ``seed_<k>`` of a multi-seed run
     (``num_seeds``) from the run directory above it."""
-    if not config and run.name.startswith("seed_"):
-        config = _saved_config(run.parent / "config.json")
+    if not config:
+        parent = _saved_config(run.parent / "config.json")
+        if any(run == log_lib.seed_dir(run.parent, i) for i in range(int(parent.get("num_seeds", 1)))):
+            config = parent
     return int((config.get("env") or {}).get("action_repeat", 1))
 
 

@@ -113,6 +113,11 @@ def read_rows(csv_path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
+def seed_dir(run_dir: Path, index: int) -> Path:
+    """Where seed ``index`` of a several-seed run keeps its logs."""
+    return Path(run_dir) / f"seed_{index}"
+
+
 X_AXES = {
     "env_steps": ("env_steps", 1e6, "million env steps"),
     "control_steps": ("env_steps", 1e6, "million control steps"),

@@ -31,7 +31,7 @@ from envs.wrappers import episode_steps
 from ppo import checkpoint as ckpt_lib
 from ppo import evaluation
 from ppo.config import RunOptions  # noqa: F401 (re-exported: run_training's options)
-from ppo.logger import MetricsLogger, summarize_chunk, summarize_eval
+from ppo.logger import MetricsLogger, seed_dir, summarize_chunk, summarize_eval
 from ppo.train import Trainer
 
 
@@ -121,11 +121,6 @@ class _Watchdog:
             self._timer = None
         if seconds_per_iteration is not None:
             self._per_iter.append(seconds_per_iteration)
-
-
-def seed_dir(run_dir: Path, index: int) -> Path:
-    """Where seed ``index`` of a several-seed run keeps its logs."""
-    return Path(run_dir) / f"seed_{index}"
 
 
 def run_training(
