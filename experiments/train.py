@@ -5,6 +5,9 @@
                                                                     # (= resume=true run_dir=...)
     python -m experiments.train --help                                          # keys and defaults
 
+A fresh run of a COMAN scenario trains a 50 Hz policy, ``env.action_repeat=4`` unless given
+(``experiments.common.config.TRAIN_ENV``; ``env.action_repeat=1`` is the paper's 200 Hz).
+
 Bad input (unknown key, wrong type, out-of-range value, unknown scenario) prints one line and exits with code 2
 before anything is written. The run directory gets ``config.json`` (the resolved config), ``metrics.csv``,
 tensorboard events under ``tb/``, ``learning_curve.png`` and orbax checkpoints under ``checkpoints/``.
@@ -85,6 +88,8 @@ def parse(pairs: list[tuple[str, str]]) -> ml_collections.ConfigDict:
             saved.stop_after_steps = 0  # one-shot: a resumed run goes on to total_steps unless told again
         config = cfg_lib.apply_overrides(saved, pairs)
         cfg_lib.check_resume(saved, config)
+    else:
+        config = cfg_lib.with_train_env(config)  # the trainer's policy rate, kept in config.json with the run
     cfg_lib.validate(config, tuple(registry.SCENARIOS))
     return config
 

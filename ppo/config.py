@@ -88,14 +88,14 @@ class PPOConfig:
 
     # --- scale ---
     num_envs: int = setting(4096, in_range(1, None), _INT, "parallel envs per seed")
-    unroll_length: int = setting(16, in_range(1, None), _INT, "env steps per env per iteration")
+    unroll_length: int = setting(8, in_range(1, None), _INT, "env steps (policy steps) per env per iteration")
     num_minibatches: int = setting(8, in_range(1, None), _INT, "minibatches per epoch (divides num_envs*unroll_length)")
     num_epochs: int = setting(4, in_range(1, None), _INT, "passes over each iteration's samples")
     total_steps: int = setting(
-        50_000_000,
+        12_500_000,
         in_range(1, MAX_STEPS),
         f"an int in [1, {MAX_STEPS}]",
-        "env steps (policy steps) per seed (the linear schedule's length)",
+        "env steps (policy steps) per seed (the linear schedule's length); 12.5M at 50 Hz = the paper's 50M at 200 Hz",
         on_resume=True,
     )
     episode_length: int = setting(4000, in_range(1, None), _INT, "control steps (200 Hz) before truncation")
@@ -140,9 +140,12 @@ class PPOConfig:
     )
     # --- PPO objective ---
     discount: float = setting(
-        0.9975, in_range(0.0, 1.0, lo_open=True), "a float in (0, 1]", "gamma; 0.9975 is a 2 s horizon at 200 Hz"
+        0.99,
+        in_range(0.0, 1.0, lo_open=True),
+        "a float in (0, 1]",
+        "gamma per policy step; 0.99 is a 2 s horizon at the trainer's 50 Hz policy (0.5 s at 200 Hz)",
     )
-    gae_lambda: float = setting(0.98, in_range(0.0, 1.0), "a float in [0, 1]", "GAE lambda")
+    gae_lambda: float = setting(0.95, in_range(0.0, 1.0), "a float in [0, 1]", "GAE lambda")
     clip_eps: float = setting(0.2, in_range(0.0, None, lo_open=True), "a float > 0", "PPO ratio clip")
     dual_clip: float = setting(
         3.0,
@@ -200,7 +203,7 @@ class PPOConfig:
         "tanh", one_of(tuple(nets.ACTIVATIONS)), "one of " + ", ".join(nets.ACTIVATIONS), "hidden-layer activation"
     )
     init_std: float = setting(
-        0.2,
+        0.15,
         in_range(0.0, None, lo_open=True),
         "a float > 0",
         "initial policy std of every action (the joint residuals)",

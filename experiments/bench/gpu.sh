@@ -9,7 +9,8 @@
 #                      (extra key=value for experiments.train, e.g. num_seeds=2), EVAL_EPISODES, EVAL_MAX_S (episode
 #                      cap, default 20 s; 0: no evaluation) and EVAL_S (the deterministic evaluation of every seed after
 #                      each run; on an H100 an evaluation of 256 episodes needs more than 35 s, compile included);
-#                      arms: ARMS, ARM_STEPS, ARM_S.
+#                      arms: ARMS, ARM_STEPS, ARM_S. Steps are policy steps (12.5M at the trainer's 50 Hz = 50M control
+#                      steps, the paper's budget).
 set -uo pipefail
 out=${1:?usage: bench/gpu.sh OUTDIR [part ...]}; shift
 parts=${*:-physics env kernel}
@@ -38,7 +39,7 @@ for part in $parts; do
                run=/tmp/learn/${LEARN_SCENARIO:-l1}_sym$sym
                timeout -s INT -k 90 "${LEARN_S:-240}" python3 -m experiments.train scenario=${LEARN_SCENARIO:-l1} \
                  sym_ratio=$sym run_dir=$run \
-                 stop_after_steps="${LEARN_STEPS:-50000000}" progress=false ${LEARN_ARGS:-} > $run.log 2>&1
+                 stop_after_steps="${LEARN_STEPS:-12500000}" progress=false ${LEARN_ARGS:-} > $run.log 2>&1
                tail -3 $run.log
                # each run's logs, CSVs and policies come back in their own archive, written before the next run starts
                (cd /tmp/learn && tar czf "$out/learn_sym$sym.tgz" --exclude='env_state' --exclude='train_state' \
@@ -63,7 +64,7 @@ for part in $parts; do
                run=/tmp/arms/$name
                echo "-- arm $name: $args $(date -u +%T)"
                timeout -s INT -k 60 "${ARM_S:-240}" python3 -m experiments.train scenario=l1 sym_ratio=0.5 num_seeds=2 \
-                 total_steps="${ARM_STEPS:-15000000}" eval_every=0 checkpoint_every=0 progress=false run_dir=$run \
+                 total_steps="${ARM_STEPS:-3750000}" eval_every=0 checkpoint_every=0 progress=false run_dir=$run \
                  $args > $run.log 2>&1
                echo "rc=$?"; tail -2 $run.log
                (cd /tmp/arms && tar czf "$out/arm_$name.tgz" --exclude='env_state' --exclude='train_state' \

@@ -3,9 +3,10 @@ range checks all come from ``ppo.config.PPOConfig`` and ``ppo.config.RunOptions`
 setting), plus a key=value override layer with one-line errors.
 
 ``default_config()`` is the full scale of those dataclasses on an accelerator, and on ``cpu`` the same with
-``CPU_SCALE`` replaced (8 envs, about 16k steps: a smoke run of minutes). ``env.<name>=<value>`` keys are passed to
-``envs.registry.make_env`` as overrides (values parsed as JSON, else kept as strings). Periods (``eval_every``,
-``checkpoint_every``) count training iterations.
+``CPU_SCALE`` replaced (8 envs, 4,096 policy steps = 16k control steps: a smoke run of about a minute).
+``env.<name>=<value>`` keys are passed to ``envs.registry.make_env`` as overrides (values parsed as JSON, else kept
+as strings); a fresh run of a COMAN scenario also gets ``TRAIN_ENV``'s options it was not given. Periods
+(``eval_every``, ``checkpoint_every``) count training iterations.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from typing import Any
 import jax
 import ml_collections
 
+from envs import registry
 from envs.base import flatten_options
 from ppo.config import DEFAULT_COMPILATION_CACHE, PPOConfig, RunOptions, rules  # noqa: F401 (the commands' cache default)
 
@@ -31,15 +33,20 @@ SETTINGS: tuple[type, ...] = (RunOptions, PPOConfig)  # the declarations of the 
 # the CPU scale: what differs from the dataclasses' defaults when jax.default_backend() is cpu
 CPU_SCALE: dict[str, Any] = {
     "num_envs": 8,
-    "total_steps": 16_384,
+    "total_steps": 4096,
     "unroll_length": 32,
     "num_minibatches": 4,
     "episode_length": 1000,
     "iters_per_call": 8,
-    "eval_every": 32,
+    "eval_every": 8,
     "eval_envs": 8,
-    "checkpoint_every": 32,
+    "checkpoint_every": 8,
 }
+# env options a fresh training run of a COMAN scenario sets unless ``env.<name>=`` gives them: the policy acts at
+# 50 Hz, each action held for 4 control steps of 5 ms (the kernel and the physics still run at 200 Hz). It learned
+# more per simulated second than the paper's 200 Hz policy (docs/learning.md, "Ablation" and "GPU protocol"); the
+# env's own default stays the paper's (``envs.base.default_config``), and a resumed run keeps its saved options.
+TRAIN_ENV: dict[str, Any] = {"action_repeat": 4}
 FIELDS: tuple[dataclasses.Field, ...] = tuple(f for cls in SETTINGS for f in dataclasses.fields(cls))
 if set(CPU_SCALE) - {f.name for f in FIELDS}:
     raise ValueError(f"CPU_SCALE names no setting: {sorted(set(CPU_SCALE) - {f.name for f in FIELDS})}")
@@ -74,6 +81,17 @@ def default_config(backend: str | None = None) -> ml_collections.ConfigDict:
             c[f.name] = getattr(values, f.name)
     c.env = ml_collections.ConfigDict()
     return c
+
+
+def with_train_env(config: ml_collections.ConfigDict) -> ml_collections.ConfigDict:
+    """A copy of ``config`` with each ``TRAIN_ENV`` option its ``env.*`` lacks filled in (the options are the
+    robot's: ``envs.registry.ROBOT_SCENARIOS`` only)."""
+    config = ml_collections.ConfigDict(config.to_dict())
+    if config.scenario in registry.ROBOT_SCENARIOS:
+        for key, value in TRAIN_ENV.items():
+            if key not in config.env:
+                config.env[key] = value
+    return config
 
 
 def key_docs() -> dict[str, str]:

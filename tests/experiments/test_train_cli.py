@@ -284,3 +284,18 @@ def test_the_policy_rate_travels_to_every_scenario_and_the_scene_options_do_not(
     assert model.env_options("t1", {"action_repeat": 1}) == {"action_repeat": 1, "privileged_obs": True}
     baseline = Model(path="baseline", label="baseline", train_cfg=None, act_args=(), meta={})
     assert baseline.env_options("l2") == {}
+
+
+def test_a_fresh_robot_run_trains_at_the_trainers_policy_rate_and_a_resumed_one_keeps_its_own(tmp_path):
+    """``TRAIN_ENV`` fills what ``env.*`` leaves out for the COMAN scenarios (recorded in the resolved config that
+    config.json gets); a given value wins; the toy has no such option; a resumed run keeps its saved env."""
+    assert cfg_lib.TRAIN_ENV == {"action_repeat": 4}
+    assert train_cli.parse([("scenario", "l1")]).env.to_dict() == {"action_repeat": 4}
+    given = train_cli.parse([("scenario", "t1"), ("env.action_repeat", "1"), ("env.obs_noise", "1.2")])
+    assert given.env.to_dict() == {"action_repeat": 1, "obs_noise": 1.2}
+    assert train_cli.parse([("scenario", "toy")]).env.to_dict() == {}
+    saved = cfg_lib.to_json_dict(cfg_lib.apply_overrides(cfg_lib.default_config(), [("scenario", "l1")]))
+    assert saved["env"] == {}  # a run from before TRAIN_ENV: the paper's 200 Hz policy
+    (tmp_path / "config.json").write_text(json.dumps(saved))
+    resumed = train_cli.parse([("resume", "true"), ("run_dir", str(tmp_path))])
+    assert resumed.env.to_dict() == {} and resumed.scenario == "l1"
