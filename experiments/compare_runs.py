@@ -56,7 +56,7 @@ def _action_repeat(run: Path, config: dict) -> int:
         parent = _saved_config(run.parent / "config.json")
         if any(run == log_lib.seed_dir(run.parent, i) for i in range(int(parent.get("num_seeds", 1)))):
             config = parent
-    return int((config.get("env") or {}).get("action_repeat", 1))
+    return cfg_lib.saved_action_repeat(config)
 
 
 def _read_log(path: Path) -> list[dict[str, str]]:

@@ -13,9 +13,10 @@ only re-plotted.
 The best model of a configuration is the seed with the largest mean training episode duration over the last tenth of
 its logged iterations (the stochastic policy's curve of Fig. 5, read at its end; the paper keeps the best of its five
 runs without saying how it chose). Writes ``out/best.json`` ({config: {"path": "<run dir>@<seed>", "seed", "score"}},
-read by ``experiments.paper.table sweep=<out>``), ``out/curves.csv`` (scenario, ratio, env steps, mean / min / max over
-seeds of the training episode duration) and ``out/learning_curves.png`` (one panel per scenario, mean and spread per
-ratio against million steps).
+read by ``experiments.paper.table sweep=<out>``), ``out/curves.csv`` (scenario, ratio, env steps and control steps,
+mean / min / max over seeds of the training episode duration) and ``out/learning_curves.png`` (one panel per
+scenario, mean and spread per ratio against million control steps, the paper's 200 Hz steps whatever the policy's
+rate).
 """
 
 from __future__ import annotations
@@ -119,13 +120,13 @@ def plot(path: Path, curves_rows: list[dict], scenarios: list[str]) -> None:
     for ax, sc in zip(axes[:, 0], scenarios):
         for ratio in dict.fromkeys(r["ratio"] for r in curves_rows if r["scenario"] == sc):
             mine = [r for r in curves_rows if r["scenario"] == sc and r["ratio"] == ratio]
-            x = np.array([r["env_steps"] for r in mine]) / 1e6
+            x = np.array([r["control_steps"] for r in mine]) / 1e6
             ax.plot(x, [r["mean_duration_s"] for r in mine], label=f"sym {RATIO_NAMES.get(ratio, f'{ratio:g}')}")
             ax.fill_between(x, [r["min_duration_s"] for r in mine], [r["max_duration_s"] for r in mine], alpha=0.2)
         ax.set_title(sc.upper(), fontsize=10)
         ax.set_ylabel("episode duration (s)")
         ax.legend(fontsize=8)
-    axes[-1, 0].set_xlabel("million steps")
+    axes[-1, 0].set_xlabel("million control steps (200 Hz; env steps x env.action_repeat)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -157,7 +158,9 @@ def _sweep(args, out: Path, scenarios: list[str], ratios: list[float], extra: li
             if rc != 0:
                 print(f"error: training {name} failed (exit {rc})", file=sys.stderr)
                 return rc
-            seeds = int(cfg_lib.read_json(out / name / "config.json").get("num_seeds", 1))
+            saved = cfg_lib.read_json(out / name / "config.json")
+            seeds = int(saved.get("num_seeds", 1))
+            repeat = cfg_lib.saved_action_repeat(saved)
             curves = seed_curves(out / name, seeds)
             i, score = best_seed(curves)
             best[name] = {"path": f"{out / name}@{i}", "seed": i, "score": score, "scenario": sc, "ratio": ratio}
@@ -169,6 +172,7 @@ def _sweep(args, out: Path, scenarios: list[str], ratios: list[float], extra: li
                         "scenario": sc,
                         "ratio": ratio,
                         "env_steps": s,
+                        "control_steps": s * repeat,
                         "mean_duration_s": float(np.mean(ys)),
                         "min_duration_s": float(np.min(ys)),
                         "max_duration_s": float(np.max(ys)),

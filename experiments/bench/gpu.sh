@@ -10,7 +10,7 @@
 #                      cap, default 20 s; 0: no evaluation) and EVAL_S (the deterministic evaluation of every seed after
 #                      each run; on an H100 an evaluation of 256 episodes needs more than 35 s, compile included);
 #                      arms: ARMS, ARM_STEPS, ARM_S. Steps are policy steps (12.5M at the trainer's 50 Hz = 50M control
-#                      steps, the paper's budget).
+#                      steps, the paper's budget); a 200 Hz run or arm says env.action_repeat=1 and its own total_steps.
 set -uo pipefail
 out=${1:?usage: bench/gpu.sh OUTDIR [part ...]}; shift
 parts=${*:-physics env kernel}

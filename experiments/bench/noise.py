@@ -3,12 +3,13 @@ at iteration 0: a mean of about 0, i.e. the kernel alone, plus Gaussian noise of
 beside the kernel alone. Training episodes cannot outlast this floor before the policy has learned anything, and the
 paper's pushes come 2.5-3.0 s after a reset (docs/learning.md).
 
-    python -m experiments.bench.noise scenario=l1 init_std=0.5,0.2 episodes=32 max_seconds=12
+    python -m experiments.bench.noise scenario=l1 init_std=0.5,0.2,0.15 episodes=32 max_seconds=12
 
 Each ``init_std`` (with ``init_std_params`` for the kernel-parameter actions, 0: the same) builds the policy exactly
 as ``experiments.train`` does at iteration 0 (``ppo.train.make_networks``; the observation normaliser seeded from
-``eval_envs`` reset states) and plays ``episodes`` stochastic episodes with evaluation seed ``seed``. Prints one row
-per setting and a JSON line.
+``eval_envs`` reset states), acting every ``action_repeat`` control steps (default: the trainer's,
+``experiments.common.config.TRAIN_ENV``; 1: the paper's 200 Hz), and plays ``episodes`` stochastic episodes with
+evaluation seed ``seed``. Prints one row per setting and a JSON line.
 """
 
 from __future__ import annotations
@@ -26,8 +27,9 @@ from experiments.common import config as cfg_lib
 def defaults() -> ml_collections.ConfigDict:
     c = ml_collections.ConfigDict()
     c.scenario = "l1"
-    c.init_std = "0.5,0.2"  # comma-separated initial stds (every action)
+    c.init_std = "0.5,0.2,0.15"  # comma-separated initial stds (every action)
     c.init_std_params = 0.0  # initial std of the kernel-parameter actions; 0: init_std
+    c.action_repeat = cfg_lib.TRAIN_ENV["action_repeat"]  # control steps each sampled action is held for
     c.episodes = 32
     c.eval_envs = 32
     c.max_seconds = 12.0
@@ -50,6 +52,7 @@ def prepare(args: ml_collections.ConfigDict):
         "chunk_seconds",
         "init_std_params",
         "seed",
+        "action_repeat",
         allow_zero=("init_std_params", "seed"),
     )
     configs = []
@@ -59,6 +62,7 @@ def prepare(args: ml_collections.ConfigDict):
             ("init_std", str(std)),
             ("init_std_params", str(args.init_std_params)),
             ("min_std", str(min(std, args.init_std_params or std, 0.1))),
+            ("env.action_repeat", str(args.action_repeat)),
         ]
         config = cfg_lib.apply_overrides(cfg_lib.default_config("cpu"), pairs)
         cfg_lib.validate(config, tuple(registry.SCENARIOS))  # the same rules as experiments.train

@@ -38,11 +38,12 @@ from experiments.common import config as cfg_lib
 from ppo.config import PPOConfig, RunOptions
 
 
-def load_env(scenario: str):
-    """The scenario's env (``toy``: the point-mass env of ``envs.toy``, for a smoke run in seconds)."""
+def load_env(scenario: str, action_repeat: int = 1):
+    """The scenario's env acting every ``action_repeat`` control steps (``toy``: the point-mass env of ``envs.toy``,
+    for a smoke run in seconds; it has no action repeat)."""
     from envs import registry
 
-    return registry.make_env(scenario)
+    return registry.make_env(scenario, **({} if scenario == "toy" else {"action_repeat": action_repeat}))
 
 
 REPS = 3  # timed calls of ``iters`` iterations each; the median is reported (single calls varied by 10-20 % on CPU)
@@ -179,6 +180,7 @@ def defaults() -> ml_collections.ConfigDict:
     c.iters = 5  # timed iterations per call
     ppo, run = PPOConfig(), RunOptions()  # training's full-scale settings
     c.unroll = ppo.unroll_length
+    c.action_repeat = cfg_lib.TRAIN_ENV["action_repeat"]  # the trainer's policy rate (1: the paper's 200 Hz)
     c.num_minibatches = ppo.num_minibatches
     c.num_epochs = ppo.num_epochs
     c.episode_length = 1000  # the benchmark's protocol (docs/benchmarks.md): 5 s episodes, so resets are timed too
@@ -191,7 +193,7 @@ def defaults() -> ml_collections.ConfigDict:
 def prepare(args):
     from envs.registry import SCENARIOS
 
-    cli.positive(args, "iters", "unroll")
+    cli.positive(args, "iters", "unroll", "action_repeat")
     for key in ("sym_ratio", "matmul_precision", "num_minibatches", "num_epochs", "episode_length"):
         ok, allowed = cfg_lib.RULES[key]  # the training CLI's ranges, in its words
         if not ok(args[key]):
@@ -206,10 +208,11 @@ def prepare(args):
 
 def execute(args, env_counts) -> int:
     jax.config.update("jax_default_matmul_precision", args.matmul_precision)
-    env = load_env(args.scenario)
+    env = load_env(args.scenario, args.action_repeat)
     device = jax.devices()[0]
     print(
-        f"device: {device.device_kind} ({jax.default_backend()}), scenario {args.scenario}, unroll {args.unroll}, "
+        f"device: {device.device_kind} ({jax.default_backend()}), scenario {args.scenario}, "
+        f"action repeat {args.action_repeat if args.scenario != 'toy' else 1}, unroll {args.unroll}, "
         f"{args.num_minibatches} minibatches, {args.num_epochs} epochs, {args.iters} timed iterations, "
         f"matmul precision {args.matmul_precision}",
         file=sys.stderr,

@@ -65,7 +65,7 @@ def help_keys(defaults: ml_collections.ConfigDict) -> list[tuple[str, str]]:
     out = []
     for key, value in defaults.items():
         if key == "env":
-            out.append(("env.<option>", "<value> (the scenario's default_config())"))
+            out.append(("env.<option>", "<value> (the scenario's default_config(); training adds TRAIN_ENV's)"))
         elif isinstance(value, bool):
             out.append((key, str(value).lower()))
         elif isinstance(value, tuple):

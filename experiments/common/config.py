@@ -94,6 +94,12 @@ def with_train_env(config: ml_collections.ConfigDict) -> ml_collections.ConfigDi
     return config
 
 
+def saved_action_repeat(saved: dict[str, Any]) -> int:
+    """Control steps per env step of a run from its saved ``config.json`` content (1: a run without the option, the
+    paper's 200 Hz policy)."""
+    return int((saved.get("env") or {}).get("action_repeat", 1))
+
+
 def key_docs() -> dict[str, str]:
     """key -> its one-line meaning and what is allowed (the --help text), from the declarations."""
     return {f.name: f"{f.metadata['doc']} [{f.metadata['allowed']}]" for f in FIELDS}

@@ -60,3 +60,8 @@ def test_a_config_saved_without_some_keys_reads_back_with_a_note(capsys):
     assert len(err) == 1
     missing = err[0].split(" has no ")[1].split(";")[0].split(", ")
     assert "mirror_logprob" in missing and not {"scenario", "learning_rate", "hidden_sizes"} & set(missing)
+
+
+def test_a_saved_configs_action_repeat_defaults_to_the_papers_200_hz():
+    assert cfg_lib.saved_action_repeat({"env": {"action_repeat": 4, "obs_noise": 1.2}}) == 4
+    assert cfg_lib.saved_action_repeat({"env": {}}) == cfg_lib.saved_action_repeat({}) == 1

@@ -33,6 +33,8 @@ def test_sweep_trains_every_configuration_and_picks_the_best_seed(workdir, capsy
         mine = [r for r in rows if r["scenario"] == "toy" and float(r["ratio"]) == ratio]
         np.testing.assert_allclose([float(r["mean_duration_s"]) for r in mine], dur.mean(axis=0), rtol=1e-6)
         np.testing.assert_allclose([float(r["max_duration_s"]) for r in mine], dur.max(axis=0), rtol=1e-6)
+        steps = [float(r["env_steps"]) for r in per_seed[0]]  # the toy has no action repeat: one control step each
+        assert [float(r["env_steps"]) for r in mine] == [float(r["control_steps"]) for r in mine] == steps
     assert (root / "sw" / "learning_curves.png").stat().st_size > 10_000
     # a second call resumes the finished runs: no new rows, the same choice
     assert sweep.main(argv) == 0
