@@ -149,7 +149,7 @@ def execute(args, prepared) -> int:
 def _sweep(args, out: Path, scenarios: list[str], ratios: list[float], extra: list[str]) -> int:
     from experiments import train as train_cli
 
-    best, curves_rows = {}, []
+    best, curves_rows, rates = {}, [], {}
     for sc in scenarios:
         for ratio in ratios:
             name = config_name(sc, ratio)
@@ -160,7 +160,7 @@ def _sweep(args, out: Path, scenarios: list[str], ratios: list[float], extra: li
                 return rc
             saved = cfg_lib.read_json(out / name / "config.json")
             seeds = int(saved.get("num_seeds", 1))
-            repeat = cfg_lib.saved_action_repeat(saved)
+            repeat = rates[name] = cfg_lib.saved_action_repeat(saved)
             curves = seed_curves(out / name, seeds)
             i, score = best_seed(curves)
             best[name] = {"path": f"{out / name}@{i}", "seed": i, "score": score, "scenario": sc, "ratio": ratio}
@@ -178,6 +178,8 @@ def _sweep(args, out: Path, scenarios: list[str], ratios: list[float], extra: li
                         "max_duration_s": float(np.max(ys)),
                     }
                 )
+    if len(set(rates.values())) > 1:  # e.g. a folder begun before the 50 Hz default, continued after it
+        print(f"note: the configurations act at different rates (env.action_repeat {rates})", file=sys.stderr)
     (out / "best.json").write_text(json.dumps(best, indent=2) + "\n")
     cli.write_csv(out / "curves.csv", curves_rows)
     plot(out / "learning_curves.png", curves_rows, scenarios)
