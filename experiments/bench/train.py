@@ -126,6 +126,8 @@ def bench_brax(env, num_envs: int, args) -> dict:
     from brax.training.agents.ppo import networks as brax_networks
     from brax.training.agents.ppo import train as brax_ppo
 
+    from envs.wrappers import episode_steps
+
     epochs_seen: list[dict] = []
     steps_per_iter = num_envs * args.unroll
     factory = functools.partial(
@@ -137,7 +139,7 @@ def bench_brax(env, num_envs: int, args) -> dict:
         num_timesteps=BRAX_EPOCHS * args.iters * steps_per_iter,
         max_devices_per_host=1,
         num_envs=num_envs,
-        episode_length=args.episode_length,
+        episode_length=episode_steps(env, args.episode_length),  # Brax counts env steps, ours control steps
         unroll_length=args.unroll,
         batch_size=num_envs // args.num_minibatches,
         num_minibatches=args.num_minibatches,

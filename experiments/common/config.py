@@ -43,9 +43,10 @@ CPU_SCALE: dict[str, Any] = {
     "checkpoint_every": 8,
 }
 # env options a fresh training run of a COMAN scenario sets unless ``env.<name>=`` gives them: the policy acts at
-# 50 Hz, each action held for 4 control steps of 5 ms (the kernel and the physics still run at 200 Hz). It learned
-# more per simulated second than the paper's 200 Hz policy (docs/learning.md, "Ablation" and "GPU protocol"); the
-# env's own default stays the paper's (``envs.base.default_config``), and a resumed run keeps its saved options.
+# 50 Hz, each action held for 4 control steps of 5 ms (the kernel and the physics still run at 200 Hz). At the
+# paper's budget it was ahead of the 200 Hz policy on the GPU and the most consistent arm on CPU (docs/learning.md,
+# "Ablation" and "GPU protocol"); the env's own default stays the paper's (``envs.base.default_config``), and a
+# resumed run keeps its saved options.
 TRAIN_ENV: dict[str, Any] = {"action_repeat": 4}
 FIELDS: tuple[dataclasses.Field, ...] = tuple(f for cls in SETTINGS for f in dataclasses.fields(cls))
 if set(CPU_SCALE) - {f.name for f in FIELDS}:
