@@ -3,7 +3,7 @@ range checks all come from ``ppo.config.PPOConfig`` and ``ppo.config.RunOptions`
 setting), plus a key=value override layer with one-line errors.
 
 ``default_config()`` is the full scale of those dataclasses on an accelerator, and on ``cpu`` the same with
-``CPU_SCALE`` replaced (8 envs, 4,096 policy steps = 16k control steps: a smoke run of about a minute).
+``CPU_SCALE`` replaced (8 envs, 4,096 policy steps = 16k control steps: a smoke run of 1-3 minutes).
 ``env.<name>=<value>`` keys are passed to ``envs.registry.make_env`` as overrides (values parsed as JSON, else kept
 as strings); a fresh run of a COMAN scenario also gets ``TRAIN_ENV``'s options it was not given. Periods
 (``eval_every``, ``checkpoint_every``) count training iterations.
