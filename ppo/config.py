@@ -8,11 +8,10 @@ marks a setting that may change when a run is resumed (everything else must matc
 The defaults are the full scale for one accelerator, for the trainer's 50 Hz policy (``env.action_repeat=4``,
 ``experiments.common.config.TRAIN_ENV``): 4096 envs x 8 policy steps = 32,768 samples per iteration, 8 minibatches
 of 4096 (half the paper's batch of 8192), 4 epochs, 12.5M policy steps (the paper's 50M control steps, Kasaei et
-al. Sec. IV), episodes of 20 s. The
-learning settings are those of docs/learning.md's ablation (arm M): initial std 0.15 with a floor of 0.05 and no
-entropy bonus, the adaptive-KL learning rate of rsl_rl (``rsl_rl/algorithms/ppo.py``) from 1e-3, PopArt value
-normalisation, gamma 0.99 and lambda 0.95 per policy step (a 2 s discount horizon at 50 Hz, as 0.9975 is at the
-paper's 200 Hz), symmetric augmentation at the paper's ratio 1/2.
+al. Sec. IV), episodes of 20 s. The learning settings are those of docs/learning.md's ablation (arm M): initial std
+0.15 with a floor of 0.05 and no entropy bonus, the adaptive-KL learning rate of rsl_rl (``rsl_rl/algorithms/ppo.py``)
+from 1e-3, PopArt value normalisation, gamma 0.99 and lambda 0.95 per policy step (a 2 s discount horizon at 50 Hz,
+as 0.9975 is at the paper's 200 Hz), symmetric augmentation at the paper's ratio 1/2.
 """
 
 from __future__ import annotations

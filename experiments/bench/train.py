@@ -39,11 +39,12 @@ from ppo.config import PPOConfig, RunOptions
 
 
 def load_env(scenario: str, action_repeat: int = 1):
-    """The scenario's env acting every ``action_repeat`` control steps (``toy``: the point-mass env of ``envs.toy``,
-    for a smoke run in seconds; it has no action repeat)."""
+    """The scenario's env, a COMAN scenario acting every ``action_repeat`` control steps (``toy``: the point-mass env
+    of ``envs.toy``, for a smoke run in seconds; it has no action repeat)."""
     from envs import registry
 
-    return registry.make_env(scenario, **({} if scenario == "toy" else {"action_repeat": action_repeat}))
+    robot = scenario in registry.ROBOT_SCENARIOS
+    return registry.make_env(scenario, **({"action_repeat": action_repeat} if robot else {}))
 
 
 REPS = 3  # timed calls of ``iters`` iterations each; the median is reported (single calls varied by 10-20 % on CPU)
@@ -214,7 +215,7 @@ def execute(args, env_counts) -> int:
     device = jax.devices()[0]
     print(
         f"device: {device.device_kind} ({jax.default_backend()}), scenario {args.scenario}, "
-        f"action repeat {args.action_repeat if args.scenario != 'toy' else 1}, unroll {args.unroll}, "
+        f"action repeat {getattr(env, 'action_repeat', 1)}, unroll {args.unroll}, "
         f"{args.num_minibatches} minibatches, {args.num_epochs} epochs, {args.iters} timed iterations, "
         f"matmul precision {args.matmul_precision}",
         file=sys.stderr,
