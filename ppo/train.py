@@ -573,10 +573,20 @@ class Trainer:
         self._env_spec = env_spec
         self._replicated = NamedSharding(self.mesh, P())
         self._sharded = NamedSharding(self.mesh, env_spec)
-        init_local = self._init_local if self.num_seeds == 1 else self._init_seeds
-        self._init = jax.jit(
-            jax.shard_map(init_local, mesh=self.mesh, in_specs=P(), out_specs=(P(), env_spec), check_vma=CHECK_VMA)
+        one_seed = jax.jit(
+            jax.shard_map(self._init_local, mesh=self.mesh, in_specs=P(), out_specs=(P(), P(AXIS)), check_vma=CHECK_VMA)
         )
+        if self.num_seeds == 1:
+            self._init = one_seed
+        else:
+            # K seeds: K runs of the one-seed program, stacked on a leading seed axis; not one vmapped program, whose
+            # execution can hang XLA:CPU (docs/benchmarks.md, "Known problems"). Seed i is then exactly the one-seed
+            # init of key i.
+            stack = jax.jit(
+                lambda parts: jax.tree.map(lambda *x: jnp.stack(x), *parts),
+                out_shardings=(self._replicated, self._sharded),
+            )
+            self._init = lambda keys: stack([one_seed(keys[i]) for i in range(self.num_seeds)])
         self._chunks: dict[int, Callable] = {}
         self._abstract: tuple[TrainingState, State] | None = None
         self._compiled: dict[int, Any] = {}
@@ -591,20 +601,13 @@ class Trainer:
             normalizer, _ = normalization.update(normalizer, obs, mirror, self.axis_name)
         return normalizer
 
-    def _init_seeds(self, keys: jax.Array) -> tuple[TrainingState, State]:
-        """K seeds: the init vmapped over keys [K, 2]; the normaliser seeding per seed by ``lax.map`` (under jit, the
-        vmapped statistics update can hang XLA:CPU: docs/benchmarks.md, "Known problems")."""
-        state, env_state = jax.vmap(functools.partial(self._init_local, seed_normalizer=False))(keys)
-        normalizer = jax.lax.map(self._seed_normalizer, env_state.obs)
-        return state.replace(normalizer=normalizer), env_state
-
-    def _init_local(self, key: jax.Array, seed_normalizer: bool = True) -> tuple[TrainingState, State]:
+    def _init_local(self, key: jax.Array) -> tuple[TrainingState, State]:
         key_params, key_env, key_train = jax.random.split(key, 3)
         params = self.networks.init(key_params, self.obs_size)
         env_ids = local_env_ids(self.ctx.num_local_envs, self.axis_name)
         env_state = self.env.reset(jax.vmap(lambda i: jax.random.fold_in(key_env, i))(env_ids))
         zero = jnp.zeros((), jnp.int32)
-        normalizer = self._seed_normalizer(env_state.obs) if seed_normalizer else normalization.init(self.obs_size)
+        normalizer = self._seed_normalizer(env_state.obs)
         state = TrainingState(
             params=params,
             opt_state=self.optimizer.init(params),

@@ -256,14 +256,18 @@ def test_one_compiled_chunk_serves_shorter_chunks():
 
 
 def test_num_seeds_matches_one_seed_runs():
-    """num_seeds=2 trains seeds 3 and 4 vmapped in one program: each equals its one-seed run to float32 round-off."""
+    """num_seeds=2 starts from exactly the one-seed inits of seeds 3 and 4 (stacked) and trains them vmapped in one
+    program: each equals its one-seed run to float32 round-off."""
     cfg = PPOConfig(sym_ratio=0.5, **SMALL)
     multi = make_train(MirrorPointMass(), dataclasses.replace(cfg, num_seeds=2))
     state, env_state = multi.init(3)
     assert state.iteration.shape == (2,) and env_state.obs.shape == (2, 8, 6)
+    single = make_train(MirrorPointMass(), cfg)
+    for i, seed in enumerate((3, 4)):
+        for a, b in zip(jax.tree.leaves(single.init(seed)), jax.tree.leaves(multi.seed_slice((state, env_state), i))):
+            np.testing.assert_array_equal(np.asarray(b), np.asarray(a))
     state, env_state, metrics = multi.train(state, env_state, 2)
     assert metrics["loss"].shape == (2, 2)  # [iterations, seeds]
-    single = make_train(MirrorPointMass(), cfg)
     for i, seed in enumerate((3, 4)):
         s, e, m = single.train(*single.init(seed), 2)
         ref, got = jax.device_get((s, e.obs)), jax.device_get(multi.seed_slice((state, env_state.obs), i))
