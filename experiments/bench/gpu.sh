@@ -6,9 +6,12 @@
 # Knobs (environment): PHYS_BATCHES PHYS_SCENES SCENE_BATCHES ENV_BATCHES KERNEL_BATCHES TRAIN_ENVS TRAIN_SYM LEARN_STEPS
 #                      LEARN_S (seconds for each learning run), LEARN_SYMS (its ratios, default "0.5 0"), LEARN_SCENARIO
 #                      (default l1), LEARN_ARGS
-#                      (extra key=value for experiments.train, e.g. num_seeds=2), EVAL_EPISODES, EVAL_MAX_S (episode
-#                      cap, default 20 s; 0: no evaluation) and EVAL_S (the deterministic evaluation of every seed after
-#                      each run; on an H100 an evaluation of 256 episodes needs more than 35 s, compile included);
+#                      (extra key=value for experiments.train, e.g. num_seeds=2); the deterministic evaluation of
+#                      every seed after each run: EVAL_EPISODES (default 256, all at once; 0: no evaluation), EVAL_MAX_S
+#                      (episode cap, default 20 s), EVAL_SEED (default 1000, apart from the training seeds), EVAL_S (the
+#                      limit of each, default 100 s; "rest": the time left until CALL_S, default 585 s, after the
+#                      script began; on an H100 256 episodes need more than 35 s, compile included), EVAL_CONCURRENT=1
+#                      (every seed's evaluation at once);
 #                      arms: ARMS, ARM_STEPS, ARM_S. Steps are policy steps (12.5M at the trainer's 50 Hz = 50M control
 #                      steps, the paper's budget); a 200 Hz run or arm says env.action_repeat=1 and its own total_steps.
 set -uo pipefail
@@ -46,11 +49,23 @@ for part in $parts; do
                   "$(basename $run)" "$(basename $run).log")
                seeds=$(python3 -c "import json,sys; print(json.load(open('$run/config.json')).get('num_seeds', 1))")
                [ "${EVAL_EPISODES:-256}" = 0 ] && seeds=0  # EVAL_EPISODES=0: no evaluation here (done elsewhere)
+               limit=${EVAL_S:-100}  # EVAL_S=rest: the time left until CALL_S (default 585) after this script began
+               [ "$limit" = rest ] && limit=$(( ${CALL_S:-585} - SECONDS )) && echo "evaluations get ${limit} s"
                for i in $(seq 0 $((seeds - 1))); do
-                 timeout "${EVAL_S:-100}" python3 -m experiments.evaluate path=$run seed_index=$i \
-                   episodes="${EVAL_EPISODES:-256}" \
-                   max_seconds="${EVAL_MAX_S:-20}" progress=false 2>&1 | grep -v 'it/s\]$' | tee -a $run.eval.jsonl
+                 # EVAL_CONCURRENT=1: every seed's evaluation at once on the one card (GPU memory split between them)
+                 if [ "${EVAL_CONCURRENT:-0}" = 1 ]; then
+                   XLA_PYTHON_CLIENT_MEM_FRACTION=$(python3 -c "print(round(0.9 / $seeds, 2))") \
+                     timeout "$limit" python3 -m experiments.evaluate path=$run seed_index=$i \
+                     episodes="${EVAL_EPISODES:-256}" eval_envs="${EVAL_EPISODES:-256}" seed="${EVAL_SEED:-1000}" \
+                     max_seconds="${EVAL_MAX_S:-20}" progress=false > $run.eval_$i.log 2>&1 &
+                 else
+                   timeout "$limit" python3 -m experiments.evaluate path=$run seed_index=$i \
+                     episodes="${EVAL_EPISODES:-256}" eval_envs="${EVAL_EPISODES:-256}" seed="${EVAL_SEED:-1000}" \
+                     max_seconds="${EVAL_MAX_S:-20}" progress=false > $run.eval_$i.log 2>&1
+                 fi
                done
+               wait
+               for i in $(seq 0 $((seeds - 1))); do grep -v 'it/s\]$' $run.eval_$i.log | tee -a $run.eval.jsonl; done
              done
              (cd /tmp/learn && tar czf "$out/learn.tgz" --exclude='env_state' --exclude='train_state' .) ;;  # + evaluations
     arms)    # the learning ablation (docs/learning.md): per "name=key=value ..." entry of ARMS (entries split by ';'),
