@@ -11,10 +11,17 @@
 #                      (episode cap, default 20 s), EVAL_SEED (default 1000, apart from the training seeds), EVAL_S (the
 #                      limit of each, default 100 s; "rest": the time left until CALL_S, default 585 s, after the
 #                      script began; on an H100 256 episodes need more than 35 s, compile included), EVAL_CONCURRENT=1
-#                      (every seed's evaluation at once);
+#                      (every seed's evaluation at once); each evaluation's log in OUTDIR/eval_sym<ratio>_seed<i>.log;
 #                      arms: ARMS, ARM_STEPS, ARM_S. Steps are policy steps (12.5M at the trainer's 50 Hz = 50M control
 #                      steps, the paper's budget); a 200 Hz run or arm says env.action_repeat=1 and its own total_steps.
 set -uo pipefail
+eval_seed() {  # eval_seed RUN SEED_INDEX LIMIT_S LOG: that seed's deterministic policy on EVAL_EPISODES episodes at once
+  timeout -k 10 "$3" python3 -m experiments.evaluate path="$1" seed_index="$2" episodes="${EVAL_EPISODES:-256}" \
+    eval_envs="${EVAL_EPISODES:-256}" seed="${EVAL_SEED:-1000}" max_seconds="${EVAL_MAX_S:-20}" progress=false > "$4" 2>&1
+}
+report() {  # report SEED_INDEX RC LOG JSONL: the exit status, the summary and JSON lines, the JSON kept in JSONL
+  echo "eval seed $1 rc=$2"; grep -v 'it/s\]$' "$3" | tail -2; grep '^{' "$3" >> "$4" || true
+}
 out=${1:?usage: bench/gpu.sh OUTDIR [part ...]}; shift
 parts=${*:-physics env kernel}
 mkdir -p "$out"
@@ -49,23 +56,26 @@ for part in $parts; do
                   "$(basename $run)" "$(basename $run).log")
                seeds=$(python3 -c "import json,sys; print(json.load(open('$run/config.json')).get('num_seeds', 1))")
                [ "${EVAL_EPISODES:-256}" = 0 ] && seeds=0  # EVAL_EPISODES=0: no evaluation here (done elsewhere)
-               limit=${EVAL_S:-100}  # EVAL_S=rest: the time left until CALL_S (default 585) after this script began
-               [ "$limit" = rest ] && limit=$(( ${CALL_S:-585} - SECONDS )) && echo "evaluations get ${limit} s"
+               limit=${EVAL_S:-100}  # rest: the time left until CALL_S (default 585) since this script began (meant
+               [ "$limit" = rest ] && limit=$(( ${CALL_S:-585} - SECONDS ))  # for one ratio: the first takes it all)
+               if [ "$seeds" -gt 0 ] && [ "$limit" -le 0 ]; then echo "no time left to evaluate"; seeds=0; fi
+               [ "$seeds" -gt 0 ] && echo "evaluating $seeds seed(s), ${limit} s each"
+               # each seed's log goes straight to OUTDIR (it comes back even when the call is cut); EVAL_CONCURRENT=1:
+               # every seed's evaluation at once on the one card, its memory split between them
+               frac=0.75; [ "${EVAL_CONCURRENT:-0}" = 1 ] && [ "$seeds" -gt 0 ] && frac=$(python3 -c "print(round(0.9 / $seeds, 2))")
+               pids=()
                for i in $(seq 0 $((seeds - 1))); do
-                 # EVAL_CONCURRENT=1: every seed's evaluation at once on the one card (GPU memory split between them)
-                 if [ "${EVAL_CONCURRENT:-0}" = 1 ]; then
-                   XLA_PYTHON_CLIENT_MEM_FRACTION=$(python3 -c "print(round(0.9 / $seeds, 2))") \
-                     timeout "$limit" python3 -m experiments.evaluate path=$run seed_index=$i \
-                     episodes="${EVAL_EPISODES:-256}" eval_envs="${EVAL_EPISODES:-256}" seed="${EVAL_SEED:-1000}" \
-                     max_seconds="${EVAL_MAX_S:-20}" progress=false > $run.eval_$i.log 2>&1 &
-                 else
-                   timeout "$limit" python3 -m experiments.evaluate path=$run seed_index=$i \
-                     episodes="${EVAL_EPISODES:-256}" eval_envs="${EVAL_EPISODES:-256}" seed="${EVAL_SEED:-1000}" \
-                     max_seconds="${EVAL_MAX_S:-20}" progress=false > $run.eval_$i.log 2>&1
+                 XLA_PYTHON_CLIENT_MEM_FRACTION=$frac eval_seed $run $i "$limit" "$out/eval_sym${sym}_seed$i.log" &
+                 pids+=($!)
+                 if [ "${EVAL_CONCURRENT:-0}" != 1 ]; then
+                   wait "$!"; report $i $? "$out/eval_sym${sym}_seed$i.log" $run.eval.jsonl
                  fi
                done
-               wait
-               for i in $(seq 0 $((seeds - 1))); do grep -v 'it/s\]$' $run.eval_$i.log | tee -a $run.eval.jsonl; done
+               if [ "${EVAL_CONCURRENT:-0}" = 1 ]; then
+                 for i in $(seq 0 $((seeds - 1))); do
+                   wait "${pids[$i]}"; report $i $? "$out/eval_sym${sym}_seed$i.log" $run.eval.jsonl
+                 done
+               fi
              done
              (cd /tmp/learn && tar czf "$out/learn.tgz" --exclude='env_state' --exclude='train_state' .) ;;  # + evaluations
     arms)    # the learning ablation (docs/learning.md): per "name=key=value ..." entry of ARMS (entries split by ';'),

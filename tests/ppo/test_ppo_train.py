@@ -194,7 +194,7 @@ def test_long_run_with_injected_nan_physics_and_observations(tmp_path, full_sym)
 
 
 MULTI_DEVICE_SCRIPT = r"""
-import json
+import dataclasses, json
 import jax, numpy as np
 from envs.toy import MirrorPointMass
 from ppo.train import PPOConfig, make_train
@@ -212,13 +212,22 @@ for n in (1, 2):
         shards = e.obs.addressable_shards
         devices_ok = len({sh.device for sh in shards}) == 2 and all(sh.data.shape[0] == 2 for sh in shards)
         replicated = s.params.policy["params"]["log_std"].sharding.is_fully_replicated
+# two seeds over the two devices: K one-seed inits stacked, envs still split on axis 1, the restore target alike
+t = make_train(MirrorPointMass(), dataclasses.replace(cfg, num_seeds=2))
+s, e = t.init(0)
+abstract = jax.tree.leaves(t.abstract_state())
+shards = e.obs.addressable_shards
+seeds_ok = (len({sh.device for sh in shards}) == 2 and all(sh.data.shape[:2] == (2, 2) for sh in shards)
+            and all(a.sharding.is_equivalent_to(b.sharding, b.ndim) and a.shape == b.shape
+                    for a, b in zip(abstract, jax.tree.leaves((s, e)))))
 (s1, o1, m1), (s2, o2, m2) = out[1], out[2]
 diff = max(float(np.max(np.abs(a - b))) for a, b in zip(jax.tree.leaves(s1.params), jax.tree.leaves(s2.params)))
 print(json.dumps({"param_diff": diff, "obs_diff": float(np.max(np.abs(o1 - o2))),
                   "moved": max(float(np.max(np.abs(a))) for a in jax.tree.leaves(s2.params.policy)),
                   "env_steps": int(s2.env_steps), "episodes": float(np.sum(m2["episode/episodes"])),
                   "episodes_1": float(np.sum(m1["episode/episodes"])), "devices_ok": devices_ok,
-                  "replicated": replicated, "count": [float(s1.normalizer.count), float(s2.normalizer.count)]}))
+                  "replicated": replicated, "count": [float(s1.normalizer.count), float(s2.normalizer.count)],
+                  "seeds_ok": seeds_ok}))
 """
 
 
@@ -229,7 +238,7 @@ def test_two_devices_match_one_device():
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     result = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert result["devices_ok"] and result["replicated"]
+    assert result["devices_ok"] and result["replicated"] and result["seeds_ok"]
     assert (
         result["env_steps"] == 72 and result["count"][0] == result["count"][1] == 152
     )  # {s} U {f(s)}: 4 resets + 3 iters
