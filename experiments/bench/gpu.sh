@@ -15,9 +15,11 @@
 #                      arms: ARMS, ARM_STEPS, ARM_S. Steps are policy steps (12.5M at the trainer's 50 Hz = 50M control
 #                      steps, the paper's budget); a 200 Hz run or arm says env.action_repeat=1 and its own total_steps.
 set -uo pipefail
-eval_seed() {  # eval_seed RUN SEED_INDEX LIMIT_S LOG: that seed's deterministic policy on EVAL_EPISODES episodes at once
-  timeout -k 10 "$3" python3 -m experiments.evaluate path="$1" seed_index="$2" episodes="${EVAL_EPISODES:-256}" \
-    eval_envs="${EVAL_EPISODES:-256}" seed="${EVAL_SEED:-1000}" max_seconds="${EVAL_MAX_S:-20}" progress=false > "$4" 2>&1
+eval_seed() {  # eval_seed RUN SEED_INDEX LIMIT_S LOG: the seed's deterministic policy on EVAL_EPISODES episodes at once
+  # (with $frac set, the process gets that fraction of the card's memory; JAX's own default otherwise)
+  timeout -k 10 "$3" ${frac:+env XLA_PYTHON_CLIENT_MEM_FRACTION=$frac} python3 -m experiments.evaluate path="$1" \
+    seed_index="$2" episodes="${EVAL_EPISODES:-256}" eval_envs="${EVAL_EPISODES:-256}" seed="${EVAL_SEED:-1000}" \
+    max_seconds="${EVAL_MAX_S:-20}" progress=false > "$4" 2>&1
 }
 report() {  # report SEED_INDEX RC LOG JSONL: the exit status, the summary and JSON lines, the JSON kept in JSONL
   echo "eval seed $1 rc=$2"; grep -v 'it/s\]$' "$3" | tail -2; grep '^{' "$3" >> "$4" || true
@@ -62,10 +64,11 @@ for part in $parts; do
                [ "$seeds" -gt 0 ] && echo "evaluating $seeds seed(s), ${limit} s each"
                # each seed's log goes straight to OUTDIR (it comes back even when the call is cut); EVAL_CONCURRENT=1:
                # every seed's evaluation at once on the one card, its memory split between them
-               frac=0.75; [ "${EVAL_CONCURRENT:-0}" = 1 ] && [ "$seeds" -gt 0 ] && frac=$(python3 -c "print(round(0.9 / $seeds, 2))")
+               frac=""
+               [ "${EVAL_CONCURRENT:-0}" = 1 ] && [ "$seeds" -gt 0 ] && frac=$(python3 -c "print(round(0.9 / $seeds, 2))")
                pids=()
                for i in $(seq 0 $((seeds - 1))); do
-                 XLA_PYTHON_CLIENT_MEM_FRACTION=$frac eval_seed $run $i "$limit" "$out/eval_sym${sym}_seed$i.log" &
+                 eval_seed $run $i "$limit" "$out/eval_sym${sym}_seed$i.log" &
                  pids+=($!)
                  if [ "${EVAL_CONCURRENT:-0}" != 1 ]; then
                    wait "$!"; report $i $? "$out/eval_sym${sym}_seed$i.log" $run.eval.jsonl
