@@ -3,7 +3,7 @@
 One control step (200 Hz) of ``ComanEnv.step`` (``action_repeat`` k > 1: the action is held for k control steps,
 one env step = k control steps, see ``ComanEnv.step``):
 
-1. the policy action a in [-1, 1]^35 is split into 23 joint residuals delta = S * a[:23] and the 12 kernel
+1. the policy action a in [-1, 1]^35 (low-pass filtered with ``action_filter`` < 1) is split into 23 joint residuals delta = S * a[:23] and the 12 kernel
    parameters a[23:] (``kernel_params``: a = 0 gives the kernel's defaults);
 2. the gait kernel maps the sensors of the previous step to joint targets; the position actuators get
    targets + delta (clipped to the joint ranges);
@@ -49,6 +49,12 @@ def default_config() -> config_dict.ConfigDict:
             # control steps, ``env.dt`` = control_dt * action_repeat (Brax's ``action_repeat``, MuJoCo Playground's
             # ctrl_dt / sim_dt). 1: the paper's 200 Hz policy.
             "action_repeat": 1,
+            # first-order low-pass of the policy's action at the control rate, a_t = alpha a_new + (1 - alpha) a_{t-1}
+            # (the first author's COMAN gym, MohammadKasaei/HumanoidWalking, Agents/ComanAgent.py: alpha 0.1 at
+            # 200 Hz): it passes a held mean in full and white exploration noise of std s at about
+            # s sqrt(alpha / (2 - alpha)). 1.0: off. The filter state (info["action_filter"]) starts at 0, the
+            # kernel's defaults and no residual, at every reset.
+            "action_filter": 1.0,
             "termination_height": 0.35,  # [m] pelvis height below which an episode terminates
             "residual_limits": {
                 "hip": 0.30,
@@ -158,6 +164,10 @@ class ComanEnv(Env):
             raise ValueError(f"action_repeat={cfg.action_repeat!r} is out of range; allowed: an integer >= 1")
         self.action_repeat = int(cfg.action_repeat)
         self.dt = self.control_dt * self.action_repeat  # one env step (a policy decision)
+        alpha = cfg.action_filter
+        if not (isinstance(alpha, (int, float)) and not isinstance(alpha, bool) and 0.0 < alpha <= 1.0):
+            raise ValueError(f"action_filter={alpha!r} is out of range; allowed: a float in (0, 1] (1: off)")
+        self.action_filter = float(alpha)
         if abs(self.control_dt - kernel.CONTROL_DT) > 1e-12:
             raise ValueError(
                 f"control_dt={self.control_dt!r} differs from the gait kernel's period kernel.CONTROL_DT="
@@ -239,6 +249,8 @@ class ComanEnv(Env):
             # (experiments.paper.noise)
             "obs_noise": jnp.asarray(self.config.obs_noise, jnp.float32),
         }
+        if self.action_filter < 1.0:  # the low-pass state, in action space (mirrored like an action)
+            info["action_filter"] = jnp.zeros(mirror.NUM_ACTIONS, jnp.float32)
         obs = self._obs(data, sensors, cop, linvel, k_obs, info["obs_noise"])
         obs = self._with_privileged(obs, info["push"], info["step"], sensors)
         zero = jnp.zeros(())
@@ -291,6 +303,9 @@ class ComanEnv(Env):
         info = dict(state.info)
         rng, k_push, k_scene, k_obs = jax.random.split(info["rng"], 4)
         a = jnp.clip(action, -1.0, 1.0)
+        if self.action_filter < 1.0:  # a_t = alpha a_new + (1 - alpha) a_{t-1}, the applied action
+            a = self.action_filter * a + (1.0 - self.action_filter) * info["action_filter"]
+            info["action_filter"] = a
         residual = a[mirror.RESIDUALS] * self.residual_scale
         params = self.kernel_params(a[mirror.PARAMS])
         targets, kernel_state = kernel.step(params, info["kernel"], info["sensors"])

@@ -5,7 +5,9 @@ atomic finalisation), so a crash never leaves a half-written step that looks val
 
 * ``train_state``: ``TrainingState`` (params, optimiser state, normaliser, rng, counters), as its flattened leaves;
 * ``env_state``: the batched env state (resume continues the very same episodes), as its flattened leaves (restored
-  into the structure of a template, ``Trainer.abstract_state()``);
+  into the structure of a template, ``Trainer.abstract_state()``). A step without it (a portable archive of a run,
+  ``experiments/bench/gpu.sh side``, drops it: hundreds of MB at thousands of envs) restores ``env_state=None``, and
+  the resumed run starts fresh episodes;
 * ``policy``: ``{'policy': actor params, 'normalizer': {'count', 'mean', 'm2'}}``, restorable without any template;
 * ``meta``: JSON (config, iteration, env steps, network spec).
 
@@ -130,22 +132,25 @@ class Checkpointer:
         return True
 
     def restore(self, step: int | None, abstract_train_state: Any, abstract_env_state: Any) -> tuple[Any, Any, dict]:
-        """Restores ``step`` (default: latest) into the given abstract targets (shapes, dtypes, shardings)."""
+        """Restores ``step`` (default: latest) into the given abstract targets (shapes, dtypes, shardings); the env
+        state is None when the step holds none (a portable archive)."""
         step = self.latest_step() if step is None else step
         if step is None:
             raise FileNotFoundError(f"no checkpoint in {self.directory}")
-        restored = self._manager.restore(
-            step,
-            args=ocp.args.Composite(
-                train_state=ocp.args.StandardRestore(_pack(_abstract_keys_to_data(abstract_train_state))),
-                env_state=ocp.args.StandardRestore(_pack(_abstract_keys_to_data(abstract_env_state))),
-                meta=ocp.args.JsonRestore(),
-            ),
-        )
+        with_env = (self.directory / str(step) / "env_state").is_dir()
+        items = {
+            "train_state": ocp.args.StandardRestore(_pack(_abstract_keys_to_data(abstract_train_state))),
+            "meta": ocp.args.JsonRestore(),
+        }
+        if with_env:
+            items["env_state"] = ocp.args.StandardRestore(_pack(_abstract_keys_to_data(abstract_env_state)))
+        restored = self._manager.restore(step, args=ocp.args.Composite(**items))
         train_state = _unpack(restored["train_state"], _abstract_keys_to_data(abstract_train_state))
-        env_state = _unpack(restored["env_state"], _abstract_keys_to_data(abstract_env_state))
         train_state = _data_to_keys(train_state, abstract_train_state)
-        env_state = _data_to_keys(env_state, abstract_env_state)
+        env_state = None
+        if with_env:
+            env_state = _unpack(restored["env_state"], _abstract_keys_to_data(abstract_env_state))
+            env_state = _data_to_keys(env_state, abstract_env_state)
         return train_state, env_state, dict(restored["meta"])
 
     def restore_latest_good(

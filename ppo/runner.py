@@ -35,6 +35,9 @@ from ppo.logger import MetricsLogger, seed_dir, summarize_chunk, summarize_eval
 from ppo.train import Trainer
 
 
+FRESH_ENV_SEED_STRIDE = 7919  # fresh episodes on resume without an env state: seed + this * iteration
+
+
 def _next_multiple(i: int, period: int) -> int:
     return (i // period + 1) * period if period > 0 else sys.maxsize
 
@@ -137,6 +140,10 @@ def run_training(
     if options.resume:
         state, env_state, saved_meta = checkpointer.restore_latest_good(*trainer.abstract_state(), warn=log)
         log(f"resumed from iteration {saved_meta.get('iteration')} ({saved_meta.get('env_steps')} env steps)")
+        if env_state is None:  # a portable archive without the env state: fresh episodes, from a seed of their own
+            fresh_seed = options.seed + FRESH_ENV_SEED_STRIDE * int(saved_meta.get("iteration", 0))
+            env_state = trainer.init(fresh_seed)[1]
+            log(f"the checkpoint holds no env state: fresh episodes (seed {fresh_seed})")
     else:
         state, env_state = trainer.init(options.seed)
     num_seeds = trainer.num_seeds

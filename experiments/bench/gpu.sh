@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One device call measuring GPU figures; each part runs under its own time limit so that a slow compile cannot
 # swallow the rest, and writes its log to OUTDIR (each part writes one file, plus card.txt).
-#   bash experiments/bench/gpu.sh OUTDIR [part ...]      parts: physics env kernel scenes train learn arms
+#   bash experiments/bench/gpu.sh OUTDIR [part ...]      parts: physics env kernel scenes train learn arms side
 # physics: the flat scene at 1024-16384; scenes: the other scenes at 8192 (compiles cost about 20 s each).
 # Knobs (environment): PHYS_BATCHES PHYS_SCENES SCENE_BATCHES ENV_BATCHES KERNEL_BATCHES TRAIN_ENVS TRAIN_SYM LEARN_STEPS
 #                      LEARN_S (seconds for each learning run), LEARN_SYMS (its ratios, default "0.5 0"), LEARN_SCENARIO
@@ -12,7 +12,7 @@
 #                      limit of each, default 100 s; "rest": the time left until CALL_S, default 585 s, after the
 #                      script began; on an H100 256 episodes need more than 35 s, compile included), EVAL_CONCURRENT=1
 #                      (every seed's evaluation at once); each evaluation's log in OUTDIR/eval_sym<ratio>_seed<i>.log;
-#                      arms: ARMS, ARM_STEPS, ARM_S. Steps are policy steps (12.5M at the trainer's 50 Hz = 50M control
+#                      arms: ARMS, ARM_STEPS, ARM_S; side: ARMS, SIDE_STEPS, SIDE_S, RESUME (its own comment below). Steps are policy steps (12.5M at the trainer's 50 Hz = 50M control
 #                      steps, the paper's budget); a 200 Hz run or arm says env.action_repeat=1 and its own total_steps.
 set -uo pipefail
 eval_seed() {  # eval_seed RUN SEED_INDEX LIMIT_S LOG: the seed's deterministic policy on EVAL_EPISODES episodes at once
@@ -31,6 +31,19 @@ export XLA_FLAGS=${XLA_FLAGS:---xla_gpu_triton_gemm_any=true} PYTHONUNBUFFERED=1
 { date -u; nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
   python3 -c 'import jax, mujoco; print("jax", jax.__version__, "mujoco", mujoco.__version__, jax.devices())'; } \
   2>&1 | tee "$out/card.txt"
+# MPS=1: the processes of a call (side by side arms, evaluations) share the card through CUDA MPS (kernels of several
+# processes at once, instead of time slices); the daemon is started here and stopped at the end, and a card where a
+# client cannot start under it goes on without
+if [ "${MPS:-0}" = 1 ]; then
+  export CUDA_MPS_PIPE_DIRECTORY=/tmp/mps-pipe CUDA_MPS_LOG_DIRECTORY=/tmp/mps-log
+  mkdir -p $CUDA_MPS_PIPE_DIRECTORY $CUDA_MPS_LOG_DIRECTORY
+  if nvidia-cuda-mps-control -d && timeout 90 python3 -c 'import jax; jax.numpy.ones(1).block_until_ready()'; then
+    echo "MPS on" | tee -a "$out/card.txt"; trap 'echo quit | nvidia-cuda-mps-control' EXIT
+  else
+    echo quit | nvidia-cuda-mps-control 2>/dev/null; unset CUDA_MPS_PIPE_DIRECTORY CUDA_MPS_LOG_DIRECTORY
+    echo "MPS could not start: time slices" | tee -a "$out/card.txt"
+  fi
+fi
 for part in $parts; do
   echo "== $part $(date -u +%T)"
   case $part in
@@ -98,6 +111,63 @@ for part in $parts; do
                (cd /tmp/arms && tar czf "$out/arm_$name.tgz" --exclude='env_state' --exclude='train_state' \
                   "$name" "$name.log")
              done ;;
-    *) echo "bench/gpu.sh: unknown part '$part'; allowed: physics env kernel scenes train learn arms" >&2; exit 2 ;;
+    side)    # N arms side by side on the one card: per "name=key=value ..." entry of ARMS (split by ';'), its own
+             # process of experiments.train (SIDE_SCENARIO, default l1; sym 0.5, 2 seeds vmapped, no evaluation inside) with 0.9/N of the card's
+             # memory, stopped at its total_steps, at SIDE_STEPS policy steps per seed if set (stop_after_steps), or by SIGINT at SIDE_S seconds
+             # (a checkpoint either way); RESUME=<folder of arm_<name>.tgz> continues each arm found there from its
+             # archive (fresh episodes: the archive has no env state). arm_<name>.tgz (logs, CSVs, the last
+             # checkpoint's training state and policy) lands in OUTDIR as soon as that arm stops; then every seed of
+             # every arm is evaluated side by side (deterministic, EVAL_EPISODES episodes capped at EVAL_MAX_S,
+             # EVAL_SEED) in the time left until CALL_S, their logs and JSON in OUTDIR/evals.tgz; side.txt sums up.
+             rm -rf /tmp/side; mkdir -p /tmp/side/eval
+             IFS=';' read -ra specs <<< "${ARMS:?ARMS='U1=num_envs=1024;G1=...'}"
+             n=${#specs[@]}; frac=$(python3 -c "print(round(0.9 / $n, 3))")
+             pids=(); names=()
+             for spec in "${specs[@]}"; do
+               name=${spec%%=*}; args=${spec#*=}; [ "$args" = "$spec" ] && args=""
+               run=/tmp/side/$name; names+=("$name")
+               if [ -n "${RESUME:-}" ] && [ -f "$RESUME/arm_$name.tgz" ]; then
+                 tar xzf "$RESUME/arm_$name.tgz" -C /tmp/side && mv $run.log $run.log.before
+                 cmd="resume=$run"
+               else
+                 cmd="scenario=${SIDE_SCENARIO:-l1} sym_ratio=0.5 num_seeds=2 eval_every=0 checkpoint_every=0 run_dir=$run $args"
+               fi
+               echo "-- arm $name ($cmd) $(date -u +%T)" | tee -a "$out/side.txt"
+               ( timeout -s INT -k 90 "${SIDE_S:-400}" env XLA_PYTHON_CLIENT_MEM_FRACTION=$frac python3 -m \
+                   experiments.train $cmd ${SIDE_STEPS:+stop_after_steps=$SIDE_STEPS} progress=false > $run.log 2>&1
+                 rc=$?
+                 # the newest checkpoint only, without its env state (hundreds of MB at thousands of envs)
+                 last=$(ls $run/checkpoints | grep -E '^[0-9]+$' | sort -n | tail -1)
+                 (cd /tmp/side && tar czf "$out/arm_$name.tgz" --exclude='env_state' \
+                    $(ls -d $name/* | grep -v '/checkpoints$') "$name/checkpoints/$last" $name.log*)
+                 echo "arm $name rc=$rc at $(date -u +%T): $(grep '^{' $run.log | tail -1 | python3 -c \
+                   "import json,sys; r=json.loads(sys.stdin.read() or '{}'); print({k: r.get(k) for k in ('iteration', \
+                   'env_steps', 'steps_per_s', 'episode_duration_s', 'compile_s', 'wall_time_s')})")" \
+                   | tee -a "$out/side.txt" ) &
+               pids+=($!)
+             done
+             for p in "${pids[@]}"; do wait "$p"; done
+             limit=$(( ${CALL_S:-585} - SECONDS - 20 ))
+             if [ "${EVAL_EPISODES:-256}" = 0 ] || [ "$limit" -le 30 ]; then
+               echo "no evaluation (EVAL_EPISODES=0 or ${limit} s left)" | tee -a "$out/side.txt"
+             else
+               jobs_=()
+               for name in "${names[@]}"; do
+                 seeds=$(python3 -c "import json; print(json.load(open('/tmp/side/$name/config.json')).get('num_seeds', 1))")
+                 for i in $(seq 0 $((seeds - 1))); do jobs_+=("$name $i"); done
+               done
+               frac=$(python3 -c "print(round(0.9 / ${#jobs_[@]}, 3))"); pids=()
+               echo "evaluating ${#jobs_[@]} policies side by side, ${limit} s" | tee -a "$out/side.txt"
+               for j in "${jobs_[@]}"; do
+                 set -- $j; eval_seed /tmp/side/$1 $2 "$limit" /tmp/side/eval/$1_seed$2.log & pids+=($!)
+               done
+               for k in "${!jobs_[@]}"; do
+                 wait "${pids[$k]}"; rc=$?; set -- ${jobs_[$k]}
+                 echo "eval $1 seed $2 rc=$rc: $(grep '^{' /tmp/side/eval/$1_seed$2.log | tail -1)" >> "$out/side.txt"
+               done
+               (cd /tmp/side && tar czf "$out/evals.tgz" eval)
+               grep '^eval ' "$out/side.txt"
+             fi ;;
+    *) echo "bench/gpu.sh: unknown part '$part'; allowed: physics env kernel scenes train learn arms side" >&2; exit 2 ;;
   esac
 done

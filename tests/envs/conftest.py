@@ -51,20 +51,32 @@ def l1() -> Compiled:
 
 
 OPTIONS_REPEAT = 4
+OPTIONS_FILTER = 0.5
 
 
 @pytest.fixture(scope="session")
 def l1_options() -> Compiled:
-    """L1 with both env options on (``action_repeat=4``, ``privileged_obs=True``), shared by their tests (one compile
-    for the two): each test checks its option against the plain ``l1`` on the same keys and held actions."""
-    env = make_env("l1", action_repeat=OPTIONS_REPEAT, privileged_obs=True)
+    """L1 with the env options on (``action_repeat=4``, ``privileged_obs=True``, ``action_filter=0.5``), shared by
+    their tests (one compile for all): each test checks its option against the plain ``l1`` on the same keys and the
+    same applied actions (``held_action_pair``)."""
+    env = make_env("l1", action_repeat=OPTIONS_REPEAT, privileged_obs=True, action_filter=OPTIONS_FILTER)
     return Compiled(env, chunk=CHUNK // OPTIONS_REPEAT)
+
+
+def low_pass(actions: np.ndarray, alpha: float) -> np.ndarray:
+    """b_t = alpha a_t + (1 - alpha) b_{t-1}, b_{-1} = 0, over axis 1 of [B, T, A] (the env's ``action_filter``)."""
+    out, b = np.empty_like(actions), np.zeros_like(actions[:, 0])
+    for t in range(actions.shape[1]):
+        b = alpha * actions[:, t] + (1.0 - alpha) * b
+        out[:, t] = b
+    return out
 
 
 def held_action_pair(plain: Compiled, held: Compiled, seed: int, onset: jax.Array):
     """``plain`` (one control step per env step) and ``held`` (``action_repeat`` k) from the same reset keys, each
     env's first push moved to control step ``onset`` [B], under the same actions: uniform in +-0.2, each held k
-    control steps. Returns ``(s1, r1), (sk, rk), ok``: the final states and per-step records of both, and ``ok``
+    control steps, and filtered by ``held``'s ``action_filter`` at the control rate (``plain`` gets the filtered
+    sequence, what ``held`` applies). Returns ``(s1, r1), (sk, rk), ok``: the final states and per-step records of both, and ``ok``
     [B, env steps], True where every control step of the env step ran alive in ``plain`` (an env that falls
     diverges after: the held env runs no control step past a termination)."""
     k = held.env.action_repeat
@@ -73,7 +85,8 @@ def held_action_pair(plain: Compiled, held: Compiled, seed: int, onset: jax.Arra
     s1, sk = early(plain.reset(keys)), early(held.reset(keys))
     ak = np.random.default_rng(seed).uniform(-0.2, 0.2, (NUM_ENVS, held.chunk, held.env.action_size))
     ak = jnp.asarray(ak, jnp.float32)
-    s1, r1 = jax.device_get(plain.rollout(s1, jnp.repeat(ak, k, axis=1)))
+    applied = low_pass(np.repeat(np.asarray(ak), k, axis=1), held.env.action_filter)
+    s1, r1 = jax.device_get(plain.rollout(s1, jnp.asarray(applied, jnp.float32)))
     sk, rk = jax.device_get(held.rollout(sk, ak))
     first_fall = np.where(r1["done"].any(1), r1["done"].argmax(1), r1["done"].shape[1])
     ok = (np.arange(held.chunk)[None] * k + k - 1) < first_fall[:, None]

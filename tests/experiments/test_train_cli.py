@@ -299,3 +299,27 @@ def test_a_fresh_robot_run_trains_at_the_trainers_policy_rate_and_a_resumed_one_
     (tmp_path / "config.json").write_text(json.dumps(saved))
     resumed = train_cli.parse([("resume", "true"), ("run_dir", str(tmp_path))])
     assert resumed.env.to_dict() == {} and resumed.scenario == "l1"
+
+
+def test_resume_from_a_checkpoint_without_env_state_trains_on_from_its_weights(workdir, capsys):
+    """A portable archive (``bench/gpu.sh side`` drops the env state) resumes from its training state with fresh
+    episodes: the iteration, step and update counters continue, the episodes do not."""
+    import shutil
+
+    assert train_cli.main(COMMON + ["run_dir=B", "eval_every=0", "stop_after_steps=64"]) == 0
+    shutil.copytree(workdir / "B", workdir / "C")
+    shutil.rmtree(workdir / "C" / "checkpoints" / "1" / "env_state")
+    state_1, env_none, _ = _restore(workdir / "C")
+    assert env_none is None and int(state_1.iteration) == 1
+    capsys.readouterr()
+    assert train_cli.main(["resume=true", "run_dir=B"]) == 0
+    assert train_cli.main(["resume=true", "run_dir=C"]) == 0
+    assert "the checkpoint holds no env state: fresh episodes" in capsys.readouterr().out
+    state_b, env_b, _ = _restore(workdir / "B")
+    state_c, env_c, meta_c = _restore(workdir / "C")
+    assert meta_c["iteration"] == 2 and int(state_c.env_steps) == 128 and int(state_c.num_updates) == 8
+    assert all_finite((state_c, env_c))
+    # other episodes, hence another update from the same iteration-1 weights
+    assert not np.array_equal(np.asarray(env_b.obs), np.asarray(env_c.obs))
+    leaves_b, leaves_c = jax.tree.leaves(state_b.params), jax.tree.leaves(state_c.params)
+    assert any(not np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(leaves_b, leaves_c))
