@@ -3,8 +3,8 @@
 One control step (200 Hz) of ``ComanEnv.step`` (``action_repeat`` k > 1: the action is held for k control steps,
 one env step = k control steps, see ``ComanEnv.step``):
 
-1. the policy action a in [-1, 1]^35 (low-pass filtered with ``action_filter`` < 1) is split into 23 joint residuals delta = S * a[:23] and the 12 kernel
-   parameters a[23:] (``kernel_params``: a = 0 gives the kernel's defaults);
+1. the policy action a in [-1, 1]^35 (low-pass filtered with ``action_filter`` < 1) is split into 23 joint residuals
+   delta = S * a[:23] and the 12 kernel parameters a[23:] (``kernel_params``: a = 0 gives the kernel's defaults);
 2. the gait kernel maps the sensors of the previous step to joint targets; the position actuators get
    targets + delta (clipped to the joint ranges);
 3. the scene's own actuators (a tilting platform) and the push schedule set ``ctrl`` / ``xfrc_applied``;

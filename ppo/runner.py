@@ -34,7 +34,6 @@ from ppo.config import RunOptions  # noqa: F401 (re-exported: run_training's opt
 from ppo.logger import MetricsLogger, seed_dir, summarize_chunk, summarize_eval
 from ppo.train import Trainer
 
-
 FRESH_ENV_SEED_STRIDE = 7919  # fresh episodes on resume without an env state: seed + this * iteration
 
 

@@ -76,9 +76,9 @@ def held_action_pair(plain: Compiled, held: Compiled, seed: int, onset: jax.Arra
     """``plain`` (one control step per env step) and ``held`` (``action_repeat`` k) from the same reset keys, each
     env's first push moved to control step ``onset`` [B], under the same actions: uniform in +-0.2, each held k
     control steps, and filtered by ``held``'s ``action_filter`` at the control rate (``plain`` gets the filtered
-    sequence, what ``held`` applies). Returns ``(s1, r1), (sk, rk), ok``: the final states and per-step records of both, and ``ok``
-    [B, env steps], True where every control step of the env step ran alive in ``plain`` (an env that falls
-    diverges after: the held env runs no control step past a termination)."""
+    sequence, what ``held`` applies). Returns ``(s1, r1), (sk, rk), ok``: the final states and per-step records of
+    both, and ``ok`` [B, env steps], True where every control step of the env step ran alive in ``plain`` (an env
+    that falls diverges after: the held env runs no control step past a termination)."""
     k = held.env.action_repeat
     keys = jax.random.split(jax.random.PRNGKey(seed), NUM_ENVS)
     early = lambda s: s.replace(info={**s.info, "push": s.info["push"]._replace(next_onset=onset)})
