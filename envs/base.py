@@ -165,7 +165,7 @@ class ComanEnv(Env):
         self.action_repeat = int(cfg.action_repeat)
         self.dt = self.control_dt * self.action_repeat  # one env step (a policy decision)
         alpha = cfg.action_filter
-        if not (isinstance(alpha, (int, float)) and not isinstance(alpha, bool) and 0.0 < alpha <= 1.0):
+        if not 0.0 < alpha <= 1.0:  # (a float field: the config refuses other types)
             raise ValueError(f"action_filter={alpha!r} is out of range; allowed: a float in (0, 1] (1: off)")
         self.action_filter = float(alpha)
         if abs(self.control_dt - kernel.CONTROL_DT) > 1e-12:
@@ -260,7 +260,7 @@ class ComanEnv(Env):
             "nni_arms": zero,
             "nni_waist": zero,
             "push_active": zero,
-            "pushes": zero,
+            **{name: zero for name in pushes.EVENT_METRICS},
             "fell": zero,
             "nonfinite": zero,
             "torso_height": data.qpos[2],
@@ -272,13 +272,17 @@ class ComanEnv(Env):
 
         With k > 1 the control steps after a termination do not run (the state stays the terminal one); the reward is
         the sum of the control steps' rewards up to the termination over k (in [0, 1] like one control step's),
-        ``pushes`` the pushes begun in them, ``push_active`` the fraction of the k under a push; every other metric and
-        ``done`` are those of the last control step run."""
+        the event counts (``pushes.EVENT_METRICS``: pushes begun, falls after a push) summed over them,
+        ``push_active`` the fraction of the k under a push; every other metric and ``done`` are those of the last
+        control step run."""
         if self.action_repeat == 1:
             return self._control_step(state, action)
 
+        # summed over the k control steps (a count per env step)
+        events = tuple(name for name in pushes.EVENT_METRICS if name in state.metrics)
+
         def one(carry, _):
-            s, ended, reward, pushes_begun, pushed = carry
+            s, ended, reward, counts, pushed = carry
             new = self._control_step(s, action)
             keep = lambda old, nxt: jnp.where(ended, old, nxt)
             live = 1.0 - ended
@@ -286,16 +290,16 @@ class ComanEnv(Env):
                 jax.tree.map(keep, s, new),
                 jnp.maximum(ended, new.done * live),
                 reward + live * new.reward,
-                pushes_begun + live * new.metrics["pushes"],
+                {name: counts[name] + live * new.metrics[name] for name in events},
                 pushed + live * new.metrics["push_active"],
             )
             return carry, None
 
         zero = jnp.zeros(())  # one scan of k: the control step is compiled once
-        init = (state, zero, zero, zero, zero)
-        (last, _, reward, pushes_begun, pushed), _ = jax.lax.scan(one, init, None, length=self.action_repeat)
+        init = (state, zero, zero, {name: zero for name in events}, zero)
+        (last, _, reward, counts, pushed), _ = jax.lax.scan(one, init, None, length=self.action_repeat)
         k = float(self.action_repeat)
-        metrics = {**last.metrics, "pushes": pushes_begun, "push_active": pushed / k}
+        metrics = {**last.metrics, **counts, "push_active": pushed / k}
         return last.replace(reward=reward / k, metrics=metrics)
 
     def _control_step(self, state: State, action: jax.Array) -> State:
@@ -340,7 +344,7 @@ class ComanEnv(Env):
             "nni": nni,
             **{f"nni_{g}": nni_joint[jnp.asarray(idx)].mean() for g, idx in GROUPS.items()},
             "push_active": (jnp.linalg.norm(force) > 0).astype(jnp.float32),
-            "pushes": (push.count - info["push"].count).astype(jnp.float32),
+            **pushes.push_events(info["push"], push, info["step"], info["sensors"].torso_rpy[2], fell, self.control_dt),
             "fell": fell.astype(jnp.float32),
             "nonfinite": (~finite).astype(jnp.float32),
             "torso_height": data.qpos[2],

@@ -133,3 +133,39 @@ def critic_features(push: PushState, step: jax.Array, yaw: jax.Array, cfg, dt: f
         "push_active": active.astype(jnp.float32)[None],
     }
     return mirror.assemble_obs(blocks, mirror.PRIVILEGED_BLOCKS).astype(jnp.float32)
+
+
+# ---- diagnostics: which pushes fell the robot -------------------------------------------------------------------
+FALL_WINDOW_S = 1.5  # [s] a fall within this long after a push onset counts as that push's fall
+FORCE_BIN_EDGES = (620.0, 740.0)  # [N] the paper's U(500, 850) N split in three: <620, 620-740, >=740
+FORCE_BINS = ("lt620N", "620to740N", "ge740N")
+DIRECTION_BINS = ("front", "back", "left", "right")  # quadrants of the push direction in the robot's heading frame
+# per-step event counts of ``push_events``: summed over an env step's control steps and logged per episode
+# (``ppo.rollout.COUNT_METRICS``); the logger's fall rate per push is push_falls<bin> / pushes<bin>
+EVENT_METRICS = ("pushes", "push_falls") + tuple(
+    f"{kind}_{b}" for b in FORCE_BINS + DIRECTION_BINS for kind in ("pushes", "push_falls")
+)
+
+
+def push_events(
+    before: PushState, after: PushState, step: jax.Array, yaw: jax.Array, fell: jax.Array, dt: float
+) -> dict[str, jax.Array]:
+    """The event counts (``EVENT_METRICS``, float 0/1) of control step ``step`` (``before`` -> ``after`` its update):
+    a push begun, and a fall (``fell``) within ``FALL_WINDOW_S`` of the last onset, each also by the push's force bin
+    and by the quadrant of its direction in the heading frame (yaw [rad])."""
+    began = after.count > before.count
+    recent = (after.count > 0) & ((step - after.start + 1) * dt <= FALL_WINDOW_S)
+    push_fall = fell & recent
+    magnitude = jnp.linalg.norm(after.force[:2])
+    f_bin = (magnitude >= FORCE_BIN_EDGES[0]).astype(jnp.int32) + (magnitude >= FORCE_BIN_EDGES[1])
+    c, s = jnp.cos(yaw), jnp.sin(yaw)
+    fx = c * after.force[0] + s * after.force[1]
+    fy = -s * after.force[0] + c * after.force[1]
+    sagittal = jnp.abs(fx) >= jnp.abs(fy)
+    d_bin = jnp.where(sagittal, jnp.where(fx >= 0, 0, 1), jnp.where(fy >= 0, 2, 3))
+    out = {"pushes": began.astype(jnp.float32), "push_falls": push_fall.astype(jnp.float32)}
+    for bins, index in ((FORCE_BINS, f_bin), (DIRECTION_BINS, d_bin)):
+        for i, name in enumerate(bins):
+            out[f"pushes_{name}"] = (began & (index == i)).astype(jnp.float32)
+            out[f"push_falls_{name}"] = (push_fall & (index == i)).astype(jnp.float32)
+    return out

@@ -5,10 +5,14 @@
     python -m experiments.evaluate path=runs/l1_k2 seed_index=1                   # seed 1 of a num_seeds=2 run
     python -m experiments.evaluate path=baseline scenario=l2                      # the gait kernel alone
     python -m experiments.evaluate path=... stochastic=true max_seconds=20        # the stochastic policy, 20 s cap
+    python -m experiments.evaluate path=runs/a@0,runs/a@1,runs/b@0                # several policies in one program
 
 ``path`` is a run dir, its ``checkpoints/`` dir (latest step), one step dir, or ``baseline`` (zero actions: the kernel
-alone). ``scenario`` and ``env.<name>=<value>`` default to the training run's (l1 for the baseline). Episodes last
-until the robot falls or ``max_seconds`` (default 1000 s, the paper's cap) and run ``eval_envs`` at a time in
+alone); ``<path>@<i>`` is seed i of a ``num_seeds`` run. Several paths, comma-separated (runs of one network
+architecture and env), are played at once in one program, each on the same episodes as it would be alone (the same
+reset keys; with another batch size the physics may round differently), with a summary and JSON line each.
+``scenario`` and ``env.<name>=<value>`` default to the training run's (l1 for the baseline). Episodes last until
+the robot falls or ``max_seconds`` (default 1000 s, the paper's cap) and run ``eval_envs`` at a time in
 parallel (one compiled function, chunks of ``chunk_seconds`` with a progress bar). The deterministic policy is
 played unless ``stochastic=true``; MSI (paper eq. MSI) is reported both for the mean actions and for sampled ones
 (``ppo.evaluation``). Prints a summary and one JSON line on stdout: mean, std and a 95 % interval (normal
@@ -74,6 +78,19 @@ def evaluate_model(
     return summarize_episodes(result, max_steps, env.dt)
 
 
+def evaluate_models(models: list[policies.Model], scenario: str, overrides: dict, args) -> list[dict]:
+    """``evaluate_model`` for K models of one architecture at once (``policies.stacked_runner``); one summary each."""
+    num_envs = args.eval_envs or min(args.episodes, policies.default_envs())
+    env, runner, act_args = policies.stacked_runner(
+        models, scenario, overrides, num_envs, args.chunk_seconds, args.stochastic
+    )
+    max_steps = int(round(args.max_seconds / env.dt))
+    result = evaluation.run_episodes(
+        runner, act_args, args.episodes, max_steps, args.seed, progress=args.progress, desc="evaluate"
+    )
+    return [summarize_episodes({k: v[i] for k, v in result.items()}, max_steps, env.dt) for i in range(len(models))]
+
+
 def summarize_episodes(result: dict, episode_length: int, dt: float | None) -> dict:
     """Per-episode arrays of ``ppo.evaluation.evaluate_episodes`` -> the summary numbers (means over episodes of the
     per-episode means; a 95 % interval of the mean duration, 1.96 standard errors)."""
@@ -108,24 +125,45 @@ def main(argv: Sequence[str] | None = None) -> int:
     return cli.run(__doc__, eval_defaults(), prepare, execute, argv)
 
 
-def prepare(args: ml_collections.ConfigDict) -> policies.Model:
-    """The model to play, its scenario and env options checked."""
+def prepare(args: ml_collections.ConfigDict) -> list[policies.Model]:
+    """The models to play (one per comma-separated path), their scenario and env options checked."""
     check_counts(args)
-    model = policies.load(args.path, args.seed_index)
-    model.env(args.scenario, cfg_lib.env_overrides(args))  # checks the scenario and env options
-    return model
+    paths = [p.strip() for p in str(args.path).split(",")]
+    if len(paths) > 1 and not all(paths):
+        raise ConfigError(f"path={args.path!r} has an empty entry; allowed: comma-separated paths")
+    models = [policies.load(p, args.seed_index) for p in paths]
+    for model in models:
+        model.env(args.scenario, cfg_lib.env_overrides(args))  # checks the scenario and env options
+    if len(models) > 1:  # checks that they can share one program (before any compile)
+        scenario = args.scenario or models[0].scenario
+        if any((args.scenario or m.scenario) != scenario for m in models):
+            raise ConfigError(f"path={args.path!r} mixes training scenarios; allowed: pass scenario=, or one path")
+        policies.stacked_runner(models, scenario, cfg_lib.env_overrides(args), 1, args.chunk_seconds, args.stochastic)
+    return models
 
 
-def execute(args: ml_collections.ConfigDict, model: policies.Model) -> int:
+def execute(args: ml_collections.ConfigDict, models: list[policies.Model]) -> int:
+    overrides = cfg_lib.env_overrides(args)
+    if len(models) == 1:
+        summaries = [evaluate_model(models[0], args.scenario, overrides, args)]
+    else:
+        summaries = evaluate_models(models, args.scenario or models[0].scenario, overrides, args)
+    for entry, model, result in zip(str(args.path).split(","), models, summaries):
+        report(args, entry.strip(), model, result)
+    return 0
+
+
+def report(args: ml_collections.ConfigDict, path: str, model: policies.Model, result: dict) -> None:
+    """One model's summary line and JSON line (``path`` as given)."""
     scenario = args.scenario or model.scenario
     summary = {
-        "path": str(args.path),
+        "path": path,
         "scenario": scenario,
-        "seed_index": args.seed_index,
+        "seed_index": model.seed_index,
         "iteration": model.meta.get("iteration"),
         "env_steps": model.meta.get("env_steps"),
         "policy": "baseline" if model.is_baseline else ("stochastic" if args.stochastic else "deterministic"),
-        **evaluate_model(model, args.scenario, cfg_lib.env_overrides(args), args),
+        **result,
     }
     msi = (
         f", MSI {summary['msi_deterministic']:.3f} (mean actions) / {summary['msi_stochastic']:.3f} (sampled)"
@@ -138,7 +176,6 @@ def execute(args: ml_collections.ConfigDict, model: policies.Model) -> int:
         f"{args.max_seconds:g} s cap), NNI {summary['nni']:.3f}{msi}"
     )
     print(json.dumps(summary))
-    return 0
 
 
 if __name__ == "__main__":

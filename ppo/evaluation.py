@@ -13,7 +13,9 @@ that terminates it, so an episode that falls at its k-th step lasts k steps):
   ``chunk_steps`` steps, with a host check between chunks that stops as soon as every episode has ended, a progress
   bar, per-env ``overrides`` of the reset state's ``info`` (a fixed push schedule, an observation-noise level: traced
   values, so one compiled function serves every force, direction and noise level), and optional per-step records
-  (``record(state, action) -> {name: [B, ...]}``). The commands (``experiments.evaluate``, ``experiments.render``,
+  (``record(state, action) -> {name: [B, ...]}``); with ``policies`` = K > 1 it plays K stacked policies of one
+  architecture at once (``stacked_act``), each on the very same episodes (the reset keys repeated K times), in one
+  program of K x ``num_envs`` envs. The commands (``experiments.evaluate``, ``experiments.render``,
   ``experiments.paper.radial``, ``.noise``, ``.behaviour``, ...) all run on it.
 
 With the env's mirror maps, a network policy also gives the paper's MSI (eq. MSI, Sec. V-C; ``ppo.symmetry``) at every
@@ -66,6 +68,17 @@ def network_act(env: Env, networks: nets.Networks, obs_clip: float, stochastic: 
     return act
 
 
+def stacked_act(act: Act, k: int) -> Act:
+    """``act`` for K policies at once: ``act_args`` stacked over a leading axis of K, obs [K * B, D] (policy i's envs
+    at rows i * B .. (i + 1) * B - 1); every policy draws its noise from the same key, as it would alone."""
+
+    def act_k(act_args, obs, key):
+        a, extra = jax.vmap(act, in_axes=(0, 0, None))(act_args, obs.reshape(k, -1, obs.shape[-1]), key)
+        return a.reshape(-1, a.shape[-1]), {name: v.reshape(-1) for name, v in extra.items()}
+
+    return act_k
+
+
 def zero_act(env: Env) -> Act:
     """The kernel alone: zero residuals and the kernel's default parameters (``act_args`` is ignored; pass ())."""
     size = int(env.action_size)
@@ -105,11 +118,16 @@ def _episode_step(step_env, act: Act, act_args, carry: EpisodeCarry, record=None
     return carry._replace(state=nstate, alive=alive, length=length, ret=ret, sums=sums, t=carry.t + 1), out
 
 
-def _init_carry(env_reset, act: Act, act_args, key: jax.Array, num_envs: int, max_steps, overrides) -> EpisodeCarry:
+def _init_carry(
+    env_reset, act: Act, act_args, key: jax.Array, num_envs: int, max_steps, overrides, copies: int = 1
+) -> EpisodeCarry:
+    """``num_envs`` fresh episodes, repeated ``copies`` times (one copy per stacked policy; the overrides too)."""
     key_reset, key_act = jax.random.split(key)
-    state = env_reset(jax.random.split(key_reset, num_envs))
+    rep = lambda x: jnp.tile(x, (copies,) + (1,) * (x.ndim - 1)) if copies > 1 else x
+    state = env_reset(rep(jax.random.split(key_reset, num_envs)))
     if overrides:
-        state = state.replace(info={**state.info, **overrides})
+        state = state.replace(info={**state.info, **jax.tree.map(rep, overrides)})
+    num_envs *= copies
     zeros = jnp.zeros((num_envs,), jnp.float32)
     _, extra = act(act_args, state.obs, key_act)
     sums = {name: zeros for name in (*state.metrics, *extra)}
@@ -181,9 +199,10 @@ class Runner(NamedTuple):
     init: Callable
     advance: Callable
     results: Callable
-    num_envs: int
+    num_envs: int  # episodes of one round, per policy
     chunk_steps: int
     dt: float | None
+    policies: int = 1  # K stacked policies (``stacked_act``), each on the same num_envs episodes
 
 
 def make_runner(
@@ -192,15 +211,22 @@ def make_runner(
     num_envs: int,
     chunk_steps: int = 200,
     record: Callable[[Any, jax.Array], dict[str, jax.Array]] | None = None,
+    policies: int = 1,
 ) -> Runner:
     """Chunked episodes of the raw scenario env ``env`` (no length cap but the traced ``max_steps``).
 
     ``record(state, action)`` (optional) gives per-step values of the state an action was taken in, e.g. the torso
-    gravity vector for the behaviour figure; ``advance`` then returns them stacked over the chunk's steps."""
+    gravity vector for the behaviour figure; ``advance`` then returns them stacked over the chunk's steps.
+    ``policies`` = K > 1: ``act`` is a one-policy ``Act`` played for K stacked ``act_args`` (``stacked_act``), each
+    on the same ``num_envs`` episodes."""
+    if policies > 1 and record is not None:
+        raise ValueError("record is for one policy at a time (policies=1)")
     batched = VmapWrapper(env)
+    if policies > 1:
+        act = stacked_act(act, policies)
 
     def init(act_args, key, max_steps, overrides=None):
-        return _init_carry(batched.reset, act, act_args, key, num_envs, max_steps, overrides)
+        return _init_carry(batched.reset, act, act_args, key, num_envs, max_steps, overrides, policies)
 
     def advance(act_args, carry):
         return jax.lax.scan(
@@ -214,6 +240,7 @@ def make_runner(
         num_envs=num_envs,
         chunk_steps=chunk_steps,
         dt=getattr(env, "dt", None),
+        policies=policies,
     )
 
 
@@ -266,10 +293,13 @@ def run_episodes(
                     break
             bar.n = (r + 1) * max_steps * (runner.dt or 1.0)
             bar.refresh()
-            results.append(jax.device_get(runner.results(carry)))
+            result = jax.device_get(runner.results(carry))
+            if runner.policies > 1:  # [K * B] -> [K, B]
+                result = {k: v.reshape(runner.policies, -1) for k, v in result.items()}
+            results.append(result)
             if chunks:
                 records.append({k: np.concatenate([c[k] for c in chunks]) for k in chunks[0]})
-    out = {k: np.concatenate([r[k] for r in results])[:num_episodes] for k in results[0]}
+    out = {k: np.concatenate([r[k] for r in results], axis=-1)[..., :num_episodes] for k in results[0]}
     if records:
         steps = max(r[next(iter(r))].shape[0] for r in records)
         pad = lambda x: np.concatenate([x, np.repeat(x[-1:], steps - x.shape[0], axis=0)]) if x.shape[0] < steps else x

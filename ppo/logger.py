@@ -104,6 +104,17 @@ def summarize_chunk(metrics: Mapping[str, np.ndarray], wall_s: float, steps: int
                 row[f"{key[len('episode/count/') :]}_per_episode"] = float(np.sum(value) / episodes)
             elif key.startswith("episode/any/"):  # e.g. the fraction of finished episodes pushed at least once
                 row[f"{key[len('episode/any/') :]}_any_frac"] = float(np.sum(value) / episodes)
+        if "episode/truncated" in metrics:
+            row["truncated_frac"] = float(np.sum(metrics["episode/truncated"]) / episodes)
+        # falls within pushes.FALL_WINDOW_S of a push onset per push begun, overall and by force / direction bin
+        # (over the finished episodes; empty where no such push was made)
+        for key in metrics:
+            if key.startswith("episode/count/pushes"):
+                pushed = float(np.sum(metrics[key]))
+                falls = metrics.get(key.replace("/pushes", "/push_falls", 1))
+                if falls is not None and pushed > 0:
+                    suffix = key[len("episode/count/pushes") :]
+                    row[f"fall_rate_per_push{suffix}"] = float(np.sum(falls)) / pushed
     return row
 
 

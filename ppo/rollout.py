@@ -12,6 +12,7 @@ import jax.numpy as jnp
 from brax.envs.base import Env, State
 from flax import struct
 
+from envs import pushes
 from ppo import networks as nets
 from ppo import normalization
 
@@ -41,13 +42,14 @@ class Transition:
 
 # event metrics (per-step counts) whose per-episode TOTAL is logged too: ``count/<name>`` (events per finished
 # episode, summed over episodes) and ``any/<name>`` (finished episodes with at least one event)
-COUNT_METRICS: tuple[str, ...] = ("pushes",)
+COUNT_METRICS: tuple[str, ...] = pushes.EVENT_METRICS
 
 
 def episode_summary(state: State) -> dict[str, jax.Array]:
     """Per-step episode-end sums, [B] -> scalars: ``episodes`` ended, and the sums over those episodes of
     ``return``, ``length``, of each metric's per-episode mean (``metric/<name>``) and, for ``COUNT_METRICS``, of
-    its per-episode total (``count/<name>``) and of the indicator total > 0 (``any/<name>``)."""
+    its per-episode total (``count/<name>``) and of the indicator total > 0 (``any/<name>``); ``truncated``: those
+    ended by the length cap."""
     done = state.done > 0
     totals = state.info["episode_metrics"]
     length = jnp.maximum(totals["length"], 1.0)
@@ -56,6 +58,7 @@ def episode_summary(state: State) -> dict[str, jax.Array]:
         "episodes": jnp.sum(done.astype(jnp.float32)),
         "return": at_end(totals["return"]),
         "length": at_end(totals["length"]),
+        "truncated": at_end(state.info["truncation"]),  # ended by the length cap, not by a fall
     }
     for name, value in totals.items():
         if name not in ("return", "length"):

@@ -151,19 +151,26 @@ for part in $parts; do
              if [ "${EVAL_EPISODES:-256}" = 0 ] || [ "$limit" -le 30 ]; then
                echo "no evaluation (EVAL_EPISODES=0 or ${limit} s left)" | tee -a "$out/side.txt"
              else
-               jobs_=()
-               for name in "${names[@]}"; do
-                 seeds=$(python3 -c "import json; print(json.load(open('/tmp/side/$name/config.json')).get('num_seeds', 1))")
-                 for i in $(seq 0 $((seeds - 1))); do jobs_+=("$name $i"); done
+               # one evaluation process per group of arms that share the env and network (their seeds stacked in
+               # one program, experiments.evaluate path=a@0,a@1,b@0,...), the groups side by side
+               mapfile -t groups < <(python3 - "${names[@]}" <<'PY'
+import json, sys
+groups = {}
+for name in sys.argv[1:]:
+    c = json.load(open(f"/tmp/side/{name}/config.json"))
+    key = json.dumps([c.get("scenario"), c.get("env"), c.get("hidden_sizes"), c.get("activation"), c.get("obs_clip")])
+    groups.setdefault(key, []).extend(f"/tmp/side/{name}@{i}" for i in range(int(c.get("num_seeds", 1))))
+print("\n".join(",".join(g) for g in groups.values()))
+PY
+)
+               frac=$(python3 -c "print(round(0.9 / ${#groups[@]}, 3))"); pids=()
+               echo "evaluating ${#groups[@]} group(s) side by side, ${limit} s: ${groups[*]}" | tee -a "$out/side.txt"
+               for k in "${!groups[@]}"; do
+                 eval_seed "${groups[$k]}" 0 "$limit" /tmp/side/eval/group$k.log & pids+=($!)
                done
-               frac=$(python3 -c "print(round(0.9 / ${#jobs_[@]}, 3))"); pids=()
-               echo "evaluating ${#jobs_[@]} policies side by side, ${limit} s" | tee -a "$out/side.txt"
-               for j in "${jobs_[@]}"; do
-                 set -- $j; eval_seed /tmp/side/$1 $2 "$limit" /tmp/side/eval/$1_seed$2.log & pids+=($!)
-               done
-               for k in "${!jobs_[@]}"; do
-                 wait "${pids[$k]}"; rc=$?; set -- ${jobs_[$k]}
-                 echo "eval $1 seed $2 rc=$rc: $(grep '^{' /tmp/side/eval/$1_seed$2.log | tail -1)" >> "$out/side.txt"
+               for k in "${!groups[@]}"; do
+                 wait "${pids[$k]}"; echo "eval group $k rc=$?" >> "$out/side.txt"
+                 grep '^{' /tmp/side/eval/group$k.log | sed 's/^/eval /' >> "$out/side.txt"
                done
                (cd /tmp/side && tar czf "$out/evals.tgz" eval)
                grep '^eval ' "$out/side.txt"

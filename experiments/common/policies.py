@@ -27,7 +27,7 @@ from ppo.train import action_groups_of, make_networks, policy_obs_size_of
 
 BASELINE = "baseline"
 # env options that belong to the policy, not to the scene: carried from the training run to every scenario it plays
-POLICY_ENV_KEYS = ("action_repeat", "privileged_obs")  # privileged_obs: the saved normaliser's size
+POLICY_ENV_KEYS = ("action_repeat", "action_filter", "privileged_obs")  # privileged_obs: the normaliser's size
 
 
 @dataclasses.dataclass
@@ -37,6 +37,7 @@ class Model:
     train_cfg: dict | None  # the run's config.json (None: the kernel alone)
     act_args: Any  # (policy params, normaliser) or () for the kernel alone
     meta: dict
+    seed_index: int = 0  # which seed of a num_seeds run
 
     @property
     def is_baseline(self) -> bool:
@@ -96,7 +97,7 @@ def load(path: str, seed_index: int = 0) -> Model:
     if sep and tail.isdigit():
         path, seed_index = head, int(tail)
     if path == BASELINE:
-        return Model(path=path, label=BASELINE, train_cfg=None, act_args=(), meta={})
+        return Model(path=path, label=BASELINE, train_cfg=None, act_args=(), meta={}, seed_index=seed_index)
     try:
         policy, normalizer, meta = ckpt_lib.load_policy(path, warn=lambda m: print(m, file=sys.stderr))
     except FileNotFoundError as e:
@@ -113,7 +114,14 @@ def load(path: str, seed_index: int = 0) -> Model:
     p = Path(path).absolute()
     run = p if (p / "checkpoints").is_dir() else next((q for q in p.parents if (q / "checkpoints").is_dir()), p)
     label = run.name + (f"/seed{seed_index}" if num_seeds > 1 else "")
-    return Model(path=str(path), label=label, train_cfg=train_cfg, act_args=(policy, normalizer), meta=meta)
+    return Model(
+        path=str(path),
+        label=label,
+        train_cfg=train_cfg,
+        act_args=(policy, normalizer),
+        meta=meta,
+        seed_index=seed_index,
+    )
 
 
 def default_envs() -> int:
@@ -123,6 +131,32 @@ def default_envs() -> int:
 
 ARCH_KEYS = ("hidden_sizes", "activation", "obs_clip", "tie_log_std", "min_std", "init_std", "action_size")
 _RUNNERS: dict[str, Any] = {}
+
+
+def _runner_key(
+    model: Model, scenario: str, overrides, num_envs: int, chunk_seconds: float, stochastic: bool, record_name: str
+) -> str:
+    """What a compiled runner depends on: the scenario, its env options, the network architecture and the sizes."""
+    arch = (
+        "baseline"
+        if model.is_baseline
+        else json.dumps(
+            {k: (model.train_cfg | {"action_size": model.meta.get("action_size")}).get(k) for k in ARCH_KEYS}
+        )
+    )
+    options = model.env_options(scenario or model.scenario, overrides)
+    return json.dumps(
+        [
+            scenario or model.scenario,
+            sorted(options.items(), key=str),
+            arch,
+            num_envs,
+            chunk_seconds,
+            stochastic,
+            record_name,
+        ],
+        default=str,
+    )
 
 
 def runner(
@@ -138,27 +172,36 @@ def runner(
     """(env, ``ppo.evaluation.Runner``) for ``model`` in ``scenario``; models of one architecture in the same env
     share one runner (one compile per process: the params are traced arguments)."""
     env = model.env(scenario, overrides)
-    arch = (
-        "baseline"
-        if model.is_baseline
-        else json.dumps(
-            {k: (model.train_cfg | {"action_size": model.meta.get("action_size")}).get(k) for k in ARCH_KEYS}
-        )
-    )
-    options = model.env_options(scenario or model.scenario, overrides)
-    key = json.dumps(
-        [
-            scenario or model.scenario,
-            sorted(options.items(), key=str),
-            arch,
-            num_envs,
-            chunk_seconds,
-            stochastic,
-            record_name,
-        ],
-        default=str,
-    )
+    key = _runner_key(model, scenario, overrides, num_envs, chunk_seconds, stochastic, record_name)
     if key not in _RUNNERS:
         chunk = max(1, int(round(chunk_seconds / env.dt)))
         _RUNNERS[key] = (env, evaluation.make_runner(env, model.act(env, stochastic), num_envs, chunk, record))
     return _RUNNERS[key]
+
+
+def stacked_runner(
+    models: list[Model],
+    scenario: str,
+    overrides: dict[str, Any] | None,
+    num_envs: int,
+    chunk_seconds: float,
+    stochastic: bool = False,
+):
+    """(env, ``Runner`` of K = len(models) stacked policies, their stacked ``act_args``): K trained models of one
+    architecture in one env, each on the same ``num_envs`` episodes, in one program (``ppo.evaluation.stacked_act``).
+    Models that cannot share it raise ``ConfigError`` naming the first that differs."""
+    first = models[0]
+    if any(m.is_baseline for m in models):
+        raise ConfigError("path=baseline is evaluated alone; allowed: several trained runs, or baseline by itself")
+    key = _runner_key(first, scenario, overrides, num_envs, chunk_seconds, stochastic, "")
+    for m in models[1:]:
+        if _runner_key(m, scenario, overrides, num_envs, chunk_seconds, stochastic, "") != key:
+            raise ConfigError(
+                f"path={m.path!r} differs from path={first.path!r} in its network or env options; allowed: runs "
+                "of one architecture and env, or one path per call"
+            )
+    env = first.env(scenario, overrides)
+    chunk = max(1, int(round(chunk_seconds / env.dt)))
+    runner_k = evaluation.make_runner(env, first.act(env, stochastic), num_envs, chunk, policies=len(models))
+    args = jax.tree.map(lambda *x: jax.numpy.stack(x), *[m.act_args for m in models])
+    return env, runner_k, args

@@ -45,7 +45,7 @@ def test_filter_state_starts_at_zero_follows_the_recursion_and_mirrors_with_the_
     np.testing.assert_allclose(end.info["action_filter"][alive], (w * held[:, -1] + (1 - w) * prev)[alive], atol=1e-6)
 
 
-@pytest.mark.parametrize("alpha", [0.0, -0.1, 1.5, True, "0.1"])
+@pytest.mark.parametrize("alpha", [0.0, -0.1, 1.5])
 def test_filter_out_of_range_is_refused(alpha):
     with pytest.raises(ValueError, match=r"action_filter=.* is out of range; allowed: a float in \(0, 1\]"):
         ComanEnv(action_filter=alpha)

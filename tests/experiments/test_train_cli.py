@@ -204,6 +204,16 @@ def test_several_seeds_log_per_seed_and_evaluate_by_index(workdir, capsys):
     assert summaries[0]["mean_return"] != summaries[1]["mean_return"]  # two different policies
     assert evaluate_cli.main(["path=K", "seed_index=2"]) == 2
     assert "seed_index=2 is out of range" in capsys.readouterr().err
+    # both seeds stacked in one program: each on the same episodes as alone, the same numbers (the toy is exact)
+    assert evaluate_cli.main(["path=K@0,K@1", "episodes=8", "max_seconds=0.5", "progress=false"]) == 0
+    lines = [json.loads(ln) for ln in capsys.readouterr().out.splitlines() if ln.startswith("{")]
+    assert [(r["path"], r["seed_index"]) for r in lines] == [("K@0", 0), ("K@1", 1)]
+    for alone, stacked in zip(summaries, lines):
+        assert {k: v for k, v in stacked.items() if k != "path"} == {k: v for k, v in alone.items() if k != "path"}
+    for bad, needle in (("K@0,baseline", "path=baseline is evaluated alone"), ("K@0,", "has an empty entry")):
+        assert evaluate_cli.main([f"path={bad}", "episodes=8", "progress=false"]) == 2
+        err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+        assert len(err) == 1 and needle in err[0], err
 
 
 def test_unwritable_run_dir_and_resume_shorthand(workdir, capsys):
