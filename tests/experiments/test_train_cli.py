@@ -324,7 +324,7 @@ def test_resume_from_a_checkpoint_without_env_state_trains_on_from_its_weights(w
     capsys.readouterr()
     assert train_cli.main(["resume=true", "run_dir=B"]) == 0
     assert train_cli.main(["resume=true", "run_dir=C"]) == 0
-    assert "the checkpoint holds no env state: fresh episodes" in capsys.readouterr().out
+    assert "the checkpoint holds no env state: fresh episodes" in capsys.readouterr().err
     state_b, env_b, _ = _restore(workdir / "B")
     state_c, env_c, meta_c = _restore(workdir / "C")
     assert meta_c["iteration"] == 2 and int(state_c.env_steps) == 128 and int(state_c.num_updates) == 8
