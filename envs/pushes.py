@@ -139,7 +139,7 @@ def critic_features(push: PushState, step: jax.Array, yaw: jax.Array, cfg, dt: f
 FALL_WINDOW_S = 1.5  # [s] a fall within this long after a push onset counts as that push's fall
 FORCE_BIN_EDGES = (620.0, 740.0)  # [N] the paper's U(500, 850) N split in three: <620, 620-740, >=740
 FORCE_BINS = ("lt620N", "620to740N", "ge740N")
-DIRECTION_BINS = ("front", "back", "left", "right")  # quadrants of the push direction in the robot's heading frame
+DIRECTION_BINS = ("front", "back", "left", "right")  # where the force points, in the heading frame (front: +x)
 # per-step event counts of ``push_events``: summed over an env step's control steps and logged per episode
 # (``ppo.rollout.COUNT_METRICS``); the logger's fall rate per push is push_falls<bin> / pushes<bin>
 EVENT_METRICS = ("pushes", "push_falls") + tuple(

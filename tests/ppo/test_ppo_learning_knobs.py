@@ -130,19 +130,27 @@ def test_explained_variance():
     assert float(explained_variance(g + 1.0, g, None)) == pytest.approx(1.0)  # an offset is not variance
 
 
-def test_pushes_per_finished_episode_and_the_pushed_fraction():
-    """Three envs: two end (2 pushes and 0 pushes), one runs on with 5: 1 push per finished episode, half pushed."""
+def test_pushes_per_finished_episode_the_pushed_fraction_and_the_fall_rate_per_push():
+    """Three envs: two end (2 pushes, the second felling it, and 0 pushes, cut by the length cap), one runs on with 5:
+    1 push per finished episode, half pushed, 1 fall in 2 pushes, half of them truncated."""
     totals = {
         "return": jnp.array([10.0, 5.0, 50.0]),
         "length": jnp.array([100.0, 50.0, 500.0]),
         "pushes": jnp.array([2.0, 0.0, 5.0]),
+        "push_falls": jnp.array([1.0, 0.0, 0.0]),
+        "pushes_front": jnp.array([1.0, 0.0, 5.0]),
+        "push_falls_front": jnp.array([1.0, 0.0, 0.0]),
+        "pushes_back": jnp.array([1.0, 0.0, 0.0]),
+        "push_falls_back": jnp.array([0.0, 0.0, 0.0]),
+        "pushes_left": jnp.array([0.0, 0.0, 0.0]),
+        "push_falls_left": jnp.array([0.0, 0.0, 0.0]),
     }
     state = State(
         pipeline_state=None,
         obs=jnp.zeros((3, 1)),
         reward=jnp.zeros(3),
         done=jnp.array([1.0, 1.0, 0.0]),
-        info={"episode_metrics": totals},
+        info={"episode_metrics": totals, "truncation": jnp.array([0.0, 1.0, 0.0])},
     )
     out = rollout.episode_summary(state)
     assert float(out["count/pushes"]) == 2.0 and float(out["any/pushes"]) == 1.0
@@ -164,3 +172,7 @@ def test_pushes_per_finished_episode_and_the_pushed_fraction():
     row = logger.summarize_chunk(metrics, 1.0, 10, 0.005)
     assert row["pushes_per_episode"] == pytest.approx(1.0)
     assert row["pushes_any_frac"] == pytest.approx(0.5)
+    assert row["truncated_frac"] == pytest.approx(0.5)
+    assert row["fall_rate_per_push"] == pytest.approx(0.5)
+    assert row["fall_rate_per_push_front"] == pytest.approx(1.0) and row["fall_rate_per_push_back"] == 0.0
+    assert "fall_rate_per_push_left" not in row  # no push of that bin in a finished episode

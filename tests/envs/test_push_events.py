@@ -1,0 +1,54 @@
+"""``envs.pushes.push_events``: the per-step counts behind the logged fall rate per push, by force and direction."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from envs import pushes
+
+DT = 0.005
+
+
+def _push(count: int, start: int, force) -> pushes.PushState:
+    return pushes.PushState(
+        next_onset=jnp.asarray(10_000, jnp.int32),
+        start=jnp.asarray(start, jnp.int32),
+        end=jnp.asarray(start + 5, jnp.int32),
+        force=jnp.asarray(force, jnp.float32),
+        count=jnp.asarray(count, jnp.int32),
+    )
+
+
+def _events(before, after, step, yaw=0.0, fell=False):
+    out = pushes.push_events(before, after, jnp.asarray(step), jnp.asarray(yaw), jnp.asarray(fell), DT)
+    assert set(out) == set(pushes.EVENT_METRICS)
+    return {k: float(v) for k, v in out.items() if float(v)}
+
+
+@pytest.mark.parametrize(
+    "force, yaw, force_bin, direction",
+    [
+        ((550.0, 0.0, 0.0), 0.0, "lt620N", "front"),
+        ((-700.0, 0.0, 0.0), 0.0, "620to740N", "back"),
+        ((0.0, 800.0, 0.0), 0.0, "ge740N", "left"),
+        ((0.0, -620.0, 0.0), 0.0, "620to740N", "right"),
+        # the quadrant of the force in the heading frame: a +y (world) force on a robot facing +y points to its front
+        ((0.0, 850.0, 0.0), np.pi / 2, "ge740N", "front"),
+    ],
+)
+def test_an_onset_counts_once_in_its_force_and_direction_bins(force, yaw, force_bin, direction):
+    before, after = _push(0, 0, (0.0, 0.0, 0.0)), _push(1, 100, force)
+    assert _events(before, after, 100, yaw) == {"pushes": 1.0, f"pushes_{force_bin}": 1.0, f"pushes_{direction}": 1.0}
+
+
+def test_a_fall_counts_against_the_last_push_only_within_the_window():
+    push = _push(1, 100, (800.0, 0.0, 0.0))
+    window = int(round(pushes.FALL_WINDOW_S / DT))
+    fall = {"push_falls": 1.0, "push_falls_ge740N": 1.0, "push_falls_front": 1.0}
+    assert _events(push, push, 100 + window - 1, fell=True) == fall  # 1.5 s after the onset, the step included
+    assert _events(push, push, 100 + window, fell=True) == {}  # later: not this push's fall
+    assert _events(push, push, 150, fell=False) == {}
+    never = _push(0, 0, (0.0, 0.0, 0.0))
+    assert _events(never, never, 50, fell=True) == {}  # a fall before any push
