@@ -5,9 +5,10 @@ atomic finalisation), so a crash never leaves a half-written step that looks val
 
 * ``train_state``: ``TrainingState`` (params, optimiser state, normaliser, rng, counters), as its flattened leaves;
 * ``env_state``: the batched env state (resume continues the very same episodes), as its flattened leaves (restored
-  into the structure of a template, ``Trainer.abstract_state()``). A step without it (a portable archive of a run,
-  ``experiments/bench/gpu.sh side``, drops it: hundreds of MB at thousands of envs) restores ``env_state=None``, and
-  the resumed run starts fresh episodes;
+  into the structure of a template, ``Trainer.abstract_state()``). A portable archive of a run
+  (``experiments/bench/gpu.sh side``) drops it (hundreds of MB at thousands of envs) and leaves the marker file
+  ``ENV_STATE_DROPPED`` in the step: such a step restores ``env_state=None`` and the resumed run starts fresh
+  episodes; a step that lost it without the marker is damaged;
 * ``policy``: ``{'policy': actor params, 'normalizer': {'count', 'mean', 'm2'}}``, restorable without any template;
 * ``meta``: JSON (config, iteration, env steps, network spec).
 
@@ -30,6 +31,7 @@ import orbax.checkpoint as ocp
 from ppo import normalization
 
 ITEMS = ("train_state", "env_state", "policy", "meta")
+ENV_STATE_DROPPED = "env_state.dropped"  # marker file of a step whose env state was left out on purpose
 
 
 def _is_typed_key(x: Any) -> bool:
@@ -137,7 +139,7 @@ class Checkpointer:
         step = self.latest_step() if step is None else step
         if step is None:
             raise FileNotFoundError(f"no checkpoint in {self.directory}")
-        with_env = (self.directory / str(step) / "env_state").is_dir()
+        with_env = not (self.directory / str(step) / ENV_STATE_DROPPED).is_file()
         items = {
             "train_state": ocp.args.StandardRestore(_pack(_abstract_keys_to_data(abstract_train_state))),
             "meta": ocp.args.JsonRestore(),
@@ -216,6 +218,27 @@ def _read_policy(directory: Path, step: int) -> tuple[dict, normalization.Runnin
     norm = policy["normalizer"]
     normalizer = normalization.RunningStats(*(jnp.asarray(to_np(norm[k])) for k in ("count", "mean", "m2")))
     return jax.tree.map(lambda x: jnp.asarray(to_np(x)), policy["policy"]), normalizer, dict(restored["meta"])
+
+
+def save_policy(
+    directory: str | os.PathLike, step: int, policy: dict, normalizer: normalization.RunningStats, meta: dict
+) -> None:
+    """A policy-only checkpoint (``policy`` and ``meta`` items; no training or env state) at ``<directory>/<step>``:
+    what ``load_policy`` reads, tens of kB for the paper's networks (the ``policies/`` folders)."""
+    manager = ocp.CheckpointManager(Path(directory).absolute(), item_names=ITEMS)
+    try:
+        item = {
+            "policy": jax.device_get(policy),
+            "normalizer": {k: np.asarray(getattr(normalizer, k)) for k in ("count", "mean", "m2")},
+        }
+        manager.save(
+            step,
+            args=ocp.args.Composite(policy=ocp.args.StandardSave(item), meta=ocp.args.JsonSave(meta)),
+            force=True,
+        )
+        manager.wait_until_finished()
+    finally:
+        manager.close()
 
 
 class DamagedCheckpoint(FileNotFoundError):

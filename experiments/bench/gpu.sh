@@ -138,6 +138,7 @@ for part in $parts; do
                  rc=$?
                  # the newest checkpoint only, without its env state (hundreds of MB at thousands of envs)
                  last=$(ls $run/checkpoints | grep -E '^[0-9]+$' | sort -n | tail -1)
+                 touch "$run/checkpoints/$last/env_state.dropped"  # ppo.checkpoint.ENV_STATE_DROPPED: resume afresh
                  (cd /tmp/side && tar czf "$out/arm_$name.tgz" --exclude='env_state' \
                     $(ls -d $name/* | grep -v '/checkpoints$') "$name/checkpoints/$last" $name.log*)
                  echo "arm $name rc=$rc at $(date -u +%T): $(grep '^{' $run.log | tail -1 | python3 -c \

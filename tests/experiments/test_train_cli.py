@@ -17,6 +17,7 @@ from experiments import evaluate as evaluate_cli
 from experiments import train as train_cli
 from experiments.common import cli
 from experiments.common import config as cfg_lib
+from ppo import checkpoint as ckpt_lib
 from ppo.checkpoint import Checkpointer, all_finite
 from ppo.train import make_train
 
@@ -210,6 +211,22 @@ def test_several_seeds_log_per_seed_and_evaluate_by_index(workdir, capsys):
     assert [(r["path"], r["seed_index"]) for r in lines] == [("K@0", 0), ("K@1", 1)]
     for alone, stacked in zip(summaries, lines):
         assert {k: v for k, v in stacked.items() if k != "path"} == {k: v for k, v in alone.items() if k != "path"}
+    # one seed exported as a policies/ folder (policy and meta only) plays exactly as the seed of the run
+    from experiments import export as export_cli
+
+    eval_file = workdir / "k1.json"
+    eval_file.write_text(json.dumps(summaries[1]) + "\n")
+    assert export_cli.main(["path=K@1", "out=pol/k1", "card=CPU test", f"eval={eval_file}"]) == 0
+    assert not list((workdir / "pol" / "k1").rglob("train_state")) and (workdir / "pol/k1/README.md").is_file()
+    assert json.loads((workdir / "pol/k1/config.json").read_text())["num_seeds"] == 1
+    capsys.readouterr()
+    assert evaluate_cli.main(["path=pol/k1", "episodes=8", "max_seconds=0.5", "progress=false"]) == 0
+    exported = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert {k: v for k, v in exported.items() if k not in ("path", "seed_index")} == {
+        k: v for k, v in summaries[1].items() if k not in ("path", "seed_index")
+    }
+    assert export_cli.main(["path=K@1", "out=pol/k1"]) == 2  # never over an existing folder
+    assert "already exists" in capsys.readouterr().err
     for bad, needle in (("K@0,baseline", "path=baseline is evaluated alone"), ("K@0,", "has an empty entry")):
         assert evaluate_cli.main([f"path={bad}", "episodes=8", "progress=false"]) == 2
         err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
@@ -319,6 +336,7 @@ def test_resume_from_a_checkpoint_without_env_state_trains_on_from_its_weights(w
     assert train_cli.main(COMMON + ["run_dir=B", "eval_every=0", "stop_after_steps=64"]) == 0
     shutil.copytree(workdir / "B", workdir / "C")
     shutil.rmtree(workdir / "C" / "checkpoints" / "1" / "env_state")
+    (workdir / "C" / "checkpoints" / "1" / ckpt_lib.ENV_STATE_DROPPED).touch()  # left out on purpose
     state_1, env_none, _ = _restore(workdir / "C")
     assert env_none is None and int(state_1.iteration) == 1
     capsys.readouterr()

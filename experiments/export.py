@@ -1,0 +1,137 @@
+"""Export one seed's policy of a run as a small self-contained folder (the repo's ``policies/``): loadable by
+``path=`` in every command that takes a run, with a model card.
+
+    python -m experiments.export path=runs/l1_k2@1 out=policies/l1_sym0.5_seed1 \\
+        card="trained on an H200, 2026-12-19, 412 s with compile" eval=results/l1_sym0.5_seed1.json
+
+Writes ``out/config.json`` (the run's config, ``num_seeds=1`` and the seed's own ``seed``), ``out/checkpoints/<step>/``
+with only the ``policy`` (weights and observation normaliser) and ``meta`` items (no training or env state: tens of
+kB), and ``out/README.md``: what was trained (scenario, ratio, steps and control steps, the settings that differ from
+today's defaults), how (the training command, ``card``) and, with ``eval=`` (a file whose last JSON line is an
+``experiments.evaluate`` summary), its evaluation and the command that measures it again. ``out`` must not exist.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import ml_collections
+
+from experiments.common import cli, policies
+from experiments.common import config as cfg_lib
+from experiments.common.config import ConfigError
+from ppo import checkpoint as ckpt_lib
+
+
+def defaults() -> ml_collections.ConfigDict:
+    c = ml_collections.ConfigDict()
+    c.path = ""  # <run>[@<seed index>]
+    c.seed_index = 0
+    c.out = ""  # the new folder
+    c.card = ""  # free text for the model card: card, date, wall-clock
+    c.eval = ""  # a file whose last JSON line is an experiments.evaluate summary of this policy
+    return c
+
+
+KEY_DOCS = {
+    "path": "a run (dir, checkpoints dir or step dir); <run>@<i> for seed i of a num_seeds run",
+    "seed_index": "the seed of a num_seeds run (overridden by @<i>)",
+    "out": "the new folder (must not exist)",
+    "card": "free text for the model card (the card, the date, the wall-clock)",
+    "eval": "a file whose last JSON line is an experiments.evaluate summary of this policy",
+}
+
+
+def _last_json(path: str) -> dict:
+    lines = [ln for ln in Path(path).read_text().splitlines() if ln.startswith("{")]
+    if not lines:
+        raise ConfigError(f"eval={path!r} holds no JSON line; allowed: the output of experiments.evaluate")
+    return json.loads(lines[-1])
+
+
+def prepare(args: ml_collections.ConfigDict):
+    if not args.out:
+        raise ConfigError("out=<a new folder> is required")
+    out = Path(args.out)
+    if out.exists():
+        raise ConfigError(f"out={args.out!r} already exists; allowed: a path that does not exist yet")
+    model = policies.load(args.path, args.seed_index)
+    if model.is_baseline:
+        raise ConfigError("path=baseline has no policy to export; allowed: a trained run")
+    if args.eval and not Path(args.eval).is_file():
+        raise ConfigError(f"eval={args.eval!r} is not a file; allowed: a file of experiments.evaluate output")
+    evaluation = _last_json(args.eval) if args.eval else None
+    cli.out_dir(str(out.parent) if str(out.parent) else ".", "out")  # the parent must be writable
+    return model, evaluation
+
+
+def model_card(name: str, model: policies.Model, config: dict, evaluation: dict | None, card: str) -> str:
+    """The README of an exported policy."""
+    base = cfg_lib.default_config("gpu")  # the accelerator's defaults (the CPU's differ only in scale)
+    base.scenario = config["scenario"]
+    base = json.loads(cfg_lib.with_train_env(base).to_json())
+    skip = {"run_dir", "resume", "stop_after_steps", "progress", "seed", "num_seeds"}
+    saved = json.loads(json.dumps(config))
+    differs = {k: v for k, v in saved.items() if k not in skip and k != "env" and base.get(k) != v}
+    differs.update({f"env.{k}": v for k, v in saved.get("env", {}).items() if base.get("env", {}).get(k) != v})
+    repeat = int(config.get("env", {}).get("action_repeat", 1))
+    steps = int(model.meta.get("env_steps", 0))
+    lines = [
+        f"# {name}",
+        "",
+        f"One policy of `{config['scenario']}`, `sym_ratio={config.get('sym_ratio')}`, seed {config.get('seed')}: "
+        f"{steps:,} env steps at {200 // repeat} Hz = {steps * repeat:,} control steps "
+        f"(iteration {model.meta.get('iteration')}).",
+        "",
+        "Settings that differ from today's defaults: "
+        + (", ".join(f"`{k}={json.dumps(v)}`" for k, v in sorted(differs.items())) or "none"),
+        "",
+    ]
+    if card:
+        lines += [f"Trained: {card}", ""]
+    lines += [
+        "Evaluate it again:",
+        "",
+        f"    python -m experiments.evaluate path=policies/{name} episodes=256 eval_envs=256 max_seconds=300 seed=1000",
+        "",
+    ]
+    if evaluation is not None:
+        ci = evaluation.get("ci95_episode_duration_s") or [float("nan")] * 2
+        lines += [
+            f"Its evaluation: {evaluation.get('episodes')} deterministic episodes of `{evaluation.get('scenario')}` "
+            f"capped at {evaluation.get('episode_length_cap')} env steps: mean duration "
+            f"{evaluation.get('mean_episode_duration_s', float('nan')):.2f} s (95 % CI {ci[0]:.2f}-{ci[1]:.2f}), "
+            f"{100 * evaluation.get('truncated_fraction', 0):.0f} % at the cap, NNI {evaluation.get('nni', 0):.3f}, "
+            f"MSI {evaluation.get('msi_deterministic', float('nan')):.3f} (mean actions) / "
+            f"{evaluation.get('msi_stochastic', float('nan')):.3f} (sampled).",
+            "",
+            "    " + json.dumps(evaluation),
+            "",
+        ]
+    return "\n".join(lines)
+
+
+def execute(args: ml_collections.ConfigDict, prepared) -> int:
+    model, evaluation = prepared
+    out = Path(args.out)
+    config = dict(model.train_cfg)
+    config.update(num_seeds=1, seed=int(config.get("seed", 0)) + model.seed_index)
+    meta = {**model.meta, "config": config, "exported_from": str(args.path), "seed_index": model.seed_index}
+    policy, normalizer = model.act_args
+    step = int(model.meta.get("iteration", 0))
+    ckpt_lib.save_policy(out / "checkpoints", step, policy, normalizer, meta)
+    (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")
+    (out / "README.md").write_text(model_card(out.name, model, config, evaluation, args.card))
+    print(f"exported {args.path} (seed {model.seed_index}, iteration {step}) to {out}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return cli.run(__doc__, defaults, prepare, execute, argv, key_docs=KEY_DOCS)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
