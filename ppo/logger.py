@@ -9,7 +9,9 @@ describes one continuous run.
 from __future__ import annotations
 
 import csv
+import io
 import math
+import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -190,15 +192,29 @@ class MetricsLogger:
         self._writer = SummaryWriter(logdir=str(self.run_dir / "tb"), purge_step=purge)
 
     def _cut_back(self, resume_iteration: int) -> None:
-        """Keeps the rows up to ``resume_iteration``. An empty file starts again; one that is not this logger's CSV
-        (no ``iteration`` column, unreadable bytes, a row whose iteration is not an int) is refused, left as it is."""
+        """Keeps the rows up to ``resume_iteration``. An empty file starts again (with a note: its rows are lost); a
+        last row cut short (a crash while it was written: no line end, or fewer cells than the header) is dropped
+        with a note; a file that is not this logger's CSV (no ``iteration`` column, unreadable bytes, a row whose
+        iteration is not an int) is refused, left as it is."""
         if self.csv_path.stat().st_size == 0:
+            print(
+                f"note: {self.csv_path} is empty; the rows before the resume are lost (tb/ still has them)",
+                file=sys.stderr,
+            )
             return
         try:
             with self.csv_path.open(newline="", encoding="utf-8") as f:
-                reader = csv.DictReader(f)
-                columns = list(reader.fieldnames or [])
-                rows = list(reader)
+                text = f.read()
+            reader = csv.DictReader(io.StringIO(text))
+            columns = list(reader.fieldnames or [])
+            rows = list(reader)
+            if rows and (not text.endswith("\n") or any(v is None for v in rows[-1].values())):
+                cut = rows.pop()
+                print(
+                    f"note: dropped the last row of {self.csv_path}, cut short while it was written (iteration "
+                    f"{cut.get('iteration')!r}); the run goes on from its checkpoint",
+                    file=sys.stderr,
+                )
             if "iteration" not in columns:
                 raise ValueError("no 'iteration' column")
             if any(None in r for r in rows):

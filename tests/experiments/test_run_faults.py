@@ -370,3 +370,24 @@ def test_a_restart_in_place_moves_only_the_runs_own_files(workdir, capsys):
     capsys.readouterr()
     assert train_cli.main(args(run_dir="X", total_steps=64)) == 2
     assert "has no checkpoint that can be restored (see its damaged_checkpoints/)" in _err_lines(capsys)[0]
+
+
+def test_a_last_row_cut_short_is_dropped_with_a_note_and_an_empty_log_is_named(tmp_path, capsys):
+    """A crash while the last row was written leaves it cut (no line end, empty cells): the resume drops it and
+    says so; an empty CSV says its rows are lost."""
+    from ppo.logger import MetricsLogger
+
+    path = tmp_path / "metrics.csv"
+    full = "iteration,env_steps,loss,entropy\n1,64,0.5,1.0\n2,128,0.4,0.9\n"
+    path.write_text(full + "3,192,0.")  # cut inside row 3, which the checkpoint (iteration 3) counts as written
+    MetricsLogger(tmp_path, resume_iteration=3, resume_env_steps=192).close()
+    assert [r["iteration"] for r in csv.DictReader(path.open())] == ["1", "2"]
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and "dropped the last row" in err[0] and "'3'" in err[0], err
+    path.write_text(full)  # a whole file: nothing dropped, no note
+    MetricsLogger(tmp_path, resume_iteration=3, resume_env_steps=192).close()
+    assert [r["iteration"] for r in csv.DictReader(path.open())] == ["1", "2"] and capsys.readouterr().err == ""
+    path.write_text("")
+    MetricsLogger(tmp_path, resume_iteration=3, resume_env_steps=192).close()
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and "is empty; the rows before the resume are lost" in err[0], err
