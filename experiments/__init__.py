@@ -1,3 +1,24 @@
-from envs.quiet_mjx import import_mjx as _import_mjx  # MJX without its "Failed to import warp" lines
+import os as _os
+import signal as _signal
+import sys as _sys
+
+# A command run as ``python -m experiments.<name>`` stops on Ctrl-C (SIGTERM) from its first instant with one line
+# and exit 130 (143): until a command installs its own handler (the trainer's checkpointing stop), and after it
+# restores it, this one ends the process at once. (Python's default, a KeyboardInterrupt, can land in a callback of
+# JAX's garbage collection, where it is printed and swallowed, and the command goes on.) ``experiments.common.cli``
+# sets the line for its command; imported as a library (``sys.argv[0]`` is not ``-m``), nothing is installed.
+INTERRUPTED = ["interrupted"]
+
+
+def _stop_now(signum, frame):  # noqa: ARG001 -- the signal handler's signature
+    _os.write(2, (INTERRUPTED[0] + "\n").encode())
+    _os._exit(128 + signum)
+
+
+if _sys.argv[:1] == ["-m"]:
+    for _signum in (_signal.SIGINT, _signal.SIGTERM):
+        _signal.signal(_signum, _stop_now)
+
+from envs.quiet_mjx import import_mjx as _import_mjx  # noqa: E402 -- MJX without its "Failed to import warp" lines
 
 _import_mjx()

@@ -91,6 +91,12 @@ def prepare(args):
     check_video_keys(args)
     cli.positive(args, "tail_seconds", allow_zero=("tail_seconds",))
     model = policies.load(args.path, args.seed_index)
+    robot = cli.registry.ROBOT_SCENARIOS
+    if not args.scenario and model.scenario not in robot:  # the toy has no robot to draw
+        raise ConfigError(
+            f"path={args.path!r} was trained on {model.scenario!r}, which has nothing to render; allowed: a run of "
+            f"one of {', '.join(robot)}"
+        )
     scenario = cli.scenarios("scenario", args.scenario)[0] if args.scenario else model.scenario
     return model, scenario, video_path(args, model, scenario)
 

@@ -16,6 +16,7 @@ from typing import Any
 
 import ml_collections
 
+import experiments
 from envs import registry
 from experiments.common import config as cfg_lib
 from experiments.common import policies
@@ -39,6 +40,7 @@ def run(
     ``ConfigError``) and writes nothing; ``execute(args, prepared)`` does the work. A ``ConfigError`` anywhere is one
     line and exit code 2; Ctrl-C is the line ``interrupted`` and exit code 130."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    experiments.INTERRUPTED[0] = interrupted  # the line of a signal that stops the command outright
     get_defaults = defaults if callable(defaults) else (lambda: defaults)
     if any(a in ("-h", "--help") for a in argv):
         print(doc)

@@ -72,12 +72,13 @@ def write_video(mj_model, qpos: np.ndarray, dt: float, path: Path, args) -> int:
         np.save(os.path.join(folder, "qpos.npy"), np.asarray(qpos, np.float64))
         Path(folder, "settings.json").write_text(json.dumps(settings))
         # run as a script, not ``-m experiments.common.video``: the package's __init__ imports JAX and MJX
+        # no preexec_fn: the child is spawned without a fork of this (JAX-threaded) process, so no os.fork()
+        # warning; it ties its own life to this process's (``_die_with_parent``, given this pid)
         proc = subprocess.run(
             [sys.executable, str(Path(__file__).resolve()), folder],
-            env=_child_env(),
+            env={**_child_env(), PARENT_PID: str(os.getpid())},
             capture_output=True,
             text=True,
-            preexec_fn=_die_with_parent,
         )
     if proc.returncode != 0:
         last = (proc.stderr.strip().splitlines() or [f"exit code {proc.returncode}"])[-1]
@@ -85,16 +86,22 @@ def write_video(mj_model, qpos: np.ndarray, dt: float, path: Path, args) -> int:
     return int(json.loads(proc.stdout.strip().splitlines()[-1])["frames"])
 
 
+PARENT_PID = "HYBRID_RENDER_PARENT_PID"  # the command's pid, handed to the render child
+
+
 def _die_with_parent() -> None:
-    """In the child, before it runs: SIGTERM it when the parent dies (Linux prctl PR_SET_PDEATHSIG), so a killed
-    command leaves no renderer writing its mp4 on."""
+    """In the child, first: SIGTERM it when the parent dies (Linux prctl PR_SET_PDEATHSIG), so a killed command
+    leaves no renderer writing its mp4 on; a parent already gone by then ends it at once."""
     import ctypes
     import signal
 
     try:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, int(signal.SIGTERM))  # 1 = PR_SET_PDEATHSIG
     except OSError:  # not Linux: the child ends at the end of its frames
-        pass
+        return
+    parent = os.environ.get(PARENT_PID)
+    if parent and os.getppid() != int(parent):
+        sys.exit(1)
 
 
 def _render(folder: Path) -> int:
@@ -138,4 +145,5 @@ def _render(folder: Path) -> int:
 
 
 if __name__ == "__main__":
+    _die_with_parent()
     print(json.dumps({"frames": _render(Path(sys.argv[1]))}))

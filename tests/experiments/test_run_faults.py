@@ -321,6 +321,7 @@ def test_checks_come_before_the_work(workdir, capsys):
     """Refused in one line before anything runs: a toy model on a robot scenario, push schedules that cannot run,
     noise levels beyond the paper's 40 %, a push after the episode, frames the renderer cannot make, an output file
     that cannot be written, a num_envs that cannot fit in memory."""
+    from experiments import render
     from experiments.bench import physics
     from experiments.paper import behaviour, noise
 
@@ -333,6 +334,7 @@ def test_checks_come_before_the_work(workdir, capsys):
             "was trained on 'toy' (6 observations, 4 actions); scenario='l1' has 38 and 35",
         ),
         (evaluate_cli.main, ["path=baseline", "env.push.interval=0,3"], "push.interval=(0, 3) is out of range"),
+        (render.main, ["path=R", "out=V/v.mp4"], "was trained on 'toy', which has nothing to render"),
         (noise.main, ["paths=baseline", "levels=0,50", "out=N"], "has a level outside [0, 40]"),
         (behaviour.main, ["push_time=6", "seconds=5", "out=B"], "push_time=6 is not before seconds=5"),
         (behaviour.main, ["fps=500", "out=B"], "fps=500 is above 200; allowed: 0 < fps <= 200"),
@@ -350,7 +352,7 @@ def test_checks_come_before_the_work(workdir, capsys):
         assert main(argv) == 2, argv
         err = _err_lines(capsys)
         assert len(err) == 1 and needle in err[0], (argv, err)
-    assert not any((workdir / d).exists() for d in ("N", "B", "M"))
+    assert not any((workdir / d).exists() for d in ("N", "B", "M", "V"))
 
 
 def test_a_restart_in_place_moves_only_the_runs_own_files(workdir, capsys):
@@ -391,3 +393,29 @@ def test_a_last_row_cut_short_is_dropped_with_a_note_and_an_empty_log_is_named(t
     MetricsLogger(tmp_path, resume_iteration=3, resume_env_steps=192).close()
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert len(err) == 1 and "is empty; the rows before the resume are lost" in err[0], err
+
+
+@pytest.mark.parametrize(
+    "argv, signum, delay",
+    [
+        (["experiments.train", "scenario=toy", "total_steps=4096", "progress=false"], signal.SIGINT, 0.7),
+        (["experiments.train", "scenario=toy", "total_steps=4096", "progress=false"], signal.SIGTERM, 2.0),
+        (
+            ["experiments.evaluate", "path=baseline", "episodes=2", "max_seconds=1", "progress=false"],
+            signal.SIGINT,
+            1.5,
+        ),
+    ],
+)
+def test_a_signal_in_the_first_seconds_stops_the_command_in_one_line(tmp_path, argv, signum, delay):
+    """Before a command's own handler is in place (imports, start-up), Ctrl-C / SIGTERM still end it: one line,
+    exit 130 / 143, never a swallowed KeyboardInterrupt and a run that goes on to exit 0."""
+    extra = [f"run_dir={tmp_path / 'R'}"] if argv[0] == "experiments.train" else []
+    proc = subprocess.Popen(
+        [sys.executable, "-m", *argv, *extra], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    time.sleep(delay)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=120)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert proc.returncode == 128 + signum and len(lines) == 1 and lines[0].startswith("interrupted"), err

@@ -167,7 +167,13 @@ def test_behaviour_records_physics_of_one_episode(tmp_path, capsys):
         "height=48",
         "fps=20",
     ]
-    assert behaviour.main(argv) == 0
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert behaviour.main(argv) == 0
+    # the render child is spawned without forking this JAX process: no "os.fork() was called" warning
+    assert not [w for w in caught if "fork" in str(w.message)], [str(w.message) for w in caught]
     summary = _last_json(capsys)
     assert summary["stood"] and summary["steps"] == 300 and summary["nni_mean_before_push"] == 0.0
     rows = cli.read_csv(out / "behaviour.csv")
