@@ -309,10 +309,26 @@ def _train(config: ml_collections.ConfigDict, trainer, run_dir: Path, log) -> in
         return 1  # a failure of the run, not of its input (2)
     summary = {k: v for k, v in result.items() if k != "state" and isinstance(v, (int, float))}
     log(json.dumps(summary))
+    log(human_summary(run_dir, summary, config))
     if result.get("signal"):
         log(f"stopped by signal {result['signal']} at iteration {result['final_iteration']} (checkpoint written)")
         return 128 + int(result["signal"])
     return 0
+
+
+def human_summary(run_dir: Path, summary: dict, config: ml_collections.ConfigDict) -> str:
+    """A few lines after the JSON one: where the run is, its last episode (and evaluation) duration, what next."""
+    lines = [f"run: {run_dir} (iteration {summary.get('final_iteration')}, {summary.get('env_steps', 0):,} env steps)"]
+    if "episode_duration_s" in summary:
+        lines.append(f"last training episodes: {summary['episode_duration_s']:.2f} s on average (stochastic policy)")
+    if "eval_episode_duration_s" in summary:
+        lines.append(f"last evaluation: {summary['eval_episode_duration_s']:.2f} s on average (deterministic policy)")
+    seed = "@0" if int(config.get("num_seeds", 1)) > 1 else ""
+    lines.append(f"next: python -m experiments.evaluate path={run_dir}{seed} episodes=100")
+    if config.scenario in registry.ROBOT_SCENARIOS:
+        lines.append(f"      python -m experiments.render path={run_dir}{seed} seconds=10")
+    lines.append(f"      python -m experiments.train resume={run_dir}   (to go on, with a larger total_steps=)")
+    return "\n".join(lines)
 
 
 def check_memory(trainer) -> None:

@@ -198,7 +198,15 @@ def run_training(
                 _next_multiple(it, options.eval_every) - it,
                 _next_multiple(it, options.checkpoint_every) - it,
             )
+            first = trainer.needs_compile(options.iters_per_call)
+            if first:
+                log(
+                    f"compiling the training step ({options.iters_per_call} iterations per call): about 3 min for a "
+                    "robot scenario on a 2-core CPU the first time, seconds once cached (compilation_cache)"
+                )
             compile_s += trainer.compile(options.iters_per_call, state, env_state)  # one executable for every n
+            if first:
+                log(f"compiled in {compile_s:.0f} s; training")
             if stop.requested:  # a signal during the compile: the checkpoint below, no chunk
                 break
             t0 = time.perf_counter()

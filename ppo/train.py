@@ -729,6 +729,10 @@ class Trainer:
         )
         return jax.jit(mapped, donate_argnums=(1,))
 
+    def needs_compile(self, num_iterations: int) -> bool:
+        """Whether ``compile(num_iterations, ...)`` has work to do (no executable of that capacity or more yet)."""
+        return not any(c >= int(num_iterations) for c in self._compiled)
+
     def compile(self, num_iterations: int, state: TrainingState, env_state: State) -> float:
         """Ahead-of-time compiles a chunk of capacity ``num_iterations`` for these inputs (it then also serves any
         shorter chunk); returns the seconds it took (0 when one of at least that capacity exists).
