@@ -189,6 +189,14 @@ def test_every_setting_is_one_cli_key_away_and_in_help(capsys):
             assert diff == {key}, (key, diff)
 
 
+def _same_summary(a: dict, b: dict) -> bool:
+    """Two evaluation summaries equal but for ``path``, numbers to round-off (a mean may round differently in another
+    batch)."""
+    keys = (set(a) | set(b)) - {"path"}
+    close = lambda x, y: x == pytest.approx(y, rel=1e-5) if isinstance(y, (int, float, list)) else x == y  # noqa: E731
+    return all(k in a and k in b and close(a[k], b[k]) for k in keys)
+
+
 def test_several_seeds_log_per_seed_and_evaluate_by_index(workdir, capsys):
     root = workdir
     assert train_cli.main(COMMON + ["run_dir=K", "num_seeds=2", "eval_every=2"]) == 0
@@ -214,7 +222,7 @@ def test_several_seeds_log_per_seed_and_evaluate_by_index(workdir, capsys):
     lines = [json.loads(ln) for ln in capsys.readouterr().out.splitlines() if ln.startswith("{")]
     assert [(r["path"], r["seed_index"]) for r in lines] == [("K@0", 0), ("K@1", 1)]
     for alone, stacked in zip(summaries, lines):
-        assert {k: v for k, v in stacked.items() if k != "path"} == {k: v for k, v in alone.items() if k != "path"}
+        assert _same_summary(stacked, alone)
     # one seed exported as a policies/ folder (policy and meta only) plays exactly as the seed of the run
     from experiments import export as export_cli
 
@@ -226,9 +234,7 @@ def test_several_seeds_log_per_seed_and_evaluate_by_index(workdir, capsys):
     capsys.readouterr()
     assert evaluate_cli.main(["path=pol/k1", "episodes=8", "max_seconds=0.5", "progress=false"]) == 0
     exported = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert {k: v for k, v in exported.items() if k not in ("path", "seed_index")} == {
-        k: v for k, v in summaries[1].items() if k not in ("path", "seed_index")
-    }
+    assert _same_summary({**exported, "seed_index": 1}, summaries[1])
     assert export_cli.main(["path=K@1", "out=pol/k1"]) == 2  # never over an existing folder
     assert "already exists" in capsys.readouterr().err
     for bad, needle in (("K@0,baseline", "path=baseline is evaluated alone"), ("K@0,", "has an empty entry")):
