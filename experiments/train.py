@@ -83,7 +83,7 @@ def parse(pairs: list[tuple[str, str]]) -> ml_collections.ConfigDict:
         saved_path = Path(config.run_dir) / "config.json"
         if not saved_path.is_file():
             raise ConfigError(f"run_dir={config.run_dir!r} has no config.json to resume from")
-        saved = cfg_lib.from_saved(cfg_lib.read_json(saved_path))
+        saved = cfg_lib.from_saved(_saved_or_checkpoint_config(Path(config.run_dir), saved_path))
         if has_checkpoint(Path(config.run_dir)):  # a run restarted from step 0 (``claim``) keeps its own
             saved.stop_after_steps = 0  # one-shot: a resumed run goes on to total_steps unless told again
         config = cfg_lib.apply_overrides(saved, pairs)
@@ -165,6 +165,29 @@ def claim(config: ml_collections.ConfigDict, run_dir: Path, log=print) -> Folder
 
 
 BOOL_WORDS = ("1", "true", "yes", "on", "0", "false", "no", "off")
+
+
+def _saved_or_checkpoint_config(run_dir: Path, saved_path: Path) -> dict:
+    """The run's config.json; if it cannot be read, the copy in its newest checkpoint's ``meta`` (with a note; the
+    resumed run writes config.json again), else the one-line refusal naming the file."""
+    try:
+        return cfg_lib.read_json(saved_path)
+    except ConfigError as e:
+        copies = sorted(
+            (int(p.parent.parent.name), p)
+            for p in (run_dir / "checkpoints").glob("*/meta/metadata")
+            if p.parent.parent.name.isdigit()
+        )
+        for step, path in reversed(copies):
+            try:
+                config = json.loads(path.read_text())["config"]
+            except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError):
+                continue
+            print(
+                f"note: {str(e).split('; allowed')[0]}; using the copy in {path.parent} (step {step})", file=sys.stderr
+            )
+            return config
+        raise
 
 
 def _resume_shorthand(pairs: list[tuple[str, str]]) -> list[tuple[str, str]]:

@@ -419,3 +419,14 @@ def test_a_signal_in_the_first_seconds_stops_the_command_in_one_line(tmp_path, a
     _, err = proc.communicate(timeout=120)
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert proc.returncode == 128 + signum and len(lines) == 1 and lines[0].startswith("interrupted"), err
+
+
+def test_a_broken_config_json_is_replaced_by_the_checkpoints_copy_on_resume(workdir, capsys):
+    assert train_cli.main(args(run_dir="R", total_steps=128, stop_after_steps=64)) == 0
+    (workdir / "R" / "config.json").write_text("{broken")
+    capsys.readouterr()
+    assert train_cli.main(["resume=R"]) == 0
+    notes = [ln for ln in _err_lines(capsys) if ln.startswith("note:")]
+    assert len(notes) == 1 and "config.json cannot be read as JSON" in notes[0] and "/meta (step 1)" in notes[0]
+    assert json.loads((workdir / "R" / "config.json").read_text())["total_steps"] == 128  # written again
+    assert _rows(workdir / "R" / "metrics.csv") == [1, 2]
