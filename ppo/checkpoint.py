@@ -170,17 +170,14 @@ class Checkpointer:
             try:
                 restored = self.restore(step, abstract_train_state, abstract_env_state)
             except Exception as e:  # noqa: BLE001 -- orbax / tensorstore raise many kinds for a damaged step
-                reason = (str(e).strip().splitlines() or [type(e).__name__])[0][:160]
+                reason = _damage(self.directory / str(step), e)
                 after = f"trying step {steps[i + 1]}" if i + 1 < len(steps) else "no older step left"
                 aside.mkdir(exist_ok=True)
                 target = aside / f"{step}"
                 if target.exists():
                     shutil.rmtree(target)
                 shutil.move(str(self.directory / str(step)), str(target))
-                warn(
-                    f"WARNING: checkpoint step {step} cannot be restored ({type(e).__name__}: {reason}); moved to "
-                    f"{target}; {after}"
-                )
+                warn(f"WARNING: checkpoint step {step} cannot be restored ({reason}); moved to {target}; {after}")
                 continue
             if i > 0:
                 self._manager.reload()
@@ -190,6 +187,22 @@ class Checkpointer:
 
     def close(self) -> None:
         self._manager.close()
+
+
+def _damage(step_dir: Path, error: Exception) -> str:
+    """What is wrong with a step that did not restore, in a few words: the item missing, else the item (and file)
+    the error names, else the error's type."""
+    for item in ("train_state", "env_state", "meta"):
+        if item == "env_state" and (step_dir / ENV_STATE_DROPPED).is_file():
+            continue
+        if not (step_dir / item).is_dir():
+            return f"{item}/ is missing"
+    text = str(error)
+    for item in ("train_state", "env_state", "meta", "policy"):
+        if f"/{item}/" in text or f"'{item}'" in text or text.rstrip().endswith(f"/{item}"):
+            files = [w.strip("'\",;:()") for w in text.split() if f"/{item}/" in w]
+            return f"{item}: {type(error).__name__}" + (f" in {Path(files[0]).name}" if files else "")
+    return type(error).__name__
 
 
 def resolve_checkpoint(path: str | os.PathLike) -> tuple[Path, int]:
