@@ -80,7 +80,9 @@ def video_path(args, model, scenario: str) -> Path:
             raise ConfigError(f"out={args.out!r} does not end in .mp4; allowed: a path/to/file.mp4")
     else:
         path = Path("results/videos") / f"{model.label.replace('/', '_')}_{scenario}.mp4"
-    cli.out_dir(str(path.parent) if str(path.parent) else ".")
+    cli.out_file(str(path))  # a refusal quotes the path as given
+    if not path.absolute().parent.exists():
+        print(f"note: the folder {path.parent} does not exist; it is created for the video", file=sys.stderr)
     return path
 
 

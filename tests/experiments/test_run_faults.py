@@ -335,6 +335,7 @@ def test_checks_come_before_the_work(workdir, capsys):
         ),
         (evaluate_cli.main, ["path=baseline", "env.push.interval=0,3"], "push.interval=(0, 3) is out of range"),
         (render.main, ["path=R", "out=V/v.mp4"], "was trained on 'toy', which has nothing to render"),
+        (render.main, ["path=baseline", "out=/proc/x/v.mp4"], "out='/proc/x/v.mp4' cannot be written"),
         (noise.main, ["paths=baseline", "levels=0,50", "out=N"], "has a level outside [0, 40]"),
         (behaviour.main, ["push_time=6", "seconds=5", "out=B"], "push_time=6 is not before seconds=5"),
         (behaviour.main, ["fps=500", "out=B"], "fps=500 is above 200; allowed: 0 < fps <= 200"),
