@@ -8,6 +8,7 @@ import sys as _sys
 # JAX's garbage collection, where it is printed and swallowed, and the command goes on.) ``experiments.common.cli``
 # sets the line for its command; imported as a library (``sys.argv[0]`` is not ``-m``), nothing is installed.
 INTERRUPTED = ["interrupted"]
+AS_COMMAND = _sys.argv[:1] == ["-m"]  # run as ``python -m experiments.<name>`` (not imported by a library or a test)
 
 
 def _stop_now(signum, frame):  # noqa: ARG001 -- the signal handler's signature
@@ -15,7 +16,7 @@ def _stop_now(signum, frame):  # noqa: ARG001 -- the signal handler's signature
     _os._exit(128 + signum)
 
 
-if _sys.argv[:1] == ["-m"]:
+if AS_COMMAND:
     for _signum in (_signal.SIGINT, _signal.SIGTERM):
         _signal.signal(_signum, _stop_now)
 

@@ -25,6 +25,8 @@ from __future__ import annotations
 import datetime
 import errno
 import json
+import logging
+import os
 import shutil
 import sys
 import tempfile
@@ -36,6 +38,7 @@ import ml_collections
 import numpy as np
 from jax.experimental import multihost_utils
 
+import experiments
 from envs import registry
 from experiments.common import cli
 from experiments.common import config as cfg_lib
@@ -329,6 +332,10 @@ def _train(config: ml_collections.ConfigDict, trainer, run_dir: Path, log) -> in
             f"no space left on device in run_dir={str(run_dir)!r} ({free:.1f} MiB free; a checkpoint of this run "
             f"needs about {checkpoint_mib(run_dir):.1f} MiB); the checkpoints written before are kept"
         )
+        if experiments.AS_COMMAND:  # orbax's abandoned writes would print their tracebacks at the interpreter's exit
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(1)
         return 1  # a failure of the run, not of its input (2)
     summary = {k: v for k, v in result.items() if k != "state" and isinstance(v, (int, float))}
     log(json.dumps(summary))
@@ -387,6 +394,34 @@ def available_memory() -> int | None:
     except OSError:
         pass
     return None
+
+
+class _DiskFullNoise(logging.Filter):
+    """Drops the log records of orbax's background writes failing on a full disk (asyncio's "Task exception was never
+    retrieved", absl's errors): the command reports a full disk in its own one line."""
+
+    MARKS = ("No space left on device", "RESOURCE_EXHAUSTED", "Event loop is closed")
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        text = record.getMessage()
+        if record.exc_info and record.exc_info[1] is not None:
+            text += f" {record.exc_info[1]!r}"
+        return not any(mark in text for mark in self.MARKS)
+
+
+for _name in ("asyncio", "absl"):
+    logging.getLogger(_name).addFilter(_DiskFullNoise())
+_default_unraisable = sys.unraisablehook
+
+
+def _unraisable(info) -> None:
+    """The same noise raised in tensorstore's callbacks into a closed event loop: dropped; the rest as usual."""
+    if info.exc_value is not None and any(mark in repr(info.exc_value) for mark in _DiskFullNoise.MARKS):
+        return
+    _default_unraisable(info)
+
+
+sys.unraisablehook = _unraisable
 
 
 def _is_disk_full(e: BaseException) -> bool:

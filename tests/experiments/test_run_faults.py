@@ -431,3 +431,26 @@ def test_a_broken_config_json_is_replaced_by_the_checkpoints_copy_on_resume(work
     assert len(notes) == 1 and "config.json cannot be read as JSON" in notes[0] and "/meta (step 1)" in notes[0]
     assert json.loads((workdir / "R" / "config.json").read_text())["total_steps"] == 128  # written again
     assert _rows(workdir / "R" / "metrics.csv") == [1, 2]
+
+
+@pytest.fixture
+def tiny_disk(tmp_path):
+    """A 3-MiB tmpfs (root and a kernel that lets it mount; skipped otherwise), unmounted after the test."""
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=3m", "tmpfs", str(mount)], capture_output=True)
+    if proc.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.decode().strip()[:80]}")
+    yield mount
+    subprocess.run(["umount", str(mount)], capture_output=True)
+
+
+@pytest.mark.parametrize("fill_kib", [2200, 2900])  # the disk fills in the first checkpoint / in a later one
+def test_a_real_full_disk_is_one_line_and_exit_1(tiny_disk, fill_kib):
+    (tiny_disk / "fill").write_bytes(b"\0" * fill_kib * 1024)
+    argv = [sys.executable, "-m", "experiments.train", "scenario=toy", "total_steps=16384", "progress=false"]
+    proc = subprocess.run(argv + [f"run_dir={tiny_disk / 'r'}"], cwd=REPO, capture_output=True, text=True, timeout=300)
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip() and not ln.startswith("{")]
+    errors = [ln for ln in lines if ln.startswith("error: ")]
+    assert proc.returncode == 1 and len(errors) == 1 and "no space left on device" in errors[0], proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr and len(lines) <= 4, lines  # the run's own lines and the error, no more
