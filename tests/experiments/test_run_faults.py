@@ -396,16 +396,23 @@ def test_a_last_row_cut_short_is_dropped_with_a_note_and_an_empty_log_is_named(t
     assert len(err) == 1 and "is empty; the rows before the resume are lost" in err[0], err
 
 
+_TRAIN = ["experiments.train", "scenario=toy", "total_steps=4096", "progress=false"]
+_EVALUATE = ["experiments.evaluate", "path=baseline", "episodes=2", "max_seconds=1", "progress=false"]
+
+
 @pytest.mark.parametrize(
     "argv, signum, delay",
     [
-        (["experiments.train", "scenario=toy", "total_steps=4096", "progress=false"], signal.SIGINT, 0.7),
-        (["experiments.train", "scenario=toy", "total_steps=4096", "progress=false"], signal.SIGTERM, 2.0),
-        (
-            ["experiments.evaluate", "path=baseline", "episodes=2", "max_seconds=1", "progress=false"],
-            signal.SIGINT,
-            1.5,
-        ),
+        (argv, signum, delay)
+        for argv in (_TRAIN, _EVALUATE)
+        for signum, delay in (
+            (signal.SIGINT, 0.5),
+            (signal.SIGINT, 1.5),
+            (signal.SIGINT, 0.5),
+            (signal.SIGINT, 1.5),
+            (signal.SIGTERM, 0.5),
+            (signal.SIGTERM, 1.5),
+        )
     ],
 )
 def test_a_signal_in_the_first_seconds_stops_the_command_in_one_line(tmp_path, argv, signum, delay):
@@ -413,7 +420,12 @@ def test_a_signal_in_the_first_seconds_stops_the_command_in_one_line(tmp_path, a
     exit 130 / 143, never a swallowed KeyboardInterrupt and a run that goes on to exit 0."""
     extra = [f"run_dir={tmp_path / 'R'}"] if argv[0] == "experiments.train" else []
     proc = subprocess.Popen(
-        [sys.executable, "-m", *argv, *extra], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [sys.executable, "-m", *argv, *extra],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # as a shell's job: the signal reaches the command alone
     )
     time.sleep(delay)
     proc.send_signal(signum)
