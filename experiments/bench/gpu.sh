@@ -146,6 +146,11 @@ for part in $parts; do
                    'env_steps', 'steps_per_s', 'episode_duration_s', 'compile_s', 'wall_time_s')})")" \
                    | tee -a "$out/side.txt" ) &
                pids+=($!)
+               # SIDE_STAGGER=1 (default): the next arm starts once this one has compiled (or stopped): four XLA
+               # compiles at once on one card took 240-250 s each against 47 s alone, and two failed in ptxas
+               if [ "${SIDE_STAGGER:-1}" = 1 ]; then
+                 while kill -0 "$!" 2>/dev/null && ! grep -q '^compiled in' $run.log 2>/dev/null; do sleep 2; done
+               fi
              done
              for p in "${pids[@]}"; do wait "$p"; done
              limit=$(( ${CALL_S:-585} - SECONDS - 20 ))
@@ -155,15 +160,21 @@ for part in $parts; do
                # one evaluation process per group of arms that share the env and network (their seeds stacked in
                # one program, experiments.evaluate path=a@0,a@1,b@0,...), the groups side by side
                mapfile -t groups < <(python3 - "${names[@]}" <<'PY'
-import json, sys
+import json, os, sys
 groups = {}
 for name in sys.argv[1:]:
+    ckpts = [p for p in os.listdir(f"/tmp/side/{name}/checkpoints") if p.isdigit()] if os.path.isdir(
+        f"/tmp/side/{name}/checkpoints") else []
+    if not ckpts:  # an arm that failed before its first checkpoint: nothing to evaluate
+        print(f"arm {name}: no checkpoint, not evaluated", file=sys.stderr)
+        continue
     c = json.load(open(f"/tmp/side/{name}/config.json"))
     key = json.dumps([c.get("scenario"), c.get("env"), c.get("hidden_sizes"), c.get("activation"), c.get("obs_clip")])
     groups.setdefault(key, []).extend(f"/tmp/side/{name}@{i}" for i in range(int(c.get("num_seeds", 1))))
 print("\n".join(",".join(g) for g in groups.values()))
 PY
 )
+               [ "${#groups[@]}" -eq 0 ] && { echo "no arm to evaluate" | tee -a "$out/side.txt"; continue; }
                frac=$(python3 -c "print(round(0.9 / ${#groups[@]}, 3))"); pids=()
                echo "evaluating ${#groups[@]} group(s) side by side, ${limit} s: ${groups[*]}" | tee -a "$out/side.txt"
                for k in "${!groups[@]}"; do

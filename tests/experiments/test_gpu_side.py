@@ -1,0 +1,58 @@
+"""``experiments/bench/gpu.sh side`` on the toy on CPU: arms side by side, one archive per arm, every seed evaluated,
+a failed arm skipped, and a later call continuing the arms from their archives."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import tarfile
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+ARM = "num_envs=8 unroll_length=8 num_minibatches=2 num_epochs=2 episode_length=10 total_steps=512"
+
+
+def _side(out: Path, **env) -> str:
+    base = {"SIDE_SCENARIO": "toy", "SIDE_S": "200", "EVAL_EPISODES": "8", "EVAL_MAX_S": "1", "CALL_S": "500"}
+    proc = subprocess.run(
+        ["bash", "experiments/bench/gpu.sh", str(out), "side"],
+        cwd=REPO,
+        env={**os.environ, **base, **env},
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    return (out / "side.txt").read_text()
+
+
+def _evals(summary: str) -> dict[str, dict]:
+    rows = [json.loads(ln[len("eval ") :]) for ln in summary.splitlines() if ln.startswith("eval {")]
+    return {f"{Path(r['path'].split('@')[0]).name}@{r['seed_index']}": r for r in rows}
+
+
+def test_arms_side_by_side_then_resumed_from_their_archives(tmp_path):
+    first = tmp_path / "first"
+    summary = _side(
+        first,
+        ARMS=f"a={ARM};bad=num_minibatches=3 num_envs=8;b={ARM} num_minibatches=4",
+        SIDE_STEPS="256",
+    )
+    assert {p.name for p in first.glob("arm_*.tgz")} >= {"arm_a.tgz", "arm_b.tgz"}
+    with tarfile.open(first / "arm_a.tgz") as tar:
+        names = tar.getnames()
+    assert "a/checkpoints/4/train_state" in names and "a/checkpoints/4/env_state.dropped" in names
+    assert not any("/env_state/" in n for n in names)  # left out: the archive stays small
+    evals = _evals(summary)
+    assert set(evals) == {"a@0", "a@1", "b@0", "b@1"}  # the failed arm is skipped, every seed of the others counted
+    assert all(r["iteration"] == 4 and r["episodes"] == 8 for r in evals.values())
+    assert "arm bad" in summary
+
+    second = tmp_path / "second"
+    summary = _side(second, ARMS="a;b", RESUME=str(first))
+    evals = _evals(summary)
+    assert set(evals) == {"a@0", "a@1", "b@0", "b@1"} and all(r["iteration"] == 8 for r in evals.values())
+    with tarfile.open(second / "arm_a.tgz") as tar:
+        log = tar.extractfile("a.log").read().decode()
+    assert "resumed from iteration 4" in log and "fresh episodes" in log
