@@ -466,3 +466,15 @@ def test_a_real_full_disk_is_one_line_and_exit_1(tiny_disk, fill_kib):
     errors = [ln for ln in lines if ln.startswith("error: ")]
     assert proc.returncode == 1 and len(errors) == 1 and "no space left on device" in errors[0], proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr and len(lines) <= 4, lines  # the run's own lines and the error, no more
+
+
+def test_render_names_a_missing_folder_before_it_makes_it(tmp_path, capsys):
+    from experiments import render
+
+    out = tmp_path / "new" / "folder" / "v.mp4"
+    pairs = [("path", "baseline"), ("out", str(out))]
+    _, scenario, path = render.prepare(cfg_lib.apply_overrides(render.defaults(), pairs))
+    assert scenario == "l1" and path == out
+    err = _err_lines(capsys)
+    assert len(err) == 1 and err[0].startswith("note: the folder") and "is created for the video" in err[0], err
+    assert not (tmp_path / "new").exists()  # the check writes nothing
