@@ -152,7 +152,9 @@ def push_events(
 ) -> dict[str, jax.Array]:
     """The event counts (``EVENT_METRICS``, float 0/1) of control step ``step`` (``before`` -> ``after`` its update):
     a push begun, and a fall (``fell``) within ``FALL_WINDOW_S`` of the last onset, each also by the push's force bin
-    and by the quadrant of its direction in the heading frame (yaw [rad])."""
+    and by the quadrant of its direction in the heading frame (yaw [rad]: the heading at the onset for a push, at the
+    fall for a fall, up to 1.5 s later; a push that turns the robot by more than the quadrant's margin before the
+    fall can count its fall in a neighbouring direction bin)."""
     began = after.count > before.count
     recent = (after.count > 0) & ((step - after.start + 1) * dt <= FALL_WINDOW_S)
     push_fall = fell & recent

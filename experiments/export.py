@@ -68,7 +68,7 @@ def prepare(args: ml_collections.ConfigDict):
     return model, evaluation
 
 
-def model_card(name: str, model: policies.Model, config: dict, evaluation: dict | None, card: str) -> str:
+def model_card(out: str, model: policies.Model, config: dict, evaluation: dict | None, card: str) -> str:
     """The README of an exported policy."""
     base = cfg_lib.default_config("gpu")  # the accelerator's defaults (the CPU's differ only in scale)
     base.scenario = config["scenario"]
@@ -80,7 +80,7 @@ def model_card(name: str, model: policies.Model, config: dict, evaluation: dict 
     repeat = int(config.get("env", {}).get("action_repeat", 1))
     steps = int(model.meta.get("env_steps", 0))
     lines = [
-        f"# {name}",
+        f"# {Path(out).name}",
         "",
         f"One policy of `{config['scenario']}`, `sym_ratio={config.get('sym_ratio')}`, seed {config.get('seed')}: "
         f"{steps:,} env steps at {200 // repeat} Hz = {steps * repeat:,} control steps "
@@ -95,7 +95,7 @@ def model_card(name: str, model: policies.Model, config: dict, evaluation: dict 
     lines += [
         "Evaluate it again:",
         "",
-        f"    python -m experiments.evaluate path=policies/{name} episodes=256 eval_envs=256 max_seconds=300 seed=1000",
+        f"    python -m experiments.evaluate path={out} episodes=256 eval_envs=256 max_seconds=300 seed=1000",
         "",
     ]
     if evaluation is not None:
@@ -124,7 +124,7 @@ def execute(args: ml_collections.ConfigDict, prepared) -> int:
     step = int(model.meta.get("iteration", 0))
     ckpt_lib.save_policy(out / "checkpoints", step, policy, normalizer, meta)
     (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")
-    (out / "README.md").write_text(model_card(out.name, model, config, evaluation, args.card))
+    (out / "README.md").write_text(model_card(str(args.out), model, config, evaluation, args.card))
     print(f"exported {args.path} (seed {model.seed_index}, iteration {step}) to {out}")
     return 0
 

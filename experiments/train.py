@@ -332,7 +332,7 @@ def _train(config: ml_collections.ConfigDict, trainer, run_dir: Path, log) -> in
             f"no space left on device in run_dir={str(run_dir)!r} ({free:.1f} MiB free; a checkpoint of this run "
             f"needs about {checkpoint_mib(run_dir):.1f} MiB); the checkpoints written before are kept"
         )
-        if experiments.AS_COMMAND:  # orbax's abandoned writes would print their tracebacks at the interpreter's exit
+        if _is_main_command():  # orbax's abandoned writes would print their tracebacks at the interpreter's exit
             sys.stdout.flush()
             sys.stderr.flush()
             os._exit(1)
@@ -394,6 +394,12 @@ def available_memory() -> int | None:
     except OSError:
         pass
     return None
+
+
+def _is_main_command() -> bool:
+    """This very command run as ``python -m experiments.train`` (not a sweep or a test calling it in-process)."""
+    spec = getattr(sys.modules.get("__main__"), "__spec__", None)
+    return experiments.AS_COMMAND and spec is not None and spec.name == "experiments.train"
 
 
 class _DiskFullNoise(logging.Filter):

@@ -25,6 +25,7 @@ report() {  # report SEED_INDEX RC LOG JSONL: the exit status, the summary and J
   echo "eval seed $1 rc=$2"; grep -v 'it/s\]$' "$3" | tail -2; grep '^{' "$3" >> "$4" || true
 }
 out=${1:?usage: bench/gpu.sh OUTDIR [part ...]}; shift
+out=$(realpath -m "$out")  # absolute: the parts write into it from other folders
 parts=${*:-physics env kernel}
 mkdir -p "$out"
 export XLA_FLAGS=${XLA_FLAGS:---xla_gpu_triton_gemm_any=true} PYTHONUNBUFFERED=1
@@ -113,34 +114,41 @@ for part in $parts; do
              done ;;
     side)    # N arms side by side on the one card: per "name=key=value ..." entry of ARMS (split by ';'), its own
              # process of experiments.train (SIDE_SCENARIO, default l1; sym 0.5, 2 seeds vmapped, no evaluation inside) with 0.9/N of the card's
-             # memory, stopped at its total_steps, at SIDE_STEPS policy steps per seed if set (stop_after_steps), or by SIGINT at SIDE_S seconds
-             # (a checkpoint either way); RESUME=<folder of arm_<name>.tgz> continues each arm found there from its
-             # archive (fresh episodes: the archive has no env state). arm_<name>.tgz (logs, CSVs, the last
+             # memory, stopped at its total_steps, at SIDE_STEPS policy steps per seed if set (stop_after_steps), or by
+             # SIGINT SIDE_S seconds after the part began (one deadline for every arm, however late it started; a
+             # checkpoint either way); RESUME=<folder of arm_<name>.tgz> continues each arm from its archive (fresh
+             # episodes: the archive has no env state; an arm without one is skipped). arm_<name>.tgz (logs, CSVs, the last
              # checkpoint's training state and policy) lands in OUTDIR as soon as that arm stops; then every seed of
              # every arm is evaluated side by side (deterministic, EVAL_EPISODES episodes capped at EVAL_MAX_S,
              # EVAL_SEED) in the time left until CALL_S, their logs and JSON in OUTDIR/evals.tgz; side.txt sums up.
              rm -rf /tmp/side; mkdir -p /tmp/side/eval
              IFS=';' read -ra specs <<< "${ARMS:?ARMS='U1=num_envs=1024;G1=...'}"
              n=${#specs[@]}; frac=$(python3 -c "print(round(0.9 / $n, 3))")
-             pids=(); names=()
+             pids=(); names=(); side_start=$SECONDS
              for spec in "${specs[@]}"; do
                name=${spec%%=*}; args=${spec#*=}; [ "$args" = "$spec" ] && args=""
-               run=/tmp/side/$name; names+=("$name")
-               if [ -n "${RESUME:-}" ] && [ -f "$RESUME/arm_$name.tgz" ]; then
-                 tar xzf "$RESUME/arm_$name.tgz" -C /tmp/side && mv $run.log $run.log.before
+               run=/tmp/side/$name
+               if [ -n "${RESUME:-}" ]; then
+                 if [ ! -f "$RESUME/arm_$name.tgz" ]; then
+                   echo "arm $name: no $RESUME/arm_$name.tgz to resume; skipped" | tee -a "$out/side.txt"; continue
+                 fi
+                 tar xzf "$RESUME/arm_$name.tgz" -C /tmp/side && mv $run.log $run.log.$(date -u +%Y%m%dT%H%M%S)
                  cmd="resume=$run"
                else
                  cmd="scenario=${SIDE_SCENARIO:-l1} sym_ratio=0.5 num_seeds=2 eval_every=0 checkpoint_every=0 run_dir=$run $args"
                fi
-               echo "-- arm $name ($cmd) $(date -u +%T)" | tee -a "$out/side.txt"
-               ( timeout -s INT -k 90 "${SIDE_S:-400}" env XLA_PYTHON_CLIENT_MEM_FRACTION=$frac python3 -m \
+               names+=("$name")
+               left=$(( ${SIDE_S:-400} - (SECONDS - side_start) )); [ "$left" -lt 30 ] && left=30
+               echo "-- arm $name ($cmd) $(date -u +%T), ${left} s" | tee -a "$out/side.txt"
+               ( timeout -s INT -k 90 "$left" env XLA_PYTHON_CLIENT_MEM_FRACTION=$frac python3 -m \
                    experiments.train $cmd ${SIDE_STEPS:+stop_after_steps=$SIDE_STEPS} progress=false > $run.log 2>&1
                  rc=$?
                  # the newest checkpoint only, without its env state (hundreds of MB at thousands of envs)
-                 last=$(ls $run/checkpoints | grep -E '^[0-9]+$' | sort -n | tail -1)
-                 touch "$run/checkpoints/$last/env_state.dropped"  # ppo.checkpoint.ENV_STATE_DROPPED: resume afresh
+                 last=$(ls $run/checkpoints 2>/dev/null | grep -E '^[0-9]+$' | sort -n | tail -1)
+                 # ppo.checkpoint.ENV_STATE_DROPPED: a resume starts fresh episodes
+                 [ -n "$last" ] && touch "$run/checkpoints/$last/env_state.dropped"
                  (cd /tmp/side && tar czf "$out/arm_$name.tgz" --exclude='env_state' \
-                    $(ls -d $name/* | grep -v '/checkpoints$') "$name/checkpoints/$last" $name.log*)
+                    $(ls -d $name/* 2>/dev/null | grep -v '/checkpoints$') ${last:+"$name/checkpoints/$last"} $name.log*)
                  echo "arm $name rc=$rc at $(date -u +%T): $(grep '^{' $run.log | tail -1 | python3 -c \
                    "import json,sys; r=json.loads(sys.stdin.read() or '{}'); print({k: r.get(k) for k in ('iteration', \
                    'env_steps', 'steps_per_s', 'episode_duration_s', 'compile_s', 'wall_time_s')})")" \
@@ -161,6 +169,7 @@ for part in $parts; do
                # one program, experiments.evaluate path=a@0,a@1,b@0,...), the groups side by side
                mapfile -t groups < <(python3 - "${names[@]}" <<'PY'
 import json, os, sys
+from experiments.common.policies import ARCH_KEYS  # what a stacked evaluation must share (and the env)
 groups = {}
 for name in sys.argv[1:]:
     ckpts = [p for p in os.listdir(f"/tmp/side/{name}/checkpoints") if p.isdigit()] if os.path.isdir(
@@ -169,9 +178,10 @@ for name in sys.argv[1:]:
         print(f"arm {name}: no checkpoint, not evaluated", file=sys.stderr)
         continue
     c = json.load(open(f"/tmp/side/{name}/config.json"))
-    key = json.dumps([c.get("scenario"), c.get("env"), c.get("hidden_sizes"), c.get("activation"), c.get("obs_clip")])
+    key = json.dumps([c.get("scenario"), c.get("env")] + [c.get(k) for k in ARCH_KEYS])
     groups.setdefault(key, []).extend(f"/tmp/side/{name}@{i}" for i in range(int(c.get("num_seeds", 1))))
-print("\n".join(",".join(g) for g in groups.values()))
+if groups:
+    print("\n".join(",".join(g) for g in groups.values()))
 PY
 )
                [ "${#groups[@]}" -eq 0 ] && { echo "no arm to evaluate" | tee -a "$out/side.txt"; continue; }

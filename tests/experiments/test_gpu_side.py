@@ -47,10 +47,11 @@ def test_arms_side_by_side_then_resumed_from_their_archives(tmp_path):
     evals = _evals(summary)
     assert set(evals) == {"a@0", "a@1", "b@0", "b@1"}  # the failed arm is skipped, every seed of the others counted
     assert all(r["iteration"] == 4 and r["episodes"] == 8 for r in evals.values())
-    assert "arm bad" in summary
+    assert "arm bad rc=2" in summary  # refused in one line, not archived as a run, not evaluated
 
     second = tmp_path / "second"
-    summary = _side(second, ARMS="a;b", RESUME=str(first))
+    summary = _side(second, ARMS="a;b;gone", RESUME=str(first))
+    assert "arm gone: no" in summary and "skipped" in summary  # no archive to resume: not started afresh
     evals = _evals(summary)
     assert set(evals) == {"a@0", "a@1", "b@0", "b@1"} and all(r["iteration"] == 8 for r in evals.values())
     with tarfile.open(second / "arm_a.tgz") as tar:
