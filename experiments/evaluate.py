@@ -165,6 +165,8 @@ def report(args: ml_collections.ConfigDict, path: str, model: policies.Model, re
         "iteration": model.meta.get("iteration"),
         "env_steps": model.meta.get("env_steps"),
         "policy": "baseline" if model.is_baseline else ("stochastic" if args.stochastic else "deterministic"),
+        "seed": args.seed,  # the evaluation seed (with episodes and max_seconds, what reproduces these episodes)
+        "max_seconds": args.max_seconds,
         **result,
     }
     msi = (

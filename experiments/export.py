@@ -92,10 +92,14 @@ def model_card(out: str, model: policies.Model, config: dict, evaluation: dict |
     ]
     if card:
         lines += [f"Trained: {card}", ""]
+    episodes, cap, seed = 256, 300.0, 1000  # the GPU protocol of docs/learning.md, or the evaluation's own
+    if evaluation is not None and "seed" in evaluation:
+        episodes, cap, seed = evaluation["episodes"], evaluation["max_seconds"], evaluation["seed"]
     lines += [
         "Evaluate it again:",
         "",
-        f"    python -m experiments.evaluate path={out} episodes=256 eval_envs=256 max_seconds=300 seed=1000",
+        f"    python -m experiments.evaluate path={out} episodes={episodes} eval_envs={episodes} "
+        f"max_seconds={cap:g} seed={seed}",
         "",
     ]
     if evaluation is not None:
