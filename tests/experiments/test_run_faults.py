@@ -280,6 +280,8 @@ def test_evaluate_passes_over_a_damaged_latest_checkpoint(workdir, capsys):
 def test_corrupt_files_name_themselves(workdir, capsys):
     assert train_cli.main(args(run_dir="R", total_steps=64)) == 0
     (workdir / "R" / "config.json").write_text("{garbage")
+    for meta in (workdir / "R" / "checkpoints").glob("*/meta/metadata"):  # no copy to fall back on either
+        meta.write_text("{garbage")
     capsys.readouterr()
     assert train_cli.main(["resume=R"]) == 2
     err = _err_lines(capsys)

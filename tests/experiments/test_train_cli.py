@@ -284,7 +284,8 @@ def test_resume_passes_over_a_damaged_latest_checkpoint(workdir, capsys):
     err = capsys.readouterr().err
     warnings = [line for line in err.splitlines() if line.startswith("WARNING: checkpoint step 4")]
     assert len(warnings) == 1 and "trying step 3" in warnings[0], err
-    assert "(train_state: " in warnings[0] and len(warnings[0]) < 200, warnings  # the item named, no cut fragment
+    reason = warnings[0].split("; moved to ")[0]  # the item named, no cut TensorStore fragment
+    assert "(train_state: " in reason and len(reason) < 120 and "TensorStore" not in warnings[0], warnings
     assert "resumed from iteration 3" in err
     state_a, env_a, _ = _restore(root / "A")
     state_b, env_b, _ = _restore(root / "B")
