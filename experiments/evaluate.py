@@ -135,12 +135,12 @@ def prepare(args: ml_collections.ConfigDict) -> list[policies.Model]:
     for model in models:
         model.env(args.scenario, cfg_lib.env_overrides(args))  # checks the scenario and env options
     if len(models) > 1:  # checks that they can share one program (before any compile)
-        if any(m.is_baseline for m in models):
-            raise ConfigError("path=baseline is evaluated alone; allowed: several trained runs, or baseline by itself")
+        policies.check_stackable(
+            models, args.scenario, cfg_lib.env_overrides(args), args.chunk_seconds, args.stochastic
+        )
         scenario = args.scenario or models[0].scenario
         if any((args.scenario or m.scenario) != scenario for m in models):
             raise ConfigError(f"path={args.path!r} mixes training scenarios; allowed: pass scenario=, or one path")
-        policies.stacked_runner(models, scenario, cfg_lib.env_overrides(args), 1, args.chunk_seconds, args.stochastic)
     return models
 
 

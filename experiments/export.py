@@ -74,9 +74,8 @@ def model_card(out: str, model: policies.Model, config: dict, evaluation: dict |
     base.scenario = config["scenario"]
     base = json.loads(cfg_lib.with_train_env(base).to_json())
     skip = {"run_dir", "resume", "stop_after_steps", "progress", "seed", "num_seeds"}
-    saved = json.loads(json.dumps(config))
-    differs = {k: v for k, v in saved.items() if k not in skip and k != "env" and base.get(k) != v}
-    differs.update({f"env.{k}": v for k, v in saved.get("env", {}).items() if base.get("env", {}).get(k) != v})
+    differs = {k: v for k, v in config.items() if k not in skip and k != "env" and base.get(k) != v}
+    differs.update({f"env.{k}": v for k, v in config.get("env", {}).items() if base.get("env", {}).get(k) != v})
     repeat = int(config.get("env", {}).get("action_repeat", 1))
     steps = int(model.meta.get("env_steps", 0))
     lines = [

@@ -112,14 +112,7 @@ class Checkpointer:
         train_state, env_state = _keys_to_data(train_state), _keys_to_data(env_state)
         if not all_finite((train_state, env_state)):
             return False
-        policy = {
-            "policy": train_state.params.policy,
-            "normalizer": {
-                "count": train_state.normalizer.count,
-                "mean": train_state.normalizer.mean,
-                "m2": train_state.normalizer.m2,
-            },
-        }
+        policy = _policy_item(train_state.params.policy, train_state.normalizer)
         self._manager.save(
             step,
             args=ocp.args.Composite(
@@ -233,6 +226,11 @@ def _read_policy(directory: Path, step: int) -> tuple[dict, normalization.Runnin
     return jax.tree.map(lambda x: jnp.asarray(to_np(x)), policy["policy"]), normalizer, dict(restored["meta"])
 
 
+def _policy_item(policy: dict, normalizer: normalization.RunningStats) -> dict:
+    """The ``policy`` item: actor params and the normaliser's statistics (what ``_read_policy`` reads back)."""
+    return {"policy": policy, "normalizer": {k: getattr(normalizer, k) for k in ("count", "mean", "m2")}}
+
+
 def save_policy(
     directory: str | os.PathLike, step: int, policy: dict, normalizer: normalization.RunningStats, meta: dict
 ) -> None:
@@ -240,10 +238,7 @@ def save_policy(
     what ``load_policy`` reads, tens of kB for the paper's networks (the ``policies/`` folders)."""
     manager = ocp.CheckpointManager(Path(directory).absolute(), item_names=ITEMS)
     try:
-        item = {
-            "policy": jax.device_get(policy),
-            "normalizer": {k: np.asarray(getattr(normalizer, k)) for k in ("count", "mean", "m2")},
-        }
+        item = jax.device_get(_policy_item(policy, normalizer))
         manager.save(
             step,
             args=ocp.args.Composite(policy=ocp.args.StandardSave(item), meta=ocp.args.JsonSave(meta)),

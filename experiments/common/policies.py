@@ -179,6 +179,25 @@ def runner(
     return _RUNNERS[key]
 
 
+def check_stackable(
+    models: list[Model], scenario: str, overrides: dict[str, Any] | None, chunk_seconds: float, stochastic: bool
+) -> None:
+    """``ConfigError`` unless the models can share one stacked program (``stacked_runner``): no baseline, one
+    scenario (given, or the same training one), one architecture and one env; names the first that differs."""
+    if any(m.is_baseline for m in models):
+        raise ConfigError("path=baseline is evaluated alone; allowed: several trained runs, or baseline by itself")
+    if not scenario and len({m.scenario for m in models}) > 1:
+        paths = ",".join(m.path for m in models)
+        raise ConfigError(f"path={paths!r} mixes training scenarios; allowed: pass scenario=, or one path")
+    key = _runner_key(models[0], scenario, overrides, 1, chunk_seconds, stochastic, "")
+    for m in models[1:]:
+        if _runner_key(m, scenario, overrides, 1, chunk_seconds, stochastic, "") != key:
+            raise ConfigError(
+                f"path={m.path!r} differs from path={models[0].path!r} in its network or env options; allowed: runs "
+                "of one architecture and env, or one path per call"
+            )
+
+
 def stacked_runner(
     models: list[Model],
     scenario: str,
@@ -189,17 +208,9 @@ def stacked_runner(
 ):
     """(env, ``Runner`` of K = len(models) stacked policies, their stacked ``act_args``): K trained models of one
     architecture in one env, each on the same ``num_envs`` episodes, in one program (``ppo.evaluation.stacked_act``).
-    Models that cannot share it raise ``ConfigError`` naming the first that differs."""
+    Models that cannot share it raise ``ConfigError`` (``check_stackable``)."""
+    check_stackable(models, scenario, overrides, chunk_seconds, stochastic)
     first = models[0]
-    if any(m.is_baseline for m in models):
-        raise ConfigError("path=baseline is evaluated alone; allowed: several trained runs, or baseline by itself")
-    key = _runner_key(first, scenario, overrides, num_envs, chunk_seconds, stochastic, "")
-    for m in models[1:]:
-        if _runner_key(m, scenario, overrides, num_envs, chunk_seconds, stochastic, "") != key:
-            raise ConfigError(
-                f"path={m.path!r} differs from path={first.path!r} in its network or env options; allowed: runs "
-                "of one architecture and env, or one path per call"
-            )
     env = first.env(scenario, overrides)
     chunk = max(1, int(round(chunk_seconds / env.dt)))
     runner_k = evaluation.make_runner(env, first.act(env, stochastic), num_envs, chunk, policies=len(models))
