@@ -143,12 +143,15 @@ for part in $parts; do
                ( timeout -s INT -k 90 "$left" env XLA_PYTHON_CLIENT_MEM_FRACTION=$frac python3 -m \
                    experiments.train $cmd ${SIDE_STEPS:+stop_after_steps=$SIDE_STEPS} progress=false > $run.log 2>&1
                  rc=$?
-                 # the newest checkpoint only, without its env state (hundreds of MB at thousands of envs)
-                 last=$(ls $run/checkpoints 2>/dev/null | grep -E '^[0-9]+$' | sort -n | tail -1)
+                 # every checkpoint without its env state (hundreds of MB at thousands of envs), the older ones
+                 # without their training state too: the newest resumes, each keeps its policy (a learning curve's
+                 # points: experiments.evaluate path=<run>/checkpoints/<step>@<i>)
+                 steps=$(ls $run/checkpoints 2>/dev/null | grep -E '^[0-9]+$' | sort -n); last=$(tail -1 <<< "$steps")
                  # ppo.checkpoint.ENV_STATE_DROPPED: a resume starts fresh episodes
                  [ -n "$last" ] && touch "$run/checkpoints/$last/env_state.dropped"
-                 (cd /tmp/side && tar czf "$out/arm_$name.tgz" --exclude='env_state' \
-                    $(ls -d $name/* 2>/dev/null | grep -v '/checkpoints$') ${last:+"$name/checkpoints/$last"} $name.log*)
+                 older=(); for s in $(head -n -1 <<< "$steps"); do older+=(--exclude="$name/checkpoints/$s/train_state"); done
+                 (cd /tmp/side && tar czf "$out/arm_$name.tgz" --exclude='env_state' "${older[@]}" \
+                    $(ls -d $name/* 2>/dev/null | grep -v '/checkpoints$') ${last:+"$name/checkpoints"} $name.log*)
                  echo "arm $name rc=$rc at $(date -u +%T): $(grep '^{' $run.log | tail -1 | python3 -c \
                    "import json,sys; r=json.loads(sys.stdin.read() or '{}'); print({k: r.get(k) for k in ('iteration', \
                    'env_steps', 'steps_per_s', 'episode_duration_s', 'compile_s', 'wall_time_s')})")" \

@@ -10,7 +10,7 @@ import tarfile
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
-ARM = "num_envs=8 unroll_length=8 num_minibatches=2 num_epochs=2 episode_length=10 total_steps=512"
+ARM = "num_envs=8 unroll_length=8 num_minibatches=2 num_epochs=2 episode_length=10 total_steps=512 checkpoint_every=2"
 
 
 def _side(out: Path, **env) -> str:
@@ -44,6 +44,8 @@ def test_arms_side_by_side_then_resumed_from_their_archives(tmp_path):
         names = tar.getnames()
     assert "a/checkpoints/4/train_state" in names and "a/checkpoints/4/env_state.dropped" in names
     assert not any("/env_state/" in n for n in names)  # left out: the archive stays small
+    # an older checkpoint keeps its policy (a learning curve's point) but not its training state
+    assert "a/checkpoints/2/policy" in names and not any(n.startswith("a/checkpoints/2/train_state") for n in names)
     evals = _evals(summary)
     assert set(evals) == {"a@0", "a@1", "b@0", "b@1"}  # the failed arm is skipped, every seed of the others counted
     assert all(r["iteration"] == 4 and r["episodes"] == 8 for r in evals.values())
