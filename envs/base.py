@@ -37,6 +37,11 @@ from envs.sensors import SceneIds, measure
 from kernel import joints
 
 GROUPS = {"legs": joints.LEG_IDX, "arms": joints.ARM_IDX, "waist": joints.WAIST_IDX}
+# optional ``state.info`` entries a caller may add after a reset (experiments.play; training never does): the
+# external force and torque on every body [nbody, 6] (world frame, ``xfrc_applied``; the push schedule's force is added
+# at the torso), and a traced step-length command (2,) [m] in place of ``step_length_command``
+USER_FORCE_KEY = "user_xfrc"
+STEP_COMMAND_KEY = "step_command"
 
 
 def default_config() -> config_dict.ConfigDict:
@@ -311,7 +316,7 @@ class ComanEnv(Env):
             a = self.action_filter * a + (1.0 - self.action_filter) * info["action_filter"]
             info["action_filter"] = a
         residual = a[mirror.RESIDUALS] * self.residual_scale
-        params = self.kernel_params(a[mirror.PARAMS])
+        params = self.kernel_params(a[mirror.PARAMS], info.get(STEP_COMMAND_KEY))
         targets, kernel_state = kernel.step(params, info["kernel"], info["sensors"])
         q_des = jnp.clip(targets + residual, self.ctrl_lo, self.ctrl_hi)
 
@@ -322,6 +327,8 @@ class ComanEnv(Env):
         if scene_ctrl is not None:
             ctrl = ctrl.at[constants.JOINT_CTRL.stop :].set(scene_ctrl)
         xfrc = data0.xfrc_applied.at[self.ids.torso_body, :3].set(force)
+        if USER_FORCE_KEY in info:  # a viewer's perturbation (experiments.play): every body's, the push on top
+            xfrc = info[USER_FORCE_KEY].at[self.ids.torso_body, :3].add(force)
         data = data0.replace(ctrl=ctrl, xfrc_applied=xfrc)
         for _ in range(self.n_substeps):
             data = mjx.step(self.mjx_model, data)
@@ -353,10 +360,13 @@ class ComanEnv(Env):
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)
 
     # ---- pieces ---------------------------------------------------------------------------------------------------
-    def kernel_params(self, a: jax.Array) -> kernel.Params:
+    def kernel_params(self, a: jax.Array, step_command: jax.Array | None = None) -> kernel.Params:
         """The 12 parameter actions -> kernel parameters (``kernel.params_from_action``: -1 low, 0 the default or
-        the scenario's command, +1 high)."""
-        return kernel.params_from_action(a, self.base_params)
+        the scenario's command, +1 high); ``step_command`` (2,) [m], a traced command, replaces the config's."""
+        base = self.base_params
+        if step_command is not None:
+            base = base._replace(step_length=jnp.asarray(step_command, jnp.float32))
+        return kernel.params_from_action(a, base)
 
     def _obs(
         self,

@@ -133,7 +133,7 @@ ARCH_KEYS = ("hidden_sizes", "activation", "obs_clip", "tie_log_std", "min_std",
 _RUNNERS: dict[str, Any] = {}
 
 
-def _runner_key(
+def runner_key(
     model: Model, scenario: str, overrides, num_envs: int, chunk_seconds: float, stochastic: bool, record_name: str
 ) -> str:
     """What a compiled runner depends on: the scenario, its env options, the network architecture and the sizes."""
@@ -172,7 +172,7 @@ def runner(
     """(env, ``ppo.evaluation.Runner``) for ``model`` in ``scenario``; models of one architecture in the same env
     share one runner (one compile per process: the params are traced arguments)."""
     env = model.env(scenario, overrides)
-    key = _runner_key(model, scenario, overrides, num_envs, chunk_seconds, stochastic, record_name)
+    key = runner_key(model, scenario, overrides, num_envs, chunk_seconds, stochastic, record_name)
     if key not in _RUNNERS:
         chunk = max(1, int(round(chunk_seconds / env.dt)))
         _RUNNERS[key] = (env, evaluation.make_runner(env, model.act(env, stochastic), num_envs, chunk, record))
@@ -189,9 +189,9 @@ def check_stackable(
     if not scenario and len({m.scenario for m in models}) > 1:
         paths = ",".join(m.path for m in models)
         raise ConfigError(f"path={paths!r} mixes training scenarios; allowed: pass scenario=, or one path")
-    key = _runner_key(models[0], scenario, overrides, 1, chunk_seconds, stochastic, "")
+    key = runner_key(models[0], scenario, overrides, 1, chunk_seconds, stochastic, "")
     for m in models[1:]:
-        if _runner_key(m, scenario, overrides, 1, chunk_seconds, stochastic, "") != key:
+        if runner_key(m, scenario, overrides, 1, chunk_seconds, stochastic, "") != key:
             raise ConfigError(
                 f"path={m.path!r} differs from path={models[0].path!r} in its network or env options; allowed: runs "
                 "of one architecture and env, or one path per call"

@@ -5,12 +5,13 @@ from pathlib import Path
 
 import pytest
 
-from experiments import baseline, compare_runs, evaluate, render, sweep, train
+from experiments import baseline, compare_runs, evaluate, play, render, sweep, train
 from experiments.bench import env as bench_env
 from experiments.bench import hang as bench_hang
 from experiments.bench import kernel as bench_kernel
 from experiments.bench import noise as bench_noise
 from experiments.bench import physics as bench_physics
+from experiments.bench import play as bench_play
 from experiments.bench import train as bench_train
 from experiments.common import cli
 from experiments.common import config as cfg_lib
@@ -25,6 +26,7 @@ COMMANDS = (
     compare_runs,
     noise,
     radial,
+    play,
     render,
     sweep,
     table,
@@ -34,6 +36,7 @@ COMMANDS = (
     bench_kernel,
     bench_noise,
     bench_physics,
+    bench_play,
     bench_train,
 )
 
