@@ -156,3 +156,19 @@ def test_window_under_xvfb_takes_a_push_key_and_the_mouse(xserver, tmp_path):
     pixels = _xwd_pixels(shot)
     window_px = pixels[:480, :640].reshape(-1, 3)
     assert window_px.std() > 10 and len(np.unique(window_px[::97], axis=0)) > 50  # not blank
+
+
+def test_the_step_command_key_sets_the_kernels_command_like_the_config():
+    """PageUp / PageDown write ``envs.base.STEP_COMMAND_KEY``: the kernel parameters are those of an env built with
+    that command, for every parameter action (the walk scenario's range shifts with it)."""
+    import jax.numpy as jnp
+
+    from envs import registry
+
+    command = (0.08, 0.0)
+    live, built = registry.make_env("walk"), registry.make_env("walk", step_length_command=command)
+    for a in (jnp.zeros(12), jnp.full(12, 0.5), jnp.full(12, -1.0)):
+        got, want = live.kernel_params(a, jnp.asarray(command)), built.kernel_params(a)
+        for name in got._fields:
+            np.testing.assert_allclose(np.asarray(getattr(got, name)), np.asarray(getattr(want, name)), rtol=1e-6)
+    assert float(live.kernel_params(jnp.zeros(12)).step_length[0]) != command[0]  # not the config's own
