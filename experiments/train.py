@@ -44,7 +44,7 @@ from experiments.common import cli
 from experiments.common import config as cfg_lib
 from experiments.common.config import ConfigError
 from experiments.common.run_lock import FolderLock
-from ppo import train as ppo_train
+from ppo import trainer as ppo_trainer
 from ppo.logger import CorruptLog
 from ppo.runner import run_training
 
@@ -231,7 +231,7 @@ def prepare(config: ml_collections.ConfigDict):
         env, _ = check_run(config)
         jax.config.update("jax_default_matmul_precision", config.matmul_precision)
         cfg_lib.enable_compilation_cache(config.compilation_cache)
-        trainer = ppo_train.make_train(env, cfg_lib.ppo_config(config))
+        trainer = ppo_trainer.make_train(env, cfg_lib.ppo_config(config))
         check_memory(trainer)
     except BaseException as e:  # noqa: BLE001 -- shared first, so no process waits for one that has given up
         failure = e

@@ -10,8 +10,14 @@ Modules (pure functions, except ``checkpoint``, ``runner`` and ``logger``):
 * ``losses``        clipped surrogate (dual-clipped for negative advantages) + value loss + entropy bonus + mirror
                     loss.
 * ``rollout``       ``lax.scan`` over ``unroll_length`` steps of vmapped envs, true terminal observations.
-* ``train``         ``PPOConfig``, ``TrainingState``, the pure ``training_step``, ``make_train`` -> ``Trainer``
-                    (shard_map over all devices, several iterations per jitted host call, donated buffers, NaN guard).
+* ``config``        ``PPOConfig`` (every setting, its default, range and help) and the runner's ``RunOptions``.
+* ``optimizer``     gradient clipping, Adam with its learning rate in the optimiser state, the linear schedule and the
+                    adaptive-KL rule.
+* ``step``          ``TrainingState`` and the pure ``training_step`` (rollout, GAE, epochs of augmented minibatch SGD,
+                    NaN guard, normaliser update); ``collectives`` its cross-device sums; ``diagnostics`` its MSI,
+                    explained variance and per-group std.
+* ``trainer``       ``make_train`` -> ``Trainer``: the networks (``networks.from_config``) and optimiser of a config,
+                    shard_map over all devices, several iterations per jitted host call, donated buffers, seeds stacked.
 * ``checkpoint``    orbax checkpoints: full state (exact resume) and a template-free policy for evaluation.
 * ``evaluation``    deterministic- or stochastic-policy episodes, with the paper's MSI.
 * ``runner`` / ``logger``  the impure host loop (progress bar, CSV, tensorboard, PNG, checkpoints) used by
@@ -22,7 +28,8 @@ The data flow from the gait kernel to the runner: docs/architecture.md.
 Minimal use::
 
     from envs import registry
-    from ppo.train import PPOConfig, make_train
+    from ppo.config import PPOConfig
+    from ppo.trainer import make_train
     env = registry.make_env("l1", action_repeat=4)   # the 50 Hz policy the defaults are for (discount, unroll)
     trainer = make_train(env, PPOConfig(num_envs=4096, sym_ratio=0.5))
     state, env_state = trainer.init(seed=0)
@@ -38,6 +45,6 @@ the same calls. Example with two 8-GPU hosts::
 (on SLURM / Open MPI the three values are detected and may be left out).
 """
 
-from envs.quiet_mjx import import_mjx as _import_mjx  # before brax imports MJX (ppo.train)
+from envs.quiet_mjx import import_mjx as _import_mjx  # before brax imports MJX (ppo.trainer)
 
 _import_mjx()

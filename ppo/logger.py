@@ -66,7 +66,7 @@ _MEAN_KEYS = (
     "policy_param_norm",
     "obs_std_min",
 )
-# present only with a symmetry (ppo.train.symmetry_diagnostics) or augmentation (mirror loss)
+# present only with a symmetry (ppo.diagnostics.symmetry_diagnostics) or augmentation (mirror loss)
 _OPTIONAL_MEAN_KEYS = ("msi", "mirror_mse", "delta_sigma_sq", "policy_std", "mirror_loss")
 
 

@@ -35,7 +35,7 @@ LOG_RATIO_MAX = 20.0  # |log ratio| beyond this is clamped (no gradient): exp st
 
 
 class LossConfig(NamedTuple):
-    """The loss's coefficients, by ``ppo.config.PPOConfig`` field name (``ppo.train.loss_config`` fills them)."""
+    """The loss's coefficients, by ``ppo.config.PPOConfig`` field name (``ppo.step.loss_config`` fills them)."""
 
     clip_eps: float
     vf_coef: float

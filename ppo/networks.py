@@ -21,12 +21,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
+
+if TYPE_CHECKING:
+    from ppo.config import PPOConfig
+    from ppo.symmetry import Symmetry
 
 LOG_STD_MIN = -5.0  # std >= 6.7e-3
 LOG_STD_MAX = 1.0  # std <= 2.7
@@ -126,7 +131,7 @@ def make_networks(
     """Actor (Gaussian, state-independent log-std initialised to log(init_std) -- one std, or one per action
     dimension --, mirror-tied over ``log_std_perm`` if given, floored at log(min_std); reading the first
     ``policy_input_size`` observations if given) and critic MLPs (``value_hidden_sizes``, every observation). The
-    settings are ``ppo.config.PPOConfig``'s (``ppo.train.make_networks`` passes them)."""
+    settings are ``ppo.config.PPOConfig``'s (``from_config`` passes them)."""
     if activation not in ACTIVATIONS:
         raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
     stds = (float(init_std),) if isinstance(init_std, (int, float)) else tuple(float(v) for v in init_std)
@@ -163,3 +168,48 @@ def sample_action(key_action: jax.Array, mean: jax.Array, log_std: jax.Array) ->
 def env_action(raw_action: jax.Array) -> jax.Array:
     """What the env receives: clip(u, -1, 1)."""
     return jnp.clip(raw_action, -1.0, 1.0)
+
+
+# ---- built from a training config (the one place: training and evaluation alike) ------------------------------------
+def action_groups_of(env: Any) -> dict[str, np.ndarray]:
+    """The env's action indices by group (``action_groups``: residual groups and kernel parameters), or {}."""
+    return {name: np.asarray(idx, np.int32) for name, idx in (getattr(env, "action_groups", None) or {}).items()}
+
+
+def policy_obs_size_of(env: Any) -> int | None:
+    """How many leading observations the policy reads (``policy_observation_size``: the rest are the critic's
+    privileged inputs), or None: all of them."""
+    size = getattr(env, "policy_observation_size", None)
+    return None if size is None or int(size) == int(env.observation_size) else int(size)
+
+
+def initial_std(config: PPOConfig, action_size: int, action_groups: dict[str, np.ndarray]) -> tuple[float, ...]:
+    """(A,) initial policy std: ``init_std``, and ``init_std_params`` on the env's kernel-parameter actions."""
+    std = np.full(action_size, config.init_std)
+    if config.init_std_params and "params" in action_groups:
+        std[action_groups["params"]] = config.init_std_params
+    return tuple(float(v) for v in std)
+
+
+def from_config(
+    config: PPOConfig,
+    action_size: int,
+    symmetry: Symmetry | None,
+    action_groups: dict[str, np.ndarray] | None = None,
+    policy_obs_size: int | None = None,
+) -> Networks:
+    """The actor and critic of a config (the one place they are built from it: training and evaluation alike); the
+    actor reads the first ``policy_obs_size`` observations (``policy_obs_size_of(env)``), the critic all."""
+    if config.tie_log_std and symmetry is None:
+        raise ValueError("tie_log_std=true needs an env with mirror maps (action_mirror_perm/sign)")
+    perm = symmetry.action.perm if (config.tie_log_std and symmetry is not None) else None
+    return make_networks(
+        action_size,
+        config.hidden_sizes,
+        config.value_hidden_sizes,
+        config.activation,
+        initial_std(config, action_size, action_groups or {}),
+        perm,
+        config.min_std,
+        policy_obs_size,
+    )

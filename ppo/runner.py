@@ -1,10 +1,10 @@
 """The host loop around ``Trainer``: chunks of jitted iterations, progress bar, logs, evaluation, checkpoints, resume.
 
-Impure by design (files, timing, progress bar); everything numeric happens in ``ppo.train``. One host call runs
-``n <= iters_per_call`` iterations, cut so that evaluations, checkpoints and ``stop_after_steps`` fall on call
-boundaries (with the defaults, where those periods are multiples of ``iters_per_call``, at most two chunk sizes and
-so two compilations occur). Checkpoints are written every ``checkpoint_every`` iterations and always at the end
-(or at the ``stop_after_steps`` stop), so a resumed run continues from exactly the saved state.
+Impure by design (files, timing, progress bar); everything numeric happens in ``ppo.step`` / ``ppo.trainer``. One
+host call runs ``n <= iters_per_call`` iterations, cut so that evaluations, checkpoints and ``stop_after_steps`` fall
+on call boundaries (with the defaults, where those periods are multiples of ``iters_per_call``, at most two chunk
+sizes and so two compilations occur). Checkpoints are written every ``checkpoint_every`` iterations and always at the
+end (or at the ``stop_after_steps`` stop), so a resumed run continues from exactly the saved state.
 
 Several seeds (``num_seeds`` = K > 1, trained vmapped in one program): one checkpoint holds the stacked state of all
 seeds (resume is exact for all of them; ``experiments.evaluate seed_index=i`` takes one out), and each seed gets its own
@@ -32,7 +32,7 @@ from ppo import checkpoint as ckpt_lib
 from ppo import evaluation
 from ppo.config import RunOptions  # noqa: F401 (re-exported: run_training's options)
 from ppo.logger import MetricsLogger, seed_dir, summarize_chunk, summarize_eval
-from ppo.train import Trainer
+from ppo.trainer import Trainer
 
 FRESH_ENV_SEED_STRIDE = 7919  # fresh episodes on resume without an env state: seed + this * iteration
 

@@ -33,7 +33,8 @@ LOOP = """
 import os, sys, threading
 import jax, numpy as np
 from envs import registry
-from ppo.train import PPOConfig, Trainer
+from ppo.config import PPOConfig
+from ppo.trainer import Trainer
 start, count, timeout = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
 for i in range(start, start + count):
     cfg = PPOConfig(num_envs=8, unroll_length=8, num_minibatches=2, num_epochs=1, episode_length=10,

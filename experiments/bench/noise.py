@@ -6,7 +6,7 @@ paper's pushes come 2.5-3.0 s after a reset (docs/learning.md).
     python -m experiments.bench.noise scenario=l1 init_std=0.5,0.2,0.15 episodes=32 max_seconds=12
 
 Each ``init_std`` (with ``init_std_params`` for the kernel-parameter actions, 0: the same) builds the policy exactly
-as ``experiments.train`` does at iteration 0 (``ppo.train.make_networks``; the observation normaliser seeded from
+as ``experiments.train`` does at iteration 0 (``ppo.networks.from_config``; the observation normaliser seeded from
 ``eval_envs`` reset states), acting every ``action_repeat`` control steps (default: the trainer's,
 ``experiments.common.config.TRAIN_ENV``; 1: the paper's 200 Hz), and plays ``episodes`` stochastic episodes with
 evaluation seed ``seed``. Prints one row per setting and a JSON line.
@@ -74,13 +74,15 @@ def initial_model(config: ml_collections.ConfigDict, env, num_envs: int, seed: i
     """The iteration-0 policy of ``config`` (its networks, initial std, seeded normaliser) as a ``policies.Model``."""
     import jax
 
+    from ppo import networks as nets
     from ppo import normalization
     from ppo import symmetry as sym_lib
-    from ppo.train import action_groups_of, make_networks, policy_obs_size_of
 
     ppo_config = cfg_lib.ppo_config(config)
     symmetry = sym_lib.symmetry_from_env(env)
-    networks = make_networks(ppo_config, int(env.action_size), symmetry, action_groups_of(env), policy_obs_size_of(env))
+    networks = nets.from_config(
+        ppo_config, int(env.action_size), symmetry, nets.action_groups_of(env), nets.policy_obs_size_of(env)
+    )
     key_params, key_env = jax.random.split(jax.random.PRNGKey(seed))
     params = networks.init(key_params, int(env.observation_size))
     reset_obs = jax.jit(jax.vmap(env.reset))(jax.random.split(key_env, num_envs)).obs

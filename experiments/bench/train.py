@@ -55,7 +55,7 @@ def bench_ours(env, num_envs: int, args, sym_ratio: float) -> dict:
 
     import jax.numpy as jnp
 
-    from ppo.train import make_train
+    from ppo.trainer import make_train
 
     config = PPOConfig(
         num_envs=num_envs,

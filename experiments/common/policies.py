@@ -22,8 +22,8 @@ from experiments.common import config as cfg_lib
 from experiments.common.config import ConfigError
 from ppo import checkpoint as ckpt_lib
 from ppo import evaluation
+from ppo import networks as nets
 from ppo import symmetry as sym_lib
-from ppo.train import action_groups_of, make_networks, policy_obs_size_of
 
 BASELINE = "baseline"
 # env options that belong to the policy, not to the scene: carried from the training run to every scenario it plays
@@ -78,12 +78,12 @@ class Model:
         if self.is_baseline:
             return evaluation.zero_act(env)
         ppo_cfg = cfg_lib.ppo_config(cfg_lib.from_saved(self.train_cfg))
-        networks = make_networks(
+        networks = nets.from_config(
             ppo_cfg,
             int(self.meta["action_size"]),
             sym_lib.symmetry_from_env(env),
-            action_groups_of(env),
-            policy_obs_size_of(env),
+            nets.action_groups_of(env),
+            nets.policy_obs_size_of(env),
         )
         return evaluation.network_act(env, networks, ppo_cfg.obs_clip, stochastic)
 

@@ -10,7 +10,7 @@ import numpy as np
 from ppo import checkpoint as ckpt_lib
 from ppo import normalization, value_norm
 from ppo.networks import AgentParams
-from ppo.train import TrainingState
+from ppo.step import TrainingState
 
 
 def _train_state(obs_size: int) -> TrainingState:

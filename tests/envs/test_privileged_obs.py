@@ -91,7 +91,8 @@ def test_critic_features_of_the_mirrored_schedule_are_mirrored():
 
 
 def test_the_trainer_gives_the_policy_the_38_and_the_critic_all():
-    from ppo.train import PPOConfig, make_train
+    from ppo.config import PPOConfig
+    from ppo.trainer import make_train
 
     trainer = make_train(make_env("l1", privileged_obs=True), PPOConfig(num_envs=8, unroll_length=4, num_minibatches=1))
     assert (trainer.obs_size, trainer.networks.policy.input_size) == (43, 38)

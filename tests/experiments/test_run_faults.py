@@ -191,12 +191,12 @@ def test_every_process_takes_process_0s_run_dir_and_resume_and_the_first_error(m
 
 
 def test_ctrl_c_in_start_up_is_one_line_and_exit_130(workdir, capsys, monkeypatch):
-    import ppo.train
+    import ppo.trainer
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(ppo.train, "make_train", interrupted)
+    monkeypatch.setattr(ppo.trainer, "make_train", interrupted)
     assert train_cli.main(COMMON + ["run_dir=R"]) == 130
     assert _err_lines(capsys) == ["interrupted: stopped (checkpoints written before are kept)"]
 

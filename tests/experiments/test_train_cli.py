@@ -19,7 +19,7 @@ from experiments.common import cli
 from experiments.common import config as cfg_lib
 from ppo import checkpoint as ckpt_lib
 from ppo.checkpoint import Checkpointer, all_finite
-from ppo.train import make_train
+from ppo.trainer import make_train
 
 REPO = Path(__file__).resolve().parents[2]
 COMMON = [

@@ -10,7 +10,9 @@ import pytest
 
 from envs.toy import MirrorPointMass
 from ppo import evaluation, normalization
-from ppo.train import PPOConfig, make_train, symmetry_diagnostics
+from ppo.config import PPOConfig
+from ppo.diagnostics import symmetry_diagnostics
+from ppo.trainer import make_train
 
 
 def _signed_perm_matrix(mirror):

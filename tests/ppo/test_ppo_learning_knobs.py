@@ -9,7 +9,11 @@ from brax.envs.base import State
 
 from envs.toy import MirrorPointMass
 from ppo import logger, rollout, value_norm
-from ppo.train import PPOConfig, adaptive_learning_rate, explained_variance, initial_std, make_networks, make_train
+from ppo.config import PPOConfig
+from ppo.diagnostics import explained_variance
+from ppo.networks import from_config, initial_std
+from ppo.optimizer import adaptive_learning_rate
+from ppo.trainer import make_train
 
 SMALL = dict(num_envs=8, unroll_length=8, num_minibatches=2, num_epochs=2, episode_length=20, total_steps=8 * 8 * 4)
 
@@ -46,7 +50,7 @@ def test_value_learning_rate_gives_the_critic_its_own_adam():
     """value_learning_rate > 0: the critic's first Adam step is that rate and stays so when the adaptive rule sets the
     policy's; in a training iteration the actor's updates are those of the shared-rate optimiser, the critic's not."""
     from ppo.networks import AgentParams
-    from ppo.train import current_learning_rate, make_optimizer, with_learning_rate
+    from ppo.optimizer import current_learning_rate, make_optimizer, with_learning_rate
 
     params = AgentParams(policy={"w": jnp.zeros(3)}, value={"w": jnp.zeros(2)})
     grads = AgentParams(policy={"w": jnp.full(3, 0.1)}, value={"w": jnp.full(2, 0.1)})
@@ -97,7 +101,7 @@ def test_value_normalisation_makes_training_invariant_to_the_reward_scale():
 
 
 def test_popart_preserves_the_critics_outputs():
-    net = make_networks(PPOConfig(tie_log_std=False), 2, None).value
+    net = from_config(PPOConfig(tie_log_std=False), 2, None).value
     params = net.init(jax.random.PRNGKey(0), jnp.zeros((1, 3)))
     obs = jax.random.normal(jax.random.PRNGKey(1), (16, 3))
     old = value_norm.update(value_norm.init(), jnp.array([1.0, 3.0, 5.0]))
@@ -115,7 +119,7 @@ def test_initial_std_per_group():
     assert initial_std(cfg, 5, groups) == pytest.approx((0.2, 0.2, 0.2, 0.4, 0.4))
     assert initial_std(cfg, 5, {}) == pytest.approx((0.2,) * 5)  # an env without kernel parameters
     assert initial_std(PPOConfig(init_std=0.3, tie_log_std=False), 5, groups) == pytest.approx((0.3,) * 5)
-    nets = make_networks(cfg, 5, None, groups)
+    nets = from_config(cfg, 5, None, groups)
     params = nets.policy.init(jax.random.PRNGKey(0), jnp.zeros((1, 4)))
     _, log_std = nets.policy.apply(params, jnp.zeros((1, 4)))
     np.testing.assert_allclose(np.exp(log_std[0]), [0.2, 0.2, 0.2, 0.4, 0.4], rtol=1e-6)

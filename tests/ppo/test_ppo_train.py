@@ -17,7 +17,9 @@ from envs.toy import MirrorPointMass
 from ppo import checkpoint as ckpt_lib
 from ppo import normalization
 from ppo import symmetry as sym_lib
-from ppo.train import PPOConfig, behaviour_log_prob_fn, make_train, sgd_minibatch_step
+from ppo.config import PPOConfig
+from ppo.step import behaviour_log_prob_fn, sgd_minibatch_step
+from ppo.trainer import make_train
 
 SMALL = dict(num_envs=8, unroll_length=8, num_minibatches=2, num_epochs=2, episode_length=20, total_steps=8 * 8 * 4)
 
@@ -197,7 +199,8 @@ MULTI_DEVICE_SCRIPT = r"""
 import dataclasses, json
 import jax, numpy as np
 from envs.toy import MirrorPointMass
-from ppo.train import PPOConfig, make_train
+from ppo.config import PPOConfig
+from ppo.trainer import make_train
 assert jax.device_count() == 2, jax.devices()
 # one minibatch per epoch so that the per-device shuffles do not matter; rollout noise is keyed by global env id
 cfg = PPOConfig(num_envs=4, unroll_length=6, num_minibatches=1, num_epochs=2, episode_length=10, sym_ratio=1.0,
@@ -303,7 +306,7 @@ def test_normaliser_is_seeded_from_the_reset_observations():
 def test_separate_gradient_clip_per_network():
     """Each of actor and critic is clipped to max_grad_norm on its own; one global norm would scale both together."""
     from ppo.networks import AgentParams
-    from ppo.train import clip_by_part_norm
+    from ppo.optimizer import clip_by_part_norm
 
     grads = AgentParams(policy={"w": jnp.array([0.3, 0.4])}, value={"w": jnp.array([30.0, 40.0])})
     clip = clip_by_part_norm(1.0)
@@ -317,7 +320,7 @@ def test_rollout_to_gae_wiring_with_a_known_termination_and_truncation(full_sym)
     bootstrap, a truncation bootstraps from the TRUE next obs (not the following reset obs), both cut the trace, the
     reward is scaled; against a numpy forward-view reference. Swapping the two flags changes the result."""
     from ppo.rollout import Transition
-    from ppo.train import advantage_batch
+    from ppo.step import advantage_batch
 
     trainer, state, _, _ = full_sym
     t_len, b, gamma, lam, scale = 5, 2, 0.9, 0.8, 2.0
@@ -374,7 +377,7 @@ def test_collect_rollout_keeps_the_terminal_obs_and_the_flags_apart(full_sym):
     """In a real rollout past the episode cap: where an episode ended, next_obs is the state reached (not the reset
     obs that follows), elsewhere it is the following obs; a truncation is never a termination."""
     from ppo import rollout as rollout_lib
-    from ppo.train import local_env_ids
+    from ppo.step import local_env_ids
 
     trainer, state, env_state, _ = full_sym
     ctx = trainer.ctx
@@ -399,7 +402,7 @@ def test_augmented_update_equals_the_loss_on_the_explicit_batch(full_sym):
     import optax
 
     from ppo import losses
-    from ppo.train import loss_config
+    from ppo.step import loss_config
 
     trainer, state, _, _ = full_sym
     config = dataclasses.replace(trainer.config, sym_ratio=0.5, lr_schedule="linear")  # no KL-driven lr change
