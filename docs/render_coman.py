@@ -8,8 +8,8 @@ import pathlib
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import mujoco  # noqa: E402
+import matplotlib.pyplot as plt
+import mujoco
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 m = mujoco.MjModel.from_xml_path(str(ROOT / "xml" / "scene_flat.xml"))

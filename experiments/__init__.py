@@ -11,7 +11,7 @@ INTERRUPTED = ["interrupted"]
 AS_COMMAND = _sys.argv[:1] == ["-m"]  # run as ``python -m experiments.<name>`` (not imported by a library or a test)
 
 
-def _stop_now(signum, frame):  # noqa: ARG001 -- the signal handler's signature
+def _stop_now(signum, frame):  # the signal handler's signature
     _os.write(2, (INTERRUPTED[0] + "\n").encode())
     _os._exit(128 + signum)
 

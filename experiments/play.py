@@ -374,7 +374,7 @@ def _windowed(player: Player, max_steps: int, events: list[tuple[float, str]]) -
     m = player.env.mj_model
     d = mujoco.MjData(m)
     keys: queue.Queue[str] = queue.Queue()
-    on_key = lambda code: keys.put(KEYS[code]) if code in KEYS else None  # noqa: E731 -- the viewer's thread
+    on_key = lambda code: keys.put(KEYS[code]) if code in KEYS else None  # called on the viewer's thread
     viewer = mujoco.viewer.launch_passive(m, d, key_callback=on_key, show_left_ui=False, show_right_ui=False)
     with viewer.lock():  # a camera that follows the torso, from the front left and a little above
         viewer.cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING

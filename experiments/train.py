@@ -324,7 +324,7 @@ def _train(config: ml_collections.ConfigDict, trainer, run_dir: Path, log) -> in
         result = run_training(trainer, cfg_lib.run_options(config), meta, log=log)
     except (CorruptLog, FileNotFoundError) as e:  # an unreadable log; no checkpoint that restores (one line each)
         return _fail(str(e).splitlines()[0])
-    except Exception as e:  # noqa: BLE001 -- a full disk surfaces through orbax and tensorstore as many types
+    except Exception as e:  # a full disk surfaces through orbax and tensorstore as many types
         if not _is_disk_full(e):
             raise
         free = shutil.disk_usage(run_dir).free / 2**20

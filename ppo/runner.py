@@ -30,7 +30,7 @@ from tqdm import tqdm
 from envs.wrappers import episode_steps
 from ppo import checkpoint as ckpt_lib
 from ppo import evaluation
-from ppo.config import RunOptions  # noqa: F401 (re-exported: run_training's options)
+from ppo.config import RunOptions  # re-exported: run_training's options
 from ppo.logger import MetricsLogger, seed_dir, summarize_chunk, summarize_eval
 from ppo.trainer import Trainer
 

@@ -121,7 +121,7 @@ def test_window_under_xvfb_takes_a_push_key_and_the_mouse(xserver, tmp_path):
         while "viewer open" not in log.read_text():
             assert proc.poll() is None and time.monotonic() < deadline, log.read_text()[-2000:]
             time.sleep(0.5)
-        x = lambda *a: subprocess.run(["xdotool", *a], env=env, check=True, capture_output=True, text=True)  # noqa: E731
+        x = lambda *a: subprocess.run(["xdotool", *a], env=env, check=True, capture_output=True, text=True)
         window = x("search", "--sync", "--name", "MuJoCo").stdout.split()[0]
         x("windowfocus", "--sync", window)
         time.sleep(1.0)

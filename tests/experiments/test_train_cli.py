@@ -193,7 +193,7 @@ def _same_summary(a: dict, b: dict) -> bool:
     """Two evaluation summaries equal but for ``path``, numbers to round-off (a mean may round differently in another
     batch)."""
     keys = (set(a) | set(b)) - {"path"}
-    close = lambda x, y: x == pytest.approx(y, rel=1e-5) if isinstance(y, (int, float, list)) else x == y  # noqa: E731
+    close = lambda x, y: x == pytest.approx(y, rel=1e-5) if isinstance(y, (int, float, list)) else x == y
     return all(k in a and k in b and close(a[k], b[k]) for k in keys)
 
 

@@ -53,8 +53,8 @@ def test_gait_turns_the_pelvis_against_a_torso_lean(jit_step, make_sensors):
     r0, _ = _pelvis_in_support_foot(_targets(jit_step, make_sensors()))
     r_fwd, _ = _pelvis_in_support_foot(_targets(jit_step, make_sensors(rpy=(0.0, 0.05, 0.0))))
     r_roll, _ = _pelvis_in_support_foot(_targets(jit_step, make_sensors(rpy=(-0.05, 0.0, 0.0))))
-    pitch = lambda r: np.arcsin(-r[2, 0])  # noqa: E731  (R = Rz Ry Rx)
-    roll = lambda r: np.arctan2(r[2, 1], r[2, 2])  # noqa: E731
+    pitch = lambda r: np.arcsin(-r[2, 0])  # (R = Rz Ry Rx)
+    roll = lambda r: np.arctan2(r[2, 1], r[2, 2])
     # default gains: K_pitch = 1, K_roll = 0.5 -> commanded pelvis -0.05 pitch and +0.025 roll
     np.testing.assert_allclose(pitch(r_fwd) - pitch(r0), -0.05, atol=2e-3)
     np.testing.assert_allclose(roll(r_roll) - roll(r0), 0.025, atol=2e-3)

@@ -55,7 +55,7 @@ def test_float32_agrees_with_float64_reference(rng):
     c0, cf, p, omega, big_t = _cases(rng)
     t = rng.uniform(0.0, 1.0, big_t.shape) * big_t
     ref = _numpy_bvp(c0, cf, p, omega, t, big_t)
-    f32 = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731
+    f32 = lambda a: jnp.asarray(a, jnp.float32)
     c, _, _ = lip_bvp(f32(c0), f32(cf), f32(p), f32(omega), f32(t), f32(big_t))
     assert c.dtype == jnp.float32
     scale = np.maximum(np.abs(ref), np.abs(p) + 0.1)  # relative to the size of the coordinates

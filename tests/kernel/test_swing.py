@@ -42,7 +42,7 @@ def test_apex_and_monotone_horizontal_motion():
 def test_velocity_is_the_time_derivative():
     with jax.enable_x64(True):
         p0, p1 = jnp.asarray(np.asarray(P0), jnp.float64), jnp.asarray(np.asarray(P1), jnp.float64)
-        f = lambda t: swing_foot_trajectory(p0, p1, H, t, T_LIFT, T_LAND)  # noqa: E731
+        f = lambda t: swing_foot_trajectory(p0, p1, H, t, T_LIFT, T_LAND)
         for t in (0.05, 0.12, 0.2, 0.29):
             h = 1e-6
             fd = (np.asarray(f(t + h)[0]) - np.asarray(f(t - h)[0])) / (2 * h)
