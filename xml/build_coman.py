@@ -115,8 +115,8 @@ def mat_to_quat(m: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q)
 
 
-def fmt(v, nd: int = 6) -> str:
-    return " ".join(f"{float(x):.{nd}g}" if abs(float(x)) > 1e-12 else "0" for x in np.atleast_1d(v))
+def fmt(v, digits: int = 6) -> str:
+    return " ".join(f"{float(x):.{digits}g}" if abs(float(x)) > 1e-12 else "0" for x in np.atleast_1d(v))
 
 
 class Urdf:

@@ -1,0 +1,20 @@
+# pre-commit (https://pre-commit.com): `pip install pre-commit && pre-commit install`. The hooks run the tools of the
+# project's own environment (`pip install -e ".[test]"`: the pinned ruff and codespell), the same as .ci/run.
+repos:
+  - repo: local
+    hooks:
+      - id: ruff-check
+        name: ruff check
+        entry: ruff check --force-exclude
+        language: system
+        types: [python]
+      - id: ruff-format
+        name: ruff format --check
+        entry: ruff format --check --force-exclude
+        language: system
+        types: [python]
+      - id: codespell
+        name: codespell
+        entry: codespell
+        language: system
+        types: [text]
