@@ -30,6 +30,7 @@ from tqdm import tqdm
 from envs.wrappers import episode_steps
 from ppo import checkpoint as ckpt_lib
 from ppo import evaluation
+from ppo import policy as policy_lib
 from ppo.config import RunOptions  # re-exported: run_training's options
 from ppo.logger import MetricsLogger, seed_dir, summarize_chunk, summarize_eval
 from ppo.trainer import Trainer
@@ -128,8 +129,10 @@ class _Watchdog:
 def run_training(
     trainer: Trainer, options: RunOptions, meta: dict[str, Any], log: Callable[[str], None] = print
 ) -> dict[str, Any]:
-    """Trains (or resumes) to ``total_steps``; returns the last logged row plus ``final_iteration``/``compile_s``."""
+    """Trains (or resumes) to ``total_steps``; returns the last logged row plus ``final_iteration``/``compile_s``.
+    Every checkpoint's ``meta`` is ``meta`` plus the networks' spec (``ppo.policy``: a policy loads from its files)."""
     config = trainer.config
+    meta = {**meta, "network": policy_lib.network_spec(trainer)}
     is_main = jax.process_index() == 0
     dt = getattr(trainer.raw_env, "dt", None)
     dt = float(dt) if dt is not None else None

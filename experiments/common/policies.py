@@ -23,6 +23,7 @@ from experiments.common.config import ConfigError
 from ppo import checkpoint as ckpt_lib
 from ppo import evaluation
 from ppo import networks as nets
+from ppo import policy as policy_lib
 from ppo import symmetry as sym_lib
 
 BASELINE = "baseline"
@@ -77,6 +78,10 @@ class Model:
     def act(self, env, stochastic: bool = False):
         if self.is_baseline:
             return evaluation.zero_act(env)
+        spec = self.meta.get("network")
+        if spec is not None:  # the networks from the checkpoint's own spec (ppo.policy)
+            return evaluation.network_act(env, policy_lib.networks_from_spec(spec), spec["obs_clip"], stochastic)
+        # a checkpoint saved before the spec was: the networks from the run's config (missing keys noted)
         ppo_cfg = cfg_lib.ppo_config(cfg_lib.from_saved(self.train_cfg))
         networks = nets.from_config(
             ppo_cfg,

@@ -235,6 +235,28 @@ def test_several_seeds_log_per_seed_and_evaluate_by_index(workdir, capsys):
     assert evaluate_cli.main(["path=pol/k1", "episodes=8", "max_seconds=0.5", "progress=false"]) == 0
     exported = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert _same_summary({**exported, "seed_index": 1}, summaries[1])
+    # the folder loads and acts from its own files alone: ppo.policy in a child process that never imports experiments
+    import subprocess
+    import sys
+
+    from ppo import policy as policy_lib
+
+    child = (
+        "import json, sys; import numpy as np; from ppo import policy; p = policy.load(sys.argv[1]); "
+        "obs = np.linspace(-1, 1, 3 * p.spec['obs_size']).reshape(3, -1); "
+        "print(json.dumps({'act': np.asarray(p.act(obs)).tolist(), "
+        "'experiments': sorted(m for m in sys.modules if m.split('.')[0] == 'experiments')}))"
+    )
+    repo = Path(__file__).resolve().parents[2]
+    folder = str(workdir / "pol" / "k1")
+    out = subprocess.run([sys.executable, "-c", child, folder], cwd=repo, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    played = json.loads(out.stdout.strip().splitlines()[-1])
+    assert played["experiments"] == []
+    seed1 = policy_lib.load(workdir / "K", seed_index=1)  # seed 1 of the run, sliced from its stacked checkpoint
+    obs = np.linspace(-1, 1, 3 * seed1.spec["obs_size"]).reshape(3, -1)
+    np.testing.assert_allclose(played["act"], np.asarray(seed1.act(obs)), rtol=1e-6, atol=1e-7)
+    assert not np.allclose(played["act"], np.asarray(policy_lib.load(workdir / "K", seed_index=0).act(obs)))
     assert export_cli.main(["path=K@1", "out=pol/k1"]) == 2  # never over an existing folder
     assert "already exists" in capsys.readouterr().err
     for bad, needle in (("K@0,baseline", "path=baseline is evaluated alone"), ("K@0,", "has an empty entry")):

@@ -1,0 +1,107 @@
+"""A trained policy from its own files: the actor, its weights and observation statistics, rebuilt from the network
+spec each checkpoint saves beside them (``meta["network"]``, as Brax saves its network config beside the params), with
+nothing filled in from today's defaults and nothing of ``experiments`` imported.
+
+    from ppo import policy
+    p = policy.load("policies/l1_sym0.5_seed0")          # a run dir, checkpoints dir, step dir, or a policy folder
+    action = p.act(obs)                                  # obs [..., obs_size] -> the env's action [..., action_size]
+
+The env the policy acts in is the caller's (``envs.registry.make_env``; the run's env options are in
+``p.meta["config"]["env"]``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ppo import checkpoint as ckpt_lib
+from ppo import networks as nets
+from ppo import normalization
+
+SPEC_KEYS = (
+    "action_size",
+    "obs_size",
+    "policy_obs_size",
+    "hidden_sizes",
+    "value_hidden_sizes",
+    "activation",
+    "init_std",
+    "log_std_perm",
+    "min_std",
+    "obs_clip",
+)
+
+
+def network_spec(trainer: Any) -> dict[str, Any]:
+    """What rebuilds a ``Trainer``'s networks and its observation clip (JSON types): ``networks_from_spec`` reads it."""
+    config = trainer.config
+    tied = config.tie_log_std and trainer.symmetry is not None
+    perm = [int(i) for i in np.asarray(trainer.symmetry.action.perm)] if tied else None
+    return {
+        "action_size": int(trainer.action_size),
+        "obs_size": int(trainer.obs_size),
+        "policy_obs_size": nets.policy_obs_size_of(trainer.raw_env),
+        "hidden_sizes": [int(n) for n in config.hidden_sizes],
+        "value_hidden_sizes": [int(n) for n in config.value_hidden_sizes],
+        "activation": str(config.activation),
+        "init_std": list(nets.initial_std(config, int(trainer.action_size), trainer.action_groups)),
+        "log_std_perm": perm,
+        "min_std": float(config.min_std),
+        "obs_clip": float(config.obs_clip),
+    }
+
+
+def networks_from_spec(spec: dict[str, Any]) -> nets.Networks:
+    """The networks of a ``network_spec`` (ValueError naming a missing key)."""
+    missing = [k for k in SPEC_KEYS if k not in spec]
+    if missing:
+        raise ValueError(f"the network spec has no {', '.join(missing)}; allowed: a spec of ppo.policy.network_spec")
+    return nets.make_networks(
+        int(spec["action_size"]),
+        spec["hidden_sizes"],
+        spec["value_hidden_sizes"],
+        spec["activation"],
+        spec["init_std"],
+        spec["log_std_perm"],
+        float(spec["min_std"]),
+        spec["policy_obs_size"],
+    )
+
+
+@dataclasses.dataclass
+class Policy:
+    """One seed's actor: ``act(obs)`` is the deterministic action (the Gaussian's mean clipped to [-1, 1]),
+    ``act(obs, key)`` a sampled one; the observation is normalised and clipped as in training."""
+
+    networks: nets.Networks
+    params: Any
+    normalizer: normalization.RunningStats
+    spec: dict[str, Any]
+    meta: dict[str, Any]
+
+    def act(self, obs: jax.Array, key: jax.Array | None = None) -> jax.Array:
+        x = normalization.normalize(self.normalizer, jnp.asarray(obs, jnp.float32), self.spec["obs_clip"])
+        mean, log_std = self.networks.policy.apply(self.params, x)
+        return nets.env_action(mean if key is None else nets.sample_action(key, mean, log_std))
+
+
+def load(path: str | os.PathLike, seed_index: int = 0, warn=lambda message: None) -> Policy:
+    """The policy of a checkpoint (``ppo.checkpoint.resolve_checkpoint``'s paths), seed ``seed_index`` of a
+    ``num_seeds`` run. FileNotFoundError without a checkpoint; ValueError for a checkpoint saved without its network
+    spec (before it was saved; ``experiments.common.policies.load`` reads those from the run's config)."""
+    params, normalizer, meta = ckpt_lib.load_policy(path, warn=warn)
+    spec = meta.get("network")
+    if spec is None:
+        raise ValueError(f"{path}: the checkpoint has no network spec (meta['network']); allowed: a newer checkpoint")
+    num_seeds = int(meta.get("config", {}).get("num_seeds", 1))
+    if not 0 <= seed_index < num_seeds:
+        raise ValueError(f"seed_index={seed_index} is out of range; allowed: 0..{num_seeds - 1}")
+    if num_seeds > 1:
+        params, normalizer = jax.tree.map(lambda x: x[seed_index], (params, normalizer))
+    return Policy(networks_from_spec(spec), params, normalizer, dict(spec), meta)
