@@ -17,6 +17,7 @@ from envs.base import ComanEnv
 from .conftest import NUM_ENVS, OPTIONS_FILTER, low_pass
 
 
+@pytest.mark.slow
 def test_filter_state_starts_at_zero_follows_the_recursion_and_mirrors_with_the_action(l1, l1_options):
     env = l1_options.env
     assert (

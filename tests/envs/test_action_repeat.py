@@ -17,6 +17,7 @@ from .conftest import NUM_ENVS, OPTIONS_REPEAT, held_action_pair
 K = OPTIONS_REPEAT
 
 
+@pytest.mark.slow
 def test_held_action_equals_k_control_steps(l1, l1_options):
     """k = 4 against the shared 200 Hz env on the same keys and the same (held) actions over 0.5 s: the same physics,
     the observation of every 4th control step, the mean reward, the pushes summed, and ``dt`` = 4 control steps.

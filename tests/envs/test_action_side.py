@@ -5,10 +5,13 @@ from __future__ import annotations
 
 import jax
 import numpy as np
+import pytest
 
 import kernel
 from envs.registry import make_env
 from kernel import joints
+
+pytestmark = pytest.mark.slow  # every test here compiles the robot env or the kernel loop
 
 
 def _kind(name: str) -> str:

@@ -11,6 +11,7 @@ from brax.envs.wrappers import training as brax_wrappers
 from envs import registry
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", registry.SCENARIOS)
 def test_brax_eval_wrapper_keeps_the_state_structure(scenario):
     """reset -> step under wrap + EvalWrapper keeps the pytree (what Brax's evaluation scan needs); traced only."""
@@ -24,6 +25,7 @@ def test_brax_eval_wrapper_keeps_the_state_structure(scenario):
     assert set(nstate.metrics) == set(state.metrics) and set(nstate.info) == set(state.info)
 
 
+@pytest.mark.slow
 def test_brax_ppo_trains_l1_with_its_default_evaluation():
     """brax.training.agents.ppo.train on l1 with run_evals=True (its default), tiny sizes, finishes with finite
     evaluation metrics."""

@@ -6,6 +6,7 @@ import shutil
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from ppo import checkpoint as ckpt_lib
 from ppo import normalization, value_norm
@@ -32,6 +33,7 @@ def _train_state(obs_size: int) -> TrainingState:
     )
 
 
+@pytest.mark.slow
 def test_mjx_env_state_round_trip_and_a_missing_item(l1, tmp_path):
     state = l1.reset(jax.random.split(jax.random.PRNGKey(5), 8))
     state, _ = l1.rollout(state, l1.zeros())  # mid-episode: contacts, a running kernel, push timers

@@ -10,6 +10,8 @@ import pytest
 from envs import mirror, pushes
 from envs.registry import SCENARIOS, make_env
 
+pytestmark = pytest.mark.slow  # every test here compiles the robot env or the kernel loop
+
 NUM_ENVS = 8
 
 

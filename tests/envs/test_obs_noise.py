@@ -6,10 +6,12 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 NUM_ENVS = 8
 
 
+@pytest.mark.slow
 def test_noise_level_set_after_reset_scales_observations_by_u1n(l1):
     state = l1.reset(jax.random.split(jax.random.PRNGKey(3), NUM_ENVS))
     assert np.all(np.asarray(state.info["obs_noise"]) == 1.0)  # the config default: off

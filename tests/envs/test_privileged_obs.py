@@ -6,12 +6,15 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from envs import mirror, pushes
 from envs.registry import make_env
 from envs.sensors import quat_to_rpy
 
 from .conftest import NUM_ENVS, held_action_pair
+
+pytestmark = pytest.mark.slow  # every test here compiles the robot env or the kernel loop
 
 
 def test_privileged_block_is_the_push_schedule_and_the_policy_obs_are_unchanged(l1, l1_options):

@@ -17,6 +17,7 @@ from envs.t1_tilt import MAX_TILT_DEG, tilt_targets
 NUM_ENVS = 8
 
 
+@pytest.mark.slow
 def test_l2_spawns_on_varied_ground_within_002():
     env = make_env("l2")
     state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), NUM_ENVS))
@@ -52,6 +53,7 @@ def test_tilt_correction_recentres_and_saturates():
     np.testing.assert_allclose(np.abs(big), math.radians(MAX_TILT_DEG), rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_t1_platform_stays_within_15_degrees():
     env = make_env("t1", tilt_period=0.25)
     state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(1), NUM_ENVS))

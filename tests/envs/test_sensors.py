@@ -1,6 +1,7 @@
 """quat_to_rpy against an independent implementation (scipy's intrinsic Z-Y-X Euler angles)."""
 
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
 from envs.sensors import quat_to_rpy
@@ -19,6 +20,7 @@ def test_quat_to_rpy_matches_scipy_zyx_euler():
     )
 
 
+@pytest.mark.slow
 def test_foot_forces_and_cop_against_c_mujoco_on_the_same_standing_state():
     """Standing still (the home posture held by the position actuators, settled 1 s in C MuJoCo): MJX's foot forces
     (through its contact API, ``foot_contacts``) agree with C MuJoCo's ``mj_contactForce`` on the same state, sum to
@@ -61,6 +63,7 @@ def test_foot_forces_and_cop_against_c_mujoco_on_the_same_standing_state():
         assert np.all(np.abs(cop[side] - centre[:2]) <= half), (side, cop[side], centre, half)
 
 
+@pytest.mark.slow
 def test_observation_blocks_against_a_hand_set_state():
     """reset_to from a hand-set state: joint i in obs[i], a +0.1 rad roll of the pelvis in obs[37] (pitch obs[36]
     unchanged), a 0.3 m/s world-lateral velocity in obs[30] as the pelvis-frame y velocity, the height in obs[35]."""

@@ -9,6 +9,8 @@ import subprocess
 import tarfile
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[2]
 ARM = "num_envs=8 unroll_length=8 num_minibatches=2 num_epochs=2 episode_length=10 total_steps=512 checkpoint_every=2"
 
@@ -32,6 +34,7 @@ def _evals(summary: str) -> dict[str, dict]:
     return {f"{Path(r['path'].split('@')[0]).name}@{r['seed_index']}": r for r in rows}
 
 
+@pytest.mark.slow
 def test_arms_side_by_side_then_resumed_from_their_archives(tmp_path):
     first = tmp_path / "first"
     summary = _side(

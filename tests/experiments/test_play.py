@@ -28,6 +28,7 @@ def _json(text: str) -> dict:
     return json.loads([ln for ln in text.splitlines() if ln.startswith("{")][-1])
 
 
+@pytest.mark.slow
 def test_headless_plays_the_episode_of_evaluate(capsys):
     """Same policy, seed and push schedule: the same episode (length, return, NNI), and a key push changes it."""
     args = [f"path={POLICY}", "seed=3"]
@@ -58,6 +59,7 @@ def test_headless_plays_the_episode_of_evaluate(capsys):
     ],
     ids=["bad-path", "bad-event", "no-display", "no-x-server", "no-gl-library"],
 )
+@pytest.mark.slow
 def test_bad_input_is_one_line_and_exit_2(argv, env, needle):
     proc = subprocess.run(
         [sys.executable, "-m", "experiments.play", *(argv or ["path=baseline"])],
@@ -103,6 +105,7 @@ def xserver():
     proc.wait(timeout=10)
 
 
+@pytest.mark.slow
 def test_window_under_xvfb_takes_a_push_key_and_the_mouse(xserver, tmp_path):
     env = {**os.environ, "DISPLAY": xserver, "PYTHONUNBUFFERED": "1"}
     log = tmp_path / "play.err"
@@ -158,6 +161,7 @@ def test_window_under_xvfb_takes_a_push_key_and_the_mouse(xserver, tmp_path):
     assert window_px.std() > 10 and len(np.unique(window_px[::97], axis=0)) > 50  # not blank
 
 
+@pytest.mark.slow
 def test_the_step_command_key_sets_the_kernels_command_like_the_config():
     """PageUp / PageDown write ``envs.base.STEP_COMMAND_KEY``: the kernel parameters are those of an env built with
     that command, for every parameter action (the walk scenario's range shifts with it)."""

@@ -53,6 +53,7 @@ def _rows(path: Path) -> list[int]:
     return [int(r["iteration"]) for r in csv.DictReader(path.open())]
 
 
+@pytest.mark.slow
 def test_a_locked_run_dir_is_refused_and_a_dead_owners_lock_taken_over(workdir, capsys):
     lock = FolderLock(workdir / "R")  # another command holding the folder (a second open file: flock conflicts)
     assert train_cli.main(COMMON + ["run_dir=R"]) == 2
@@ -70,6 +71,7 @@ def test_a_locked_run_dir_is_refused_and_a_dead_owners_lock_taken_over(workdir, 
     assert (workdir / "R" / ".lock").read_text() == ""  # released at the end
 
 
+@pytest.mark.slow
 def test_a_run_that_died_before_its_first_checkpoint_starts_again(workdir, capsys):
     """config.json and an empty checkpoints/ (out of memory, Ctrl-C or kill -9 in start-up): a fresh start and a
     resume both start it again from step 0, the resume with the saved stop_after_steps (a restart is the run it
@@ -96,6 +98,7 @@ def test_a_run_that_died_before_its_first_checkpoint_starts_again(workdir, capsy
         assert _rows(workdir / name / "metrics.csv") == [1]
 
 
+@pytest.mark.slow
 def test_sigterm_stops_at_a_chunk_with_a_checkpoint_and_exit_143(tmp_path):
     run = tmp_path / "run"
     argv = [sys.executable, "-m", "experiments.train", *args(total_steps=64000, checkpoint_every=0, run_dir=run)]
@@ -139,6 +142,7 @@ def _errors(err: str) -> list[str]:
     return [ln for ln in err.splitlines() if ln.startswith(("error:", "Traceback"))]
 
 
+@pytest.mark.slow
 def test_multi_host_processes_refuse_or_start_together(tmp_path):
     """Only process 0 claims the run dir (and names it): a refusal there is every process's one line and exit 2 (the
     others used to go on into training and fail in a collective); a free folder is one run for all of them."""
@@ -201,6 +205,7 @@ def test_ctrl_c_in_start_up_is_one_line_and_exit_130(workdir, capsys, monkeypatc
     assert _err_lines(capsys) == ["interrupted: stopped (checkpoints written before are kept)"]
 
 
+@pytest.mark.slow
 def test_resume_keeps_or_refuses_the_log_and_ignores_temp_folders(workdir, capsys):
     assert train_cli.main(args(run_dir="R", total_steps=64)) == 0
     csv_path = workdir / "R" / "metrics.csv"
@@ -247,6 +252,7 @@ def test_a_metric_the_header_lacks_widens_the_csv_and_keeps_its_rows(tmp_path):
     ]
 
 
+@pytest.mark.slow
 def test_a_full_disk_is_one_line_and_keeps_the_checkpoints(workdir, capsys, monkeypatch):
     assert train_cli.main(args(run_dir="R", total_steps=64)) == 0
 
@@ -262,6 +268,7 @@ def test_a_full_disk_is_one_line_and_keeps_the_checkpoints(workdir, capsys, monk
     assert [p.name for p in (workdir / "R" / "checkpoints").iterdir() if p.name.isdigit()] == ["1"]
 
 
+@pytest.mark.slow
 def test_evaluate_passes_over_a_damaged_latest_checkpoint(workdir, capsys):
     assert train_cli.main(COMMON + ["run_dir=R"]) == 0
     damaged = max(
@@ -277,6 +284,7 @@ def test_evaluate_passes_over_a_damaged_latest_checkpoint(workdir, capsys):
     assert json.loads(captured.out.strip().splitlines()[-1])["iteration"] == 1
 
 
+@pytest.mark.slow
 def test_corrupt_files_name_themselves(workdir, capsys):
     assert train_cli.main(args(run_dir="R", total_steps=64)) == 0
     (workdir / "R" / "config.json").write_text("{garbage")
@@ -319,6 +327,7 @@ def test_one_line_refusals(workdir, capsys, argv, needle):
     assert not (workdir / "R").exists()
 
 
+@pytest.mark.slow
 def test_checks_come_before_the_work(workdir, capsys):
     """Refused in one line before anything runs: a toy model on a robot scenario, push schedules that cannot run,
     noise levels beyond the paper's 40 %, a push after the episode, frames the renderer cannot make, an output file
@@ -358,6 +367,7 @@ def test_checks_come_before_the_work(workdir, capsys):
     assert not any((workdir / d).exists() for d in ("N", "B", "M", "V"))
 
 
+@pytest.mark.slow
 def test_a_restart_in_place_moves_only_the_runs_own_files(workdir, capsys):
     """Other files in a run dir are never moved: without a config.json nothing is, with one only the run's files."""
     (workdir / "R").mkdir()
@@ -436,6 +446,7 @@ def test_a_signal_in_the_first_seconds_stops_the_command_in_one_line(tmp_path, a
     assert proc.returncode == 128 + signum and len(lines) == 1 and lines[0].startswith("interrupted"), err
 
 
+@pytest.mark.slow
 def test_a_broken_config_json_is_replaced_by_the_checkpoints_copy_on_resume(workdir, capsys):
     assert train_cli.main(args(run_dir="R", total_steps=128, stop_after_steps=64)) == 0
     (workdir / "R" / "config.json").write_text("{broken")
@@ -459,6 +470,7 @@ def tiny_disk(tmp_path):
     subprocess.run(["umount", str(mount)], capture_output=True)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fill_kib", [2200, 2900])  # the disk fills in the first checkpoint / in a later one
 def test_a_real_full_disk_is_one_line_and_exit_1(tiny_disk, fill_kib):
     (tiny_disk / "fill").write_bytes(b"\0" * fill_kib * 1024)

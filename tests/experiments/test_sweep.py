@@ -15,6 +15,7 @@ TRAIN = (
 )
 
 
+@pytest.mark.slow
 def test_sweep_trains_every_configuration_and_picks_the_best_seed(workdir, capsys):
     root = workdir
     argv = ["out=sw", "scenarios=toy", "ratios=0,0.5", "seeds=2", f"train_args={TRAIN}", "progress=false"]
@@ -58,6 +59,7 @@ def test_bad_input_exits_2_before_training(workdir, capsys, argv, needle):
     assert not (workdir / "sw").exists()
 
 
+@pytest.mark.slow
 def test_an_interrupted_sweep_continues_over_a_run_that_died_in_start_up(workdir, capsys):
     """A configuration whose run dir holds only config.json and an empty checkpoints/ (killed before its first
     checkpoint) is started again from step 0 by the next sweep call, which then goes on to the next configuration."""

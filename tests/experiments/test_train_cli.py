@@ -82,6 +82,7 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(workdir, capsys, arg
     assert _files(workdir) == before
 
 
+@pytest.mark.slow
 def test_bad_input_through_the_real_entry_point(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "experiments.train", "sym_ratio=2", f"run_dir={tmp_path / 'r'}"],
@@ -96,6 +97,7 @@ def test_bad_input_through_the_real_entry_point(tmp_path):
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow
 def test_train_checkpoint_resume_is_bit_identical(workdir, capsys):
     root = workdir
     # A: uninterrupted, 2 iterations in one host call, evaluation at the end
@@ -197,6 +199,7 @@ def _same_summary(a: dict, b: dict) -> bool:
     return all(k in a and k in b and close(a[k], b[k]) for k in keys)
 
 
+@pytest.mark.slow
 def test_several_seeds_log_per_seed_and_evaluate_by_index(workdir, capsys):
     root = workdir
     assert train_cli.main(COMMON + ["run_dir=K", "num_seeds=2", "eval_every=2"]) == 0
@@ -286,6 +289,7 @@ def test_nested_env_overrides_reach_make_env():
     assert cfg_lib.env_overrides(config) == {"push.force": (900, 900), "obs_noise": 1.2}
 
 
+@pytest.mark.slow
 def test_resume_passes_over_a_damaged_latest_checkpoint(workdir, capsys):
     """keep_checkpoints retention; a truncated latest step: resume warns in one line, continues from the step before,
     ends bit-identical to an undamaged run, and the CSV has no stale or duplicate rows."""
@@ -362,6 +366,7 @@ def test_a_fresh_robot_run_trains_at_the_trainers_policy_rate_and_a_resumed_one_
     assert resumed.env.to_dict() == {} and resumed.scenario == "l1"
 
 
+@pytest.mark.slow
 def test_resume_from_a_checkpoint_without_env_state_trains_on_from_its_weights(workdir, capsys):
     """A portable archive (``bench/gpu.sh side`` drops the env state) resumes from its training state with fresh
     episodes: the iteration, step and update counters continue, the episodes do not."""

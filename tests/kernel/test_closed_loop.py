@@ -18,6 +18,8 @@ import kernel
 from envs import pushes
 from envs.registry import make_env
 
+pytestmark = pytest.mark.slow  # every test here compiles the robot env or the kernel loop
+
 SIM_SECONDS = 30.0
 PUSH_TIME = 2.0  # [s]
 PUSH_FORCE = 150.0  # [N]

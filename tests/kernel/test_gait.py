@@ -44,6 +44,7 @@ def _index(tree, i):
     return jax.tree.map(lambda x: x[i], tree)
 
 
+@pytest.mark.slow
 def test_vmap_equals_python_loop(jit_step, make_sensors):
     params, state, sensors = _random_inputs(jax.random.PRNGKey(0), N_BATCH, make_sensors)
     vstep = jax.jit(jax.vmap(kernel.step))
@@ -94,6 +95,7 @@ def _mirror_sensors(s: kernel.Sensors) -> kernel.Sensors:
     )
 
 
+@pytest.mark.slow
 def test_mirrored_state_gives_mirrored_targets(make_sensors):
     params, state, sensors = _random_inputs(jax.random.PRNGKey(1), 64, make_sensors)
     run = jax.jit(jax.vmap(lambda p, s, x: kernel.step(p, s, x)))
@@ -159,6 +161,7 @@ def _ideal_walk(params, n_steps, sensors0):
     return out
 
 
+@pytest.mark.slow
 def test_policy_ranges_stay_kinematically_safe(make_sensors):
     """At the corners of the policy ranges (and random points of their boundary) the kinematic walk never needs a
     clamped IK target and the joint targets stay inside the limits."""

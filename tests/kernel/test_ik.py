@@ -72,6 +72,7 @@ def _random_reachable_poses(rng, side, n):
     return np.concatenate([pos, box[keep][:n]]), np.concatenate([rot, rbox[keep][:n]])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("side_name", ["right", "left"])
 def test_ik_then_mujoco_fk_reproduces_the_target(mj, rng, side_name):
     side = RIGHT if side_name == "right" else LEFT
@@ -107,6 +108,7 @@ def test_jnp_fk_matches_mujoco(mj, rng):
                 np.testing.assert_allclose(np.asarray(r), r_mj, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_float32_round_trip(rng):
     pos, rot = _random_reachable_poses(rng, RIGHT, 500)
     q, flag = leg_ik(jnp.asarray(pos, jnp.float32), jnp.asarray(rot, jnp.float32), RIGHT)

@@ -17,6 +17,8 @@ from envs import constants
 from envs.base import home_pose
 from kernel.joints import JOINT_NAMES
 
+pytestmark = pytest.mark.slow  # every test here compiles the robot env or the kernel loop
+
 SCENES = ("flat", "uneven", "tilt")
 NUM_ENVS = 8
 STEPS_PER_CALL = 400  # 1 s of sim at the 2.5 ms timestep

@@ -34,6 +34,7 @@ def _run(num_envs, steps, policy, refresh=16):
     return out
 
 
+@pytest.mark.slow
 @MODES
 def test_auto_reset_keeps_true_terminal_obs(refresh):
     def policy(t, obs):
@@ -70,6 +71,7 @@ def test_auto_reset_keeps_true_terminal_obs(refresh):
     assert saw["termination"] >= 4 and saw["truncation"] >= 4, saw
 
 
+@pytest.mark.slow
 @MODES
 def test_env_trajectory_does_not_depend_on_batch(refresh):
     rng = np.random.default_rng(0)

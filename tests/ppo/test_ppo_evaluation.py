@@ -59,6 +59,7 @@ def trainer():
     )
 
 
+@pytest.mark.slow
 def test_msi_zero_for_a_symmetric_policy_positive_for_an_asymmetric_one(trainer):
     state, env_state = trainer.init(0)
     symmetric = symmetric_policy_params(state.params.policy, trainer.symmetry)

@@ -28,6 +28,7 @@ def test_adaptive_rule_three_cases_and_bounds():
     np.testing.assert_allclose(adaptive_learning_rate(jnp.float32(1.2e-5), jnp.float32(1.0), kl), 1e-5, rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_adaptive_schedule_drives_the_training_learning_rate():
     """With a desired KL far above any step's KL every update but the first (KL 0 at the behaviour params) raises
     the rate by 1.5; with a tiny one every such update lowers it."""
@@ -46,6 +47,7 @@ def test_adaptive_schedule_drives_the_training_learning_rate():
     assert lrs[1e-12] < 1e-4 / 1.5 ** (updates - 2)
 
 
+@pytest.mark.slow
 def test_value_learning_rate_gives_the_critic_its_own_adam():
     """value_learning_rate > 0: the critic's first Adam step is that rate and stays so when the adaptive rule sets the
     policy's; in a training iteration the actor's updates are those of the shared-rate optimiser, the critic's not."""
@@ -78,6 +80,7 @@ def _train_toy(n: int, **kw):
     return jax.device_get(s)
 
 
+@pytest.mark.slow
 def test_value_normalisation_makes_training_invariant_to_the_reward_scale():
     """PopArt: rewards x 4 (exact in floating point) give the same updates of actor and critic and statistics x 4;
     without it the same change of scale changes the updates."""
@@ -100,6 +103,7 @@ def test_value_normalisation_makes_training_invariant_to_the_reward_scale():
     assert diff > 1e-4
 
 
+@pytest.mark.slow
 def test_popart_preserves_the_critics_outputs():
     net = from_config(PPOConfig(tie_log_std=False), 2, None).value
     params = net.init(jax.random.PRNGKey(0), jnp.zeros((1, 3)))

@@ -5,6 +5,7 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from envs.toy import MirrorPointMass
 from ppo import networks as nets
@@ -34,6 +35,7 @@ def _with_log_std(networks, theta):
     return params
 
 
+@pytest.mark.slow
 def test_tied_log_std_is_the_mirror_average():
     theta = np.array([0.1, -0.3, -1.0, 0.4], np.float32)  # thrusters 2, 3 mirror each other
     tied = _networks(log_std_perm=SYM.action.perm)
@@ -56,6 +58,7 @@ def test_log_std_floor():
         _networks(init_std=0.5, min_std=0.6)
 
 
+@pytest.mark.slow
 def test_the_policy_reads_its_inputs_only_and_the_critic_all():
     """``policy_input_size`` (an asymmetric actor-critic): the actor's first layer sees the first 6 observations, the
     critic all 9; changing the last 3 moves the value, never the action."""

@@ -33,6 +33,7 @@ def full_sym():
     return trainer, state, env_state, jax.device_get(metrics)
 
 
+@pytest.mark.slow
 def test_the_sensitivity_diagnostics_describe_the_behaviour_policy(full_sym):
     """``policy_param_norm`` and ``obs_std_min`` of an iteration are those of the state it started from."""
     trainer, _, _, metrics = full_sym
@@ -61,6 +62,7 @@ def _minibatch(obs_size, action_size, m=32):
     )
 
 
+@pytest.mark.slow
 def test_mirrored_old_log_probs_recompute_and_copy(full_sym):
     trainer, state, _, _ = full_sym
     params = state.params.replace(policy=jax.tree.map(lambda x: x, state.params.policy))
@@ -121,6 +123,7 @@ def test_mirrored_old_log_probs_recompute_and_copy(full_sym):
     assert kl_mirrored > 1e-3
 
 
+@pytest.mark.slow
 def test_nan_guard_skips_poisoned_updates_and_no_nan_checkpoint(tmp_path, full_sym):
     trainer, state, env_state, _ = full_sym
     state, env_state = jax.tree.map(jnp.copy, (state, env_state))  # train() donates its inputs
@@ -151,6 +154,7 @@ def test_nan_guard_skips_poisoned_updates_and_no_nan_checkpoint(tmp_path, full_s
     ckpt.close()
 
 
+@pytest.mark.slow
 def test_long_run_with_injected_nan_physics_and_observations(tmp_path, full_sym):
     """300 iterations with faults injected between iterations into random envs: NaN physics states (the env's guard
     must end those episodes before anything reaches the learner) every 3rd iteration, and NaN observations (which
@@ -234,6 +238,7 @@ print(json.dumps({"param_diff": diff, "obs_diff": float(np.max(np.abs(o1 - o2)))
 """
 
 
+@pytest.mark.slow
 def test_two_devices_match_one_device():
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
     proc = subprocess.run(
@@ -250,6 +255,7 @@ def test_two_devices_match_one_device():
     assert result["param_diff"] < 1e-5, result  # gradients averaged over devices == one-device gradient
 
 
+@pytest.mark.slow
 def test_one_compiled_chunk_serves_shorter_chunks():
     """A chunk compiled for 3 iterations runs 1 or 2 of them; 1 + 2 iterations end exactly where 3 do."""
     trainer = make_train(MirrorPointMass(), PPOConfig(sym_ratio=0.5, **SMALL))
@@ -267,6 +273,7 @@ def test_one_compiled_chunk_serves_shorter_chunks():
     np.testing.assert_array_equal(np.concatenate([m1["loss"], m2["loss"]]), m3["loss"])
 
 
+@pytest.mark.slow
 def test_num_seeds_matches_one_seed_runs():
     """num_seeds=2 starts from exactly the one-seed inits of seeds 3 and 4 (stacked) and trains them vmapped in one
     program: each equals its one-seed run to float32 round-off."""
@@ -290,6 +297,7 @@ def test_num_seeds_matches_one_seed_runs():
     assert max(float(jnp.max(jnp.abs(x - y))) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b))) > 1e-3
 
 
+@pytest.mark.slow
 def test_normaliser_is_seeded_from_the_reset_observations():
     """Before the first update the statistics hold the reset observations and their mirrors (8 envs -> 16 rows)."""
     trainer = make_train(MirrorPointMass(), PPOConfig(**SMALL))
@@ -395,6 +403,7 @@ def test_collect_rollout_keeps_the_terminal_obs_and_the_flags_apart(full_sym):
     assert np.all(same[~done]) and not np.any(same[done])
 
 
+@pytest.mark.slow
 def test_augmented_update_equals_the_loss_on_the_explicit_batch(full_sym):
     """sgd_minibatch_step at sym_ratio 1/2 on M = 16 samples: its loss is ppo_loss on the batch built by hand from
     numpy (the 16 originals, then f(S), g(A), Ad, V of the first k = 8), and its update is one Adam step on that
@@ -441,6 +450,7 @@ def test_augmented_update_equals_the_loss_on_the_explicit_batch(full_sym):
         np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-5, atol=1e-7)
 
 
+@pytest.mark.slow
 def test_first_minibatch_ratio_is_one_and_lr_follows_the_schedule(full_sym):
     """One minibatch, one epoch: the update's samples were collected with exactly the params and normaliser the
     loss uses (the normaliser is updated after the epochs), so approx_kl and clip_frac are 0. The LR logged after an

@@ -65,6 +65,7 @@ def test_largest_survived_is_the_last_level_before_the_first_failure():
     np.testing.assert_array_equal(radial.largest_survived(frac, levels), [200.0, 0.0, 400.0])
 
 
+@pytest.mark.slow
 def test_radial_and_noise_on_the_kernel_alone(tmp_path, capsys):
     out = tmp_path / "radial"
     assert (
@@ -125,6 +126,7 @@ def test_radial_and_noise_on_the_kernel_alone(tmp_path, capsys):
     assert (out / "noise.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_table_and_evaluate_agree_on_one_protocol(tmp_path, capsys):
     out = tmp_path / "table"
     protocol = ["episodes=8", "max_seconds=4", "seed=5", *FAST]
@@ -152,6 +154,7 @@ def test_table_and_evaluate_agree_on_one_protocol(tmp_path, capsys):
 HAVE_GL = video.gl_backend() is not None and video.gl_works()
 
 
+@pytest.mark.slow
 def test_behaviour_records_physics_of_one_episode(tmp_path, capsys):
     out = tmp_path / "behaviour"
     argv = [
@@ -198,6 +201,7 @@ def test_behaviour_records_physics_of_one_episode(tmp_path, capsys):
     assert not [lib for lib in loaded if any(k in lib for k in ("libLLVM", "swrast", "libEGL_mesa", "OSMesa"))]
 
 
+@pytest.mark.slow
 def test_walk_forward_matches_evaluate(tmp_path, capsys):
     out = tmp_path / "walk"
     protocol = ["episodes=8", "max_seconds=2", *FAST]
