@@ -308,6 +308,13 @@ class RunOptions:
         50, in_range(0, None), "an int >= 0 (iterations; 0: off)", "deterministic evaluation period", on_resume=True
     )
     eval_envs: int = setting(128, in_range(1, None), "an int >= 1", "episodes of each evaluation", on_resume=True)
+    eval_seconds: float = setting(
+        0.0,
+        in_range(0.0, None),
+        "a float >= 0 (0: the training cap, episode_length)",
+        "cap of each evaluation episode [s]: a learning curve that the training cap does not flatten (paper: 1000 s)",
+        on_resume=True,
+    )
     checkpoint_every: int = setting(
         50, in_range(0, None), "an int >= 0 (iterations; 0: only at the end)", "checkpoint period", on_resume=True
     )

@@ -163,12 +163,13 @@ def run_training(
     loggers = [MetricsLogger(d, is_main, *resume_at) for d in log_dirs]
     evaluator = None
     if options.eval_every > 0:
+        cap = episode_steps(trainer.raw_env, config.episode_length)  # env steps
+        if options.eval_seconds > 0:
+            if dt is None:
+                raise ValueError("eval_seconds > 0 needs an env with a dt; allowed: eval_seconds=0")
+            cap = max(1, int(round(options.eval_seconds / dt)))
         evaluator = evaluation.make_evaluator(
-            trainer.raw_env,
-            trainer.networks,
-            episode_steps(trainer.raw_env, config.episode_length),
-            options.eval_envs,
-            config.obs_clip,
+            trainer.raw_env, trainer.networks, cap, options.eval_envs, config.obs_clip
         )
     bar = None
     if is_main and options.progress:

@@ -157,6 +157,17 @@ def test_train_checkpoint_resume_is_bit_identical(workdir, capsys):
     assert evaluate_cli.main(["path=nowhere"]) == 2
 
 
+def test_eval_seconds_caps_the_evaluation_apart_from_training(workdir, capsys):
+    """The in-training evaluation's episodes run to ``eval_seconds`` (0: the training cap, ``episode_length``)."""
+    rows = {}
+    for cap in (0.0, 2.0):  # the training cap is 10 toy steps = 0.5 s
+        run = f"E{int(cap)}"
+        assert train_cli.main(COMMON + [f"run_dir={run}", "eval_every=2", "eval_envs=4", f"eval_seconds={cap}"]) == 0
+        rows[cap] = list(csv.DictReader((workdir / run / "metrics.csv").open()))[-1]
+    assert float(rows[0.0]["eval_episode_duration_s"]) <= 10 * toy.DT + 1e-9
+    assert 10 * toy.DT < float(rows[2.0]["eval_episode_duration_s"]) <= 2.0 + 1e-9  # the toy outlives 0.5 s
+
+
 def test_every_setting_is_one_cli_key_away_and_in_help(capsys):
     """Each PPOConfig and RunOptions field is a CLI key under its own name, listed in --help with its default and
     meaning, and a changed key changes exactly its field (nothing is dropped or renamed on the way)."""
