@@ -457,6 +457,10 @@ def _windowed(player: Player, max_steps: int, events: list[tuple[float, str]]) -
     wall = time.perf_counter() - t_start - paused_s
     overlay.stop()
     viewer.close()
+    # the window's thread tears its OpenGL context down after close(); an interpreter that exits first crashes in it
+    for thread in threading.enumerate():
+        if "_launch_internal" in thread.name:
+            thread.join(timeout=10.0)
     extra = {"key_pushes": key_pushes, "window": True, "frames": frames, "perturbed_steps": perturbed}
     extra.update(physics_s=round(tick_s, 3), viewer_s=round(viewer_s, 3))
     return _outcome(player, wall, sim_total, extra)

@@ -112,7 +112,7 @@ def test_window_under_xvfb_takes_a_push_key_and_the_mouse(xserver, tmp_path):
     with open(log, "w") as err:
         proc = subprocess.Popen(
             # the schedule's pushes off: the key's push is the only one
-            [sys.executable, "-m", "experiments.play", "path=baseline", "seconds=20", "env.push.interval=(50,50)"],
+            [sys.executable, "-m", "experiments.play", "path=baseline", "seconds=30", "env.push.interval=(50,50)"],
             cwd=REPO,
             env=env,
             stdout=subprocess.PIPE,
@@ -134,7 +134,7 @@ def test_window_under_xvfb_takes_a_push_key_and_the_mouse(xserver, tmp_path):
         geometry = x("getwindowgeometry", "--shell", window).stdout
         size = dict(line.split("=") for line in geometry.split())
         centre = (str(int(size["WIDTH"]) // 2), str(int(size["HEIGHT"]) // 2 + 10))
-        for _ in range(3):  # UI events under a loaded CPU can be missed: the gesture again until the play logs it
+        for _ in range(6):  # UI events under a loaded CPU can be missed: the gesture again until the play logs it
             x("mousemove", "--window", window, *centre, "click", "--repeat", "2", "--delay", "100", "1")
             time.sleep(0.5)  # each step apart: the viewer's thread must see Ctrl before the button
             for step in (("keydown", "Control_L"), ("mousedown", "3"), *[("mousemove_relative", "15", "0")] * 6):
