@@ -45,6 +45,7 @@ import jax.numpy as jnp
 import ml_collections
 import numpy as np
 
+import kernel
 from envs import base as env_base
 from envs import pushes as push_lib
 from envs import registry
@@ -173,11 +174,11 @@ class Player:
     """One env, stepped one policy step per call of ``tick`` (jitted for one env: ``ppo.evaluation.make_runner``
     with one env and one-step chunks), with the controls of the keys applied to its state between steps."""
 
-    def __init__(self, model: policies.Model, env, seed: int, schedule: bool = True, key: str = ""):
+    def __init__(self, model: policies.Model, env, seed: int, schedule: bool, key: str):
         self.model, self.env, self.seed = model, env, seed
         self.dt = float(env.dt)
         self.control_dt = float(env.control_dt)
-        if not key or key not in _RUNNERS:  # one compile per process for every model of one architecture and env
+        if key not in _RUNNERS:  # one compile per process for every model of one architecture and env
             _RUNNERS[key] = _make_runner(model, env)
         self.runner, self.kernel_params = _RUNNERS[key]
         self.nbody = env.mj_model.nbody
@@ -189,7 +190,8 @@ class Player:
         self.schedule_on = schedule
         self.episode = 0
         self.carry = None
-        self.last_action = np.zeros(env.action_size, np.float32)
+        self._last_record = None  # the last step's action, read by the overlay only (no host read per step)
+        self._pulling = False  # a non-zero perturbation is in the state (else a zero one is: nothing to send)
 
     def reset(self, max_steps: int) -> None:
         overrides = {
@@ -198,6 +200,7 @@ class Player:
         }
         key = jax.random.fold_in(jax.random.PRNGKey(self.seed), self.episode)  # experiments.evaluate's round key
         self.carry = self.runner.init(self.act_args, key, max_steps, overrides)
+        self._pulling = False
         if not self.schedule_on:
             self._edit_push(next_onset=NEVER)
 
@@ -206,10 +209,14 @@ class Player:
         return (self.model.act_args, jnp.float32(1.0 if self.policy_on else 0.0))
 
     def tick(self, user_force: np.ndarray | None = None) -> None:
-        if user_force is not None:
-            self._edit_info(**{env_base.USER_FORCE_KEY: jnp.asarray(user_force, jnp.float32)[None]})
-        self.carry, rec = self.runner.advance(self.act_args, self.carry)
-        self.last_action = np.asarray(rec["action"])[0, 0]
+        """One policy step; ``user_force`` [nbody, 6] (the viewer's perturbation) is sent only while it or the
+        last one is non-zero (the state keeps it between steps)."""
+        pulling = user_force is not None and bool(np.any(user_force))
+        if pulling or self._pulling:
+            force = user_force if pulling else np.zeros((self.nbody, 6), np.float32)
+            self._edit_info(**{env_base.USER_FORCE_KEY: jnp.asarray(force, jnp.float32)[None]})
+        self._pulling = pulling
+        self.carry, self._last_record = self.runner.advance(self.act_args, self.carry)
 
     # ---- the keys ---------------------------------------------------------------------------------------------
     def push(self, direction: str, heading_deg: float) -> None:
@@ -266,6 +273,7 @@ class Player:
                 "qpos": self.carry.state.pipeline_state.qpos,
                 "qvel": self.carry.state.pipeline_state.qvel,
                 "yaw": self.carry.state.info["sensors"].torso_rpy[..., 2],
+                "max_steps": self.carry.max_steps,
             }
         )
         out = {k: np.asarray(v)[0] if np.ndim(v) else np.asarray(v) for k, v in c.items()}
@@ -275,22 +283,22 @@ class Player:
         out.update(
             sim_s=length * self.dt,
             # ended before the cap (alive drops to 0 one step after the cap too)
-            fell=bool(out["alive"] == 0 and length < int(jax.device_get(self.carry.max_steps))),
+            fell=bool(out["alive"] == 0 and length < int(out["max_steps"])),
             nni_mean=float(out["nni_sum"]) / max(length, 1.0),
             pushes_survived=int(out["pushes"]) - int(out["push_falls"]) - pending,
         )
         return out
 
     def params_now(self) -> dict[str, np.ndarray]:
-        a = np.clip(self.last_action, -1.0, 1.0)[env_base.mirror.PARAMS]
-        return self._params(a)
+        if self._last_record is None:
+            return self.params_default()
+        action = np.asarray(self._last_record["action"])[0, 0]
+        return self._params(np.clip(action, -1.0, 1.0)[env_base.mirror.PARAMS])
 
     def params_default(self) -> dict[str, np.ndarray]:
         return self._params(np.zeros(env_base.mirror.PARAMS.stop - env_base.mirror.PARAMS.start, np.float32))
 
     def _params(self, a) -> dict[str, np.ndarray]:
-        import kernel
-
         p = jax.device_get(self.kernel_params(jnp.asarray(a), jnp.asarray(self.command)))
         return {name: np.asarray(getattr(p, name)) for name in kernel.MODULATED_FIELDS}
 

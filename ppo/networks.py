@@ -191,6 +191,44 @@ def initial_std(config: PPOConfig, action_size: int, action_groups: dict[str, np
     return tuple(float(v) for v in std)
 
 
+def spec_from_config(
+    config: PPOConfig,
+    action_size: int,
+    symmetry: Symmetry | None,
+    action_groups: dict[str, np.ndarray] | None = None,
+    policy_obs_size: int | None = None,
+) -> dict[str, Any]:
+    """``make_networks``' arguments for a config, in JSON types (``ppo.policy`` saves them with every checkpoint); the
+    actor reads the first ``policy_obs_size`` observations (``policy_obs_size_of(env)``), the critic all."""
+    if config.tie_log_std and symmetry is None:
+        raise ValueError("tie_log_std=true needs an env with mirror maps (action_mirror_perm/sign)")
+    perm = symmetry.action.perm if (config.tie_log_std and symmetry is not None) else None
+    return {
+        "action_size": int(action_size),
+        "hidden_sizes": [int(n) for n in config.hidden_sizes],
+        "value_hidden_sizes": [int(n) for n in config.value_hidden_sizes],
+        "activation": str(config.activation),
+        "init_std": list(initial_std(config, action_size, action_groups or {})),
+        "log_std_perm": None if perm is None else [int(i) for i in np.asarray(perm)],
+        "min_std": float(config.min_std),
+        "policy_obs_size": policy_obs_size,
+    }
+
+
+def from_spec(spec: dict[str, Any]) -> Networks:
+    """The networks of ``spec_from_config``'s arguments."""
+    return make_networks(
+        int(spec["action_size"]),
+        spec["hidden_sizes"],
+        spec["value_hidden_sizes"],
+        spec["activation"],
+        spec["init_std"],
+        spec["log_std_perm"],
+        float(spec["min_std"]),
+        spec["policy_obs_size"],
+    )
+
+
 def from_config(
     config: PPOConfig,
     action_size: int,
@@ -198,18 +236,5 @@ def from_config(
     action_groups: dict[str, np.ndarray] | None = None,
     policy_obs_size: int | None = None,
 ) -> Networks:
-    """The actor and critic of a config (the one place they are built from it: training and evaluation alike); the
-    actor reads the first ``policy_obs_size`` observations (``policy_obs_size_of(env)``), the critic all."""
-    if config.tie_log_std and symmetry is None:
-        raise ValueError("tie_log_std=true needs an env with mirror maps (action_mirror_perm/sign)")
-    perm = symmetry.action.perm if (config.tie_log_std and symmetry is not None) else None
-    return make_networks(
-        action_size,
-        config.hidden_sizes,
-        config.value_hidden_sizes,
-        config.activation,
-        initial_std(config, action_size, action_groups or {}),
-        perm,
-        config.min_std,
-        policy_obs_size,
-    )
+    """The actor and critic of a config (the one place they are built from it: training and evaluation alike)."""
+    return from_spec(spec_from_config(config, action_size, symmetry, action_groups, policy_obs_size))

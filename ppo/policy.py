@@ -18,7 +18,6 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from ppo import checkpoint as ckpt_lib
 from ppo import networks as nets
@@ -39,22 +38,16 @@ SPEC_KEYS = (
 
 
 def network_spec(trainer: Any) -> dict[str, Any]:
-    """What rebuilds a ``Trainer``'s networks and its observation clip (JSON types): ``networks_from_spec`` reads it."""
-    config = trainer.config
-    tied = config.tie_log_std and trainer.symmetry is not None
-    perm = [int(i) for i in np.asarray(trainer.symmetry.action.perm)] if tied else None
-    return {
-        "action_size": int(trainer.action_size),
-        "obs_size": int(trainer.obs_size),
-        "policy_obs_size": nets.policy_obs_size_of(trainer.raw_env),
-        "hidden_sizes": [int(n) for n in config.hidden_sizes],
-        "value_hidden_sizes": [int(n) for n in config.value_hidden_sizes],
-        "activation": str(config.activation),
-        "init_std": list(nets.initial_std(config, int(trainer.action_size), trainer.action_groups)),
-        "log_std_perm": perm,
-        "min_std": float(config.min_std),
-        "obs_clip": float(config.obs_clip),
-    }
+    """What rebuilds a ``Trainer``'s networks (``ppo.networks.spec_from_config``), its observation size and clip, in
+    JSON types: ``networks_from_spec`` reads it."""
+    spec = nets.spec_from_config(
+        trainer.config,
+        trainer.action_size,
+        trainer.symmetry,
+        trainer.action_groups,
+        nets.policy_obs_size_of(trainer.raw_env),
+    )
+    return {**spec, "obs_size": int(trainer.obs_size), "obs_clip": float(trainer.config.obs_clip)}
 
 
 def networks_from_spec(spec: dict[str, Any]) -> nets.Networks:
@@ -62,16 +55,7 @@ def networks_from_spec(spec: dict[str, Any]) -> nets.Networks:
     missing = [k for k in SPEC_KEYS if k not in spec]
     if missing:
         raise ValueError(f"the network spec has no {', '.join(missing)}; allowed: a spec of ppo.policy.network_spec")
-    return nets.make_networks(
-        int(spec["action_size"]),
-        spec["hidden_sizes"],
-        spec["value_hidden_sizes"],
-        spec["activation"],
-        spec["init_std"],
-        spec["log_std_perm"],
-        float(spec["min_std"]),
-        spec["policy_obs_size"],
-    )
+    return nets.from_spec(spec)
 
 
 @dataclasses.dataclass
