@@ -52,8 +52,10 @@ def default_config() -> config_dict.ConfigDict:
             "control_dt": constants.CONTROL_DT,  # [s]
             # control steps (kernel + physics at control_dt) each policy action is held for; one env step = this many
             # control steps, ``env.dt`` = control_dt * action_repeat (Brax's ``action_repeat``, MuJoCo Playground's
-            # ctrl_dt / sim_dt). 1: the paper's 200 Hz policy.
-            "action_repeat": 1,
+            # ctrl_dt / sim_dt). The one default of the policy rate: 4, a 50 Hz policy (the rate that
+            # ``ppo.config.PPOConfig``'s defaults are for: discount, unroll_length, total_steps; it learned better than
+            # the paper's 200 Hz at the paper's budget, docs/ablations.md). 1: the paper's 200 Hz policy.
+            "action_repeat": 4,
             # first-order low-pass of the policy's action at the control rate, a_t = alpha a_new + (1 - alpha) a_{t-1}
             # (the first author's COMAN gym, MohammadKasaei/HumanoidWalking, Agents/ComanAgent.py: alpha 0.1 at
             # 200 Hz): it passes a held mean in full and white exploration noise of std s at about

@@ -8,6 +8,15 @@ import sys as _sys
 # JAX's garbage collection, where it is printed and swallowed, and the command goes on.) ``experiments.common.cli``
 # sets the line for its command; imported as a library (``sys.argv[0]`` is not ``-m``), nothing is installed.
 INTERRUPTED = ["interrupted"]
+# every command (``python -m <name>``): each declares its keys once (``experiments.common.options``)
+COMMANDS = tuple(
+    f"experiments.{name}"
+    for name in (
+        "train", "evaluate", "export", "baseline", "compare_runs", "play", "render", "sweep",
+        "paper.behaviour", "paper.noise", "paper.radial", "paper.table", "paper.walk",
+        "bench.env", "bench.hang", "bench.kernel", "bench.noise", "bench.physics", "bench.play", "bench.train",
+    )
+)  # fmt: skip
 AS_COMMAND = _sys.argv[:1] == ["-m"]  # run as ``python -m experiments.<name>`` (not imported by a library or a test)
 
 

@@ -15,30 +15,35 @@ config (scenarios with pushes: l1, l2, walk). Episodes run in parallel (vmap); t
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 
 import ml_collections
 import numpy as np
 
-from experiments.common import cli
+from experiments.common import cli, options
 from experiments.common.config import ConfigError
+from ppo.settings import choice, setting
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.scenario = "l1"
-    c.episodes = 8
-    c.max_seconds = 60.0  # [s] maximum episode length
-    c.seed = 0
-    c.push_interval_lo = 2.5
-    c.push_interval_hi = 3.0
-    c.push_force_lo = 500.0
-    c.push_force_hi = 850.0
-    c.push_duration = 0.025
-    c.chunk_seconds = 1.0  # [s] simulated per jitted call (progress-bar granularity)
-    c.progress = True
-    return c
+@dataclasses.dataclass(frozen=True)
+class Options:
+    scenario: str = setting("l1", choice(options.ROBOT), "the scenario")
+    episodes: int = options.episodes(8)
+    max_seconds: float = options.max_seconds(60.0)
+    seed: int = options.seed()
+    push_interval_lo: float = setting(2.5, options.NON_NEGATIVE, "shortest time between pushes [s]")
+    push_interval_hi: float = setting(3.0, options.NON_NEGATIVE, "longest time between pushes [s] (>= the shortest)")
+    push_force_lo: float = setting(500.0, options.NON_NEGATIVE, "smallest push force [N]")
+    push_force_hi: float = setting(850.0, options.NON_NEGATIVE, "largest push force [N] (>= the smallest)")
+    push_duration: float = setting(0.025, options.POSITIVE, "push duration [s]")
+    chunk_seconds: float = options.chunk_seconds()
+    progress: bool = options.progress()
+
+
+def defaults():
+    return options.defaults(Options)
 
 
 def run_baseline(cfg: ml_collections.ConfigDict, progress: bool = True) -> np.ndarray:
@@ -66,18 +71,6 @@ def run_baseline(cfg: ml_collections.ConfigDict, progress: bool = True) -> np.nd
 
 
 def prepare(args: ml_collections.ConfigDict) -> None:
-    cli.scenarios("scenario", args.scenario)
-    cli.positive(
-        args,
-        "episodes",
-        "max_seconds",
-        "chunk_seconds",
-        "push_duration",
-        "push_force_lo",
-        "push_interval_lo",
-        "seed",
-        allow_zero=("seed", "push_force_lo", "push_interval_lo"),
-    )
     if args.push_force_lo > args.push_force_hi or args.push_interval_lo > args.push_interval_hi:
         raise ConfigError(
             "push ranges must have lo <= hi (push_force_lo <= push_force_hi, push_interval_lo <= push_interval_hi)"
@@ -99,7 +92,7 @@ def execute(args: ml_collections.ConfigDict, _) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return cli.run(__doc__, defaults(), prepare, execute, argv)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ over ``smooth`` rows (1: raw). Bad input (a directory without
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import sys
 from collections.abc import Sequence
@@ -22,10 +23,11 @@ from pathlib import Path
 import ml_collections
 import numpy as np
 
-from experiments.common import cli
+from experiments.common import cli, options
 from experiments.common import config as cfg_lib
 from experiments.common.config import ConfigError
 from ppo import logger as log_lib
+from ppo.settings import choice, ints, setting, text
 
 DEFAULT_METRICS = ("episode_duration_s", "eval_episode_duration_s", "nni", "entropy", "approx_kl")
 LABEL_KEYS = ("mirror_weight_clip", "dual_clip", "num_envs", "learning_rate")  # shown when they differ between runs
@@ -76,15 +78,26 @@ def _labels(configs: list[dict]) -> list[str]:
     return out
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.runs = ""  # comma-separated run directories of experiments.train
-    c.out = "compare.png"
-    c.metrics = ",".join(DEFAULT_METRICS)  # CSV columns, one panel each
-    c.smooth = 10  # moving average over this many rows (1: raw)
-    c.labels = ""  # comma-separated, one per run ("": scenario, sym_ratio, seed and the keys that differ)
-    c.x = "env_steps"  # the x axis: env_steps or control_steps (million; env steps x env.action_repeat), or iteration
-    return c
+@dataclasses.dataclass(frozen=True)
+class Options:
+    runs: str = setting("", text("comma-separated run directories of experiments.train"), "the runs to compare")
+    out: str = options.out("compare.png", "the figure (.png)")
+    metrics: str = setting(",".join(DEFAULT_METRICS), text("comma-separated metrics.csv columns"), "one panel each")
+    smooth: int = setting(10, ints(1), "moving average over this many rows (1: raw)")
+    labels: str = setting(
+        "",
+        text("comma-separated, one per run"),
+        "legend names (empty: scenario, sym_ratio, seed, the keys that differ)",
+    )
+    x: str = setting(
+        "env_steps",
+        choice(log_lib.X_AXES),
+        "the x axis: env steps or control steps (million; env steps x env.action_repeat), or iterations",
+    )
+
+
+def defaults():
+    return options.defaults(Options)
 
 
 def prepare(args: ml_collections.ConfigDict) -> tuple:
@@ -101,9 +114,6 @@ def prepare(args: ml_collections.ConfigDict) -> tuple:
     if out.suffix.lower() != ".png":
         raise ConfigError(f"out={str(out)!r} must end in .png")
     cli.out_file(args.out, "out")  # writable before any work
-    cli.positive(args, "smooth")
-    if args.x not in log_lib.X_AXES:
-        raise ConfigError(f"x={args.x!r} is not an x axis; allowed: " + ", ".join(log_lib.X_AXES))
     metrics = cli.split_list("metrics", args.metrics)
     tables = [_read_log(run / "metrics.csv") for run in runs]
     configs = [_saved_config(run / "config.json") for run in runs]
@@ -156,7 +166,7 @@ def execute(args: ml_collections.ConfigDict, prepared) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return cli.run(__doc__, defaults(), prepare, execute, argv)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

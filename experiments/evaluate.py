@@ -22,6 +22,7 @@ line to stderr and exits with code 2.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 from collections.abc import Sequence
@@ -29,39 +30,29 @@ from collections.abc import Sequence
 import ml_collections
 import numpy as np
 
-from experiments.common import cli, policies
+from experiments.common import cli, options, policies
 from experiments.common import config as cfg_lib
 from experiments.common.config import ConfigError
 from ppo import evaluation
+from ppo.settings import setting, text
 
 
-def eval_defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.path = ""
-    c.episodes = 1000
-    c.eval_envs = 0  # 0: min(episodes, 8 on CPU / 1000 otherwise)
-    c.scenario = ""  # "": the training run's (l1 for the baseline)
-    c.max_seconds = 1000.0  # episode cap [s] (the paper's 1000 s)
-    c.chunk_seconds = 1.0  # simulated per jitted call (progress granularity; the run stops once every episode ended)
-    c.seed = 0
-    c.seed_index = 0  # which seed of a num_seeds > 1 run
-    c.stochastic = False  # play the stochastic policy instead of the deterministic one
-    c.progress = True
-    c.env = ml_collections.ConfigDict()
-    return c
+@dataclasses.dataclass(frozen=True)
+class Options(options.Playing):
+    path: str = setting(
+        "",
+        text("a run, its checkpoints/ or a step folder, a policy folder, <run>@<i>, baseline; or several, a,b,c"),
+        "what to play (several comma-separated: one program, the same episodes for each)",
+    )
+    episodes: int = options.episodes(1000)
+    scenario: str = options.scenario_or_run()
+    max_seconds: float = options.max_seconds(1000.0)
+    stochastic: bool = options.stochastic()
 
 
-def check_counts(args: ml_collections.ConfigDict) -> None:
-    """The shared range checks of the episode keys (``episodes``, ``eval_envs``, ``max_seconds``, ...)."""
-    for key, ok, allowed in (
-        ("episodes", args.episodes >= 1, "an int >= 1"),
-        ("eval_envs", args.eval_envs >= 0, "an int >= 0 (0: automatic)"),
-        ("max_seconds", args.max_seconds > 0, "a float > 0"),
-        ("chunk_seconds", args.chunk_seconds > 0, "a float > 0"),
-        ("seed", args.seed >= 0, "an int >= 0"),
-    ):
-        if not ok:
-            raise ConfigError(f"{key}={args[key]!r} is out of range; allowed: {allowed}")
+def defaults() -> ml_collections.ConfigDict:
+    """The keys and defaults of this command (as every command's ``defaults``)."""
+    return options.defaults(Options)
 
 
 def evaluate_model(
@@ -118,16 +109,14 @@ def summarize_episodes(result: dict, episode_length: int, dt: float | None) -> d
     return out
 
 
-defaults = eval_defaults  # the keys and defaults of this command (as every command's ``defaults``)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
-    return cli.run(__doc__, eval_defaults(), prepare, execute, argv)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 def prepare(args: ml_collections.ConfigDict) -> list[policies.Model]:
     """The models to play (one per comma-separated path), their scenario and env options checked."""
-    check_counts(args)
+    if not args.path:
+        raise ConfigError("path=<run> is required; allowed: a run, a policy folder, <run>@<i> or baseline")
     paths = [p.strip() for p in str(args.path).split(",")]
     if len(paths) > 1 and not all(paths):
         raise ConfigError(f"path={args.path!r} has an empty entry; allowed: comma-separated paths")
@@ -145,6 +134,7 @@ def prepare(args: ml_collections.ConfigDict) -> list[policies.Model]:
 
 
 def execute(args: ml_collections.ConfigDict, models: list[policies.Model]) -> int:
+    cfg_lib.enable_compilation_cache(args.compilation_cache)
     overrides = cfg_lib.env_overrides(args)
     if len(models) == 1:
         summaries = [evaluate_model(models[0], args.scenario, overrides, args)]

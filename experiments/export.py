@@ -13,6 +13,7 @@ today's defaults), how (the training command, ``card``) and, with ``eval=`` (a f
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 from collections.abc import Sequence
@@ -20,29 +21,28 @@ from pathlib import Path
 
 import ml_collections
 
-from experiments.common import cli, policies
+from experiments.common import cli, options, policies
 from experiments.common import config as cfg_lib
 from experiments.common.config import ConfigError
 from ppo import checkpoint as ckpt_lib
+from ppo.settings import setting, text
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.path = ""  # <run>[@<seed index>]
-    c.seed_index = 0
-    c.out = ""  # the new folder
-    c.card = ""  # free text for the model card: card, date, wall-clock
-    c.eval = ""  # a file whose last JSON line is an experiments.evaluate summary of this policy
-    return c
+@dataclasses.dataclass(frozen=True)
+class Options:
+    path: str = setting(
+        "", text("a run (dir, checkpoints dir or step dir); <run>@<i> for seed i of a num_seeds run"), "the policy"
+    )
+    seed_index: int = options.seed_index()
+    out: str = options.out("", "the new folder (must not exist yet)")
+    card: str = setting("", text(), "free text for the model card (the card, the date, the wall-clock)")
+    eval: str = setting(
+        "", text("a file (empty: none)"), "a file whose last JSON line is an experiments.evaluate summary of it"
+    )
 
 
-KEY_DOCS = {
-    "path": "a run (dir, checkpoints dir or step dir); <run>@<i> for seed i of a num_seeds run",
-    "seed_index": "the seed of a num_seeds run (overridden by @<i>)",
-    "out": "the new folder (must not exist)",
-    "card": "free text for the model card (the card, the date, the wall-clock)",
-    "eval": "a file whose last JSON line is an experiments.evaluate summary of this policy",
-}
+def defaults():
+    return options.defaults(Options)
 
 
 def _last_json(path: str) -> dict:
@@ -72,11 +72,11 @@ def model_card(out: str, model: policies.Model, config: dict, evaluation: dict |
     """The README of an exported policy."""
     base = cfg_lib.default_config("gpu")  # the accelerator's defaults (the CPU's differ only in scale)
     base.scenario = config["scenario"]
-    base = json.loads(cfg_lib.with_train_env(base).to_json())
+    base = json.loads(cfg_lib.with_policy_rate(base).to_json())
     skip = {"run_dir", "resume", "stop_after_steps", "progress", "seed", "num_seeds"}
     differs = {k: v for k, v in config.items() if k not in skip and k != "env" and base.get(k) != v}
     differs.update({f"env.{k}": v for k, v in config.get("env", {}).items() if base.get("env", {}).get(k) != v})
-    repeat = int(config.get("env", {}).get("action_repeat", 1))
+    repeat = cfg_lib.saved_action_repeat(config)
     steps = int(model.meta.get("env_steps", 0))
     lines = [
         f"# {Path(out).name}",
@@ -91,7 +91,7 @@ def model_card(out: str, model: policies.Model, config: dict, evaluation: dict |
     ]
     if card:
         lines += [f"Trained: {card}", ""]
-    episodes, cap, seed = 256, 300.0, 1000  # the GPU protocol of docs/learning.md, or the evaluation's own
+    episodes, cap, seed = 256, 300.0, 1000  # the GPU protocol of docs/ablations.md, or the evaluation's own
     if evaluation is not None and "seed" in evaluation:
         episodes, cap, seed = evaluation["episodes"], evaluation["max_seconds"], evaluation["seed"]
     lines += [
@@ -133,7 +133,7 @@ def execute(args: ml_collections.ConfigDict, prepared) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return cli.run(__doc__, defaults, prepare, execute, argv, key_docs=KEY_DOCS)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

@@ -31,6 +31,7 @@ Bad input (a path, a scenario, no display, no OpenGL) is one line on stderr and 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import queue
@@ -38,7 +39,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -49,10 +50,11 @@ import kernel
 from envs import base as env_base
 from envs import pushes as push_lib
 from envs import registry
-from experiments.common import cli, policies
+from experiments.common import cli, options, policies
 from experiments.common import config as cfg_lib
 from experiments.common.config import ConfigError
 from ppo import evaluation
+from ppo.settings import boolean, setting, text
 
 PUSH_FORCE_N = 850.0  # the paper's push (Sec. IV-A: the largest of L1's U(500, 850) N), for 25 ms at the torso
 STEP_COMMAND_DELTA_M = 0.01  # PageUp / PageDown
@@ -65,31 +67,31 @@ NEVER = 2**30  # a push onset that never comes (the schedule switched off)
 REALTIME_WINDOW_S = 2.0  # the overlay's realtime factor: over the last this many wall-clock seconds
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.path = "baseline"
-    c.seed_index = 0
-    c.scenario = ""
-    c.seed = 0
-    c.headless = False
-    c.seconds = 0.0
-    c.events = ""
-    c.compilation_cache = cfg_lib.DEFAULT_COMPILATION_CACHE
-    c.env = ml_collections.ConfigDict()
-    return c
+@dataclasses.dataclass(frozen=True)
+class Options:
+    ENV: ClassVar[bool] = True
+    path: str = options.path()
+    seed_index: int = options.seed_index()
+    scenario: str = options.scenario_or_run()
+    seed: int = setting(
+        0, options.SEED, "the first episode's reset key (experiments.evaluate's seed); the next takes +1"
+    )
+    headless: bool = setting(False, boolean(), "no window, as fast as the CPU plays (scripts, tests)")
+    seconds: float = setting(
+        0.0,
+        options.NON_NEGATIVE,
+        "simulated seconds before the command ends (0: until the window closes; headless: 10)",
+    )
+    events: str = setting(
+        "",
+        text("t:key,... with t >= 0 [s] and a key of " + ", ".join(EVENT_KEYS)),
+        "keys pressed at simulated times (scripts, headless)",
+    )
+    compilation_cache: str = options.compilation_cache()
 
 
-KEY_DOCS = {
-    "path": "a run, a checkpoint, a policy folder, <run>@<i>, or baseline (the kernel alone)",
-    "seed_index": "the seed of a num_seeds run (overridden by @<i>)",
-    "scenario": f"one of {', '.join(registry.ROBOT_SCENARIOS)} (empty: the run's own; l1 for the baseline)",
-    "seed": "an int >= 0: the first episode's reset key (experiments.evaluate's seed); the next episode takes the next",
-    "headless": "true: no window, as fast as the CPU plays (scripts, tests)",
-    "seconds": "a float >= 0: simulated seconds before the command ends (0: until the window closes; headless: 10)",
-    "events": "t:key,... keys pressed at simulated times t [s] (up, down, left, right, policy, schedule, ...)",
-    "compilation_cache": "JAX's persistent compilation cache (empty: off)",
-    "env.<name>": "an env option (e.g. env.push.enabled=false)",
-}
+def defaults():
+    return options.defaults(Options)
 
 
 def parse_events(raw: str) -> list[tuple[float, str]]:
@@ -110,10 +112,6 @@ def parse_events(raw: str) -> list[tuple[float, str]]:
 
 
 def prepare(args: ml_collections.ConfigDict):
-    if args.seconds < 0:
-        raise ConfigError(f"seconds={args.seconds!r} is out of range; allowed: a float >= 0 (0: until closed)")
-    if args.seed < 0:
-        raise ConfigError(f"seed={args.seed!r} is out of range; allowed: an int >= 0")
     events = parse_events(args.events)
     model = policies.load(args.path, args.seed_index)
     scenario = args.scenario or model.scenario
@@ -529,7 +527,7 @@ def _overlay(player: Player, r: dict, factor: float, defaults: dict, paused: boo
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return cli.run(__doc__, defaults, prepare, execute, argv, key_docs=KEY_DOCS)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

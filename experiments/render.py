@@ -17,60 +17,30 @@ process (``experiments.common.video``), which ends with its parent. Writes the m
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from xml.etree import ElementTree
 
-import ml_collections
 import numpy as np
 
-from envs import constants
-from experiments.common import cli
+from experiments.common import cli, options
 from experiments.common.config import ConfigError
+from ppo.settings import setting
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.path = "baseline"
-    c.scenario = ""  # "": the run's training scenario (l1 for the baseline)
-    c.seconds = 10.0
-    c.tail_seconds = 0.5  # [s] shown after a fall
-    c.stochastic = False
-    add_video_keys(c)
-    c = cli.add_common(c, "")
-    c.out = ""  # "" (the default): results/videos/<model>_<scenario>.mp4
-    return c
+@dataclasses.dataclass(frozen=True)
+class Options(options.Video, options.Playing):
+    path: str = options.path()
+    scenario: str = options.scenario_or_run()
+    seconds: float = setting(10.0, options.POSITIVE, "the video's length [s] (shorter where the robot falls)")
+    tail_seconds: float = setting(0.5, options.NON_NEGATIVE, "shown after a fall [s]")
+    stochastic: bool = options.stochastic()
+    out: str = options.out("", "the .mp4 to write (empty: results/videos/<model>_<scenario>.mp4)")
 
 
-def add_video_keys(c: ml_collections.ConfigDict) -> ml_collections.ConfigDict:
-    """The frame and camera keys of every command that writes a video."""
-    c.fps = 30
-    c.width = 640
-    c.height = 480
-    c.distance = 2.2  # [m] camera distance from the pelvis
-    c.azimuth = 150.0  # [deg]
-    c.elevation = -15.0  # [deg]
-    return c
-
-
-def frame_limits() -> dict[str, int | float]:
-    """The largest ``fps`` (one frame per control step) and frame size (the scenes' offscreen buffer,
-    ``<visual><global offwidth offheight>``; all scenes share it) a video can have."""
-    visual = ElementTree.parse(constants.SCENE_XML["flat"]).getroot().find("visual/global")
-    return {
-        "fps": 1.0 / constants.CONTROL_DT,
-        "width": int(visual.get("offwidth")),
-        "height": int(visual.get("offheight")),
-    }
-
-
-def check_video_keys(args) -> None:
-    """Refuses (one line) frame settings the renderer cannot honour, before any work."""
-    cli.positive(args, "fps", "width", "height", "distance")
-    for key, limit in frame_limits().items():
-        if args[key] > limit:
-            raise ConfigError(f"{key}={args[key]!r} is above {limit:g}; allowed: 0 < {key} <= {limit:g}")
+def defaults():
+    return options.defaults(Options)
 
 
 def video_path(args, model, scenario: str) -> Path:
@@ -89,9 +59,6 @@ def video_path(args, model, scenario: str) -> Path:
 def prepare(args):
     from experiments.common import policies
 
-    cli.positive(args, "seconds", "chunk_seconds")
-    check_video_keys(args)
-    cli.positive(args, "tail_seconds", allow_zero=("tail_seconds",))
     model = policies.load(args.path, args.seed_index)
     robot = cli.registry.ROBOT_SCENARIOS
     if not args.scenario and model.scenario not in robot:  # the toy has no robot to draw
@@ -99,7 +66,7 @@ def prepare(args):
             f"path={args.path!r} was trained on {model.scenario!r}, which has nothing to render; allowed: a run of "
             f"one of {', '.join(robot)}"
         )
-    scenario = cli.scenarios("scenario", args.scenario)[0] if args.scenario else model.scenario
+    scenario = args.scenario or model.scenario
     return model, scenario, video_path(args, model, scenario)
 
 
@@ -169,7 +136,7 @@ def execute(args, prepared) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return cli.run(__doc__, defaults(), prepare, execute, argv)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

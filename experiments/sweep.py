@@ -21,6 +21,7 @@ rate).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import shlex
@@ -28,26 +29,32 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-import ml_collections
 import numpy as np
 
-from experiments.common import cli
+from envs import registry
+from experiments.common import cli, options
 from experiments.common import config as cfg_lib
 from experiments.common.config import RESUME_MUTABLE, ConfigError
 from experiments.common.run_lock import FolderLock
+from ppo.settings import float_list, ints, names, setting, text
 
 RATIO_NAMES = {0.0: "0 (asym)", 0.125: "1/8", 0.25: "1/4", 0.5: "1/2", 1.0: "1/1"}
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.out = "runs/sweep"
-    c.scenarios = "l1,l2"
-    c.ratios = "0,0.125,0.25,0.5,1"
-    c.seeds = 5
-    c.train_args = ""  # e.g. "num_envs=32 total_steps=1536000"
-    c.progress = True
-    return c
+@dataclasses.dataclass(frozen=True)
+class Options:
+    out: str = options.out("runs/sweep", "the sweep's folder (one run per scenario and ratio, best.json)")
+    scenarios: str = setting("l1,l2", names(registry.SCENARIOS), "the training scenarios")
+    ratios: str = setting("0,0.125,0.25,0.5,1", float_list(0.0, 1.0), "the symmetric-augmentation ratios")
+    seeds: int = setting(5, ints(1, 1024), "seeds per configuration (vmapped in one program)")
+    train_args: str = setting(
+        "", text("experiments.train key=value pairs, space-separated"), "added to every run (e.g. num_envs=32)"
+    )
+    progress: bool = options.progress()
+
+
+def defaults():
+    return options.defaults(Options)
 
 
 def config_name(scenario: str, ratio: float) -> str:
@@ -56,13 +63,8 @@ def config_name(scenario: str, ratio: float) -> str:
 
 def prepare(args):
     out = cli.out_dir(args.out)
-    cli.positive(args, "seeds")
-    from envs import registry
-
-    scenarios = cli.scenarios("scenarios", args.scenarios, registry.SCENARIOS)  # toy included
+    scenarios = cli.split_list("scenarios", args.scenarios)  # toy included
     ratios = cli.float_list("ratios", args.ratios)
-    if any(not 0.0 <= r <= 1.0 for r in ratios):
-        raise ConfigError(f"ratios={args.ratios!r} has a ratio outside [0, 1]; allowed: floats in [0, 1]")
     extra = shlex.split(args.train_args)
     owned = {"scenario", "sym_ratio", "num_seeds", "run_dir", "resume", "progress"}
     for item in extra:
@@ -188,7 +190,7 @@ def _sweep(args, out: Path, scenarios: list[str], ratios: list[float], extra: li
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return cli.run(__doc__, defaults(), prepare, execute, argv)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

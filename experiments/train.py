@@ -5,8 +5,9 @@
                                                                     # (= resume=true run_dir=...)
     python -m experiments.train --help                                          # keys and defaults
 
-A fresh run of a COMAN scenario trains a 50 Hz policy, ``env.action_repeat=4`` unless given
-(``experiments.common.config.TRAIN_ENV``; ``env.action_repeat=1`` is the paper's 200 Hz).
+A COMAN scenario's policy acts at the env's default rate, 50 Hz (``env.action_repeat=4``, ``envs.base``; the rate
+``ppo.config.PPOConfig``'s defaults are for); ``env.action_repeat=1`` is the paper's 200 Hz. The run's
+``config.json`` records it.
 
 Bad input (unknown key, wrong type, out-of-range value, unknown scenario) prints one line and exits with code 2
 before anything is written. The run directory gets ``config.json`` (the resolved config), ``metrics.csv``,
@@ -87,12 +88,13 @@ def parse(pairs: list[tuple[str, str]]) -> ml_collections.ConfigDict:
         if not saved_path.is_file():
             raise ConfigError(f"run_dir={config.run_dir!r} has no config.json to resume from")
         saved = cfg_lib.from_saved(_saved_or_checkpoint_config(Path(config.run_dir), saved_path))
+        saved = cfg_lib.with_policy_rate(saved, saved=True)  # a run from before the option: the rate it had
         if has_checkpoint(Path(config.run_dir)):  # a run restarted from step 0 (``claim``) keeps its own
             saved.stop_after_steps = 0  # one-shot: a resumed run goes on to total_steps unless told again
         config = cfg_lib.apply_overrides(saved, pairs)
         cfg_lib.check_resume(saved, config)
     else:
-        config = cfg_lib.with_train_env(config)  # the trainer's policy rate, kept in config.json with the run
+        config = cfg_lib.with_policy_rate(config)  # the policy rate, kept in config.json with the run
     cfg_lib.validate(config, tuple(registry.SCENARIOS))
     return config
 
@@ -212,12 +214,12 @@ def defaults() -> ml_collections.ConfigDict:
 def main(argv: Sequence[str] | None = None) -> int:
     return cli.run(
         __doc__,
-        defaults,
+        cfg_lib.SETTINGS,
         prepare,
         execute,
         argv,
+        defaults=defaults,
         parse=parse,
-        key_docs=cfg_lib.key_docs(),
         interrupted="interrupted: stopped (checkpoints written before are kept)",
     )
 

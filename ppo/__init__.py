@@ -30,7 +30,7 @@ Minimal use::
     from envs import registry
     from ppo.config import PPOConfig
     from ppo.trainer import make_train
-    env = registry.make_env("l1", action_repeat=4)   # the 50 Hz policy the defaults are for (discount, unroll)
+    env = registry.make_env("l1")   # its default 50 Hz policy is the rate PPOConfig's defaults are for
     trainer = make_train(env, PPOConfig(num_envs=4096, sym_ratio=0.5))
     state, env_state = trainer.init(seed=0)
     state, env_state, metrics = trainer.train(state, env_state, num_iterations=10)   # metrics: [10] each

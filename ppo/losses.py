@@ -17,7 +17,7 @@ objective is unbounded for a negative advantage once the ratio exceeds 1 + eps (
 mirrored samples of the symmetric augmentation make this bite: a mirrored pair (f(S), g(A)) is in general far from
 the behaviour policy's mean (until the policy is symmetric), so its log-probability is very sensitive to the
 parameters and its ratio can leave [1 - eps, 1 + eps] by orders of magnitude within one epoch; the dual clip caps
-such a sample's term at c Ad, with no gradient (docs/learning.md, "PPO stability with mirrored samples").
+such a sample's term at c Ad, with no gradient (docs/ablations.md, "PPO stability with mirrored samples").
 """
 
 from __future__ import annotations

@@ -118,6 +118,15 @@ class Networks(NamedTuple):
         return AgentParams(policy=self.policy.init(key_policy, dummy), value=self.value.init(key_value, dummy))
 
 
+def check_std_floor(init_stds: Sequence[float], min_std: float) -> None:
+    """The policy's std floor is positive and no higher than any initial std (ValueError, one line)."""
+    if not 0.0 < min_std <= min(init_stds):
+        raise ValueError(
+            f"min_std={min_std!r} is out of range; allowed: a float in (0, {min(init_stds):g}] (> 0 and "
+            "<= init_std and init_std_params)"
+        )
+
+
 def make_networks(
     action_size: int,
     hidden_sizes: Sequence[int],
@@ -137,8 +146,7 @@ def make_networks(
     stds = (float(init_std),) if isinstance(init_std, (int, float)) else tuple(float(v) for v in init_std)
     if len(stds) not in (1, action_size):
         raise ValueError(f"init_std has {len(stds)} values; allowed: 1 or action_size={action_size}")
-    if not 0.0 < min_std <= min(stds):
-        raise ValueError(f"min_std must be in (0, init_std={min(stds)}], got {min_std}")
+    check_std_floor(stds, min_std)
     perm = None if log_std_perm is None else tuple(int(i) for i in log_std_perm)
     init_log_std = math.log(stds[0]) if len(stds) == 1 else tuple(math.log(v) for v in stds)
     return Networks(

@@ -59,7 +59,7 @@ def make_optimizer(config: PPOConfig) -> optax.GradientTransformation:
     """Gradient-norm clipping (per network, or one global norm) then Adam, its learning rate a hyper-parameter held in
     the optimiser state (``current_learning_rate``): the linear schedule's value, or the adaptive rule's. With
     ``value_learning_rate`` > 0 the critic has its own Adam at that constant rate (``by_part``); otherwise the rate the
-    adaptive rule sets for the policy's KL is also the critic's (docs/learning.md, arm J)."""
+    adaptive rule sets for the policy's KL is also the critic's (docs/ablations.md, arm J)."""
     clip = (
         clip_by_part_norm(config.max_grad_norm)
         if config.separate_grad_clip

@@ -19,14 +19,14 @@ Old log-probability of a mirrored sample (``mirror_logprob``), used in its PPO r
   policy this is not the density the pair was drawn from: the pair lies delta / sigma standard deviations from the
   behaviour mean (delta = g(mu(S)) - mu(f(S))), and its gradient carries a zero-mean term of size |Ad delta| / sigma^2
   that is pure noise; its ratios leave the clip range by orders of magnitude, which the dual clip of ``ppo.losses``
-  bounds (docs/learning.md, "PPO stability with mirrored samples"). The paper-literal configuration is
+  bounds (docs/ablations.md, "PPO stability with mirrored samples"). The paper-literal configuration is
   ``mirror_logprob=recompute mirror_weight_clip=0 mirror_loss_coef=0 tie_log_std=false``.
 
 Off-policy weight of a mirrored sample (``mirror_weight_clip`` = c_w > 0; 0: off, every weight 1): the surrogate of
 each mirrored sample is weighted by the truncated importance weight w = min(c_w, pi_old(g(A) | f(S)) / pi_old(A | S))
 (Retrace/ACER-style truncation; a stop-gradient constant): 1 for a symmetric policy, small for pairs the current policy
 would not produce. It keeps ``recompute`` stable, but it also turns the augmentation off as soon as the policy is
-asymmetric (docs/learning.md).
+asymmetric (docs/ablations.md, "PPO stability with mirrored samples").
 
 The mirror loss (``ppo.losses.mirror_loss``, Yu et al. 2018) and the mirror-tied log-std (``ppo.networks``) act on the
 policy directly; ``mirror_symmetry_index`` is the paper's MSI (Sec. V-C) used to measure the result.
@@ -49,7 +49,10 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from ppo.settings import floats
+
 MIRROR_LOGPROB = ("copy", "recompute")  # old log-prob of a mirrored sample (module docstring)
+SYM_RATIO = floats(0.0, 1.0)  # mirrored samples per original sample (paper Sec. III-C: 0, 1/8, 1/4, 1/2, 1)
 
 
 class MirrorMap(NamedTuple):
@@ -141,8 +144,7 @@ class Samples:
 
 def num_mirrored(minibatch_size: int, sym_ratio: float) -> int:
     """Number k of mirrored copies added to a minibatch of ``minibatch_size`` samples: round(sym_ratio * M)."""
-    if not 0.0 <= sym_ratio <= 1.0:
-        raise ValueError(f"sym_ratio must be in [0, 1], got {sym_ratio}")
+    SYM_RATIO.check("sym_ratio", sym_ratio)
     return int(round(sym_ratio * minibatch_size))
 
 

@@ -11,16 +11,17 @@ to the same unit: one env step = control_dt / timestep physics steps. Prints a t
 
 from __future__ import annotations
 
+import dataclasses
 import statistics
 import sys
 import time
 
 import jax
-import ml_collections
 
 from envs.registry import ROBOT_SCENARIOS, make_env
 from experiments.bench import physics as bench_physics
-from experiments.common import cli
+from experiments.common import cli, options
+from ppo.settings import choice, int_list, ints, setting
 
 
 def bench_env(scenario: str, batch: int, steps: int, repeats: int) -> dict:
@@ -58,20 +59,20 @@ def bench_env(scenario: str, batch: int, steps: int, repeats: int) -> dict:
     }
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.scenario = "l1"
-    c.batches = (4096, 8192)
-    c.steps = 50  # control steps per timed call
-    c.repeats = 3
-    return c
+@dataclasses.dataclass(frozen=True)
+class Options:
+    scenario: str = setting("l1", choice(ROBOT_SCENARIOS), "the scenario whose env step is timed")
+    batches: tuple[int, ...] = setting((4096, 8192), int_list(1), "batch sizes, one row each")
+    steps: int = setting(50, ints(1), "control steps per timed call")
+    repeats: int = setting(3, ints(1), "timed calls per row (the median)")
+
+
+def defaults():
+    return options.defaults(Options)
 
 
 def prepare(args):
-    cli.positive(args, "steps", "repeats")
-    if args.scenario not in ROBOT_SCENARIOS:  # the physics of a COMAN scene beside the env step
-        raise cli.ConfigError(f"scenario={args.scenario!r} is unknown; allowed: {', '.join(ROBOT_SCENARIOS)}")
-    return cli.positive_ints(args, "batches")
+    return tuple(args.batches)
 
 
 def execute(a, batches) -> int:
@@ -99,7 +100,7 @@ def execute(a, batches) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return cli.run(__doc__, defaults(), prepare, execute, argv)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

@@ -95,7 +95,7 @@ for part in $parts; do
                fi
              done
              (cd /tmp/learn && tar czf "$out/learn.tgz" --exclude='env_state' --exclude='train_state' .) ;;  # + evaluations
-    arms)    # the learning ablation (docs/learning.md): per "name=key=value ..." entry of ARMS (entries split by ';'),
+    arms)    # the learning ablation (docs/ablations.md): per "name=key=value ..." entry of ARMS (entries split by ';'),
              # L1 sym 0.5, the GPU defaults (4096 envs per seed) with 2 seeds vmapped, ARM_STEPS steps per seed (the
              # LR schedule's length too), no evaluation or checkpoint inside; each arm's logs, CSVs and policies in
              # arm_<name>.tgz (evaluated on the CPU afterwards)

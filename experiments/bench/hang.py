@@ -13,6 +13,7 @@ arm and the inits run; a JSON line.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -21,7 +22,8 @@ from collections.abc import Sequence
 
 import ml_collections
 
-from experiments.common import cli
+from experiments.common import cli, options
+from ppo.settings import ints, names, setting
 
 ARMS = {
     "default": {},
@@ -49,18 +51,20 @@ for i in range(start, start + count):
 """
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.blocks = 4  # per arm, alternating
-    c.inits = 50  # per block
-    c.timeout_s = 40.0  # an init not read back by then is a hang
-    c.arms = "default,no_eigen_mt"  # also: sync_dispatch
-    return c
+@dataclasses.dataclass(frozen=True)
+class Options:
+    blocks: int = setting(4, ints(1), "blocks per arm, the arms alternating")
+    inits: int = setting(50, ints(1), "inits per block")
+    timeout_s: float = setting(40.0, options.POSITIVE, "an init not read back by then is a hang [s]")
+    arms: str = setting("default,no_eigen_mt", names(tuple(ARMS)), "the arms (XLA settings) to compare")
+
+
+def defaults():
+    return options.defaults(Options)
 
 
 def prepare(args: ml_collections.ConfigDict):
-    cli.positive(args, "blocks", "inits", "timeout_s")
-    return cli.split_list("arms", args.arms, tuple(ARMS))
+    return cli.split_list("arms", args.arms)
 
 
 def execute(args: ml_collections.ConfigDict, arms: list[str]) -> int:
@@ -92,7 +96,7 @@ def execute(args: ml_collections.ConfigDict, arms: list[str]) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return cli.run(__doc__, defaults(), prepare, execute, argv)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

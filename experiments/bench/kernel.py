@@ -12,16 +12,17 @@ On CPU use a small batch, e.g. ``batches=64``.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 
 import jax
 import jax.numpy as jnp
-import ml_collections
 import numpy as np
 
 import kernel
-from experiments.common import cli
+from experiments.common import cli, options
+from ppo.settings import int_list, ints, setting
 
 
 def random_inputs(batch: int, key: jax.Array) -> tuple[kernel.Params, kernel.State, kernel.Sensors]:
@@ -71,17 +72,19 @@ def bench(batch: int, steps: int, repeats: int) -> tuple[float, float]:
     return per_call, per_call / batch
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.batches = (1024, 4096, 8192)
-    c.repeats = 20
-    c.steps = 10  # kernel steps per timed call (lax.scan)
-    return c
+@dataclasses.dataclass(frozen=True)
+class Options:
+    batches: tuple[int, ...] = setting((1024, 4096, 8192), int_list(1), "batch sizes, one row each")
+    repeats: int = setting(20, ints(1), "timed calls per row (the median)")
+    steps: int = setting(10, ints(1), "kernel steps per timed call (lax.scan)")
+
+
+def defaults():
+    return options.defaults(Options)
 
 
 def prepare(args):
-    cli.positive(args, "repeats", "steps")
-    return cli.positive_ints(args, "batches")
+    return tuple(args.batches)
 
 
 def execute(args, batches) -> int:
@@ -95,7 +98,7 @@ def execute(args, batches) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return cli.run(__doc__, defaults(), prepare, execute, argv)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

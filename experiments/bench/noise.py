@@ -1,60 +1,57 @@
 """The exploration-noise floor: how long episodes last under the untrained policy's own noise (the stochastic policy
 at iteration 0: a mean of about 0, i.e. the kernel alone, plus Gaussian noise of the initial std on every action),
 beside the kernel alone. Training episodes cannot outlast this floor before the policy has learned anything, and the
-paper's pushes come 2.5-3.0 s after a reset (docs/learning.md).
+paper's pushes come 2.5-3.0 s after a reset (docs/ablations.md, "Exploration-noise floor").
 
     python -m experiments.bench.noise scenario=l1 init_std=0.5,0.2,0.15 episodes=32 max_seconds=12
 
 Each ``init_std`` (with ``init_std_params`` for the kernel-parameter actions, 0: the same) builds the policy exactly
 as ``experiments.train`` does at iteration 0 (``ppo.networks.from_config``; the observation normaliser seeded from
-``eval_envs`` reset states), acting every ``action_repeat`` control steps (default: the trainer's,
-``experiments.common.config.TRAIN_ENV``; 1: the paper's 200 Hz), and plays ``episodes`` stochastic episodes with
-evaluation seed ``seed``. Prints one row per setting and a JSON line.
+``eval_envs`` reset states), acting every ``action_repeat`` control steps (default: the env's,
+``envs.base.default_config``; 1: the paper's 200 Hz), and plays ``episodes`` stochastic episodes with evaluation
+seed ``seed``. Prints one row per setting and a JSON line.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from collections.abc import Sequence
 
 import ml_collections
 
+from envs.base import default_config as env_defaults
 from experiments import evaluate
-from experiments.common import cli, policies
+from experiments.common import cli, options, policies
 from experiments.common import config as cfg_lib
+from ppo.config import PPOConfig
+from ppo.settings import choice, float_list, ints, like, setting
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.scenario = "l1"
-    c.init_std = "0.5,0.2,0.15"  # comma-separated initial stds (every action)
-    c.init_std_params = 0.0  # initial std of the kernel-parameter actions; 0: init_std
-    c.action_repeat = cfg_lib.TRAIN_ENV["action_repeat"]  # control steps each sampled action is held for
-    c.episodes = 32
-    c.eval_envs = 32
-    c.max_seconds = 12.0
-    c.chunk_seconds = 1.0
-    c.seed = 1000  # evaluation seed (training uses seed, seed + 1, ...: keep them apart)
-    c.progress = True
-    return c
+@dataclasses.dataclass(frozen=True)
+class Options:
+    scenario: str = setting("l1", choice(options.ROBOT), "the scenario")
+    init_std: str = setting("0.5,0.2,0.15", float_list(0.0), "initial stds of every action, one row each (each > 0)")
+    init_std_params: float = like(PPOConfig, "init_std_params", 0.0)
+    action_repeat: int = setting(
+        int(env_defaults().action_repeat), ints(1), "control steps each sampled action is held (1: the paper's 200 Hz)"
+    )
+    episodes: int = options.episodes(32)
+    eval_envs: int = options.eval_envs(32)  # also the reset states that seed each policy's normaliser
+    max_seconds: float = options.max_seconds(12.0)
+    chunk_seconds: float = options.chunk_seconds()
+    seed: int = options.seed(1000)
+    progress: bool = options.progress()
+
+
+def defaults():
+    return options.defaults(Options)
 
 
 def prepare(args: ml_collections.ConfigDict):
     from envs import registry
 
-    cli.scenarios("scenario", args.scenario, registry.ROBOT_SCENARIOS)
     stds = cli.float_list("init_std", args.init_std)
-    cli.positive(
-        args,
-        "episodes",
-        "eval_envs",
-        "max_seconds",
-        "chunk_seconds",
-        "init_std_params",
-        "seed",
-        "action_repeat",
-        allow_zero=("init_std_params", "seed"),
-    )
     configs = []
     for std in stds:
         pairs = [
@@ -107,7 +104,7 @@ def initial_model(config: ml_collections.ConfigDict, env, num_envs: int, seed: i
 def execute(args: ml_collections.ConfigDict, configs) -> int:
     cfg_lib.enable_compilation_cache(cfg_lib.DEFAULT_COMPILATION_CACHE)
     eval_args = cfg_lib.apply_overrides(
-        evaluate.eval_defaults(),
+        evaluate.defaults(),
         [
             ("episodes", str(args.episodes)),
             ("eval_envs", str(args.eval_envs)),
@@ -124,7 +121,7 @@ def execute(args: ml_collections.ConfigDict, configs) -> int:
     eval_args.stochastic = True
     env = baseline.env(args.scenario)
     for config in configs:
-        model = initial_model(config, env, args.eval_envs, args.seed)
+        model = initial_model(config, env, args.eval_envs or min(args.episodes, policies.default_envs()), args.seed)
         summary = evaluate.evaluate_model(model, args.scenario, {}, eval_args, desc=model.label)
         rows.append({"policy": f"{model.label} (params {config.init_std_params or config.init_std:g})", **summary})
     print(f"{'policy at iteration 0':<36} {'duration [s] (95 % CI)':>26} {'at cap':>7} {'NNI':>6}")
@@ -147,7 +144,7 @@ def execute(args: ml_collections.ConfigDict, configs) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return cli.run(__doc__, defaults(), prepare, execute, argv)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

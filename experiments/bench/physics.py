@@ -11,6 +11,7 @@ batch), compile time and the device. ``json=<file>`` also writes the rows to a f
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import statistics
 import sys
@@ -19,14 +20,14 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import ml_collections
 import mujoco
 import numpy as np
 from mujoco import mjx
 
 from envs import constants
 from envs.base import home_pose
-from experiments.common import cli
+from experiments.common import cli, options
+from ppo.settings import int_list, ints, names, setting, text
 
 SCENES = tuple(constants.SCENE_XML)
 
@@ -75,21 +76,23 @@ def bench(scene: str, batch: int, steps: int, repeats: int) -> dict:
     }
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.scenes = ",".join(SCENES)
-    c.batches = (1024, 4096, 8192, 16384)
-    c.steps = 200  # physics steps per timed call
-    c.repeats = 3
-    c.json = ""  # also write the rows to this file
-    return c
+@dataclasses.dataclass(frozen=True)
+class Options:
+    scenes: str = setting(",".join(SCENES), names(SCENES), "the scenes to time")
+    batches: tuple[int, ...] = setting((1024, 4096, 8192, 16384), int_list(1), "batch sizes, one row each")
+    steps: int = setting(200, ints(1), "physics steps per timed call")
+    repeats: int = setting(3, ints(1), "timed calls per row (the median)")
+    json: str = setting("", text("a file you can write (empty: none)"), "also write the rows to this file")
+
+
+def defaults():
+    return options.defaults(Options)
 
 
 def prepare(args):
-    cli.positive(args, "steps", "repeats")
     if args.json:
         cli.out_file(args.json, "json")  # writable before any work
-    return cli.split_list("scenes", args.scenes, SCENES), cli.positive_ints(args, "batches")
+    return cli.split_list("scenes", args.scenes), tuple(args.batches)
 
 
 def execute(a, prepared) -> int:
@@ -120,7 +123,7 @@ def execute(a, prepared) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return cli.run(__doc__, defaults(), prepare, execute, argv)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ its rendering on top (``experiments.play`` reports the factor of the windowed lo
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import json
 import sys
@@ -20,23 +21,24 @@ import sys
 import ml_collections
 
 from experiments import play
-from experiments.common import cli
-from experiments.common.config import ConfigError
+from experiments.common import cli, options
+from ppo.settings import names, setting
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.paths = "baseline"
-    c.scenarios = "l1"
-    c.seconds = 10.0
-    return c
+@dataclasses.dataclass(frozen=True)
+class Options:
+    paths: str = options.paths()
+    scenarios: str = setting("l1", names(options.ROBOT), "the scenarios, one row each")
+    seconds: float = setting(10.0, options.POSITIVE, "simulated seconds per row")
+
+
+def defaults():
+    return options.defaults(Options)
 
 
 def prepare(args: ml_collections.ConfigDict):
-    if not args.seconds > 0:
-        raise ConfigError(f"seconds={args.seconds!r} is out of range; allowed: a float > 0")
     paths = cli.split_list("paths", args.paths)
-    scenarios = cli.scenarios("scenarios", args.scenarios, play.registry.ROBOT_SCENARIOS)
+    scenarios = cli.split_list("scenarios", args.scenarios)
     for path in paths:  # every path and scenario checked before the first compile
         for scenario in scenarios:
             play.prepare(play.cfg_lib.apply_overrides(play.defaults(), _argv(path, scenario, args.seconds)))
@@ -70,7 +72,7 @@ def execute(args: ml_collections.ConfigDict, prepared) -> int:
 
 
 def main(argv=None) -> int:
-    return cli.run(__doc__, defaults, prepare, execute, argv)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

@@ -25,17 +25,20 @@ and the normaliser's seed), is shown apart, as Brax's figure (the excess of its 
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import sys
 import time
 
 import jax
-import ml_collections
 
-from experiments.common import brax_compat, cli
-from experiments.common import config as cfg_lib
+from envs.base import default_config as env_defaults
+from envs.registry import SCENARIOS
+from experiments.common import brax_compat, cli, options
 from ppo.config import PPOConfig, RunOptions
+from ppo.settings import boolean, choice, int_list, ints, like, setting
+from ppo.symmetry import SYM_RATIO
 
 
 def load_env(scenario: str, action_repeat: int = 1):
@@ -176,33 +179,32 @@ def bench_brax(env, num_envs: int, args) -> dict:
     }
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.scenario = "l1"
-    c.envs = (1024, 4096, 8192, 16384)  # num_envs of each row
-    c.iters = 5  # timed iterations per call
-    ppo, run = PPOConfig(), RunOptions()  # training's full-scale settings
-    c.unroll = ppo.unroll_length
-    c.action_repeat = cfg_lib.TRAIN_ENV["action_repeat"]  # the trainer's policy rate (1: the paper's 200 Hz)
-    c.num_minibatches = ppo.num_minibatches
-    c.num_epochs = ppo.num_epochs
-    c.episode_length = 1000  # the benchmark's protocol (docs/benchmarks.md): 5 s episodes, so resets are timed too
-    c.sym_ratio = ppo.sym_ratio  # also time ours with this ratio (0: only the sym 0 row)
-    c.brax = True  # Brax PPO in the same call
-    c.matmul_precision = run.matmul_precision  # for both implementations
-    return c
+@dataclasses.dataclass(frozen=True)
+class Options:
+    scenario: str = setting("l1", choice(SCENARIOS), "the scenario")
+    envs: tuple[int, ...] = setting((1024, 4096, 8192, 16384), int_list(1), "num_envs of each row")
+    iters: int = setting(5, ints(1), "timed iterations per call")
+    unroll: int = like(PPOConfig, "unroll_length", PPOConfig().unroll_length)
+    action_repeat: int = setting(
+        int(env_defaults().action_repeat), ints(1), "control steps per policy step (1: the paper's 200 Hz)"
+    )
+    num_minibatches: int = like(PPOConfig, "num_minibatches", PPOConfig().num_minibatches)
+    num_epochs: int = like(PPOConfig, "num_epochs", PPOConfig().num_epochs)
+    # the benchmark's protocol (docs/benchmarks.md): 5 s episodes, so resets are timed too
+    episode_length: int = like(PPOConfig, "episode_length", 1000)
+    sym_ratio: float = setting(
+        PPOConfig().sym_ratio, SYM_RATIO, "also time ours with this ratio (0: only the sym 0 row)"
+    )
+    brax: bool = setting(True, boolean(), "Brax PPO in the same call")
+    matmul_precision: str = like(RunOptions, "matmul_precision", RunOptions().matmul_precision)
+
+
+def defaults():
+    return options.defaults(Options)
 
 
 def prepare(args):
-    from envs.registry import SCENARIOS
-
-    cli.positive(args, "iters", "unroll", "action_repeat")
-    for key in ("sym_ratio", "matmul_precision", "num_minibatches", "num_epochs", "episode_length"):
-        ok, allowed = cfg_lib.RULES[key]  # the training CLI's ranges, in its words
-        if not ok(args[key]):
-            raise cli.ConfigError(f"{key}={args[key]!r} is out of range; allowed: {allowed}")
-    cli.split_list("scenario", args.scenario, SCENARIOS)
-    env_counts = cli.positive_ints(args, "envs")
+    env_counts = tuple(args.envs)
     bad = [n for n in env_counts if n % args.num_minibatches]
     if bad:
         raise cli.ConfigError(f"num_minibatches={args.num_minibatches} does not divide envs={bad[0]}")
@@ -266,7 +268,7 @@ def execute(args, env_counts) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return cli.run(__doc__, defaults(), prepare, execute, argv)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

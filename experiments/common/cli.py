@@ -19,39 +19,48 @@ import ml_collections
 import experiments
 from envs import registry
 from experiments.common import config as cfg_lib
+from experiments.common import options as opts
 from experiments.common import policies
 from experiments.common.config import ConfigError
 
 
 def run(
     doc: str,
-    defaults: ml_collections.ConfigDict | Callable[[], ml_collections.ConfigDict],
+    options: type | tuple[type, ...],
     prepare: Callable[[ml_collections.ConfigDict], Any],
     execute: Callable[[ml_collections.ConfigDict, Any], int],
     argv: Sequence[str] | None = None,
     *,
+    defaults: Callable[[], ml_collections.ConfigDict] | None = None,
     parse: Callable[[list[tuple[str, str]]], Any] | None = None,
-    key_docs: dict[str, str] | None = None,
     interrupted: str = "interrupted",
 ) -> int:
-    """The frame of every command: ``--help`` prints ``doc`` and each key with its default (``defaults``: a ConfigDict
-    or a function giving it) and its meaning (``key_docs``); ``parse(pairs)`` turns the key=value pairs into the
-    command's arguments (default: the overrides applied to ``defaults``); ``prepare(args)`` checks everything (raising
-    ``ConfigError``) and writes nothing; ``execute(args, prepared)`` does the work. A ``ConfigError`` anywhere is one
-    line and exit code 2; Ctrl-C is the line ``interrupted`` and exit code 130."""
+    """The frame of every command. ``options``: the command's declaration (``experiments.common.options``), or
+    several; ``--help`` prints ``doc`` and each key with its default, meaning and what is allowed; the key=value pairs
+    are applied to the declared defaults (``defaults()`` where the command scales them, e.g. training on a CPU; or
+    ``parse(pairs)``, which returns the command's arguments) and every key is checked against its rule; then
+    ``prepare(args)`` checks what no single key can say (raising ``ConfigError``) and writes nothing, and
+    ``execute(args, prepared)`` does the work. A ``ConfigError`` anywhere is one line and exit code 2; Ctrl-C is the
+    line ``interrupted`` and exit code 130."""
     argv = list(sys.argv[1:] if argv is None else argv)
     experiments.INTERRUPTED[0] = interrupted  # the line of a signal that stops the command outright
-    get_defaults = defaults if callable(defaults) else (lambda: defaults)
+    declarations = options if isinstance(options, tuple) else (options,)
+    get_defaults = defaults or (lambda: opts.defaults(declarations[0]))
     if any(a in ("-h", "--help") for a in argv):
         print(doc)
-        print("keys (key=default):")
-        docs = key_docs or {}
+        print("keys (key=default  -- meaning [allowed]):")
+        docs = {k: v for d in declarations for k, v in opts.docs(d).items()}
         for key, value in help_keys(get_defaults()):
             print(f"  {key}={value}" + (f"  -- {docs[key]}" if key in docs else ""))
         return 0
     try:
         pairs = cfg_lib.split_args(argv)
         args = parse(pairs) if parse is not None else cfg_lib.apply_overrides(get_defaults(), pairs)
+        try:
+            for declaration in declarations:
+                opts.check(declaration, args)
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
         prepared = prepare(args)
         return execute(args, prepared)  # a check that only the work can make (e.g. a model's sizes) ends it alike
     except ConfigError as e:
@@ -67,7 +76,7 @@ def help_keys(defaults: ml_collections.ConfigDict) -> list[tuple[str, str]]:
     out = []
     for key, value in defaults.items():
         if key == "env":
-            out.append(("env.<option>", "<value> (the scenario's default_config(); training adds TRAIN_ENV's)"))
+            out.append(("env.<option>", "<value>"))
         elif isinstance(value, bool):
             out.append((key, str(value).lower()))
         elif isinstance(value, tuple):
@@ -75,26 +84,6 @@ def help_keys(defaults: ml_collections.ConfigDict) -> list[tuple[str, str]]:
         else:
             out.append((key, str(value)))
     return out
-
-
-def add_common(c: ml_collections.ConfigDict, out: str) -> ml_collections.ConfigDict:
-    """Keys every experiment command has: where it writes, parallel episodes, seeds, progress, compile cache."""
-    c.out = out
-    c.eval_envs = 0  # parallel episodes of one round; 0: 8 on CPU, 1000 on an accelerator
-    c.chunk_seconds = 1.0  # simulated per jitted call (the progress granularity)
-    c.seed = 0
-    c.seed_index = 0  # the seed of a num_seeds > 1 run to play
-    c.progress = True
-    c.compilation_cache = cfg_lib.DEFAULT_COMPILATION_CACHE  # "": off (experiments.train's key)
-    c.env = ml_collections.ConfigDict()  # env.<option>=<value> on top of each scenario's config
-    return c
-
-
-def check_common(args: ml_collections.ConfigDict) -> Path:
-    """Range checks of ``add_common``'s keys; returns the output folder (not created yet)."""
-    positive(args, "chunk_seconds")
-    positive(args, "eval_envs", "seed", "seed_index", allow_zero=("eval_envs", "seed", "seed_index"))
-    return out_dir(args.out)
 
 
 def start(args: ml_collections.ConfigDict, out: Path) -> Path:
@@ -161,27 +150,6 @@ def float_list(key: str, raw: str) -> list[float]:
         return [float(p) for p in split_list(key, raw)]
     except ValueError:
         raise ConfigError(f"{key}={raw!r} is not a comma-separated list of numbers") from None
-
-
-def positive(args: ml_collections.ConfigDict, *keys: str, allow_zero: Sequence[str] = ()) -> None:
-    """Each key > 0 (>= 0 for those in ``allow_zero``)."""
-    for key in keys:
-        value = args[key]
-        ok = value >= 0 if key in allow_zero else value > 0
-        if not ok:
-            raise ConfigError(
-                f"{key}={value!r} is out of range; allowed: {'a number >= 0' if key in allow_zero else 'a number > 0'}"
-            )
-
-
-def positive_ints(args: ml_collections.ConfigDict, key: str) -> tuple[int, ...]:
-    """A non-empty comma-separated list of ints >= 1 (a tuple key such as ``batches``)."""
-    values = tuple(args[key])
-    if not values or min(values) < 1:
-        raise ConfigError(
-            f"{key}={','.join(map(str, values))!r} is out of range; allowed: a comma-separated list of ints >= 1"
-        )
-    return values
 
 
 def load_models(args: ml_collections.ConfigDict, key: str = "paths") -> list[policies.Model]:

@@ -5,7 +5,7 @@ setting), plus a key=value override layer with one-line errors.
 ``default_config()`` is the full scale of those dataclasses on an accelerator, and on ``cpu`` the same with
 ``CPU_SCALE`` replaced (8 envs, 4,096 policy steps = 16k control steps: a smoke run of 1-3 minutes).
 ``env.<name>=<value>`` keys are passed to ``envs.registry.make_env`` as overrides (values parsed as JSON, else kept
-as strings); a fresh run of a COMAN scenario also gets ``TRAIN_ENV``'s options it was not given. Periods
+as strings); a fresh run of a COMAN scenario records its policy rate (``env.action_repeat``). Periods
 (``eval_every``, ``checkpoint_every``) count training iterations.
 """
 
@@ -26,8 +26,10 @@ import jax
 import ml_collections
 
 from envs import registry
+from envs.base import default_config as env_defaults
 from envs.base import flatten_options
-from ppo.config import DEFAULT_COMPILATION_CACHE, PPOConfig, RunOptions, rules  # noqa: F401 (the commands' cache default)
+from ppo.config import DEFAULT_COMPILATION_CACHE, PPOConfig, RunOptions  # noqa: F401 (the commands' cache default)
+from ppo.settings import rules
 
 SETTINGS: tuple[type, ...] = (RunOptions, PPOConfig)  # the declarations of the command's keys
 # the CPU scale: what differs from the dataclasses' defaults when jax.default_backend() is cpu
@@ -42,12 +44,6 @@ CPU_SCALE: dict[str, Any] = {
     "eval_envs": 8,
     "checkpoint_every": 8,
 }
-# env options a fresh training run of a COMAN scenario sets unless ``env.<name>=`` gives them: the policy acts at
-# 50 Hz, each action held for 4 control steps of 5 ms (the kernel and the physics still run at 200 Hz). At the
-# paper's budget it was ahead of the 200 Hz policy on the GPU and the most consistent arm on CPU (docs/learning.md,
-# "Ablation" and "GPU protocol"); the env's own default stays the paper's (``envs.base.default_config``), and a
-# resumed run keeps its saved options.
-TRAIN_ENV: dict[str, Any] = {"action_repeat": 4}
 FIELDS: tuple[dataclasses.Field, ...] = tuple(f for cls in SETTINGS for f in dataclasses.fields(cls))
 if set(CPU_SCALE) - {f.name for f in FIELDS}:
     raise ValueError(f"CPU_SCALE names no setting: {sorted(set(CPU_SCALE) - {f.name for f in FIELDS})}")
@@ -84,26 +80,20 @@ def default_config(backend: str | None = None) -> ml_collections.ConfigDict:
     return c
 
 
-def with_train_env(config: ml_collections.ConfigDict) -> ml_collections.ConfigDict:
-    """A copy of ``config`` with each ``TRAIN_ENV`` option its ``env.*`` lacks filled in (the options are the
-    robot's: ``envs.registry.ROBOT_SCENARIOS`` only)."""
+def with_policy_rate(config: ml_collections.ConfigDict, saved: bool = False) -> ml_collections.ConfigDict:
+    """A copy of ``config`` whose ``env.action_repeat`` is set where ``env.*`` lacks it (the robot's scenarios,
+    ``envs.registry.ROBOT_SCENARIOS``): the env's default for a fresh run, so that its ``config.json`` says its
+    policy rate; for a ``saved`` config, the rate of a run saved without it (``saved_action_repeat``)."""
     config = ml_collections.ConfigDict(config.to_dict())
-    if config.scenario in registry.ROBOT_SCENARIOS:
-        for key, value in TRAIN_ENV.items():
-            if key not in config.env:
-                config.env[key] = value
+    if config.scenario in registry.ROBOT_SCENARIOS and "action_repeat" not in config.env:
+        config.env.action_repeat = saved_action_repeat({}) if saved else int(env_defaults().action_repeat)
     return config
 
 
 def saved_action_repeat(saved: dict[str, Any]) -> int:
-    """Control steps per env step of a run from its saved ``config.json`` content (1: a run without the option, the
-    paper's 200 Hz policy)."""
+    """Control steps per env step of a run from its saved ``config.json`` content. A run without the option was
+    trained before it existed, at the paper's 200 Hz: 1 (every run since records it, ``with_policy_rate``)."""
     return int((saved.get("env") or {}).get("action_repeat", 1))
-
-
-def key_docs() -> dict[str, str]:
-    """key -> its one-line meaning and what is allowed (the --help text), from the declarations."""
-    return {f.name: f"{f.metadata['doc']} [{f.metadata['allowed']}]" for f in FIELDS}
 
 
 def _type_name(default: Any) -> str:
@@ -118,7 +108,8 @@ def _type_name(default: Any) -> str:
 
 def parse_value(key: str, raw: str, default: Any) -> Any:
     """Parses ``raw`` to the type of ``default``; raises ``ConfigError`` naming the key."""
-    allowed = RULES.get(key, (None, _type_name(default)))[1]
+    rule = RULES.get(key)
+    allowed = rule.allowed if rule is not None else _type_name(default)
     err = ConfigError(f"{key}={raw!r} is not {_type_name(default)}; allowed: {allowed}")
     text = raw.strip()
     if isinstance(default, bool):

@@ -71,6 +71,8 @@ class Model:
         """The env options ``scenario`` is built with: the run's own in its training scenario, only its
         ``POLICY_ENV_KEYS`` (how the policy acts) in another; ``overrides`` on top."""
         saved = {} if self.train_cfg is None else flatten_options(self.train_cfg.get("env", {}))
+        if self.train_cfg is not None and scenario in registry.ROBOT_SCENARIOS:  # the rate it was trained at
+            saved["action_repeat"] = cfg_lib.saved_action_repeat(self.train_cfg)
         if scenario != self.scenario:
             saved = {k: v for k, v in saved.items() if k in POLICY_ENV_KEYS}
         return {**saved, **(overrides or {})}

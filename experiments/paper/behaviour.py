@@ -18,46 +18,47 @@ with ``video=true`` (default) also ``out/behaviour.mp4`` (``experiments.render``
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from collections.abc import Sequence
 
-import ml_collections
 import numpy as np
 
 from experiments import render
-from experiments.common import cli
+from experiments.common import cli, options
 from experiments.common.config import ConfigError
+from ppo.settings import boolean, choice, floats, ints, setting
 
 GROUPS = ("legs", "arms", "waist")
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.path = "baseline"
-    c.scenario = "l2"
-    c.seconds = 5.0
-    c.push_time = 2.54  # [s]
-    c.force = 850.0  # [N]
-    c.direction_deg = 0.0
-    c.stochastic = False
-    c.bar_steps = 10
-    c.video = True  # also out/behaviour.mp4 of the episode (experiments.render)
-    render.add_video_keys(c)
-    return cli.add_common(c, "results/behaviour")
+@dataclasses.dataclass(frozen=True)
+class Options(options.Video, options.Playing):
+    path: str = options.path()
+    scenario: str = setting("l2", choice(options.ROBOT), "the scenario of the episode (the paper's Fig. 6: L2)")
+    seconds: float = setting(5.0, options.POSITIVE, "episode length [s]")
+    push_time: float = setting(2.54, options.POSITIVE, "push onset [s] (before seconds)")
+    force: float = setting(850.0, options.NON_NEGATIVE, "push force [N]")
+    direction_deg: float = setting(0.0, floats(), "push direction in the robot's heading frame [deg] (0: forward)")
+    stochastic: bool = options.stochastic()
+    bar_steps: int = setting(10, ints(1), "control steps per bar of the figure's influence plot")
+    video: bool = setting(True, boolean(), "also out/behaviour.mp4 of the episode (experiments.render)")
+    out: str = options.out("results/behaviour")
+
+
+def defaults():
+    return options.defaults(Options)
 
 
 def prepare(args):
-    out = cli.check_common(args)
-    cli.positive(args, "seconds", "push_time", "bar_steps")
-    cli.positive(args, "force", allow_zero=("force",))
+    out = cli.out_dir(args.out)
     if args.push_time >= args.seconds:
         raise ConfigError(
             f"push_time={args.push_time:g} is not before seconds={args.seconds:g}; allowed: 0 < push_time < seconds"
         )
-    render.check_video_keys(args)
     from experiments.common import policies
 
-    return out, policies.load(args.path, args.seed_index), cli.scenarios("scenario", args.scenario)[0]
+    return out, policies.load(args.path, args.seed_index), args.scenario
 
 
 def make_record(env):
@@ -204,7 +205,7 @@ def execute(args, prepared) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return cli.run(__doc__, defaults(), prepare, execute, argv)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

@@ -17,39 +17,41 @@ paper: both of its L2 models stay above 30 s up to 20 % noise.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from collections.abc import Sequence
 
-import ml_collections
 import numpy as np
 
-from experiments.common import cli
-from experiments.common.config import ConfigError
+from experiments.common import cli, options
+from ppo.settings import choice, float_list, setting
 
 MAX_LEVEL = 40.0  # [%] the paper's largest noise level (Fig. 8): N = 1.4
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.paths = "baseline"
-    c.scenario = "l2"
-    c.levels = "0,5,10,15,20,25,30,35,40"  # [%]
-    c.episodes = 100  # per level and model
-    c.max_seconds = 100.0
-    c.push_interval = 3.5  # [s]
-    return cli.add_common(c, "results/noise")
+@dataclasses.dataclass(frozen=True)
+class Options(options.Playing):
+    paths: str = options.paths()
+    scenario: str = setting("l2", choice(options.ROBOT), "the scenario of the noise test (the paper's: L2)")
+    levels: str = setting(
+        "0,5,10,15,20,25,30,35,40",
+        float_list(0.0, MAX_LEVEL),
+        "observation-noise levels [%] (the paper's range, Fig. 8)",
+    )
+    episodes: int = options.episodes(100)
+    max_seconds: float = options.max_seconds(100.0)
+    push_interval: float = setting(3.5, options.POSITIVE, "seconds between pushes [s]")
+    out: str = options.out("results/noise")
+
+
+def defaults():
+    return options.defaults(Options)
 
 
 def prepare(args):
-    out = cli.check_common(args)
-    cli.positive(args, "episodes", "max_seconds", "push_interval")
+    out = cli.out_dir(args.out)
     levels = cli.float_list("levels", args.levels)
-    if min(levels) < 0 or max(levels) > MAX_LEVEL:
-        raise ConfigError(
-            f"levels={args.levels!r} has a level outside [0, {MAX_LEVEL:g}]; allowed: percentages in "
-            f"[0, {MAX_LEVEL:g}] (the paper's range, Fig. 8)"
-        )
-    return out, cli.load_models(args), cli.scenarios("scenario", args.scenario)[0], np.asarray(levels)
+    return out, cli.load_models(args), args.scenario, np.asarray(levels)
 
 
 def noise_test(model, scenario: str, levels: np.ndarray, args) -> list[dict]:
@@ -145,7 +147,7 @@ def execute(args, prepared) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return cli.run(__doc__, defaults(), prepare, execute, argv)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

@@ -21,39 +21,44 @@ The paper: 1300 N at 290 deg for its L2 model on flat ground.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from collections.abc import Sequence
 
 import ml_collections
 import numpy as np
 
-from experiments.common import cli
+from experiments.common import cli, options
 from experiments.common.config import ConfigError
+from ppo.settings import ints, names, setting
 
 SCENE_NAMES = {"l1": "flat", "l2": "uneven"}
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.paths = "baseline"  # comma-separated runs (or 'baseline')
-    c.scenarios = "l1,l2"
-    c.directions = 24
-    c.trials = 8
-    c.force_step = 25.0  # [N]
-    c.max_force = 2000.0  # [N]
-    c.push_time = 1.0  # [s] after the reset
-    c.survive_seconds = 3.0  # [s] after the push
-    return cli.add_common(c, "results/radial")
+@dataclasses.dataclass(frozen=True)
+class Options(options.Playing):
+    paths: str = options.paths()
+    scenarios: str = setting("l1,l2", names(tuple(SCENE_NAMES)), "the grounds: flat (l1), uneven (l2)")
+    directions: int = setting(24, ints(1), "push directions, evenly spaced over 360 deg")
+    trials: int = setting(8, ints(1), "episodes per direction and force")
+    force_step: float = setting(25.0, options.POSITIVE, "force increment [N]")
+    max_force: float = setting(2000.0, options.POSITIVE, "largest force tried [N] (>= force_step)")
+    push_time: float = setting(1.0, options.POSITIVE, "push onset after the reset [s]")
+    survive_seconds: float = setting(3.0, options.POSITIVE, "standing this long after the push counts as survived [s]")
+    out: str = options.out("results/radial")
+
+
+def defaults():
+    return options.defaults(Options)
 
 
 def prepare(args: ml_collections.ConfigDict):
-    out = cli.check_common(args)
-    cli.positive(args, "directions", "trials", "force_step", "max_force", "push_time", "survive_seconds")
+    out = cli.out_dir(args.out)
     if args.max_force < args.force_step:
         raise ConfigError(
             f"max_force={args.max_force!r} is below force_step={args.force_step!r}; allowed: max_force >= force_step"
         )
-    return out, cli.load_models(args), cli.scenarios("scenarios", args.scenarios)
+    return out, cli.load_models(args), cli.split_list("scenarios", args.scenarios)
 
 
 def levels_of(args) -> np.ndarray:
@@ -189,7 +194,7 @@ def execute(args, prepared) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return cli.run(__doc__, defaults(), prepare, execute, argv)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ one JSON line.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 from collections.abc import Sequence
@@ -25,8 +26,9 @@ from pathlib import Path
 
 import ml_collections
 
-from experiments.common import cli
+from experiments.common import cli, options
 from experiments.common.config import ConfigError
+from ppo.settings import names, setting, text
 
 ROWS = ("baseline", "l1_asym", "l1_sym", "l2_asym", "l2_sym")
 ROW_NAMES = {
@@ -48,24 +50,32 @@ PAPER = {
 COLUMNS = ("l1", "l2", "t1")
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.baseline = "baseline"  # "" leaves the row out
-    for row in ROWS[1:]:
-        c[row] = ""
-    c.sweep = ""
-    c.scenarios = ",".join(COLUMNS)
-    c.episodes = 1000
-    c.max_seconds = 1000.0
-    return cli.add_common(c, "results/table")
+_ROW = text("a run, a policy folder, <run>@<i> (empty: not run)")
+
+
+@dataclasses.dataclass(frozen=True)
+class Options(options.Playing):
+    baseline: str = setting("baseline", text("baseline (empty: the row left out)"), "the kernel-alone row")
+    l1_asym: str = setting("", _ROW, "the L1 Asym row's model")
+    l1_sym: str = setting("", _ROW, "the L1 1/2 Sym row's model")
+    l2_asym: str = setting("", _ROW, "the L2 Asym row's model")
+    l2_sym: str = setting("", _ROW, "the L2 1/2 Sym row's model")
+    sweep: str = setting("", text("a folder written by experiments.sweep (empty: none)"), "fills the empty rows")
+    scenarios: str = setting(",".join(COLUMNS), names(COLUMNS), "the duration columns to evaluate")
+    episodes: int = options.episodes(1000)
+    max_seconds: float = options.max_seconds(1000.0)
+    out: str = options.out("results/table")
+
+
+def defaults():
+    return options.defaults(Options)
 
 
 def prepare(args):
     from experiments.common import policies
 
-    out = cli.check_common(args)
-    cli.positive(args, "episodes", "max_seconds")
-    scenarios = cli.split_list("scenarios", args.scenarios, COLUMNS)
+    out = cli.out_dir(args.out)
+    scenarios = cli.split_list("scenarios", args.scenarios)
     paths = {row: args[row] for row in ROWS if args[row]}
     if args.sweep:
         best = Path(args.sweep) / "best.json"
@@ -187,7 +197,7 @@ def execute(args, prepared) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return cli.run(__doc__, defaults(), prepare, execute, argv)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

@@ -15,36 +15,39 @@ distance walked in x per second of the video episode) and one JSON line (also ``
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from collections.abc import Sequence
 
 import ml_collections
 
 from experiments import render
-from experiments.common import cli
+from experiments.common import cli, options
+from ppo.settings import boolean, names, setting
 
 SCENARIOS = ("walk", "rotate")
 
 
-def defaults() -> ml_collections.ConfigDict:
-    c = ml_collections.ConfigDict()
-    c.paths = "baseline"
-    c.scenarios = ",".join(SCENARIOS)
-    c.episodes = 100
-    c.max_seconds = 100.0
-    c.video = True
-    c.video_seconds = 10.0
-    c.tail_seconds = 0.5
-    c.stochastic = False  # the evaluation and the video play the deterministic policy unless true
-    render.add_video_keys(c)
-    return cli.add_common(c, "results/walk")
+@dataclasses.dataclass(frozen=True)
+class Options(options.Video, options.Playing):
+    paths: str = options.paths()
+    scenarios: str = setting(",".join(SCENARIOS), names(SCENARIOS), "the walking scenarios (paper Sec. V-F)")
+    episodes: int = options.episodes(100)
+    max_seconds: float = options.max_seconds(100.0)
+    video: bool = setting(True, boolean(), "also a video of each model in each scenario")
+    video_seconds: float = setting(10.0, options.POSITIVE, "the video's length [s]")
+    tail_seconds: float = setting(0.5, options.NON_NEGATIVE, "video shown after a fall [s]")
+    stochastic: bool = options.stochastic()
+    out: str = options.out("results/walk")
+
+
+def defaults():
+    return options.defaults(Options)
 
 
 def prepare(args):
-    out = cli.check_common(args)
-    cli.positive(args, "episodes", "max_seconds", "video_seconds")
-    render.check_video_keys(args)
-    return out, cli.load_models(args), cli.split_list("scenarios", args.scenarios, SCENARIOS)
+    out = cli.out_dir(args.out)
+    return out, cli.load_models(args), cli.split_list("scenarios", args.scenarios)
 
 
 def execute(args, prepared) -> int:
@@ -95,7 +98,7 @@ def execute(args, prepared) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return cli.run(__doc__, defaults(), prepare, execute, argv)
+    return cli.run(__doc__, Options, prepare, execute, argv)
 
 
 if __name__ == "__main__":

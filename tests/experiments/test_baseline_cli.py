@@ -9,7 +9,7 @@ from experiments.common import cli
 @pytest.mark.parametrize(
     "argv, needle",
     [
-        (["scenario=moon"], "scenario: 'moon' is unknown; allowed: l1, l2, t1, walk, rotate"),
+        (["scenario=moon"], "scenario='moon' is unknown; allowed: one of l1, l2, t1, walk, rotate"),
         (["episodes=two"], "episodes='two' is not an int"),
         (["speed=3"], "unknown key 'speed'"),
         (["l1"], "argument 'l1' is not key=value"),

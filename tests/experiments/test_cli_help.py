@@ -1,44 +1,21 @@
 """Every experiment command lists its keys in --help, accepts each of them at its listed default, and is in the
 README's Use table."""
 
+import importlib
 from pathlib import Path
 
 import pytest
 
-from experiments import baseline, compare_runs, evaluate, play, render, sweep, train
+import experiments
 from experiments.bench import env as bench_env
-from experiments.bench import hang as bench_hang
 from experiments.bench import kernel as bench_kernel
-from experiments.bench import noise as bench_noise
 from experiments.bench import physics as bench_physics
-from experiments.bench import play as bench_play
 from experiments.bench import train as bench_train
 from experiments.common import cli
 from experiments.common import config as cfg_lib
-from experiments.paper import behaviour, noise, radial, table, walk
 
 README = (Path(__file__).resolve().parents[2] / "README.md").read_text()
-COMMANDS = (
-    train,
-    evaluate,
-    baseline,
-    behaviour,
-    compare_runs,
-    noise,
-    radial,
-    play,
-    render,
-    sweep,
-    table,
-    walk,
-    bench_env,
-    bench_hang,
-    bench_kernel,
-    bench_noise,
-    bench_physics,
-    bench_play,
-    bench_train,
-)
+COMMANDS = tuple(importlib.import_module(name) for name in experiments.COMMANDS)
 
 
 @pytest.mark.parametrize("module", COMMANDS, ids=lambda m: m.__name__)
@@ -59,8 +36,8 @@ def test_help_lists_every_key_and_each_listed_default_is_accepted(module, capsys
     "module, argv, needle",
     [
         (bench_kernel, ["batches=0"], "batches='0' is out of range"),
-        (bench_physics, ["scenes=flat,moon"], "scenes: 'moon' is unknown"),
-        (bench_env, ["scenario=toy"], "scenario='toy' is unknown; allowed: l1, l2, t1, walk, rotate"),
+        (bench_physics, ["scenes=flat,moon"], "scenes='flat,moon' has 'moon', which is unknown"),
+        (bench_env, ["scenario=toy"], "scenario='toy' is unknown; allowed: one of l1, l2, t1, walk, rotate"),
         (bench_train, ["sym_ratio=2"], "sym_ratio=2.0 is out of range"),
         (bench_train, ["envs=8,12", "num_minibatches=8"], "num_minibatches=8 does not divide envs=12"),
         (bench_train, ["--envs", "8"], "is not key=value"),

@@ -94,7 +94,7 @@ def test_control_steps_read_each_runs_action_repeat(tmp_path, monkeypatch):
         (["smooth=0"], "smooth=0 is out of range"),
         (["colour=red"], "unknown key 'colour'"),
         (["out=cmp.svg"], "must end in .png"),
-        (["x=wall_time"], "x='wall_time' is not an x axis; allowed: env_steps, control_steps, iteration"),
+        (["x=wall_time"], "x='wall_time' is unknown; allowed: one of env_steps, control_steps, iteration"),
         (["labels=one,two"], "labels= has 2 names for 1 run directories"),
         (["MISSING"], "has no metrics.csv"),
         (["runs="], "runs= is empty"),

@@ -1,53 +1,106 @@
-"""Every range rule of ``experiments.common.config.RULES`` (the declarations of ``ppo.config``) rejects an
-out-of-range value through the training CLI: exit 2, one line naming the key (generated from the table, so a new key
-cannot skip it); nothing is written."""
+"""Every command's keys come from one declaration (``ppo.settings.setting``: default, rule, meaning): its ``--help``
+lists each key with its default, its meaning and what its rule allows, and a value each rule refuses is refused
+through the command line in one line naming the key, exit 2, nothing written (the cases are generated from the
+declarations, so a new key cannot skip them)."""
 
 import dataclasses
+import importlib
 
 import pytest
 
+import experiments
 from experiments import train as train_cli
+from experiments.common import cli, options
 from experiments.common import config as cfg_lib
-from ppo.config import PPOConfig, RunOptions, anything, is_bool
+from ppo.config import PPOConfig, RunOptions
+from ppo.settings import declared
 
-CANDIDATES = (-1, 0, -0.5, 0.5, 1.5, 2**40, "zzz", "0,0", "", -2)
-
-
-def _bad_value(key: str) -> str:
-    """The first candidate of the key's type that its rule rejects."""
-    ok, _ = cfg_lib.RULES[key]
-    default = cfg_lib.default_config("cpu")[key]
-    for raw in CANDIDATES:
-        try:
-            value = cfg_lib.parse_value(key, str(raw), default)
-        except cfg_lib.ConfigError:
-            continue
-        if not ok(value):
-            return str(raw)
-    raise AssertionError(f"no candidate violates the rule of {key}")
+COMMANDS = tuple(importlib.import_module(name) for name in experiments.COMMANDS)
 
 
-# every rule that can reject a value its type allows (booleans and free strings are checked by parsing alone)
-CHECKED = sorted(key for key, (ok, _) in cfg_lib.RULES.items() if ok not in (anything, is_bool))
+def declarations(module) -> tuple[type, ...]:
+    return cfg_lib.SETTINGS if module is train_cli else (module.Options,)
 
 
-@pytest.mark.parametrize("key", CHECKED)
-def test_each_rule_rejects_an_out_of_range_value(key, capsys, tmp_path, monkeypatch):
+def typed(value) -> str:
+    """A value as typed on the command line."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, tuple):
+        return ",".join(map(str, value))
+    return str(value)
+
+
+@pytest.mark.parametrize("module", COMMANDS, ids=lambda m: m.__name__)
+def test_help_shows_each_declared_key_with_its_default_meaning_and_range(module, capsys):
+    assert module.main(["--help"]) == 0
+    text = capsys.readouterr().out
+    listed = dict(cli.help_keys(module.defaults()))
+    names = {f.name for d in declarations(module) for f in declared(d)}
+    takes_env = any(getattr(d, "ENV", False) for d in declarations(module)) or module is train_cli
+    assert set(listed) == names | ({"env.<option>"} if takes_env else set())  # nothing undeclared
+    for d in declarations(module):
+        for f in declared(d):
+            doc, allowed = f.metadata["doc"], f.metadata["rule"].allowed
+            assert doc and allowed
+            assert f"  {f.name}={listed[f.name]}  -- {doc} [{allowed}]" in text, f.name
+
+
+CASES = [
+    (module, f.name, typed(f.metadata["rule"].bad))
+    for module in COMMANDS
+    for d in declarations(module)
+    for f in declared(d)
+    if f.metadata["rule"].bad is not None
+]
+
+
+@pytest.mark.parametrize("module, key, bad", CASES, ids=[f"{m.__name__}:{k}" for m, k, _ in CASES])
+def test_each_rule_refuses_its_bad_value_in_one_line(module, key, bad, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    raw = _bad_value(key)
-    assert train_cli.main([f"{key}={raw}", "progress=false"]) == 2
-    err = capsys.readouterr().err.strip()
+    assert module.main([f"{key}={bad}"]) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip()
     assert len(err.splitlines()) == 1 and f"{key}=" in err, err
-    assert not any(tmp_path.iterdir())
+    assert not captured.out and not any(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("key", CHECKED)
-def test_the_dataclass_refuses_the_same_values(key):
+def test_rules_write_their_own_words():
+    from ppo import settings
+
+    assert settings.ints(1).allowed == "an int >= 1"
+    assert settings.ints(0, special={0: "off"}).allowed == "an int >= 0 (0: off)"
+    assert settings.ints(1, special={-1: "auto"}).allowed == "-1 (auto) or an int >= 1"
+    rule = settings.floats(1.0, lo_open=True, special={0.0: "off"})
+    assert rule.allowed == "0 (off) or a float > 1" and rule(0.0) and rule(1.5) and not rule(1.0) and not rule(0.5)
+    assert settings.floats(0.0, 1.0, lo_open=True).allowed == "a float in (0, 1]"
+    assert settings.choice(("a", "b"), empty="mine").allowed == "one of a, b (empty: mine)"
+    with pytest.raises(ValueError, match="breaks its own rule"):
+        settings.setting(0, settings.ints(1), "x")
+
+
+@pytest.mark.parametrize("key", sorted(k for k, r in cfg_lib.RULES.items() if r.bad is not None))
+def test_the_training_dataclasses_refuse_the_same_values(key):
     """PPOConfig and RunOptions check their own fields with the same rule (a library user gets the CLI's message)."""
-    value = cfg_lib.parse_value(key, _bad_value(key), cfg_lib.default_config("cpu")[key])
+    value = cfg_lib.RULES[key].bad
     cls = PPOConfig if key in {f.name for f in dataclasses.fields(PPOConfig)} else RunOptions
     with pytest.raises(ValueError, match=f"^{key}="):
         cls(**{key: value})
+
+
+def test_shared_keys_are_declared_once():
+    """A key that several commands have is the same declaration in each (its rule and meaning; the default may be
+    the command's own)."""
+    seen: dict[str, tuple] = {}
+    for module in COMMANDS:
+        if module is train_cli:
+            continue
+        for f in declared(module.Options):
+            words = (f.metadata["doc"], f.metadata["rule"].allowed)
+            if f.name in ("eval_envs", "chunk_seconds", "seed_index", "progress", "compilation_cache", "stochastic"):
+                seen.setdefault(f.name, words)
+                assert seen[f.name] == words, (module.__name__, f.name)
+    assert options.Playing.ENV
 
 
 def test_a_config_saved_without_some_keys_reads_back_with_a_note(capsys):

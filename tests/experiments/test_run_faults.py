@@ -316,7 +316,7 @@ def test_a_key_given_twice_is_named(capsys):
         (["lerning_rate=1e-3"], "unknown key 'lerning_rate'; did you mean learning_rate"),
         (["zzz=1"], "unknown key 'zzz'; run with --help for the keys"),
         ([f"seed={2**40}"], "seed=1099511627776 is out of range; allowed: an int in [0, 2147483647]"),
-        (["lr_schedule=cosine"], "lr_schedule='cosine' is out of range; allowed: one of linear, adaptive"),
+        (["lr_schedule=cosine"], "lr_schedule='cosine' is unknown; allowed: one of linear, adaptive"),
         (["init_std_params=-1"], "init_std_params=-1.0 is out of range; allowed: a float >= 0 (0: init_std)"),
     ],
 )

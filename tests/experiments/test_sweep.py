@@ -46,10 +46,13 @@ def test_sweep_trains_every_configuration_and_picks_the_best_seed(workdir, capsy
 @pytest.mark.parametrize(
     "argv, needle",
     [
-        (["scenarios=toy", "ratios=0,2"], "has a ratio outside [0, 1]"),
+        (
+            ["scenarios=toy", "ratios=0,2"],
+            "which is out of range; allowed: a comma-separated list of numbers in [0, 1]",
+        ),
         (["scenarios=toy", "train_args=sym_ratio=0.5"], "'sym_ratio' is set by the sweep"),
         (["scenarios=toy", "train_args=num_envs=x"], "num_envs='x' is not an int"),
-        (["scenarios=mars"], "scenarios: 'mars' is unknown"),
+        (["scenarios=mars"], "has 'mars', which is unknown"),
     ],
 )
 def test_bad_input_exits_2_before_training(workdir, capsys, argv, needle):

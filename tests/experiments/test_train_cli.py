@@ -11,6 +11,7 @@ import jax
 import numpy as np
 import pytest
 
+from envs import base as envs_base
 from envs import toy
 from envs.toy import MirrorPointMass
 from experiments import evaluate as evaluate_cli
@@ -67,8 +68,8 @@ def _restore(run_dir: Path):
         (["resume=true"], "resume=true needs run_dir"),
         (["scenario=toy", "env.bogus=1"], "rejected by make_env"),
         (["scenario=toy", "env.push..force=1"], "is not a valid env override"),
-        (["mirror_logprob=both"], "mirror_logprob='both' is out of range; allowed: one of copy, recompute"),
-        (["min_std=0.9"], "min_std=0.9 is above init_std"),
+        (["mirror_logprob=both"], "mirror_logprob='both' is unknown; allowed: one of copy, recompute"),
+        (["min_std=0.9"], "min_std=0.9 is out of range; allowed: a float in (0, 0.15]"),
         (["num_seeds=0"], "num_seeds=0 is out of range"),
         (["scenario=l1", "env.obs_noise=0.5"], "obs_noise=0.5 must be >= 1"),
     ],
@@ -184,7 +185,7 @@ def test_every_setting_is_one_cli_key_away_and_in_help(capsys):
         for f in dataclasses.fields(cls):
             key, value = f.name, base[f.name]
             listed = dict(cli.help_keys(cfg_lib.default_config()))[key]
-            assert f"  {key}={listed}  -- {f.metadata['doc']} [{f.metadata['allowed']}]" in text, key
+            assert f"  {key}={listed}  -- {f.metadata['doc']} [{f.metadata['rule'].allowed}]" in text, key
             new = {
                 bool: lambda v: not v,
                 int: lambda v: v * 2 if v > 0 else v + 2,
@@ -193,7 +194,7 @@ def test_every_setting_is_one_cli_key_away_and_in_help(capsys):
                 str: lambda v: [
                     c
                     for c in ("copy", "recompute", "relu", "adaptive", "linear", "high", "l2", "x")
-                    if c != v and cfg_lib.RULES[key][0](c)
+                    if c != v and cfg_lib.RULES[key](c)
                 ][0],
             }[type(value)](value)
             raw = ",".join(map(str, new)) if isinstance(new, tuple) else str(new)
@@ -362,19 +363,35 @@ def test_the_policy_rate_travels_to_every_scenario_and_the_scene_options_do_not(
     assert baseline.env_options("l2") == {}
 
 
-def test_a_fresh_robot_run_trains_at_the_trainers_policy_rate_and_a_resumed_one_keeps_its_own(tmp_path):
-    """``TRAIN_ENV`` fills what ``env.*`` leaves out for the COMAN scenarios (recorded in the resolved config that
-    config.json gets); a given value wins; the toy has no such option; a resumed run keeps its saved env."""
-    assert cfg_lib.TRAIN_ENV == {"action_repeat": 4}
-    assert train_cli.parse([("scenario", "l1")]).env.to_dict() == {"action_repeat": 4}
+def test_a_fresh_robot_run_records_the_envs_policy_rate_and_a_resumed_one_keeps_its_own(tmp_path):
+    """A fresh COMAN run records the env's default rate in its resolved config (config.json); a given value wins;
+    the toy has no such option; a run saved before the option existed resumes at the rate it had, 200 Hz."""
+    rate = envs_base.default_config().action_repeat
+    assert train_cli.parse([("scenario", "l1")]).env.to_dict() == {"action_repeat": rate}
     given = train_cli.parse([("scenario", "t1"), ("env.action_repeat", "1"), ("env.obs_noise", "1.2")])
     assert given.env.to_dict() == {"action_repeat": 1, "obs_noise": 1.2}
     assert train_cli.parse([("scenario", "toy")]).env.to_dict() == {}
     saved = cfg_lib.to_json_dict(cfg_lib.apply_overrides(cfg_lib.default_config(), [("scenario", "l1")]))
-    assert saved["env"] == {}  # a run from before TRAIN_ENV: the paper's 200 Hz policy
+    assert saved["env"] == {}  # a run from before the option: the paper's 200 Hz policy
     (tmp_path / "config.json").write_text(json.dumps(saved))
     resumed = train_cli.parse([("resume", "true"), ("run_dir", str(tmp_path))])
-    assert resumed.env.to_dict() == {} and resumed.scenario == "l1"
+    assert resumed.env.to_dict() == {"action_repeat": 1} and resumed.scenario == "l1"
+
+
+def test_the_library_defaults_are_a_consistent_pair():
+    """``PPOConfig()`` and ``registry.make_env("l1")`` agree: the env's default policy rate (the one place it is
+    decided) is the 50 Hz that the rate-dependent defaults are stated for (a 2 s discount horizon, 0.16 s rollouts,
+    the paper's 50M control steps); the trainer and the CLI add no rate of their own."""
+    from envs import registry
+    from ppo.config import PPOConfig
+
+    env, config = registry.make_env("l1"), PPOConfig()
+    assert env.action_repeat == envs_base.default_config().action_repeat == 4
+    assert env.dt == pytest.approx(0.02)
+    assert env.dt / (1.0 - config.discount) == pytest.approx(2.0)
+    assert config.unroll_length * env.dt == pytest.approx(0.16)
+    assert config.total_steps * env.action_repeat == 50_000_000
+    assert train_cli.parse([("scenario", "l1")]).env.action_repeat == env.action_repeat
 
 
 @pytest.mark.slow

@@ -1,0 +1,163 @@
+"""The keys of the experiment commands, declared once with ``ppo.settings.setting`` (default, rule, meaning).
+
+Each command declares a frozen dataclass ``Options`` of its own keys on top of the blocks here that several commands
+share (the episodes of an evaluation, where a command writes, the video frame); a command's own default of a shared
+key is ``settings.like(Block, "key", default)``. ``experiments.common.cli.run`` builds the command's defaults, its
+``--help`` (key, default, meaning, what is allowed) and every range check from that one declaration; a command's
+``prepare`` checks only what no single key can say (paths, one key against another). ``ENV = True`` on a declaration:
+the command takes ``env.<option>=<value>`` on top of each scenario's ``default_config()``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, ClassVar
+from xml.etree import ElementTree
+
+import ml_collections
+
+from envs import constants, registry
+from ppo.config import DEFAULT_COMPILATION_CACHE, MAX_SEED
+from ppo.settings import Rule, boolean, choice, declared, floats, ints, names, setting, text
+
+POSITIVE = floats(0.0, lo_open=True)
+NON_NEGATIVE = floats(0.0)
+SEED = ints(0, MAX_SEED)
+ROBOT = tuple(registry.ROBOT_SCENARIOS)  # the scenarios with the robot (the paper's experiments, videos)
+
+
+def scenario_or_run(doc: str = "the scenario to play (empty: the run's training scenario; l1 for the baseline)"):
+    """The ``scenario`` key of a command that plays a trained run: a robot scenario, or empty for the run's own."""
+    return setting("", choice(ROBOT, empty="the run's training scenario"), doc)
+
+
+def robot_scenarios(default: str, doc: str = "comma-separated scenarios") -> Any:
+    return setting(default, names(ROBOT), doc)
+
+
+# --- keys several commands share: each declared once here, a command's own default as the argument ---
+def eval_envs(default: int = 0) -> Any:
+    return setting(
+        default,
+        ints(0, special={0: "min(episodes, 8 on a CPU, 1000 on an accelerator)"}),
+        "episodes played at once (one compiled program)",
+    )
+
+
+def chunk_seconds() -> Any:
+    return setting(1.0, POSITIVE, "simulated seconds per jitted call (the progress granularity)")
+
+
+def seed(default: int = 0) -> Any:
+    return setting(default, SEED, "evaluation seed: the first episode's reset key (keep it apart from training seeds)")
+
+
+def seed_index() -> Any:
+    return setting(0, ints(0), "the seed of a num_seeds > 1 run to play (overridden by <run>@<i>)")
+
+
+def progress() -> Any:
+    return setting(True, boolean(), "progress bar")
+
+
+def compilation_cache() -> Any:
+    return setting(DEFAULT_COMPILATION_CACHE, text("a folder (empty: off)"), "JAX's persistent compilation cache")
+
+
+def episodes(default: int) -> Any:
+    return setting(default, ints(1), "episodes per model (and per scenario or level)")
+
+
+def max_seconds(default: float) -> Any:
+    return setting(default, POSITIVE, "episode cap [s] (the paper's: 1000 s)")
+
+
+def stochastic() -> Any:
+    return setting(False, boolean(), "play the stochastic policy (sampled actions) instead of the mean")
+
+
+def out(default: str, what: str = "the folder the command writes") -> Any:
+    return setting(default, text("a path you can write"), what)
+
+
+def path(default: str = "baseline") -> Any:
+    return setting(
+        default,
+        text("a run, its checkpoints/ or a step folder, a policy folder, <run>@<i>, or baseline (the kernel alone)"),
+        "the policy to play",
+    )
+
+
+def paths(default: str = "baseline") -> Any:
+    return setting(
+        default,
+        text("comma-separated runs, policy folders, <run>@<i> or baseline (the kernel alone)"),
+        "the policies to play, one row or curve each",
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class Playing:
+    """How a command plays policies: parallel episodes, reset seeds, progress, the compile cache, env options."""
+
+    ENV: ClassVar[bool] = True
+    eval_envs: int = eval_envs()
+    chunk_seconds: float = chunk_seconds()
+    seed: int = seed()
+    seed_index: int = seed_index()
+    progress: bool = progress()
+    compilation_cache: str = compilation_cache()
+
+
+def frame_limits() -> dict[str, int | float]:
+    """The largest ``fps`` (one frame per control step) and frame size (the scenes' offscreen buffer,
+    ``<visual><global offwidth offheight>``; all scenes share it) a video can have."""
+    visual = ElementTree.parse(constants.SCENE_XML["flat"]).getroot().find("visual/global")
+    return {
+        "fps": 1.0 / constants.CONTROL_DT,
+        "width": int(visual.get("offwidth")),
+        "height": int(visual.get("offheight")),
+    }
+
+
+_LIMITS = frame_limits()
+
+
+@dataclasses.dataclass(frozen=True)
+class Video:
+    """The frame and camera of every command that writes a video."""
+
+    fps: int = setting(30, ints(1, int(_LIMITS["fps"])), "frames per second (at most one per control step)")
+    width: int = setting(640, ints(1, _LIMITS["width"]), "frame width [px] (the scenes' offscreen buffer)")
+    height: int = setting(480, ints(1, _LIMITS["height"]), "frame height [px]")
+    distance: float = setting(2.2, POSITIVE, "camera distance from the pelvis [m]")
+    azimuth: float = setting(150.0, floats(), "camera azimuth [deg]")
+    elevation: float = setting(-15.0, floats(), "camera elevation [deg]")
+
+
+def defaults(options: type) -> ml_collections.ConfigDict:
+    """A declaration's keys and defaults as a ConfigDict (``env`` last where the command takes env options)."""
+    c = ml_collections.ConfigDict()
+    for f in declared(options):
+        c[f.name] = f.default
+    if getattr(options, "ENV", False):
+        c.env = ml_collections.ConfigDict()
+    return c
+
+
+def rules(options: type) -> dict[str, Rule]:
+    return {f.name: f.metadata["rule"] for f in declared(options)}
+
+
+def docs(options: type) -> dict[str, str]:
+    """key -> its meaning and what is allowed (the --help text)."""
+    out = {f.name: f"{f.metadata['doc']} [{f.metadata['rule'].allowed}]" for f in declared(options)}
+    if getattr(options, "ENV", False):
+        out["env.<option>"] = "an env option on top of the scenario's default_config() (e.g. env.push.enabled=false)"
+    return out
+
+
+def check(options: type, args: ml_collections.ConfigDict) -> None:
+    """Every key's rule, in declaration order (ValueError, one line, for the first value outside its rule)."""
+    for name, rule in rules(options).items():
+        rule.check(name, args[name])
