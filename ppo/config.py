@@ -212,7 +212,7 @@ class RunOptions:
     eval_every: int = setting(
         50, ints(0, special={0: "off"}), "deterministic evaluation period [iterations]", on_resume=True
     )
-    eval_envs: int = setting(128, _POSITIVE_INT, "episodes of each evaluation", on_resume=True)
+    eval_envs: int = setting(128, _POSITIVE_INT, "episodes of each in-training evaluation", on_resume=True)
     eval_seconds: float = setting(
         0.0,
         floats(0.0, special={0.0: "the training cap, episode_length"}),

@@ -17,8 +17,8 @@ from xml.etree import ElementTree
 import ml_collections
 
 from envs import constants, registry
-from ppo.config import DEFAULT_COMPILATION_CACHE, MAX_SEED
-from ppo.settings import Rule, boolean, choice, declared, floats, ints, names, setting, text
+from ppo.config import DEFAULT_COMPILATION_CACHE, MAX_SEED, RunOptions
+from ppo.settings import Rule, boolean, choice, declared, floats, ints, like, names, setting, text
 
 POSITIVE = floats(0.0, lo_open=True)
 NON_NEGATIVE = floats(0.0)
@@ -57,11 +57,11 @@ def seed_index() -> Any:
 
 
 def progress() -> Any:
-    return setting(True, boolean(), "progress bar")
+    return like(RunOptions, "progress", True)  # training's key: one declaration for every command
 
 
 def compilation_cache() -> Any:
-    return setting(DEFAULT_COMPILATION_CACHE, text("a folder (empty: off)"), "JAX's persistent compilation cache")
+    return like(RunOptions, "compilation_cache", DEFAULT_COMPILATION_CACHE)
 
 
 def episodes(default: int) -> Any:
@@ -161,3 +161,45 @@ def check(options: type, args: ml_collections.ConfigDict) -> None:
     """Every key's rule, in declaration order (ValueError, one line, for the first value outside its rule)."""
     for name, rule in rules(options).items():
         rule.check(name, args[name])
+
+
+def markdown() -> str:
+    """docs/settings.md: every command's keys with their default, what is allowed and their meaning, from the
+    declarations (``python -m experiments.common.options > docs/settings.md``; a test checks the file is current)."""
+    import importlib
+
+    import experiments
+    from experiments.common import cli
+    from experiments.common import config as cfg_lib
+
+    lines = [
+        "# Settings",
+        "",
+        "Every key of every command, generated from its declaration (`ppo.settings.setting`: default, rule,",
+        "meaning) by `python -m experiments.common.options > docs/settings.md`; a test fails when this page and the",
+        "code differ.",
+        "Why the learning defaults are what they are: [learning.md](learning.md#the-defaults-and-why) (the evidence:",
+        "[ablations.md](ablations.md)). `env.<option>=<value>` keys (where a command takes them) are the scenario's",
+        "`default_config()` (`envs/`); the one default of the policy rate is `env.action_repeat=4` (50 Hz,",
+        "`envs.base.default_config`).",
+    ]
+    for name in experiments.COMMANDS:
+        module = importlib.import_module(name)
+        train = name == "experiments.train"
+        decls = cfg_lib.SETTINGS if train else (module.Options,)
+        values = dict(cli.help_keys(cfg_lib.default_config("gpu") if train else defaults(decls[0])))
+        lines += ["", f"## `python -m {name}`", ""]
+        if train:
+            scale = ", ".join(f"`{k}={v}`" for k, v in cfg_lib.CPU_SCALE.items())
+            lines += [f"Defaults on an accelerator; on a CPU: {scale}.", ""]
+        lines += ["| key | default | allowed | meaning |", "|---|---|---|---|"]
+        for d in decls:
+            for f in declared(d):
+                cell = f"`{values[f.name]}`" if values[f.name] else "(empty)"
+                row = (f"`{f.name}`", cell, f.metadata["rule"].allowed, f.metadata["doc"])
+                lines.append("| " + " | ".join(c.replace("|", "\\|") for c in row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    print(markdown(), end="")

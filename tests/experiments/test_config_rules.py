@@ -118,3 +118,12 @@ def test_a_config_saved_without_some_keys_reads_back_with_a_note(capsys):
 def test_a_saved_configs_action_repeat_defaults_to_the_papers_200_hz():
     assert cfg_lib.saved_action_repeat({"env": {"action_repeat": 4, "obs_noise": 1.2}}) == 4
     assert cfg_lib.saved_action_repeat({"env": {}}) == cfg_lib.saved_action_repeat({}) == 1
+
+
+def test_docs_settings_md_is_the_declarations():
+    """docs/settings.md lists every key of every command as declared (regenerate it with
+    ``python -m experiments.common.options > docs/settings.md``)."""
+    from pathlib import Path
+
+    page = Path(__file__).resolve().parents[2] / "docs" / "settings.md"
+    assert page.read_text() == options.markdown(), "docs/settings.md is stale: regenerate it"
