@@ -27,7 +27,7 @@ from experiments.common import cli, options
 from experiments.common import config as cfg_lib
 from experiments.common.config import ConfigError
 from ppo import logger as log_lib
-from ppo.settings import choice, ints, setting, text
+from ppo.settings import choice, floats, ints, setting, text
 
 DEFAULT_METRICS = ("episode_duration_s", "eval_episode_duration_s", "nni", "entropy", "approx_kl")
 LABEL_KEYS = ("mirror_weight_clip", "dual_clip", "num_envs", "learning_rate")  # shown when they differ between runs
@@ -94,6 +94,9 @@ class Options:
         choice(log_lib.X_AXES),
         "the x axis: env steps or control steps (million; env steps x env.action_repeat), or iterations",
     )
+    x_max: float = setting(
+        0.0, floats(0.0, special={0.0: "all rows"}), "rows up to this x only (in the x axis' units, e.g. 46.4)"
+    )
 
 
 def defaults():
@@ -144,6 +147,8 @@ def execute(args: ml_collections.ConfigDict, prepared) -> int:
             if not rows or metric not in rows[0]:
                 continue
             x, y = log_lib.metric_series(rows, metric, args.x, repeats[i])
+            if args.x_max:
+                x, y = x[x <= args.x_max], y[x <= args.x_max]
             color = f"C{i % 10}"  # one colour per run in every panel, also where some runs lack the column
             if metric.startswith("eval_"):
                 ax.plot(x, y, "o-", label=label, markersize=3, color=color)
