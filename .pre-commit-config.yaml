@@ -1,5 +1,5 @@
 # pre-commit (https://pre-commit.com): `pip install pre-commit && pre-commit install`. The hooks run the tools of the
-# project's own environment (`pip install -e ".[test]"`: the pinned ruff and codespell), the same as .ci/run.
+# project's own environment (`pip install -e ".[test]"`: the pinned ruff, codespell and pyright), the same as .ci/run.
 repos:
   - repo: local
     hooks:
@@ -18,3 +18,9 @@ repos:
         entry: codespell
         language: system
         types: [text]
+      - id: pyright
+        name: pyright
+        entry: pyright
+        language: system
+        types: [python]
+        pass_filenames: false

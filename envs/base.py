@@ -21,7 +21,7 @@ swing the arms for balance, small next to the joint ranges. The kernel parameter
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import jax
 import jax.numpy as jnp
@@ -94,7 +94,7 @@ def with_options(cfg: config_dict.ConfigDict, overrides: dict[str, Any]) -> conf
         node = cfg
         *parents, leaf = key.split(".")
         for p in parents:
-            node = node[p]
+            node = cast(config_dict.ConfigDict, node[p])  # (ml_collections infers a union of leaf types)
         node[leaf] = tuple(value) if isinstance(value, list) else value
     return cfg
 
@@ -107,25 +107,25 @@ def flatten_options(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def standing_qpos(model: mujoco.MjModel, params: kernel.Params | None = None) -> np.ndarray:
+def standing_qpos(model: mujoco.MjModel, params: kernel.Params | None = None) -> np.ndarray:  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
     """The kernel's standing posture (feet 0.17 m apart, soles flat), the base lowered so the soles touch z = 0.
 
     Scene joints after the robot's (a platform's) stay at ``qpos0``.
     """
-    data = mujoco.MjData(model)
+    data = mujoco.MjData(model)  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
     qpos = model.qpos0.copy()
     qpos[0:7] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
     qpos[constants.JOINT_QPOS] = np.asarray(kernel.standing_targets(params))
     data.qpos[:] = qpos
-    mujoco.mj_kinematics(model, data)
+    mujoco.mj_kinematics(model, data)  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
     qpos[2] = -min(data.site_xpos[model.site(s).id][2] for s in constants.SOLE_SITES)
     return qpos
 
 
-def home_pose(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+def home_pose(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
     """The robot's ``home`` keyframe of ``xml/coman.xml`` placed in a scene model by joint and actuator name
     (a scene's own joints, e.g. the platform's, stay at ``qpos0``/0): ``(qpos, ctrl)``."""
-    robot = mujoco.MjModel.from_xml_path(str(constants.ROBOT_XML))
+    robot = mujoco.MjModel.from_xml_path(str(constants.ROBOT_XML))  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
     key = robot.key(constants.HOME_KEY)
     qpos, ctrl = model.qpos0.copy(), np.zeros(model.nu)
     qpos[:7] = key.qpos[:7]
@@ -163,7 +163,7 @@ class ComanEnv(Env):
         pushes.check_push_config(cfg.push)
         if not cfg.obs_noise >= 1.0:
             raise ValueError(f"obs_noise={cfg.obs_noise!r} must be >= 1 (N of the noise z ~ U(1, N); 1 = off)")
-        self.mj_model = mujoco.MjModel.from_xml_path(str(constants.SCENE_XML[cfg.scene]))
+        self.mj_model = mujoco.MjModel.from_xml_path(str(constants.SCENE_XML[cfg.scene]))  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
         self.mjx_model = mjx.put_model(self.mj_model)
         self.ids = SceneIds.from_model(self.mj_model)
         self.control_dt = float(cfg.control_dt)  # the kernel's, the physics' and the push schedule's step
@@ -307,7 +307,7 @@ class ComanEnv(Env):
         (last, _, reward, counts, pushed), _ = jax.lax.scan(one, init, None, length=self.action_repeat)
         k = float(self.action_repeat)
         metrics = {**last.metrics, **counts, "push_active": pushed / k}
-        return last.replace(reward=reward / k, metrics=metrics)
+        return last.replace(reward=reward / k, metrics=metrics)  # flax struct: replace() set at runtime  # pyright: ignore[reportAttributeAccessIssue]
 
     def _control_step(self, state: State, action: jax.Array) -> State:
         """One control step (the module doc's 1-5)."""
@@ -322,7 +322,7 @@ class ComanEnv(Env):
         targets, kernel_state = kernel.step(params, info["kernel"], info["sensors"])
         q_des = jnp.clip(targets + residual, self.ctrl_lo, self.ctrl_hi)
 
-        data0 = state.pipeline_state
+        data0 = cast(mjx.Data, state.pipeline_state)  # (brax declares its own pipeline State, Optional)
         push, force = pushes.update_push(info["push"], info["step"], k_push, self.config.push, self.control_dt)
         scene_ctrl, scene_info = self._scene_ctrl(k_scene, info["scene"], data0, info["step"])
         ctrl = data0.ctrl.at[constants.JOINT_CTRL].set(q_des)
@@ -359,7 +359,8 @@ class ComanEnv(Env):
             "torso_height": data.qpos[2],
         }
         info.update(rng=rng, step=info["step"] + 1, kernel=kernel_state, sensors=sensors, push=push, scene=scene_info)
-        return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)
+        # flax struct: replace() set at runtime
+        return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)  # pyright: ignore[reportAttributeAccessIssue]
 
     # ---- pieces ---------------------------------------------------------------------------------------------------
     def kernel_params(self, a: jax.Array, step_command: jax.Array | None = None) -> kernel.Params:
@@ -411,6 +412,8 @@ class ComanEnv(Env):
         """Place the robot in the scene; returns (qpos, scene info pytree)."""
         return qpos, {}
 
-    def _scene_ctrl(self, rng: jax.Array, scene_info: Any, data: mjx.Data, step: jax.Array):
+    def _scene_ctrl(
+        self, rng: jax.Array, scene_info: Any, data: mjx.Data, step: jax.Array
+    ) -> tuple[jax.Array | None, Any]:
         """Targets of the scene's own actuators (ctrl[23:]) or None; returns (ctrl or None, scene info)."""
         return None, scene_info

@@ -9,6 +9,7 @@ the sole frame (x forward, y left, origin under the ankle).
 from __future__ import annotations
 
 import dataclasses
+from typing import cast
 
 import jax
 import jax.numpy as jnp
@@ -38,21 +39,24 @@ class SceneIds:
     com_vel_adr: int
 
     @classmethod
-    def from_model(cls, model: mujoco.MjModel) -> SceneIds:
+    def from_model(cls, model: mujoco.MjModel) -> SceneIds:  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
         def sensor_adr(name: str) -> int:
             return int(model.sensor_adr[model.sensor(name).id])
 
         grounds = tuple(
             model.geom(g).id
             for g in constants.GROUND_GEOMS
-            if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g) >= 0
+            if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g) >= 0  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
         )
         return cls(
             imu_site=model.site(constants.IMU_SITE).id,
             sole_sites=tuple(model.site(s).id for s in constants.SOLE_SITES),
-            foot_geoms=tuple(
-                (model.geom(box).id, *(model.geom(s).id for s in spheres))
-                for box, spheres in zip(constants.FOOT_GEOMS, constants.SOLE_SPHERES)
+            foot_geoms=cast(
+                tuple[tuple[int, ...], tuple[int, ...]],
+                tuple(
+                    (model.geom(box).id, *(model.geom(s).id for s in spheres))
+                    for box, spheres in zip(constants.FOOT_GEOMS, constants.SOLE_SPHERES)
+                ),
             ),
             ground_geoms=grounds,
             root_body=model.body(constants.ROOT_BODY).id,
@@ -84,8 +88,9 @@ def contact_normal_forces(m: mjx.Model, d: mjx.Data) -> tuple[jax.Array, jax.Arr
 
     Returns: fn [C] (>= 0), geom1 [C], geom2 [C], pos [C, 3].
     """
-    contact = d._impl.contact  # fixed-size contact slots of the JAX backend
-    force6, slots = mjx._src.support.contact_force_dim(m, d, 3)  # every contact of these scenes has condim 3
+    # (pyright: ignore: the private API above, which mjx's types do not expose: _impl is DataJAX on the JAX backend)
+    contact = d._impl.contact  # fixed-size contact slots of the JAX backend  # pyright: ignore[reportAttributeAccessIssue]
+    force6, slots = mjx._src.support.contact_force_dim(m, d, 3)  # every contact of these scenes has condim 3  # pyright: ignore[reportAttributeAccessIssue]
     fn = jnp.maximum(force6[:, 0], 0.0) * (contact.dist[slots] <= 0)
     return fn, contact.geom1[slots], contact.geom2[slots], contact.pos[slots]
 

@@ -17,6 +17,8 @@ attributes as the scenario envs (``obs_mirror_perm`` ... ``mirror_action``).
 
 from __future__ import annotations
 
+from typing import cast
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -71,7 +73,7 @@ class MirrorPointMass(Env):
         vel = jax.random.uniform(key_vel, (2,), minval=-0.1, maxval=0.1)
         zero = jnp.zeros(())
         return State(
-            pipeline_state={"pos": pos, "vel": vel},
+            pipeline_state={"pos": pos, "vel": vel},  # brax: its own pipeline State  # pyright: ignore[reportArgumentType]
             obs=self._obs(pos, vel),
             reward=zero,
             done=zero,
@@ -82,7 +84,8 @@ class MirrorPointMass(Env):
     def step(self, state: State, action: jax.Array) -> State:
         action = jnp.clip(action, -1.0, 1.0)
         key_push, key_next = jax.random.split(state.info["rng"])
-        pos, vel = state.pipeline_state["pos"], state.pipeline_state["vel"]
+        physics = cast(dict[str, jax.Array], state.pipeline_state)  # this env's own: {"pos", "vel"}
+        pos, vel = physics["pos"], physics["vel"]
         force = jnp.stack([action[0], action[1] + 0.5 * (action[2] - action[3])])
         acc = DRIFT * pos + 2.0 * force + PUSH_STD * jax.random.normal(key_push, (2,))
         vel = vel + DT * acc
@@ -98,7 +101,7 @@ class MirrorPointMass(Env):
         obs = jnp.where(nonfinite > 0, 0.0, obs)
         reward = jnp.where(nonfinite > 0, 0.0, reward) if not self._nan_reward else reward
         nni = jnp.where(nonfinite > 0, 0.0, nni)
-        return state.replace(
+        return state.replace(  # flax struct: replace() set at runtime  # pyright: ignore[reportAttributeAccessIssue]
             pipeline_state={"pos": pos, "vel": vel},
             obs=obs,
             reward=reward,

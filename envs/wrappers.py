@@ -33,6 +33,8 @@ forwards them.
 
 from __future__ import annotations
 
+from typing import cast
+
 import jax
 import jax.numpy as jnp
 from brax.envs.base import Env, State, Wrapper
@@ -82,7 +84,7 @@ class EpisodeWrapper(Wrapper):
             "episode_done": done,
             "episode_metrics": new_totals,
         }
-        return nstate.replace(done=done, info=info)
+        return nstate.replace(done=done, info=info)  # flax struct: replace() set at runtime  # pyright: ignore[reportAttributeAccessIssue]
 
 
 class VmapWrapper(Wrapper):
@@ -153,17 +155,18 @@ class AutoResetWrapper(Wrapper):
 
     def step(self, state: State, action: jax.Array) -> State:
         own = ("terminal_obs", "reset_key", "reset_pool", "pool_age")
-        inner = state.replace(info={k: v for k, v in state.info.items() if k not in own})
+        # flax struct: replace() set at runtime
+        inner = state.replace(info={k: v for k, v in state.info.items() if k not in own})  # pyright: ignore[reportAttributeAccessIssue]
         nstate = self.env.step(inner, action)
         done = nstate.done
         reset_key = state.info["reset_key"]
         keep = {k: nstate.info[k] for k in TRANSITION_INFO_KEYS if k in nstate.info}
 
         def merge(fresh: State) -> tuple:
-            fresh = fresh.replace(info={**fresh.info, **keep})
+            fresh = fresh.replace(info={**fresh.info, **keep})  # flax struct: replace() set at runtime  # pyright: ignore[reportAttributeAccessIssue]
             ps = jax.tree.map(lambda a, b: _select(done, a, b), fresh.pipeline_state, nstate.pipeline_state)
             info = jax.tree.map(lambda a, b: _select(done, a, b), fresh.info, nstate.info)
-            return ps, _select(done, fresh.obs, nstate.obs), info
+            return ps, _select(done, cast(jax.Array, fresh.obs), cast(jax.Array, nstate.obs)), info
 
         extra = {}
         if self.reset_refresh:
@@ -186,7 +189,8 @@ class AutoResetWrapper(Wrapper):
                 reset_key,
             )
         info = {**info, **extra, "terminal_obs": nstate.obs, "reset_key": reset_key}
-        return nstate.replace(pipeline_state=pipeline_state, obs=obs, info=info)
+        # flax struct: replace() set at runtime
+        return nstate.replace(pipeline_state=pipeline_state, obs=obs, info=info)  # pyright: ignore[reportAttributeAccessIssue]
 
 
 def episode_steps(env: Env, control_steps: int) -> int:

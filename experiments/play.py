@@ -39,7 +39,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, cast
 
 import jax
 import jax.numpy as jnp
@@ -55,6 +55,9 @@ from experiments.common import config as cfg_lib
 from experiments.common.config import ConfigError
 from ppo import evaluation
 from ppo.settings import boolean, setting, text
+
+if TYPE_CHECKING:
+    from envs.base import ComanEnv
 
 PUSH_FORCE_N = 850.0  # the paper's push (Sec. IV-A: the largest of L1's U(500, 850) N), for 25 ms at the torso
 STEP_COMMAND_DELTA_M = 0.01  # PageUp / PageDown
@@ -118,7 +121,7 @@ def prepare(args: ml_collections.ConfigDict):
     if scenario not in registry.ROBOT_SCENARIOS:
         raise ConfigError(f"scenario={scenario!r} cannot be played; allowed: {', '.join(registry.ROBOT_SCENARIOS)}")
     overrides = cfg_lib.env_overrides(args)
-    env = model.env(scenario, overrides)
+    env = cast("ComanEnv", model.env(scenario, overrides))  # a robot scenario (checked above)
     schedule = bool(env.config.push.enabled)
     if not schedule:  # the keys' pushes go through the push schedule: built in, its random onsets never come
         overrides = {**overrides, "push.enabled": True}
@@ -187,7 +190,7 @@ class Player:
         self.schedule_available = schedule  # the scenario's own random pushes (T1 and rotate have none)
         self.schedule_on = schedule
         self.episode = 0
-        self.carry = None
+        self.carry: Any = None  # runner.init's evaluation.EpisodeCarry from reset() on (jitted: untyped)
         self._last_record = None  # the last step's action, read by the overlay only (no host read per step)
         self._pulling = False  # a non-zero perturbation is in the state (else a zero one is: nothing to send)
 
@@ -378,12 +381,12 @@ def _windowed(player: Player, max_steps: int, events: list[tuple[float, str]]) -
     import mujoco.viewer
 
     m = player.env.mj_model
-    d = mujoco.MjData(m)
+    d = mujoco.MjData(m)  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
     keys: queue.Queue[str] = queue.Queue()
     on_key = lambda code: keys.put(KEYS[code]) if code in KEYS else None  # called on the viewer's thread
     viewer = mujoco.viewer.launch_passive(m, d, key_callback=on_key, show_left_ui=False, show_right_ui=False)
     with viewer.lock():  # a camera that follows the torso, from the front left and a little above
-        viewer.cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        viewer.cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
         viewer.cam.trackbodyid = player.env.ids.torso_body
         viewer.cam.distance, viewer.cam.azimuth, viewer.cam.elevation = 2.2, 150.0, -12.0
     print("viewer open: arrows push, Space pauses, Backspace resets, Home policy, End schedule", file=sys.stderr)
@@ -418,10 +421,10 @@ def _windowed(player: Player, max_steps: int, events: list[tuple[float, str]]) -
         t0 = time.perf_counter()
         with viewer.lock():  # the viewer's mouse perturbation, as its own physics loop applies it
             d.xfrc_applied[:] = 0.0
-            mujoco.mjv_applyPerturbForce(m, d, viewer.perturb)
+            mujoco.mjv_applyPerturbForce(m, d, viewer.perturb)  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
             user = d.xfrc_applied.copy()
         if np.any(user) and not pulling:  # a log line per pull (the tests wait for it)
-            body = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(viewer.perturb.select))
+            body = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(viewer.perturb.select))  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
             print(f"mouse perturbation of body {body}", file=sys.stderr)
         pulling = bool(np.any(user))
         perturbed += pulling
@@ -437,7 +440,7 @@ def _windowed(player: Player, max_steps: int, events: list[tuple[float, str]]) -
             t0 = time.perf_counter()
             with viewer.lock():
                 d.qpos[:], d.qvel[:] = r["qpos"], r["qvel"]
-                mujoco.mj_forward(m, d)
+                mujoco.mj_forward(m, d)  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
             now = t0 - paused_s
             recent = [(w, x) for w, x in recent if now - w <= REALTIME_WINDOW_S] + [(now, sim_total)]
             span = recent[-1][0] - recent[0][0]
@@ -518,7 +521,7 @@ def _overlay(player: Player, r: dict, factor: float, defaults: dict, paused: boo
         for i, (x, x0) in enumerate(zip(np.ravel(v), np.ravel(v0))):
             names.append(f"{name}[{i}]" if np.size(v) > 1 else name)
             values.append(f"{x:+.3f} ({x0:+.3f})")
-    font, grid = mujoco.mjtFontScale, mujoco.mjtGridPos
+    font, grid = mujoco.mjtFontScale, mujoco.mjtGridPos  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
     return [
         (font.mjFONTSCALE_150, grid.mjGRID_TOPLEFT, "\n".join(left), "\n".join(right)),
         (font.mjFONTSCALE_100, grid.mjGRID_TOPRIGHT, "kernel parameter\n" + "\n".join(names),

@@ -21,12 +21,16 @@ import dataclasses
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from experiments.common import cli, options
 from experiments.common.config import ConfigError
 from ppo.settings import setting
+
+if TYPE_CHECKING:
+    from envs.base import ComanEnv
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,7 +79,7 @@ def qpos_record(state, action):
     return {"qpos": state.pipeline_state.qpos}
 
 
-def play(model, scenario: str, args, overrides: dict | None = None, push=None) -> tuple[object, np.ndarray, int, int]:
+def play(model, scenario: str, args, overrides: dict | None = None, push=None) -> tuple[ComanEnv, np.ndarray, int, int]:
     """(env, qpos [T, nq], steps lived, cap in steps) of one deterministic episode, ``tail_seconds`` past a fall."""
     import jax
 

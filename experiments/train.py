@@ -33,6 +33,7 @@ import sys
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any, cast
 
 import jax
 import ml_collections
@@ -279,7 +280,7 @@ def agree_across_processes(config: ml_collections.ConfigDict, error: str) -> str
     process: ``error`` as it is."""
     if jax.process_count() == 1:
         return error
-    mine = {"error": error}
+    mine: dict[str, Any] = {"error": error}
     if jax.process_index() == 0:
         mine.update(resume=bool(config.resume), run_dir=config.run_dir)
     encoded = json.dumps(mine).encode()
@@ -355,7 +356,7 @@ def human_summary(run_dir: Path, summary: dict, config: ml_collections.ConfigDic
         lines.append(f"last training episodes: {summary['episode_duration_s']:.2f} s on average (stochastic policy)")
     if "eval_episode_duration_s" in summary:
         lines.append(f"last evaluation: {summary['eval_episode_duration_s']:.2f} s on average (deterministic policy)")
-    seed = "@0" if int(config.get("num_seeds", 1)) > 1 else ""
+    seed = "@0" if int(config.get("num_seeds", 1)) > 1 else ""  # ml_collections: untyped get()  # pyright: ignore[reportArgumentType]
     lines.append(f"next: python -m experiments.evaluate path={run_dir}{seed} episodes=100")
     if config.scenario in registry.ROBOT_SCENARIOS:
         lines.append(f"      python -m experiments.render path={run_dir}{seed} seconds=10")
@@ -388,7 +389,7 @@ def available_memory() -> int | None:
     if jax.default_backend() != "cpu":
         stats = [d.memory_stats() or {} for d in jax.local_devices()]
         limits = [s.get("bytes_limit") for s in stats]
-        return None if None in limits else int(sum(limits))
+        return None if None in limits else int(sum(cast(list[int], limits)))  # (no None: checked)
     try:
         for line in Path("/proc/meminfo").read_text().splitlines():
             if line.startswith("MemAvailable:"):
@@ -432,7 +433,7 @@ def _unraisable(info) -> None:
 sys.unraisablehook = _unraisable
 
 
-def _is_disk_full(e: BaseException) -> bool:
+def _is_disk_full(e: BaseException | None) -> bool:
     """ENOSPC anywhere in the exception's chain (orbax wraps the OSError) or its message."""
     seen = set()
     while e is not None and id(e) not in seen:

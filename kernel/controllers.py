@@ -65,6 +65,6 @@ def dcm_tracker(
     return -(k_pos * (dcm_des - dcm) + k_rate * (dcm_rate_des - dcm_rate))
 
 
-def saturate(u: jax.Array, limit: jax.Array) -> jax.Array:
+def saturate(u: jax.Array, limit: jax.Array | float) -> jax.Array:
     """Symmetric saturation ``clip(u, -limit, limit)`` (controller output limits)."""
     return jnp.clip(u, -limit, limit)

@@ -85,7 +85,7 @@ def clamp_footstep(
     return support_pos + rotate_z_2d(jnp.stack([rel_x, rel_y], axis=-1), heading)
 
 
-def dcm_deadband(dcm_error: jax.Array, deadband: jax.Array) -> jax.Array:
+def dcm_deadband(dcm_error: jax.Array, deadband: jax.Array | float) -> jax.Array:
     """Part of the DCM error ``zeta - zeta_d`` beyond +-``deadband`` per axis [m] (zero inside the band)."""
     return dcm_error - jnp.clip(dcm_error, -deadband, deadband)
 
@@ -98,7 +98,7 @@ def adjust_footstep(
     omega: jax.Array,
     step_time: jax.Array,
     t: jax.Array,
-    deadband: jax.Array,
+    deadband: jax.Array | float,
 ) -> jax.Array:
     """Next-step adjustment with eq. (1), applied when the DCM tracker saturates.
 

@@ -163,7 +163,7 @@ def params_from_action(action: jax.Array, base: Params | None = None) -> Params:
     parameters: the envs call it.
     """
     with jax.ensure_compile_time_eval():
-        default = jax.tree.map(np.asarray, default_params())
+        default: Params = jax.tree.map(np.asarray, default_params())
     base = default if base is None else base
     a = jnp.clip(action, -1.0, 1.0)
     batch = a.shape[:-1]

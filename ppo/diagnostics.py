@@ -29,6 +29,7 @@ def symmetry_diagnostics(
     deviations a mirrored sample lies off the policy: its importance weight decays like exp(-x / 2)).
     """
     sym = ctx.symmetry
+    assert sym is not None  # called only with mirror maps (ppo.step)
     both = jnp.stack([obs, sym.obs(obs)])
     mean, log_std = ctx.networks.policy.apply(
         params.policy, normalization.normalize(normalizer, both, clip=ctx.config.obs_clip)

@@ -253,7 +253,7 @@ def run_episodes(
     overrides: Callable[[int], dict] | None = None,
     progress: bool = False,
     desc: str = "episodes",
-) -> dict[str, np.ndarray]:
+) -> dict[str, Any]:
     """Plays ``num_episodes`` episodes of at most ``max_steps`` steps in rounds of ``runner.num_envs``; returns
     per-episode arrays [num_episodes] (``length``, ``return``, ``metric/<name>``; with ``record``, ``records`` holds
     {name: [T, num_episodes, ...]} for the steps played, T the longest episode rounded up to whole chunks).
@@ -299,7 +299,7 @@ def run_episodes(
             results.append(result)
             if chunks:
                 records.append({k: np.concatenate([c[k] for c in chunks]) for k in chunks[0]})
-    out = {k: np.concatenate([r[k] for r in results], axis=-1)[..., :num_episodes] for k in results[0]}
+    out: dict[str, Any] = {k: np.concatenate([r[k] for r in results], axis=-1)[..., :num_episodes] for k in results[0]}
     if records:
         steps = max(r[next(iter(r))].shape[0] for r in records)
         pad = lambda x: np.concatenate([x, np.repeat(x[-1:], steps - x.shape[0], axis=0)]) if x.shape[0] < steps else x

@@ -256,6 +256,7 @@ class MetricsLogger:
             writer = csv.DictWriter(f, fieldnames=self._columns, extrasaction="ignore")
             writer.writerow({k: row.get(k, "") for k in self._columns})
         step = int(row["env_steps"])
+        assert self._writer is not None  # set in __init__ whenever enabled
         for key, value in row.items():
             if key not in ("iteration", "env_steps") and isinstance(value, (int, float)) and math.isfinite(value):
                 self._writer.add_scalar(key, value, global_step=step)

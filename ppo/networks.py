@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, Self, cast
 
 import flax.linen as nn
 import jax
@@ -86,6 +86,10 @@ class GaussianPolicy(nn.Module):
         log_std = jnp.clip(log_std, self.min_log_std, LOG_STD_MAX)
         return mean, jnp.broadcast_to(log_std, mean.shape)
 
+    if TYPE_CHECKING:  # flax types apply() for every module (and mutable=); this one's returns (mean, log_std)
+
+        def apply(self, variables: Any, *args: Any, **kwargs: Any) -> tuple[jax.Array, jax.Array]: ...
+
 
 class ValueNetwork(nn.Module):
     """Normalised obs [..., D] -> value [...]."""
@@ -97,6 +101,10 @@ class ValueNetwork(nn.Module):
     def __call__(self, obs: jax.Array) -> jax.Array:
         return MLP(self.hidden_sizes, 1, self.activation, out_scale=1.0, name="value")(obs)[..., 0]
 
+    if TYPE_CHECKING:  # flax types apply() for every module (and mutable=); this one's returns the values
+
+        def apply(self, variables: Any, *args: Any, **kwargs: Any) -> jax.Array: ...
+
 
 @struct.dataclass
 class AgentParams:
@@ -104,6 +112,10 @@ class AgentParams:
 
     policy: dict
     value: dict
+
+    if TYPE_CHECKING:  # flax's struct.dataclass adds replace() at runtime
+
+        def replace(self, **updates: Any) -> Self: ...
 
 
 class Networks(NamedTuple):
@@ -115,7 +127,9 @@ class Networks(NamedTuple):
     def init(self, key_params: jax.Array, obs_size: int) -> AgentParams:
         key_policy, key_value = jax.random.split(key_params)
         dummy = jnp.zeros((1, obs_size), jnp.float32)
-        return AgentParams(policy=self.policy.init(key_policy, dummy), value=self.value.init(key_value, dummy))
+        # flax types init() as FrozenDict or dict (flax_return_frozendict); it returns a dict
+        policy, value = self.policy.init(key_policy, dummy), self.value.init(key_value, dummy)
+        return AgentParams(policy=cast(dict, policy), value=cast(dict, value))
 
 
 def check_std_floor(init_stds: Sequence[float], min_std: float) -> None:

@@ -4,7 +4,7 @@ state, the linear schedule and rsl_rl's adaptive-KL rule (``lr_schedule``), a se
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import jax
 import jax.numpy as jnp
@@ -74,7 +74,7 @@ def make_optimizer(config: PPOConfig) -> optax.GradientTransformation:
 
 
 def _policy_adam(opt_state: optax.OptState) -> Any:
-    adam = opt_state[1]
+    adam = cast(tuple[Any, ...], opt_state)[1]  # optax.chain's state: (the clip's, Adam's or by_part's)
     return adam.policy if isinstance(adam, PartState) else adam
 
 
@@ -88,9 +88,10 @@ def with_learning_rate(opt_state: optax.OptState, lr: jax.Array) -> optax.OptSta
     """``opt_state`` with the policy's learning rate of the next Adam step set to ``lr`` (lr_schedule=adaptive)."""
     adam = _policy_adam(opt_state)
     adam = adam._replace(hyperparams={**adam.hyperparams, "learning_rate": jnp.asarray(lr)})
-    if isinstance(opt_state[1], PartState):
-        adam = opt_state[1]._replace(policy=adam)
-    return (opt_state[0], adam)
+    chain = cast(tuple[Any, ...], opt_state)  # optax.chain's state: (the clip's, Adam's or by_part's)
+    if isinstance(chain[1], PartState):
+        adam = chain[1]._replace(policy=adam)
+    return (chain[0], adam)
 
 
 def adaptive_learning_rate(lr: jax.Array, kl: jax.Array, desired_kl: float) -> jax.Array:

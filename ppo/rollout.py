@@ -7,6 +7,8 @@ with a GLOBAL env id, so a trajectory does not depend on how envs are split acro
 
 from __future__ import annotations
 
+from typing import cast
+
 import jax
 import jax.numpy as jnp
 from brax.envs.base import Env, State
@@ -98,14 +100,15 @@ def collect_rollout(
     def step(state: State, t: jax.Array) -> tuple[State, tuple[Transition, dict[str, jax.Array]]]:
         key_t = jax.random.fold_in(key_rollout, t)
         keys_action = jax.vmap(lambda i: jax.random.fold_in(key_t, i))(env_ids)
-        obs_norm = normalization.normalize(normalizer, state.obs, clip=obs_clip)
+        obs = cast(jax.Array, state.obs)  # brax's Observation also allows a dict; the training envs' is an array
+        obs_norm = normalization.normalize(normalizer, obs, clip=obs_clip)
         mean, log_std = networks.policy.apply(params.policy, obs_norm)
         raw_action = jax.vmap(nets.sample_action)(keys_action, mean, log_std)
         log_prob = nets.gaussian_log_prob(raw_action, mean, log_std)
         nstate = env.step(state, nets.env_action(raw_action))
         truncation = nstate.info["truncation"]
         transition = Transition(
-            obs=state.obs,
+            obs=obs,
             action=raw_action,
             log_prob=log_prob,
             reward=nstate.reward,

@@ -243,7 +243,7 @@ def run_training(
             row = rows[0]
             if bar is not None:
                 bar.update(n * config.steps_per_iteration)
-                post = {"sps": f"{row['steps_per_s']:.3g}"}
+                post: dict[str, Any] = {"sps": f"{row['steps_per_s']:.3g}"}
                 if "episode_duration_s" in row:
                     post["dur_s"] = f"{row['episode_duration_s']:.2f}"
                 elif "episode_length" in row:

@@ -10,7 +10,7 @@ command's keys, so each command's ``--help``, its checks and its one-line errors
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 
@@ -109,7 +109,7 @@ def floats(
     return _number("a float", float, lo, hi, lo_open, hi_open, special)
 
 
-def choice(options: Sequence[str], empty: str | None = None) -> Rule:
+def choice(options: Iterable[str], empty: str | None = None) -> Rule:
     """One of ``options``; ``empty``: what the empty string means, where it is allowed too."""
     options = tuple(options)
     allowed = "one of " + ", ".join(options) + (f" (empty: {empty})" if empty is not None else "")

@@ -148,6 +148,7 @@ def sgd_minibatch_step(
     """Augments one minibatch [M] -> [M + k], takes one guarded Adam step on the device-averaged gradient."""
     params, opt_state = carry
     if ctx.num_mirrored > 0:
+        assert ctx.symmetry is not None  # num_mirrored is 0 without one
         minibatch = sym_lib.augment_minibatch(
             minibatch,
             ctx.num_mirrored,
@@ -171,8 +172,9 @@ def sgd_minibatch_step(
         lr = adaptive_learning_rate(current_learning_rate(opt_state), metrics["approx_kl"], ctx.config.desired_kl)
         opt_state = with_learning_rate(opt_state, lr)
     ok = jnp.isfinite(metrics["loss"]) & normalization.tree_all_finite(grads)
-    updates, new_opt_state = ctx.optimizer.update(grads, opt_state, params)
-    new_params = optax.apply_updates(params, updates)
+    # optax types params as nested arrays, lists and dicts; AgentParams is a pytree dataclass
+    updates, new_opt_state = ctx.optimizer.update(grads, opt_state, params)  # pyright: ignore[reportArgumentType]
+    new_params = optax.apply_updates(params, updates)  # pyright: ignore[reportArgumentType]
     params = jax.tree.map(lambda new, old: jnp.where(ok, new, old), new_params, params)
     opt_state = jax.tree.map(lambda new, old: jnp.where(ok, new, old), new_opt_state, opt_state)
     metrics = {name: jnp.where(ok, value, 0.0) for name, value in metrics.items()}
@@ -221,6 +223,7 @@ def advantage_batch(
     values = ctx.networks.value.apply(behaviour.value, obs_norm)  # [T, B]
     next_values = ctx.networks.value.apply(behaviour.value, next_obs_norm)  # [T, B]
     if config.normalize_value:
+        assert value_stats is not None  # training_step passes the state's
         values, next_values = (value_norm.denormalize(value_stats, v) for v in (values, next_values))
     advantages, returns = gae_lib.compute_gae(
         traj.reward * config.reward_scaling,
@@ -246,6 +249,7 @@ def advantage_batch(
         target_value=flat(returns),
     )
     if ctx.num_mirrored > 0 and sym_lib.needs_behaviour_log_prob(config.mirror_logprob, config.mirror_weight_clip):
+        assert ctx.symmetry is not None  # num_mirrored is 0 without one
         batch = sym_lib.mirror_log_probs(batch, ctx.symmetry, behaviour_log_prob_fn(ctx, behaviour, normalizer))
     return batch, values
 

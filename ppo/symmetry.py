@@ -42,7 +42,7 @@ References:
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, Self
 
 import jax
 import jax.numpy as jnp
@@ -141,6 +141,10 @@ class Samples:
     def size(self) -> int:
         return int(self.advantage.shape[0])
 
+    if TYPE_CHECKING:  # flax's struct.dataclass adds replace() at runtime
+
+        def replace(self, **updates: Any) -> Self: ...
+
 
 def num_mirrored(minibatch_size: int, sym_ratio: float) -> int:
     """Number k of mirrored copies added to a minibatch of ``minibatch_size`` samples: round(sym_ratio * M)."""
@@ -187,7 +191,9 @@ def augment_minibatch(
             else behaviour_log_prob(obs_m, action_m)
         )
     log_prob_m = minibatch.log_prob[:k] if mirror_logprob == "copy" else recomputed
+    assert log_prob_m is not None  # "recompute" needs the behaviour log-prob: computed above
     if weight_clip > 0.0:
+        assert recomputed is not None  # weight_clip > 0 needs the behaviour log-prob: computed above
         log_w = jnp.minimum(recomputed - minibatch.log_prob[:k], jnp.log(weight_clip))
         weight_m = jax.lax.stop_gradient(jnp.exp(log_w))
     else:

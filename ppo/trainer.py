@@ -7,7 +7,7 @@ from __future__ import annotations
 import functools
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import jax
 import jax.numpy as jnp
@@ -26,6 +26,9 @@ from ppo.config import PPOConfig
 from ppo.optimizer import make_optimizer
 from ppo.step import AXIS, CHECK_VMA, Metrics, StepContext, TrainingState, local_env_ids, training_step
 
+if TYPE_CHECKING:
+    import jax.core  # (imported by jax itself at runtime; this tells pyright)
+
 
 class Trainer:
     """A PPO trainer for one env and config over a set of devices (default: all, all hosts).
@@ -35,7 +38,8 @@ class Trainer:
       config, networks, optimizer, symmetry, mesh.
     """
 
-    def __init__(self, env: Env, config: PPOConfig, devices: Sequence[jax.Device] | None = None):
+    # (jax.Device: jaxlib ships no stubs, so pyright sees a variable)
+    def __init__(self, env: Env, config: PPOConfig, devices: Sequence[jax.Device] | None = None):  # pyright: ignore[reportInvalidTypeForm]
         devices = list(devices) if devices is not None else jax.devices()
         self.raw_env = env
         self.config = config
@@ -53,7 +57,7 @@ class Trainer:
         if config.sym_ratio > 0 and self.symmetry is None:
             raise ValueError("sym_ratio > 0 needs an env with obs_mirror_perm/sign and action_mirror_perm/sign")
         self.env = wrap_for_training(env, episode_steps(env, config.episode_length), config.reset_refresh)
-        self.obs_size = int(env.observation_size)
+        self.obs_size = int(cast(int, env.observation_size))  # brax's type allows a dict of sizes; not these envs'
         self.action_size = int(env.action_size)
         self.action_groups = nets.action_groups_of(env)
         self.networks = nets.from_config(
@@ -114,10 +118,10 @@ class Trainer:
         env_ids = local_env_ids(self.ctx.num_local_envs, self.axis_name)
         env_state = self.env.reset(jax.vmap(lambda i: jax.random.fold_in(key_env, i))(env_ids))
         zero = jnp.zeros((), jnp.int32)
-        normalizer = self._seed_normalizer(env_state.obs)
+        normalizer = self._seed_normalizer(cast(jax.Array, env_state.obs))  # (an array: see rollout)
         state = TrainingState(
             params=params,
-            opt_state=self.optimizer.init(params),
+            opt_state=self.optimizer.init(params),  # optax: see ppo.step  # pyright: ignore[reportArgumentType]
             normalizer=normalizer,
             rng=key_train,
             env_steps=zero,
@@ -273,6 +277,7 @@ class Trainer:
         return state, env_state, metrics
 
 
-def make_train(env: Env, config: PPOConfig, devices: Sequence[jax.Device] | None = None) -> Trainer:
+# (jax.Device: jaxlib ships no stubs, so pyright sees a variable)
+def make_train(env: Env, config: PPOConfig, devices: Sequence[jax.Device] | None = None) -> Trainer:  # pyright: ignore[reportInvalidTypeForm]
     """Builds a ``Trainer``: ``state, env_state = t.init(seed)``; ``state, env_state, metrics = t.train(...)``."""
     return Trainer(env, config, devices)

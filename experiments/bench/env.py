@@ -15,6 +15,7 @@ import dataclasses
 import statistics
 import sys
 import time
+from typing import TYPE_CHECKING, cast
 
 import jax
 
@@ -23,9 +24,12 @@ from experiments.bench import physics as bench_physics
 from experiments.common import cli, options
 from ppo.settings import choice, int_list, ints, setting
 
+if TYPE_CHECKING:
+    from envs.base import ComanEnv
+
 
 def bench_env(scenario: str, batch: int, steps: int, repeats: int) -> dict:
-    env = make_env(scenario)
+    env = make_env(scenario, action_repeat=1)  # one env step = one control step (the unit of the table)
     reset = jax.jit(jax.vmap(env.reset))
 
     def rollout(state, key):
@@ -48,14 +52,15 @@ def bench_env(scenario: str, batch: int, steps: int, repeats: int) -> dict:
         state = jax.block_until_ready(compiled(state, keys))
         times.append(time.perf_counter() - t0)
     t = statistics.median(times)
+    robot = cast("ComanEnv", env)  # a robot scenario (Options.scenario)
     return {
         "scenario": scenario,
         "batch": batch,
         "env_steps_per_s": batch * steps / t,
         "us_per_env_step": t / (batch * steps) * 1e6,
         "compile_s": compile_s,
-        "substeps": env.n_substeps,
-        "scene": env.config.scene,
+        "substeps": robot.n_substeps,
+        "scene": robot.config.scene,
     }
 
 

@@ -32,7 +32,7 @@ from ppo.settings import int_list, ints, names, setting, text
 SCENES = tuple(constants.SCENE_XML)
 
 
-def home_batch(m: mujoco.MjModel, batch: int, seed: int = 0) -> mjx.Data:
+def home_batch(m: mujoco.MjModel, batch: int, seed: int = 0) -> mjx.Data:  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
     """``batch`` copies of the home pose with U(-0.02, 0.02) rad joint offsets, as one batched mjx.Data."""
     q0, ctrl0 = home_pose(m)
     rng = np.random.default_rng(seed)
@@ -43,7 +43,7 @@ def home_batch(m: mujoco.MjModel, batch: int, seed: int = 0) -> mjx.Data:
 
 
 def bench(scene: str, batch: int, steps: int, repeats: int) -> dict:
-    m = mujoco.MjModel.from_xml_path(str(constants.SCENE_XML[scene]))
+    m = mujoco.MjModel.from_xml_path(str(constants.SCENE_XML[scene]))  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
     mx = mjx.put_model(m)
 
     def rollout(d):

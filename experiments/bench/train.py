@@ -30,6 +30,7 @@ import functools
 import json
 import sys
 import time
+from typing import Any
 
 import jax
 
@@ -77,7 +78,8 @@ def bench_ours(env, num_envs: int, args, sym_ratio: float) -> dict:
     compile_s = trainer.compile(args.iters, state, env_state)
     state, env_state, _ = trainer.train(state, env_state, args.iters)  # warm-up (first execution)
     jax.block_until_ready(state)
-    start = jax.tree.map(jnp.copy, (state, env_state))  # the rollout-only ceiling starts from the same states
+    # the rollout-only ceiling starts from the same states
+    start: tuple[Any, Any] = jax.tree.map(jnp.copy, (state, env_state))
     walls, skips = [], 0
     for _ in range(REPS):
         t0 = time.perf_counter()

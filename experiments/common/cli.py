@@ -25,7 +25,7 @@ from experiments.common.config import ConfigError
 
 
 def run(
-    doc: str,
+    doc: str | None,
     options: type | tuple[type, ...],
     prepare: Callable[[ml_collections.ConfigDict], Any],
     execute: Callable[[ml_collections.ConfigDict, Any], int],
@@ -134,7 +134,7 @@ def out_file(path: str, key: str = "out") -> Path:
     return target
 
 
-def split_list(key: str, raw: str, allowed: Sequence[str] | None = None) -> list[str]:
+def split_list(key: str, raw: object, allowed: Sequence[str] | None = None) -> list[str]:
     """``a,b,c`` -> ['a', 'b', 'c'] (at least one item; each in ``allowed`` where given)."""
     items = [p.strip() for p in str(raw).split(",") if p.strip()]
     if not items:

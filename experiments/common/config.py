@@ -20,7 +20,7 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import jax
 import ml_collections
@@ -231,7 +231,7 @@ def check_resume(saved: ml_collections.ConfigDict, resolved: ml_collections.Conf
             continue
         a, b = saved[key], resolved[key]
         if isinstance(a, ml_collections.ConfigDict):
-            a, b = a.to_dict(), b.to_dict()
+            a, b = a.to_dict(), cast(ml_collections.ConfigDict, b).to_dict()  # the same key: a node too
         if a != b:
             raise ConfigError(
                 f"{key} cannot change on resume (saved {a!r}, given {b!r}); allowed to change: "

@@ -11,7 +11,7 @@ the command takes ``env.<option>=<value>`` on top of each scenario's ``default_c
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 from xml.etree import ElementTree
 
 import ml_collections
@@ -113,10 +113,11 @@ def frame_limits() -> dict[str, int | float]:
     """The largest ``fps`` (one frame per control step) and frame size (the scenes' offscreen buffer,
     ``<visual><global offwidth offheight>``; all scenes share it) a video can have."""
     visual = ElementTree.parse(constants.SCENE_XML["flat"]).getroot().find("visual/global")
+    assert visual is not None  # xml/scene_*.xml have it
     return {
         "fps": 1.0 / constants.CONTROL_DT,
-        "width": int(visual.get("offwidth")),
-        "height": int(visual.get("offheight")),
+        "width": int(cast(str, visual.get("offwidth"))),
+        "height": int(cast(str, visual.get("offheight"))),
     }
 
 
@@ -128,8 +129,8 @@ class Video:
     """The frame and camera of every command that writes a video."""
 
     fps: int = setting(30, ints(1, int(_LIMITS["fps"])), "frames per second (at most one per control step)")
-    width: int = setting(640, ints(1, _LIMITS["width"]), "frame width [px] (the scenes' offscreen buffer)")
-    height: int = setting(480, ints(1, _LIMITS["height"]), "frame height [px]")
+    width: int = setting(640, ints(1, cast(int, _LIMITS["width"])), "frame width [px] (the scenes' offscreen buffer)")
+    height: int = setting(480, ints(1, cast(int, _LIMITS["height"])), "frame height [px]")
     distance: float = setting(2.2, POSITIVE, "camera distance from the pelvis [m]")
     azimuth: float = setting(150.0, floats(), "camera azimuth [deg]")
     elevation: float = setting(-15.0, floats(), "camera elevation [deg]")

@@ -12,7 +12,7 @@ import dataclasses
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import jax
 
@@ -84,6 +84,7 @@ class Model:
         if spec is not None:  # the networks from the checkpoint's own spec (ppo.policy)
             return evaluation.network_act(env, policy_lib.networks_from_spec(spec), spec["obs_clip"], stochastic)
         # a checkpoint saved before the spec was: the networks from the run's config (missing keys noted)
+        assert self.train_cfg is not None  # not the baseline
         ppo_cfg = cfg_lib.ppo_config(cfg_lib.from_saved(self.train_cfg))
         networks = nets.from_config(
             ppo_cfg,
@@ -148,7 +149,10 @@ def runner_key(
         "baseline"
         if model.is_baseline
         else json.dumps(
-            {k: (model.train_cfg | {"action_size": model.meta.get("action_size")}).get(k) for k in ARCH_KEYS}
+            {
+                k: (cast(dict, model.train_cfg) | {"action_size": model.meta.get("action_size")}).get(k)
+                for k in ARCH_KEYS
+            }
         )
     )
     options = model.env_options(scenario or model.scenario, overrides)

@@ -45,6 +45,7 @@ class FolderLock:
         os.pwrite(self._fd, f"pid {os.getpid()} on {socket.gethostname()} since {time.strftime('%F %T')}".encode(), 0)
 
     def _read_owner(self) -> str:
+        assert self._fd is not None  # called while the file is open
         try:
             return os.pread(self._fd, 200, 0).decode(errors="replace").strip()
         except OSError:

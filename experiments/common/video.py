@@ -68,7 +68,7 @@ def write_video(mj_model, qpos: np.ndarray, dt: float, path: Path, args) -> int:
     settings = {key: getattr(args, key) for key in SETTINGS}
     settings.update(dt=float(dt), path=str(Path(path).absolute()))
     with tempfile.TemporaryDirectory(prefix="render-") as folder:
-        mujoco.mj_saveModel(mj_model, os.path.join(folder, "model.mjb"), None)
+        mujoco.mj_saveModel(mj_model, os.path.join(folder, "model.mjb"), None)  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
         np.save(os.path.join(folder, "qpos.npy"), np.asarray(qpos, np.float64))
         Path(folder, "settings.json").write_text(json.dumps(settings))
         # run as a script, not ``-m experiments.common.video``: the package's __init__ imports JAX and MJX
@@ -110,14 +110,14 @@ def _render(folder: Path) -> int:
     import mujoco
 
     settings = json.loads((folder / "settings.json").read_text())
-    model = mujoco.MjModel.from_binary_path(str(folder / "model.mjb"))
+    model = mujoco.MjModel.from_binary_path(str(folder / "model.mjb"))  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
     qpos = np.load(folder / "qpos.npy")
-    data = mujoco.MjData(model)
+    data = mujoco.MjData(model)  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
     every = max(1, int(round(1.0 / (settings["fps"] * settings["dt"]))))
     fps = 1.0 / (every * settings["dt"])
     width, height = settings["width"], settings["height"]
     renderer = mujoco.Renderer(model, height, width)
-    camera = mujoco.MjvCamera()
+    camera = mujoco.MjvCamera()  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
     camera.distance, camera.azimuth, camera.elevation = (
         settings["distance"],
         settings["azimuth"],
@@ -133,7 +133,7 @@ def _render(folder: Path) -> int:
     try:
         for q in qpos[::every]:
             data.qpos[:] = q
-            mujoco.mj_forward(model, data)
+            mujoco.mj_forward(model, data)  # mujoco C ext, no stubs  # pyright: ignore[reportAttributeAccessIssue]
             camera.lookat[:] = [data.qpos[0], data.qpos[1], 0.45]
             renderer.update_scene(data, camera)
             writer.send(np.ascontiguousarray(renderer.render()))

@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,6 +29,9 @@ from experiments import render
 from experiments.common import cli, options
 from experiments.common.config import ConfigError
 from ppo.settings import boolean, choice, floats, ints, setting
+
+if TYPE_CHECKING:
+    from envs.base import ComanEnv
 
 GROUPS = ("legs", "arms", "waist")
 
@@ -86,7 +90,7 @@ def make_record(env):
     return record
 
 
-def record_episode(model, scenario: str, args) -> tuple[dict, dict, object]:
+def record_episode(model, scenario: str, args) -> tuple[dict, dict, ComanEnv]:
     """(records {name: [T, ...]}, per-episode results, env) of the one pushed episode."""
     import jax
 

@@ -47,7 +47,8 @@ class Compiled:
 
 @pytest.fixture(scope="session")
 def l1() -> Compiled:
-    return Compiled(make_env("l1"))
+    """L1 at one control step per env step (``action_repeat=1``): the unit the env tests count in."""
+    return Compiled(make_env("l1", action_repeat=1))
 
 
 OPTIONS_REPEAT = 4

@@ -36,7 +36,7 @@ def test_brax_ppo_trains_l1_with_its_default_evaluation():
     brax_compat.install()  # brax 0.14.2 on jax >= 0.10
     seen, steps = [], []
     make_policy, params, _ = brax_ppo.train(
-        environment=registry.make_env("l1"),
+        environment=registry.make_env("l1", action_repeat=1),  # Brax's step counts are control steps here
         num_timesteps=2 * 8 * 8,
         num_envs=8,
         episode_length=16,

@@ -55,7 +55,7 @@ def test_tilt_correction_recentres_and_saturates():
 
 @pytest.mark.slow
 def test_t1_platform_stays_within_15_degrees():
-    env = make_env("t1", tilt_period=0.25)
+    env = make_env("t1", tilt_period=0.25, action_repeat=1)  # 200 control steps (1 s)
     state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(1), NUM_ENVS))
     m = env.mj_model
     adr = [m.jnt_qposadr[m.joint(n).id] for n in ("platform_x", "platform_y")]

@@ -30,7 +30,9 @@ NUM_ENVS = 8
 
 @pytest.fixture(scope="module")
 def closed_loop():
-    env = make_env("l1", init_joint_noise=0.0, init_vel_noise=0.0, **{"push.interval": (1000.0, 1000.0)})
+    env = make_env(
+        "l1", action_repeat=1, init_joint_noise=0.0, init_vel_noise=0.0, **{"push.interval": (1000.0, 1000.0)}
+    )  # every control step recorded
     angles = np.arange(NUM_ENVS) * 2 * np.pi / NUM_ENVS
     forces = PUSH_FORCE * np.stack([np.cos(angles), np.sin(angles), 0 * angles], -1)
     push = jax.vmap(lambda f: pushes.scheduled_push(PUSH_TIME, f, env.config.push, env.dt))(jnp.asarray(forces))
