@@ -178,22 +178,26 @@ def test_behaviour_records_physics_of_one_episode(tmp_path, capsys):
     # the render child is spawned without forking this JAX process: no "os.fork() was called" warning
     assert not [w for w in caught if "fork" in str(w.message)], [str(w.message) for w in caught]
     summary = _last_json(capsys)
-    assert summary["stood"] and summary["steps"] == 300 and summary["nni_mean_before_push"] == 0.0
+    from envs import registry
+
+    steps = round(1.5 / registry.make_env("l1").dt)  # env steps of 1.5 s at the env's default policy rate
+    assert summary["stood"] and summary["steps"] == steps and summary["nni_mean_before_push"] == 0.0
     rows = cli.read_csv(out / "behaviour.csv")
-    assert len(rows) == 300
+    assert len(rows) == steps
     g = np.array([[float(r[f"gravity_{a}"]) for a in "xyz"] for r in rows])
     np.testing.assert_allclose(np.linalg.norm(g, axis=1), 1.0, atol=1e-5)  # a unit vector in the torso frame
     assert np.all(g[:, 2] < -0.9)  # upright
     force = np.array([[float(r["foot_force_right"]), float(r["foot_force_left"])] for r in rows])
     # walking in place, the feet carry the weight on average over whole steps (0.5-1.5 s: about three steps)
-    assert abs(force[100:].sum(axis=1).mean() - 1.0) < 0.1
+    assert abs(force[round(0.5 * steps / 1.5) :].sum(axis=1).mean() - 1.0) < 0.1
     assert (out / "behaviour.png").stat().st_size > 10_000
     if HAVE_GL:
         import imageio_ffmpeg
 
+        every = max(1, round(1.0 / (20 * 1.5 / steps)))  # every k-th env step: the nearest to fps=20 (video.py)
         frames = imageio_ffmpeg.read_frames(str(out / "behaviour.mp4"))
         meta = next(frames)
-        assert tuple(meta["size"]) == (64, 48) and sum(1 for _ in frames) == 30  # 300 steps, every 10th
+        assert tuple(meta["size"]) == (64, 48) and sum(1 for _ in frames) == -(-steps // every)
     # rendering left no OpenGL driver (Mesa's software rasteriser brings its own LLVM, which crashed XLA:CPU's
     # later compiles) in this process: it ran in a child (experiments.common.video)
     with open("/proc/self/maps") as maps:
