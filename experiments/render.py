@@ -64,7 +64,7 @@ def prepare(args):
     from experiments.common import policies
 
     model = policies.load(args.path, args.seed_index)
-    robot = cli.registry.ROBOT_SCENARIOS
+    robot = options.ROBOT
     if not args.scenario and model.scenario not in robot:  # the toy has no robot to draw
         raise ConfigError(
             f"path={args.path!r} was trained on {model.scenario!r}, which has nothing to render; allowed: a run of "

@@ -17,7 +17,6 @@ from typing import Any
 import ml_collections
 
 import experiments
-from envs import registry
 from experiments.common import config as cfg_lib
 from experiments.common import options as opts
 from experiments.common import policies
@@ -155,12 +154,6 @@ def float_list(key: str, raw: str) -> list[float]:
 def load_models(args: ml_collections.ConfigDict, key: str = "paths") -> list[policies.Model]:
     """The comma-separated ``paths`` (runs or ``baseline``), each with ``seed_index`` where it has several seeds."""
     return [policies.load(p, args.seed_index) for p in split_list(key, args[key])]
-
-
-def scenarios(key: str, raw: str, allowed: Sequence[str] | None = None) -> list[str]:
-    """The comma-separated scenario names of ``key``, each one of ``allowed`` (default: the robot's scenarios,
-    ``envs.registry.ROBOT_SCENARIOS``: the paper's experiments, videos and the kernel baseline need the robot)."""
-    return split_list(key, raw, registry.ROBOT_SCENARIOS if allowed is None else allowed)
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:

@@ -18,7 +18,7 @@ import ml_collections
 
 from envs import constants, registry
 from ppo.config import DEFAULT_COMPILATION_CACHE, MAX_SEED, RunOptions
-from ppo.settings import Rule, boolean, choice, declared, floats, ints, like, names, setting, text
+from ppo.settings import Rule, boolean, choice, declared, floats, ints, like, setting, text
 
 POSITIVE = floats(0.0, lo_open=True)
 NON_NEGATIVE = floats(0.0)
@@ -29,10 +29,6 @@ ROBOT = tuple(registry.ROBOT_SCENARIOS)  # the scenarios with the robot (the pap
 def scenario_or_run(doc: str = "the scenario to play (empty: the run's training scenario; l1 for the baseline)"):
     """The ``scenario`` key of a command that plays a trained run: a robot scenario, or empty for the run's own."""
     return setting("", choice(ROBOT, empty="the run's training scenario"), doc)
-
-
-def robot_scenarios(default: str, doc: str = "comma-separated scenarios") -> Any:
-    return setting(default, names(ROBOT), doc)
 
 
 # --- keys several commands share: each declared once here, a command's own default as the argument ---
