@@ -22,7 +22,19 @@ import math
 
 from ppo import networks as nets
 from ppo import symmetry as sym_lib
-from ppo.settings import boolean, check_fields, choice, floats, int_list, ints, setting, text
+from ppo.settings import (
+    NON_NEGATIVE,
+    POSITIVE,
+    POSITIVE_INT,
+    boolean,
+    check_fields,
+    choice,
+    floats,
+    int_list,
+    ints,
+    setting,
+    text,
+)
 
 MAX_STEPS = 2**31 - 1  # the env step counter is int32
 LR_SCHEDULES = ("linear", "adaptive")
@@ -32,9 +44,6 @@ ADAPTIVE_LR_BOUNDS = (1e-5, 1e-2)
 MAX_SEED = 2**31 - 1
 MATMUL_PRECISIONS = ("default", "high", "highest")
 DEFAULT_COMPILATION_CACHE = "~/.cache/hybrid-locomotion/jax"
-_POSITIVE_INT = ints(1)
-_POSITIVE = floats(0.0, lo_open=True)
-_NON_NEGATIVE = floats(0.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,17 +51,17 @@ class PPOConfig:
     """PPO hyper-parameters (static). Sizes are global (all devices together)."""
 
     # --- scale ---
-    num_envs: int = setting(4096, _POSITIVE_INT, "parallel envs per seed")
-    unroll_length: int = setting(8, _POSITIVE_INT, "env steps (policy steps) per env per iteration")
-    num_minibatches: int = setting(8, _POSITIVE_INT, "minibatches per epoch (divides num_envs*unroll_length)")
-    num_epochs: int = setting(4, _POSITIVE_INT, "passes over each iteration's samples")
+    num_envs: int = setting(4096, POSITIVE_INT, "parallel envs per seed")
+    unroll_length: int = setting(8, POSITIVE_INT, "env steps (policy steps) per env per iteration")
+    num_minibatches: int = setting(8, POSITIVE_INT, "minibatches per epoch (divides num_envs*unroll_length)")
+    num_epochs: int = setting(4, POSITIVE_INT, "passes over each iteration's samples")
     total_steps: int = setting(
         12_500_000,
         ints(1, MAX_STEPS),
         "env steps (policy steps) per seed (the linear schedule's length); 12.5M at 50 Hz = the paper's 50M at 200 Hz",
         on_resume=True,
     )
-    episode_length: int = setting(4000, _POSITIVE_INT, "control steps (200 Hz) before truncation")
+    episode_length: int = setting(4000, POSITIVE_INT, "control steps (200 Hz) before truncation")
     reset_refresh: int = setting(
         16,
         ints(0, special={0: "reset on demand"}),
@@ -62,10 +71,10 @@ class PPOConfig:
     # --- optimiser ---
     learning_rate: float = setting(
         1e-3,
-        _POSITIVE,
+        POSITIVE,
         "the initial lr (adaptive) or the start of the linear decay",
     )
-    final_learning_rate: float = setting(0.0, _NON_NEGATIVE, "end of the linear decay (lr_schedule=linear)")
+    final_learning_rate: float = setting(0.0, NON_NEGATIVE, "end of the linear decay (lr_schedule=linear)")
     value_learning_rate: float = setting(
         0.0,
         floats(0.0, special={0.0: "the policy's"}),
@@ -76,9 +85,9 @@ class PPOConfig:
         choice(LR_SCHEDULES),
         "adaptive: KL-driven (rsl_rl); linear: learning_rate -> final_learning_rate",
     )
-    desired_kl: float = setting(0.01, _POSITIVE, "target approx KL per minibatch of lr_schedule=adaptive")
-    adam_eps: float = setting(1e-5, _POSITIVE, "Adam's epsilon")
-    max_grad_norm: float = setting(1.0, _POSITIVE, "gradient-norm clip")
+    desired_kl: float = setting(0.01, POSITIVE, "target approx KL per minibatch of lr_schedule=adaptive")
+    adam_eps: float = setting(1e-5, POSITIVE, "Adam's epsilon")
+    max_grad_norm: float = setting(1.0, POSITIVE, "gradient-norm clip")
     separate_grad_clip: bool = setting(
         True, boolean(), "clip actor and critic gradients each to max_grad_norm (else one global norm)"
     )
@@ -89,15 +98,15 @@ class PPOConfig:
         "gamma per policy step; 0.99 is a 2 s horizon at the env's default 50 Hz policy (0.5 s at 200 Hz)",
     )
     gae_lambda: float = setting(0.95, floats(0.0, 1.0), "GAE lambda")
-    clip_eps: float = setting(0.2, _POSITIVE, "PPO ratio clip")
+    clip_eps: float = setting(0.2, POSITIVE, "PPO ratio clip")
     dual_clip: float = setting(
         3.0,
         floats(1.0, lo_open=True, special={0.0: "off"}),
         "bound on the objective of negative-advantage samples (ppo.losses)",
     )
-    vf_coef: float = setting(0.5, _NON_NEGATIVE, "value-loss coefficient")
-    ent_coef: float = setting(0.0, _NON_NEGATIVE, "entropy-bonus coefficient")
-    reward_scaling: float = setting(1.0, _POSITIVE, "rewards are multiplied by this")
+    vf_coef: float = setting(0.5, NON_NEGATIVE, "value-loss coefficient")
+    ent_coef: float = setting(0.0, NON_NEGATIVE, "entropy-bonus coefficient")
+    reward_scaling: float = setting(1.0, POSITIVE, "rewards are multiplied by this")
     normalize_value: bool = setting(True, boolean(), "PopArt value-target normalisation (ppo.value_norm)")
     normalize_advantage: bool = setting(True, boolean(), "advantages normalised over the whole batch")
     # --- symmetry (paper Sec. III-C; ppo.symmetry) ---
@@ -128,7 +137,7 @@ class PPOConfig:
     activation: str = setting("tanh", choice(tuple(nets.ACTIVATIONS)), "hidden-layer activation")
     init_std: float = setting(
         0.15,
-        _POSITIVE,
+        POSITIVE,
         "initial policy std of every action (the joint residuals)",
     )
     init_std_params: float = setting(
@@ -138,7 +147,7 @@ class PPOConfig:
     )
     min_std: float = setting(
         0.05,
-        _POSITIVE,
+        POSITIVE,
         "floor on the policy std (exploration never dies out)",
     )
 
@@ -208,11 +217,11 @@ class RunOptions:
         "stop with a checkpoint after this many env steps (one-shot)",
         on_resume=True,
     )
-    iters_per_call: int = setting(10, _POSITIVE_INT, "training iterations per jitted host call", on_resume=True)
+    iters_per_call: int = setting(10, POSITIVE_INT, "training iterations per jitted host call", on_resume=True)
     eval_every: int = setting(
         50, ints(0, special={0: "off"}), "deterministic evaluation period [iterations]", on_resume=True
     )
-    eval_envs: int = setting(128, _POSITIVE_INT, "episodes of each in-training evaluation", on_resume=True)
+    eval_envs: int = setting(128, POSITIVE_INT, "episodes of each in-training evaluation", on_resume=True)
     eval_seconds: float = setting(
         0.0,
         floats(0.0, special={0.0: "the training cap, episode_length"}),
@@ -222,7 +231,7 @@ class RunOptions:
     checkpoint_every: int = setting(
         50, ints(0, special={0: "only at the end"}), "checkpoint period [iterations]", on_resume=True
     )
-    keep_checkpoints: int = setting(3, _POSITIVE_INT, "checkpoints kept on disk", on_resume=True)
+    keep_checkpoints: int = setting(3, POSITIVE_INT, "checkpoints kept on disk", on_resume=True)
     progress: bool = setting(True, boolean(), "progress bar", on_resume=True)
     matmul_precision: str = setting(
         "highest",

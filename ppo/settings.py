@@ -173,6 +173,11 @@ def float_list(lo: float | None = None, hi: float | None = None) -> Rule:
     return Rule(ok, f"a comma-separated list of numbers {bounds}".rstrip(), bad, refusal)
 
 
+POSITIVE = floats(0.0, lo_open=True)
+NON_NEGATIVE = floats(0.0)
+POSITIVE_INT = ints(1)
+
+
 def setting(default: Any, rule: Rule, doc: str, on_resume: bool = False) -> Any:
     """A dataclass field with its rule and meaning in ``metadata`` (see the module docstring)."""
     if not isinstance(rule, Rule):

@@ -18,10 +18,9 @@ import ml_collections
 
 from envs import constants, registry
 from ppo.config import DEFAULT_COMPILATION_CACHE, MAX_SEED, RunOptions
-from ppo.settings import Rule, boolean, choice, declared, floats, ints, like, setting, text
+from ppo.settings import NON_NEGATIVE as NON_NEGATIVE  # the commands' rules, re-exported
+from ppo.settings import POSITIVE, boolean, choice, declared, floats, ints, like, rules, setting, text
 
-POSITIVE = floats(0.0, lo_open=True)
-NON_NEGATIVE = floats(0.0)
 SEED = ints(0, MAX_SEED)
 ROBOT = tuple(registry.ROBOT_SCENARIOS)  # the scenarios with the robot (the paper's experiments, videos)
 
@@ -142,10 +141,6 @@ def defaults(options: type) -> ml_collections.ConfigDict:
     return c
 
 
-def rules(options: type) -> dict[str, Rule]:
-    return {f.name: f.metadata["rule"] for f in declared(options)}
-
-
 def docs(options: type) -> dict[str, str]:
     """key -> its meaning and what is allowed (the --help text)."""
     out = {f.name: f"{f.metadata['doc']} [{f.metadata['rule'].allowed}]" for f in declared(options)}
@@ -156,7 +151,7 @@ def docs(options: type) -> dict[str, str]:
 
 def check(options: type, args: ml_collections.ConfigDict) -> None:
     """Every key's rule, in declaration order (ValueError, one line, for the first value outside its rule)."""
-    for name, rule in rules(options).items():
+    for name, rule in rules(options).items():  # ppo.settings.rules
         rule.check(name, args[name])
 
 
