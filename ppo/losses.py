@@ -10,7 +10,10 @@
 
 Diagnostics: approx KL  = mean((ratio - 1) - log ratio)  (Schulman's unbiased, non-negative k3 estimator),
 clip fraction = mean(|ratio - 1| > eps), both over the ORIGINAL samples only (they measure the policy step); over the
-mirrored samples alone they are ``*_mirrored`` when the minibatch is augmented.
+mirrored samples alone they are ``*_mirrored`` when the minibatch is augmented. Gradient fraction ``grad_frac``: the
+fraction of samples whose surrogate term still depends on the parameters (``carries_gradient``): a sample outside the
+clip range on the side its advantage pushes to, past the dual clip, or at the log-ratio clamp contributes nothing to
+the policy's gradient, whatever ``clip_frac`` says (a ratio below 1 - eps with Ad > 0 is "clipped" and still pulls).
 
 Why the dual clip (Ye et al. 2020, "Mastering Complex Control in MOBA Games with Deep RL", c = 3): the plain clipped
 objective is unbounded for a negative advantage once the ratio exceeds 1 + eps (the min then picks ratio * Ad). The
@@ -45,6 +48,19 @@ class LossConfig(NamedTuple):
     mirror_loss_coef: float
 
 
+def carries_gradient(log_ratio: jax.Array, advantage: jax.Array, clip_eps: float, dual_clip: float = 0.0) -> jax.Array:
+    """[M] bool: whether sample i's term of ``clipped_surrogate`` has a non-zero gradient in its log-prob.
+
+    min(r Ad, clip(r, 1 - eps, 1 + eps) Ad) follows r where r <= 1 + eps for Ad >= 0 and r >= 1 - eps for Ad < 0; the
+    dual clip (c > 1) replaces it by the constant c Ad where Ad < 0 and r > c; |log r| at ``LOG_RATIO_MAX`` is clamped.
+    """
+    ratio = jnp.exp(log_ratio)
+    follows = jnp.where(advantage >= 0.0, ratio <= 1.0 + clip_eps, ratio >= 1.0 - clip_eps)
+    if dual_clip:
+        follows = follows & ((advantage >= 0.0) | (ratio <= dual_clip))
+    return follows & (jnp.abs(log_ratio) < LOG_RATIO_MAX)
+
+
 def clipped_surrogate(
     log_prob: jax.Array,
     old_log_prob: jax.Array,
@@ -58,12 +74,14 @@ def clipped_surrogate(
 
     Diagnostics: 'approx_kl', 'clip_frac' over the first ``num_original`` samples (all when None); with
     ``num_original`` = n < M (samples n: are mirrored copies) also
-    'approx_kl_mirrored', 'clip_frac_mirrored' (and 'weight_mirrored', their mean weight) over those.
+    'approx_kl_mirrored', 'clip_frac_mirrored', 'grad_frac_mirrored' (and 'weight_mirrored', their mean weight) over
+    those. 'grad_frac': the fraction whose term carries gradient (``carries_gradient``).
     ``weight``: [M] per-sample weights of the surrogate (None: all 1).
     """
     if dual_clip and dual_clip <= 1.0:
         raise ValueError(f"dual_clip must be 0 (off) or > 1, got {dual_clip}")
-    log_ratio = jnp.clip(log_prob - old_log_prob, -LOG_RATIO_MAX, LOG_RATIO_MAX)
+    raw_log_ratio = log_prob - old_log_prob
+    log_ratio = jnp.clip(raw_log_ratio, -LOG_RATIO_MAX, LOG_RATIO_MAX)
     ratio = jnp.exp(log_ratio)
     unclipped = ratio * advantage
     clipped = jnp.clip(ratio, 1.0 - clip_eps, 1.0 + clip_eps) * advantage
@@ -73,11 +91,13 @@ def clipped_surrogate(
     loss = -jnp.mean(surrogate if weight is None else weight * surrogate)
     kl = jax.lax.stop_gradient((ratio - 1.0) - log_ratio)
     outside = (jnp.abs(ratio - 1.0) > clip_eps).astype(jnp.float32)
+    active = jax.lax.stop_gradient(carries_gradient(raw_log_ratio, advantage, clip_eps, dual_clip)).astype(jnp.float32)
     n = log_prob.shape[0] if num_original is None else num_original
-    diag = {"approx_kl": jnp.mean(kl[:n]), "clip_frac": jnp.mean(outside[:n])}
+    diag = {"approx_kl": jnp.mean(kl[:n]), "clip_frac": jnp.mean(outside[:n]), "grad_frac": jnp.mean(active[:n])}
     if num_original is not None and num_original < log_prob.shape[0]:
         diag["approx_kl_mirrored"] = jnp.mean(kl[num_original:])
         diag["clip_frac_mirrored"] = jnp.mean(outside[num_original:])
+        diag["grad_frac_mirrored"] = jnp.mean(active[num_original:])
         if weight is not None:
             diag["weight_mirrored"] = jnp.mean(weight[num_original:])
     return loss, diag

@@ -103,3 +103,19 @@ def test_mirror_loss_zero_for_symmetric_means_and_no_gradient_through_target():
     grad = jax.grad(lambda m: mirror_loss(m, 2, g))(off)
     np.testing.assert_allclose(grad[:2], 0.0)  # the target mu(S) is held fixed
     np.testing.assert_allclose(grad[2], 2 * e, rtol=1e-6)
+
+
+def test_gradient_fraction_counts_the_samples_whose_term_follows_the_ratio():
+    # eps 0.2, c 3. ratios and advantages, with whether d term / d log-prob != 0:
+    #   r 1.5, A +1: clipped at 1.2 -> no | r 0.5, A +1: min picks r A -> yes (clip_frac counts it as clipped)
+    #   r 1.1, A -2: inside -> yes        | r 0.7, A -1: min picks 0.8 A -> no
+    #   r 2.0, A -1: r A, below c -> yes  | r 4.0, A -1: past the dual clip -> no
+    #   log r = 25, A +1 and log r = -25, A -1: at the clamp -> no
+    log_ratio = jnp.log(jnp.array([1.5, 0.5, 1.1, 0.7, 2.0, 4.0, 1.0, 1.0])) + jnp.array([0.0] * 6 + [25.0, -25.0])
+    adv = jnp.array([1.0, 1.0, -2.0, -1.0, -1.0, -1.0, 1.0, -1.0])
+    expected = np.array([0, 1, 1, 0, 1, 0, 0, 0], bool)
+    fn = lambda lp: clipped_surrogate(lp, jnp.zeros(8), adv, 0.2, dual_clip=3.0, num_original=4)
+    (_, diag), grad = jax.value_and_grad(fn, has_aux=True)(log_ratio)
+    np.testing.assert_array_equal(np.asarray(grad) != 0.0, expected)  # the definition is the gradient's own
+    np.testing.assert_allclose(diag["grad_frac"], 2 / 4)
+    np.testing.assert_allclose(diag["grad_frac_mirrored"], 1 / 4)
