@@ -157,6 +157,11 @@ def _residual_scale(limits) -> np.ndarray:
 class ComanEnv(Env):
     """COMAN + gait kernel in an MJX scene, Brax ``Env`` API; scenarios override the ``_scene_*`` hooks."""
 
+    # the episode clocks of envs.wrappers (carried onto fresh states when a run resumes without its env state): the
+    # control-step index and the push schedule (its times are indices of that step); the scene, kernel and physics
+    # start afresh
+    clock_keys: tuple[str, ...] = ("step", "push")
+
     def __init__(self, config: config_dict.ConfigDict | None = None, **overrides: Any):
         self.config = with_options(config if config is not None else default_config(), overrides)
         cfg = self.config

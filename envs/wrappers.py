@@ -29,6 +29,13 @@ Training stack (``wrap_for_training``)::
 
 The raw env may expose ``obs_mirror_perm`` / ``action_mirror_sign`` ...; ``brax.envs.base.Wrapper.__getattr__``
 forwards them.
+
+Episode clocks (``clock_keys``, ``carry_clock``): the ``info`` entries that say where each env is in its episode --
+the wrapper's step count and running totals, and the raw env's own ``clock_keys`` (the COMAN envs: the control-step
+index and the push schedule) -- but not its physical state. A run resumed without its env state (a portable archive,
+``ppo.checkpoint``) carries them onto fresh reset states, so that the population keeps the spread of episode ages and
+push phases it had at the stop instead of starting every episode at once (a wave of simultaneous first pushes and
+truncations). ``ppo.runner`` reads them through the wrappers' interface only.
 """
 
 from __future__ import annotations
@@ -42,6 +49,9 @@ from brax.envs.base import Env, State, Wrapper
 # info keys owned by EpisodeWrapper that describe the transition that just happened; AutoResetWrapper keeps them
 # from the stepped state instead of taking the reset state's zeros.
 TRANSITION_INFO_KEYS: tuple[str, ...] = ("truncation", "episode_done", "episode_metrics")
+# EpisodeWrapper's share of the episode clocks (module docstring): the age, and the transition keys, whose
+# ``episode_done`` says whether the totals go on (0) or restart at the next step (1)
+EPISODE_CLOCK_KEYS: tuple[str, ...] = ("steps", *TRANSITION_INFO_KEYS)
 
 
 class EpisodeWrapper(Wrapper):
@@ -52,6 +62,11 @@ class EpisodeWrapper(Wrapper):
         if episode_length < 1:
             raise ValueError(f"episode_length must be >= 1, got {episode_length}")
         self.episode_length = int(episode_length)
+
+    @property
+    def clock_keys(self) -> tuple[str, ...]:
+        """The episode clocks (module docstring): this wrapper's and the raw env's ``clock_keys``, if it has any."""
+        return EPISODE_CLOCK_KEYS + tuple(getattr(self.env, "clock_keys", ()))
 
     def reset(self, rng: jax.Array) -> State:
         state = self.env.reset(rng)
@@ -191,6 +206,17 @@ class AutoResetWrapper(Wrapper):
         info = {**info, **extra, "terminal_obs": nstate.obs, "reset_key": reset_key}
         # flax struct: replace() set at runtime
         return nstate.replace(pipeline_state=pipeline_state, obs=obs, info=info)  # pyright: ignore[reportAttributeAccessIssue]
+
+
+def episode_clock(state: State, keys: tuple[str, ...]) -> dict:
+    """The entries ``keys`` of ``state.info`` (an env's ``clock_keys``): where each env is in its episode."""
+    return {k: state.info[k] for k in keys}
+
+
+def carry_clock(fresh: State, clock: dict) -> State:
+    """``fresh`` (e.g. a batch of reset states) with its episode clocks replaced by ``clock`` (``episode_clock`` of
+    another state of the same batch shape): same physical states, the other population's ages and push phases."""
+    return fresh.replace(info={**fresh.info, **clock})  # pyright: ignore[reportAttributeAccessIssue]
 
 
 def episode_steps(env: Env, control_steps: int) -> int:

@@ -3,6 +3,7 @@
     python -m experiments.train scenario=l1 sym_ratio=0.5 [key=value ...]
     python -m experiments.train resume=runs/l1_sym0.5_seed0_...   # continue exactly where it stopped
                                                                     # (= resume=true run_dir=...)
+    python -m experiments.train preset=b_asym                     # a named learning arm (listed by --help)
     python -m experiments.train --help                                          # keys and defaults
 
 A COMAN scenario's policy acts at the env's default rate, 50 Hz (``env.action_repeat=4``, ``envs.base``; the rate
@@ -48,6 +49,7 @@ from experiments.common.config import ConfigError
 from experiments.common.run_lock import FolderLock
 from ppo import trainer as ppo_trainer
 from ppo.logger import CorruptLog
+from ppo.presets import PRESETS, describe, preset_pairs
 from ppo.runner import run_training
 
 
@@ -82,6 +84,8 @@ def parse(pairs: list[tuple[str, str]]) -> ml_collections.ConfigDict:
     cfg_lib.apply_overrides(cfg_lib.default_config("cpu"), pairs)  # unknown keys and types, before the backend starts
     _maybe_init_distributed(pairs)
     config = cfg_lib.apply_overrides(cfg_lib.default_config(), pairs)
+    if not config.resume and config.preset in PRESETS:  # the preset's settings first, the typed ones win
+        config = cfg_lib.apply_overrides(cfg_lib.default_config(), preset_pairs(config.preset) + pairs)
     if config.resume:
         if not config.run_dir:
             raise ConfigError("resume=true needs run_dir=<an existing run directory>")
@@ -213,8 +217,9 @@ def defaults() -> ml_collections.ConfigDict:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    presets = "\n".join("    " + line for line in describe().splitlines())
     return cli.run(
-        __doc__,
+        f"{__doc__}\npresets (preset=<name>; ppo.presets, docs/ablations.md):\n{presets}\n",
         cfg_lib.SETTINGS,
         prepare,
         execute,

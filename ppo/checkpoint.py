@@ -9,6 +9,9 @@ atomic finalisation), so a crash never leaves a half-written step that looks val
   (``experiments/bench/gpu.sh side``) drops it (hundreds of MB at thousands of envs) and leaves the marker file
   ``ENV_STATE_DROPPED`` in the step: such a step restores ``env_state=None`` and the resumed run starts fresh
   episodes; a step that lost it without the marker is damaged;
+* ``env_clock``: the env state's episode clocks (``envs.wrappers.episode_clock``: ages, running episode totals, push
+  schedules; kB where ``env_state`` is MB), kept by the portable archive: a resume without the env state carries them
+  onto its fresh episodes (``ppo.runner``); a step without it (older runs) resumes with every episode at age 0;
 * ``policy``: ``{'policy': actor params, 'normalizer': {'count', 'mean', 'm2'}}``, restorable without any template;
 * ``meta``: JSON (config, iteration, env steps, network spec).
 
@@ -30,7 +33,7 @@ import orbax.checkpoint as ocp
 
 from ppo import normalization
 
-ITEMS = ("train_state", "env_state", "policy", "meta")
+ITEMS = ("train_state", "env_state", "env_clock", "policy", "meta")
 ENV_STATE_DROPPED = "env_state.dropped"  # marker file of a step whose env state was left out on purpose
 
 
@@ -107,22 +110,22 @@ class Checkpointer:
     def all_steps(self) -> list[int]:
         return list(self._manager.all_steps())
 
-    def save(self, step: int, train_state: Any, env_state: Any, meta: dict[str, Any]) -> bool:
-        """Saves everything for ``step`` (an iteration count); False (and nothing written) if anything is non-finite."""
+    def save(self, step: int, train_state: Any, env_state: Any, meta: dict[str, Any], env_clock: Any = None) -> bool:
+        """Saves everything for ``step`` (an iteration count); False (and nothing written) if anything is non-finite.
+        ``env_clock``: the env state's episode clocks (module docstring), or None for no such item."""
         train_state, env_state = _keys_to_data(train_state), _keys_to_data(env_state)
         if not all_finite((train_state, env_state)):
             return False
         policy = _policy_item(train_state.params.policy, train_state.normalizer)
-        self._manager.save(
-            step,
-            args=ocp.args.Composite(
-                train_state=ocp.args.StandardSave(_pack(train_state)),
-                env_state=ocp.args.StandardSave(_pack(env_state)),
-                policy=ocp.args.StandardSave(policy),
-                meta=ocp.args.JsonSave(meta),
-            ),
-            force=True,
-        )
+        items = {
+            "train_state": ocp.args.StandardSave(_pack(train_state)),
+            "env_state": ocp.args.StandardSave(_pack(env_state)),
+            "policy": ocp.args.StandardSave(policy),
+            "meta": ocp.args.JsonSave(meta),
+        }
+        if env_clock is not None:
+            items["env_clock"] = ocp.args.StandardSave(_pack(_keys_to_data(env_clock)))
+        self._manager.save(step, args=ocp.args.Composite(**items), force=True)
         self._manager.wait_until_finished()
         return True
 
@@ -147,6 +150,17 @@ class Checkpointer:
             env_state = _unpack(restored["env_state"], _abstract_keys_to_data(abstract_env_state))
             env_state = _data_to_keys(env_state, abstract_env_state)
         return train_state, env_state, dict(restored["meta"])
+
+    def restore_clock(self, step: int, abstract_clock: Any) -> Any | None:
+        """The ``env_clock`` item of ``step`` restored into ``abstract_clock``'s structure, or None where the step
+        has none (a run saved before the item existed)."""
+        if not (self.directory / str(step) / "env_clock").is_dir():
+            return None
+        template = _abstract_keys_to_data(abstract_clock)
+        restored = self._manager.restore(
+            step, args=ocp.args.Composite(env_clock=ocp.args.StandardRestore(_pack(template)))
+        )
+        return _data_to_keys(_unpack(restored["env_clock"], template), abstract_clock)
 
     def restore_latest_good(
         self, abstract_train_state: Any, abstract_env_state: Any, warn=lambda message: None

@@ -7,12 +7,15 @@ scale, a ``dataclasses.replace``). ``on_resume=True``
 marks a setting that may change when a run is resumed (everything else must match the saved run, so resume is exact).
 
 The defaults are the full scale for one accelerator, for the env's default 50 Hz policy (``env.action_repeat=4``,
-``envs.base.default_config``, the one place the rate is decided): 4096 envs x 8 policy steps = 32,768 samples per
-iteration, 8 minibatches of 4096 (half the paper's batch of 8192), 4 epochs, 12.5M policy steps (the paper's 50M
-control steps, Kasaei et al. Sec. IV), episodes of 20 s. The learning settings are those of docs/ablations.md's
-ablation (arm M): initial std 0.15 with a floor of 0.05 and no entropy bonus, the adaptive-KL learning rate of rsl_rl
-(``rsl_rl/algorithms/ppo.py``) from 1e-3, PopArt value normalisation, gamma 0.99 and lambda 0.95 per policy step (a 2
-s discount horizon at 50 Hz, as 0.9975 is at the paper's 200 Hz), symmetric augmentation at the paper's ratio 1/2.
+``envs.base.default_config``, the one place the rate is decided): 1024 envs x 8 policy steps = 8,192 samples per
+iteration (the paper's batch), 8 minibatches of 1,024, 4 epochs, 12.5M policy steps (the paper's 50M control steps,
+Kasaei et al. Sec. IV; 1,526 iterations), episodes of 20 s. The learning settings are preset ``b`` of
+``ppo.presets`` (docs/learning.md says why): initial std 0.15 with a floor of 0.05 and no entropy bonus, the
+adaptive-KL learning rate of rsl_rl (``rsl_rl/algorithms/ppo.py``) from 1e-3 with a KL target of 0.03, PopArt value
+normalisation, gamma 0.99 and lambda 0.95 per policy step (a 2 s discount horizon at 50 Hz, as 0.9975 is at the
+paper's 200 Hz), symmetric augmentation at the paper's ratio 1/2 without the mirror loss. At these defaults an
+asymmetric policy's mirrored samples carry almost no policy gradient (their copied old log-probs put their ratios
+outside the clip range): they train the critic and the normaliser (docs/learning.md, "Symmetric augmentation").
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import math
 
 from ppo import networks as nets
 from ppo import symmetry as sym_lib
+from ppo.presets import PRESETS
 from ppo.settings import (
     NON_NEGATIVE,
     POSITIVE,
@@ -51,7 +55,7 @@ class PPOConfig:
     """PPO hyper-parameters (static). Sizes are global (all devices together)."""
 
     # --- scale ---
-    num_envs: int = setting(4096, POSITIVE_INT, "parallel envs per seed")
+    num_envs: int = setting(1024, POSITIVE_INT, "parallel envs per seed")
     unroll_length: int = setting(8, POSITIVE_INT, "env steps (policy steps) per env per iteration")
     num_minibatches: int = setting(8, POSITIVE_INT, "minibatches per epoch (divides num_envs*unroll_length)")
     num_epochs: int = setting(4, POSITIVE_INT, "passes over each iteration's samples")
@@ -85,7 +89,7 @@ class PPOConfig:
         choice(LR_SCHEDULES),
         "adaptive: KL-driven (rsl_rl); linear: learning_rate -> final_learning_rate",
     )
-    desired_kl: float = setting(0.01, POSITIVE, "target approx KL per minibatch of lr_schedule=adaptive")
+    desired_kl: float = setting(0.03, POSITIVE, "target approx KL per minibatch of lr_schedule=adaptive")
     adam_eps: float = setting(1e-5, POSITIVE, "Adam's epsilon")
     max_grad_norm: float = setting(1.0, POSITIVE, "gradient-norm clip")
     separate_grad_clip: bool = setting(
@@ -122,7 +126,7 @@ class PPOConfig:
         0.0, floats(0.0, special={0.0: "off"}), "truncated importance weight of mirrored samples"
     )
     mirror_loss_coef: float = setting(
-        1.0,
+        0.0,
         floats(0.0, special={0.0: "off"}),
         "mirror loss on the mirrored samples (ppo.losses.mirror_loss)",
     )
@@ -198,6 +202,11 @@ class RunOptions:
     setting, declared like ``PPOConfig``'s (``ppo.config.setting``). ``on_resume``: may change on resume."""
 
     scenario: str = setting("l1", text("a scenario of envs.registry.SCENARIOS", ok=bool, bad=""), "the env to train on")
+    preset: str = setting(
+        "",
+        choice(PRESETS, empty="none"),
+        "a named learning arm (ppo.presets; its settings first, key=value beside it wins), recorded in config.json",
+    )
     seed: int = setting(0, ints(0, MAX_SEED), "PRNG seed (seed i of num_seeds uses seed + i)")
     run_dir: str = setting(
         "",

@@ -27,7 +27,7 @@ import jax
 import numpy as np
 from tqdm import tqdm
 
-from envs.wrappers import episode_steps
+from envs.wrappers import carry_clock, episode_clock, episode_steps
 from ppo import checkpoint as ckpt_lib
 from ppo import evaluation
 from ppo import policy as policy_lib
@@ -126,6 +126,26 @@ class _Watchdog:
             self._per_iter.append(seconds_per_iteration)
 
 
+def clock_keys(trainer: Trainer) -> tuple[str, ...]:
+    """The training env's episode clocks (``envs.wrappers``: read through the wrappers' interface)."""
+    return tuple(getattr(trainer.env, "clock_keys", ()))
+
+
+def _fresh_episodes(trainer: Trainer, checkpointer: ckpt_lib.Checkpointer, seed: int, step: int, log) -> Any:
+    """A resume's env state where the checkpoint holds none: fresh episodes from a seed of their own, carrying the
+    saved episode clocks (ages, totals, push phases) where the step has them, so the population goes on at the
+    spread of ages it had (no reset wave: every episode starting, then being pushed and truncated, at once)."""
+    fresh_seed = seed + FRESH_ENV_SEED_STRIDE * step
+    env_state = trainer.init(fresh_seed)[1]
+    keys = clock_keys(trainer)
+    clock = checkpointer.restore_clock(step, episode_clock(trainer.abstract_state()[1], keys)) if keys else None
+    if clock is None:
+        log(f"the checkpoint holds no env state: fresh episodes (seed {fresh_seed}), every one at age 0")
+        return env_state
+    log(f"the checkpoint holds no env state: fresh episodes (seed {fresh_seed}) at the saved ages and push phases")
+    return carry_clock(env_state, clock)
+
+
 def run_training(
     trainer: Trainer, options: RunOptions, meta: dict[str, Any], log: Callable[[str], None] = print
 ) -> dict[str, Any]:
@@ -143,9 +163,7 @@ def run_training(
         state, env_state, saved_meta = checkpointer.restore_latest_good(*trainer.abstract_state(), warn=log)
         log(f"resumed from iteration {saved_meta.get('iteration')} ({saved_meta.get('env_steps')} env steps)")
         if env_state is None:  # a portable archive without the env state: fresh episodes, from a seed of their own
-            fresh_seed = options.seed + FRESH_ENV_SEED_STRIDE * int(saved_meta.get("iteration", 0))
-            env_state = trainer.init(fresh_seed)[1]
-            log(f"the checkpoint holds no env state: fresh episodes (seed {fresh_seed})")
+            env_state = _fresh_episodes(trainer, checkpointer, options.seed, int(saved_meta.get("iteration", 0)), log)
     else:
         state, env_state = trainer.init(options.seed)
     num_seeds = trainer.num_seeds
@@ -185,7 +203,7 @@ def run_training(
 
     def save(iteration: int) -> None:
         info = {**meta, "iteration": iteration, "env_steps": iteration * config.steps_per_iteration}
-        if not checkpointer.save(iteration, state, env_state, info):
+        if not checkpointer.save(iteration, state, env_state, info, episode_clock(env_state, clock_keys(trainer))):
             log(f"WARNING: state at iteration {iteration} holds non-finite values; checkpoint NOT written")
 
     it = start_iter

@@ -117,7 +117,8 @@ for part in $parts; do
              # memory, stopped at its total_steps, at SIDE_STEPS policy steps per seed if set (stop_after_steps), or by
              # SIGINT SIDE_S seconds after the part began (one deadline for every arm, however late it started; a
              # checkpoint either way); RESUME=<folder of arm_<name>.tgz> continues each arm from its archive (fresh
-             # episodes: the archive has no env state; an arm without one is skipped). arm_<name>.tgz (logs, CSVs, the last
+             # episodes at the saved ages and push phases: the archive keeps the env clock, not the env state; an arm
+             # without an archive is skipped). arm_<name>.tgz (logs, CSVs, the last
              # checkpoint's training state and policy) lands in OUTDIR as soon as that arm stops; then every seed of
              # every arm is evaluated side by side (deterministic, EVAL_EPISODES episodes capped at EVAL_MAX_S,
              # EVAL_SEED) in the time left until CALL_S, their logs and JSON in OUTDIR/evals.tgz; side.txt sums up.
@@ -147,9 +148,9 @@ for part in $parts; do
                  # without their training state too: the newest resumes, each keeps its policy (a learning curve's
                  # points: experiments.evaluate path=<run>/checkpoints/<step>@<i>)
                  steps=$(ls $run/checkpoints 2>/dev/null | grep -E '^[0-9]+$' | sort -n); last=$(tail -1 <<< "$steps")
-                 # ppo.checkpoint.ENV_STATE_DROPPED: a resume starts fresh episodes
+                 # ppo.checkpoint.ENV_STATE_DROPPED: a resume starts fresh episodes (carrying the step's env_clock)
                  [ -n "$last" ] && touch "$run/checkpoints/$last/env_state.dropped"
-                 older=(); for s in $(head -n -1 <<< "$steps"); do older+=(--exclude="$name/checkpoints/$s/train_state"); done
+                 older=(); for s in $(head -n -1 <<< "$steps"); do older+=(--exclude="$name/checkpoints/$s/train_state" --exclude="$name/checkpoints/$s/env_clock"); done
                  (cd /tmp/side && tar czf "$out/arm_$name.tgz" --exclude='env_state' "${older[@]}" \
                     $(ls -d $name/* 2>/dev/null | grep -v '/checkpoints$') ${last:+"$name/checkpoints"} $name.log*)
                  echo "arm $name rc=$rc at $(date -u +%T): $(grep '^{' $run.log | tail -1 | python3 -c \

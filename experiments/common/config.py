@@ -253,7 +253,8 @@ def from_saved(saved: dict[str, Any], backend: str | None = None) -> ml_collecti
     """Rebuilds a ConfigDict from a saved ``config.json`` (lists back to tuples). Keys it lacks take the defaults,
     named in a one-line note (the run may have trained with other values)."""
     config = default_config(backend)
-    missing = [key for key in config.keys() if key not in saved and key != "env"]
+    # (``preset`` is a label: a run saved before it existed named none, which is what the default says)
+    missing = [key for key in config.keys() if key not in saved and key not in ("env", "preset")]
     if missing:
         print(f"note: the saved config has no {', '.join(missing)}; using the defaults for them", file=sys.stderr)
     for key, value in saved.items():

@@ -163,6 +163,7 @@ def markdown() -> str:
     import experiments
     from experiments.common import cli
     from experiments.common import config as cfg_lib
+    from ppo.presets import describe
 
     lines = [
         "# Settings",
@@ -184,6 +185,9 @@ def markdown() -> str:
         if train:
             scale = ", ".join(f"`{k}={v}`" for k, v in cfg_lib.CPU_SCALE.items())
             lines += [f"Defaults on an accelerator; on a CPU: {scale}.", ""]
+            lines += ["Presets (`preset=<name>`, `ppo.presets`; `key=value` beside one wins):", ""]
+            lines += [f"- `{name}`: {rest}" for name, _, rest in (ln.partition(": ") for ln in describe().splitlines())]
+            lines += [""]
         lines += ["| key | default | allowed | meaning |", "|---|---|---|---|"]
         for d in decls:
             for f in declared(d):

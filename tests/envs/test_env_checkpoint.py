@@ -63,3 +63,27 @@ def test_mjx_env_state_round_trip_and_a_missing_item(l1, tmp_path):
     assert (tmp_path / "damaged_checkpoints" / "2").is_dir() and ckpt.all_steps() == [1]
     np.testing.assert_array_equal(np.asarray(again.pipeline_state.qpos), np.asarray(data.qpos))
     ckpt.close()
+
+
+@pytest.mark.slow
+def test_carried_clock_keeps_the_push_phases_of_the_population(l1):
+    """The COMAN env's episode clocks (``clock_keys``: step index and push schedule) carried onto fresh reset states
+    (what a resume without the env state does, ``ppo.runner``): every env is pushed at the very control steps it
+    would have been, though its robot is new. Rolled 3 s from 0.5 s into the episodes, past every first onset
+    (2.5-3.0 s after a reset)."""
+    from envs.wrappers import carry_clock, episode_clock
+
+    assert tuple(l1.env.clock_keys) == ("step", "push")
+    state, _ = l1.rollout(l1.reset(jax.random.split(jax.random.PRNGKey(5), 8)), l1.zeros())
+    carried = carry_clock(l1.reset(jax.random.split(jax.random.PRNGKey(6), 8)), episode_clock(state, l1.env.clock_keys))
+    np.testing.assert_array_equal(np.asarray(carried.info["step"]), np.asarray(state.info["step"]))
+    pushed = {}
+    for name, s in (("before", state), ("carried", carried)):
+        onsets = []
+        for _ in range(6):
+            s, rec = l1.rollout(s, l1.zeros())
+            onsets.append(np.linalg.norm(np.asarray(rec["xfrc"]), axis=-1) > 0)  # [envs, steps] force on
+        pushed[name] = np.concatenate(onsets, axis=1)
+    assert pushed["before"].any(axis=1).all()  # every env was pushed within the 3 s
+    np.testing.assert_array_equal(pushed["carried"], pushed["before"])  # at the same steps
+    assert not np.array_equal(np.asarray(carried.pipeline_state.qpos), np.asarray(state.pipeline_state.qpos))

@@ -47,6 +47,7 @@ def test_arms_side_by_side_then_resumed_from_their_archives(tmp_path):
         names = tar.getnames()
     assert "a/checkpoints/4/train_state" in names and "a/checkpoints/4/env_state.dropped" in names
     assert not any("/env_state/" in n for n in names)  # left out: the archive stays small
+    assert "a/checkpoints/4/env_clock" in names  # kept: the resume carries the episode ages on (no reset wave)
     # an older checkpoint keeps its policy (a learning curve's point) but not its training state
     assert "a/checkpoints/2/policy" in names and not any(n.startswith("a/checkpoints/2/train_state") for n in names)
     evals = _evals(summary)

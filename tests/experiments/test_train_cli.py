@@ -418,3 +418,58 @@ def test_resume_from_a_checkpoint_without_env_state_trains_on_from_its_weights(w
     assert not np.array_equal(np.asarray(env_b.obs), np.asarray(env_c.obs))
     leaves_b, leaves_c = jax.tree.leaves(state_b.params), jax.tree.leaves(state_c.params)
     assert any(not np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(leaves_b, leaves_c))
+
+
+@pytest.mark.slow
+def test_resume_without_env_state_carries_the_episode_ages_on(workdir, capsys):
+    """No reset wave after a portable archive's resume: the fresh episodes start at the ages, running episode totals
+    (and, on the COMAN envs, push phases) the envs had at the stop (``envs.wrappers.carry_clock``), not all at age
+    0; only the physical states are new. 32 toy envs over 16 iterations of 8 steps, no cap within them: the ages
+    spread by the envs' wall hits, which is all the comparison needs."""
+    import shutil
+
+    from ppo import runner
+
+    args = ["num_envs=32", "total_steps=4096", "episode_length=1000", "eval_every=0"]
+    assert train_cli.main(COMMON + args + ["run_dir=B"]) == 0
+    shutil.copytree(workdir / "B", workdir / "C")
+    step_dir = workdir / "C" / "checkpoints" / "16"
+    shutil.rmtree(step_dir / "env_state")
+    (step_dir / ckpt_lib.ENV_STATE_DROPPED).touch()  # what bench/gpu.sh side's archive keeps: env_clock, no env_state
+    assert (step_dir / "env_clock").is_dir()
+    _, before, _ = _restore(workdir / "B")
+
+    config = cfg_lib.from_saved(json.loads((workdir / "C" / "config.json").read_text()))
+    trainer = make_train(MirrorPointMass(), cfg_lib.ppo_config(config))
+    assert runner.clock_keys(trainer)[0] == "steps"
+    checkpointer = Checkpointer(workdir / "C" / "checkpoints")
+    lines = []
+    after = runner._fresh_episodes(trainer, checkpointer, 3, 16, lines.append)
+    checkpointer.close()
+    assert "at the saved ages" in lines[0]
+    ages_before, ages_after = np.asarray(before.info["steps"]), np.asarray(after.info["steps"])
+    assert np.unique(ages_before).size > 1  # a spread of ages, so that a reset wave (all 0) would show
+    np.testing.assert_array_equal(ages_after, ages_before)  # each env's age, hence the whole distribution
+    for key in ("length", "return"):
+        np.testing.assert_array_equal(
+            np.asarray(after.info["episode_metrics"][key]), np.asarray(before.info["episode_metrics"][key])
+        )
+    assert not np.array_equal(np.asarray(after.obs), np.asarray(before.obs))  # new physical states
+    assert train_cli.main(["resume=true", "run_dir=C", "total_steps=4352"]) == 0
+    assert "fresh episodes" in capsys.readouterr().err
+
+
+def test_a_preset_sets_its_arm_and_a_typed_key_wins():
+    """``preset=<name>`` applies every arm key of ``ppo.presets`` (so its meaning does not move with the defaults),
+    a key typed beside it wins, and the name is kept in the config that config.json is written from; every preset
+    passes the settings' own checks."""
+    from ppo.presets import ARM_KEYS, PRESETS
+
+    config = train_cli.parse([("preset", "b_asym"), ("num_envs", "16")])
+    assert config.preset == "b_asym" and config.num_envs == 16  # typed beside it: wins
+    assert (config.sym_ratio, config.desired_kl, config.mirror_loss_coef) == (0.0, 0.03, 0.0)
+    assert cfg_lib.to_json_dict(config)["preset"] == "b_asym"
+    for name, (_, arm) in PRESETS.items():
+        parsed = train_cli.parse([("preset", name)])
+        assert {k: parsed[k] for k in ARM_KEYS} == arm, name
+    assert train_cli.parse([]).preset == ""  # none unless asked
