@@ -113,7 +113,7 @@ for part in $parts; do
                   "$name" "$name.log")
              done ;;
     side)    # N arms side by side on the one card: per "name=key=value ..." entry of ARMS (split by ';'), its own
-             # process of experiments.train (SIDE_SCENARIO, default l1; sym 0.5, 2 seeds vmapped, no evaluation inside) with 0.9/N of the card's
+             # process of experiments.train (SIDE_SCENARIO, default l1; the default sym 0.5 unless the arm or its preset says, 2 seeds vmapped, no evaluation inside) with 0.9/N of the card's
              # memory, stopped at its total_steps, at SIDE_STEPS policy steps per seed if set (stop_after_steps), or by
              # SIGINT SIDE_S seconds after the part began (one deadline for every arm, however late it started; a
              # checkpoint either way); RESUME=<folder of arm_<name>.tgz> continues each arm from its archive (fresh
@@ -136,7 +136,7 @@ for part in $parts; do
                  tar xzf "$RESUME/arm_$name.tgz" -C /tmp/side && mv $run.log $run.log.$(date -u +%Y%m%dT%H%M%S)
                  cmd="resume=$run"
                else
-                 cmd="scenario=${SIDE_SCENARIO:-l1} sym_ratio=0.5 num_seeds=2 eval_every=0 checkpoint_every=0 run_dir=$run $args"
+                 cmd="scenario=${SIDE_SCENARIO:-l1} num_seeds=2 eval_every=0 checkpoint_every=0 run_dir=$run $args"
                fi
                names+=("$name")
                left=$(( ${SIDE_S:-400} - (SECONDS - side_start) )); [ "$left" -lt 30 ] && left=30
