@@ -7,8 +7,9 @@
 Writes ``out/config.json`` (the run's config, ``num_seeds=1`` and the seed's own ``seed``), ``out/checkpoints/<step>/``
 with only the ``policy`` (weights and observation normaliser) and ``meta`` items (no training or env state: tens of
 kB), and ``out/README.md``: what was trained (scenario, ratio, steps and control steps, the settings that differ from
-today's defaults), how (the training command, ``card``) and, with ``eval=`` (a file whose last JSON line is an
-``experiments.evaluate`` summary), its evaluation and the command that measures it again. ``out`` must not exist.
+today's defaults), how (the training command, ``card``) and, with ``eval=`` (``experiments.evaluate`` output
+holding a summary line of this seed at this iteration: the last such line is used), its evaluation and the command
+that measures it again. ``out`` must not exist; a refused ``eval=`` writes nothing.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import ml_collections
 
@@ -37,7 +39,9 @@ class Options:
     out: str = options.out("", "the new folder (must not exist yet)")
     card: str = setting("", text(), "free text for the model card (the card, the date, the wall-clock)")
     eval: str = setting(
-        "", text("a file (empty: none)"), "a file whose last JSON line is an experiments.evaluate summary of it"
+        "",
+        text("a file (empty: none)"),
+        "experiments.evaluate output with a summary line of this policy (its seed at its iteration)",
     )
 
 
@@ -45,11 +49,52 @@ def defaults():
     return options.defaults(Options)
 
 
-def _last_json(path: str) -> dict:
-    lines = [ln for ln in Path(path).read_text().splitlines() if ln.startswith("{")]
-    if not lines:
+# what a card reads from an experiments.evaluate summary line
+EVAL_KEYS = (
+    "scenario",
+    "seed_index",
+    "iteration",
+    "policy",
+    "seed",
+    "max_seconds",
+    "episodes",
+    "mean_episode_duration_s",
+    "ci95_episode_duration_s",
+    "truncated_fraction",
+    "nni",
+)
+
+
+def _evaluation_of(path: str, seed_index: int, iteration: Any) -> dict:
+    """The last summary line of ``path`` (experiments.evaluate output) that is of this policy: seed ``seed_index`` at
+    ``iteration`` (its other lines may be other seeds of one stacked evaluation). ``ConfigError``, one line, for a
+    line that is not JSON, one that lacks a key the card needs, or no line of this policy."""
+    rows = []
+    for number, line in enumerate(Path(path).read_text().splitlines(), 1):
+        if not line.startswith("{"):
+            continue
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError as e:
+            raise ConfigError(
+                f"eval={path!r}: line {number} is not JSON ({e.msg}); allowed: the output of experiments.evaluate"
+            ) from None
+        missing = [k for k in EVAL_KEYS if not isinstance(row, dict) or k not in row]
+        if missing:
+            raise ConfigError(
+                f"eval={path!r}: line {number} has no {', '.join(missing)}; allowed: an experiments.evaluate summary"
+            )
+        rows.append(row)
+    if not rows:
         raise ConfigError(f"eval={path!r} holds no JSON line; allowed: the output of experiments.evaluate")
-    return json.loads(lines[-1])
+    mine = [r for r in rows if r["seed_index"] == seed_index and r["iteration"] == iteration]
+    if not mine:
+        seen = ", ".join(sorted({f"seed {r['seed_index']} at iteration {r['iteration']}" for r in rows}))
+        raise ConfigError(
+            f"eval={path!r} evaluates {seen}, not this policy (seed {seed_index} at iteration {iteration}); "
+            "allowed: an evaluation of the exported policy"
+        )
+    return mine[-1]
 
 
 def prepare(args: ml_collections.ConfigDict):
@@ -63,7 +108,7 @@ def prepare(args: ml_collections.ConfigDict):
         raise ConfigError("path=baseline has no policy to export; allowed: a trained run")
     if args.eval and not Path(args.eval).is_file():
         raise ConfigError(f"eval={args.eval!r} is not a file; allowed: a file of experiments.evaluate output")
-    evaluation = _last_json(args.eval) if args.eval else None
+    evaluation = _evaluation_of(args.eval, model.seed_index, model.meta.get("iteration")) if args.eval else None
     cli.out_dir(str(out.parent) if str(out.parent) else ".", "out")  # the parent must be writable
     return model, evaluation
 
@@ -92,19 +137,22 @@ def model_card(out: str, model: policies.Model, config: dict, evaluation: dict |
     if card:
         lines += [f"Trained: {card}", ""]
     episodes, cap, seed = 256, 300.0, 1000  # the GPU protocol of docs/ablations.md, or the evaluation's own
-    if evaluation is not None and "seed" in evaluation:
+    scenario, kind, flags = config["scenario"], "deterministic", ""
+    if evaluation is not None:
         episodes, cap, seed = evaluation["episodes"], evaluation["max_seconds"], evaluation["seed"]
+        scenario, kind = evaluation["scenario"], evaluation["policy"]
+        flags = " stochastic=true" if kind == "stochastic" else ""
     lines += [
         "Evaluate it again:",
         "",
-        f"    python -m experiments.evaluate path={out} episodes={episodes} eval_envs={episodes} "
-        f"max_seconds={cap:g} seed={seed}",
+        f"    python -m experiments.evaluate path={out} scenario={scenario} episodes={episodes} eval_envs={episodes} "
+        f"max_seconds={cap:g} seed={seed}{flags}",
         "",
     ]
     if evaluation is not None:
         ci = evaluation.get("ci95_episode_duration_s") or [float("nan")] * 2
         lines += [
-            f"Its evaluation: {evaluation.get('episodes')} deterministic episodes of `{evaluation.get('scenario')}` "
+            f"Its evaluation: {evaluation.get('episodes')} {kind} episodes of `{evaluation.get('scenario')}` "
             f"capped at {evaluation.get('episode_length_cap')} env steps: mean duration "
             f"{evaluation.get('mean_episode_duration_s', float('nan')):.2f} s (95 % CI {ci[0]:.2f}-{ci[1]:.2f}), "
             f"{100 * evaluation.get('truncated_fraction', 0):.0f} % at the cap, NNI {evaluation.get('nni', 0):.3f}, "

@@ -14,6 +14,9 @@ mirrored samples alone they are ``*_mirrored`` when the minibatch is augmented. 
 fraction of samples whose surrogate term still depends on the parameters (``carries_gradient``): a sample outside the
 clip range on the side its advantage pushes to, past the dual clip, or at the log-ratio clamp contributes nothing to
 the policy's gradient, whatever ``clip_frac`` says (a ratio below 1 - eps with Ad > 0 is "clipped" and still pulls).
+Gradient weight ``grad_weight``: the mean of w_i r_i over the samples that carry gradient (0 elsewhere), the factor
+by which a sample's d log pi / d theta enters the loss's gradient (times Ad_i): about ``grad_frac`` for on-policy
+samples (r near 1), near 0 for mirrored samples far off the policy (r = e^-20 carries gradient in name only).
 
 Why the dual clip (Ye et al. 2020, "Mastering Complex Control in MOBA Games with Deep RL", c = 3): the plain clipped
 objective is unbounded for a negative advantage once the ratio exceeds 1 + eps (the min then picks ratio * Ad). The
@@ -74,8 +77,9 @@ def clipped_surrogate(
 
     Diagnostics: 'approx_kl', 'clip_frac' over the first ``num_original`` samples (all when None); with
     ``num_original`` = n < M (samples n: are mirrored copies) also
-    'approx_kl_mirrored', 'clip_frac_mirrored', 'grad_frac_mirrored' (and 'weight_mirrored', their mean weight) over
-    those. 'grad_frac': the fraction whose term carries gradient (``carries_gradient``).
+    'approx_kl_mirrored', 'clip_frac_mirrored', 'grad_frac_mirrored', 'grad_weight_mirrored' (and 'weight_mirrored',
+    their mean weight) over those. 'grad_frac': the fraction whose term carries gradient (``carries_gradient``),
+    'grad_weight' the mean of w r over those (module docstring).
     ``weight``: [M] per-sample weights of the surrogate (None: all 1).
     """
     if dual_clip and dual_clip <= 1.0:
@@ -92,12 +96,19 @@ def clipped_surrogate(
     kl = jax.lax.stop_gradient((ratio - 1.0) - log_ratio)
     outside = (jnp.abs(ratio - 1.0) > clip_eps).astype(jnp.float32)
     active = jax.lax.stop_gradient(carries_gradient(raw_log_ratio, advantage, clip_eps, dual_clip)).astype(jnp.float32)
+    pull = jax.lax.stop_gradient(active * ratio * (1.0 if weight is None else weight))
     n = log_prob.shape[0] if num_original is None else num_original
-    diag = {"approx_kl": jnp.mean(kl[:n]), "clip_frac": jnp.mean(outside[:n]), "grad_frac": jnp.mean(active[:n])}
+    diag = {
+        "approx_kl": jnp.mean(kl[:n]),
+        "clip_frac": jnp.mean(outside[:n]),
+        "grad_frac": jnp.mean(active[:n]),
+        "grad_weight": jnp.mean(pull[:n]),
+    }
     if num_original is not None and num_original < log_prob.shape[0]:
         diag["approx_kl_mirrored"] = jnp.mean(kl[num_original:])
         diag["clip_frac_mirrored"] = jnp.mean(outside[num_original:])
         diag["grad_frac_mirrored"] = jnp.mean(active[num_original:])
+        diag["grad_weight_mirrored"] = jnp.mean(pull[num_original:])
         if weight is not None:
             diag["weight_mirrored"] = jnp.mean(weight[num_original:])
     return loss, diag

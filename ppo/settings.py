@@ -134,7 +134,8 @@ def int_list(lo: int = 1) -> Rule:
 
 
 def _items(v: str) -> list[str]:
-    return [p.strip() for p in str(v).split(",") if p.strip()]
+    """The comma-separated items of ``v`` (none for an empty ``v``); an empty item ("a,,b") stays, to be refused."""
+    return [p.strip() for p in str(v).split(",")] if str(v).strip() else []
 
 
 def names(options: Sequence[str]) -> Rule:

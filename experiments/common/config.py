@@ -138,8 +138,9 @@ def parse_value(key: str, raw: str, default: Any) -> Any:
         if not math.isfinite(value):
             raise err
         return value
-    if isinstance(default, tuple):
-        parts = [p for p in text.strip("[]()").replace(" ", "").split(",") if p]
+    if isinstance(default, tuple):  # "64,64" or "[64, 64]"; an empty item ("64,,64", ",64") or "64 64" is refused
+        inner = text[1:-1] if text[:1] + text[-1:] in ("[]", "()") else text
+        parts = [p.strip() for p in inner.split(",")]
         try:
             return tuple(int(p) for p in parts)
         except ValueError:

@@ -72,6 +72,9 @@ def _restore(run_dir: Path):
         (["min_std=0.9"], "min_std=0.9 is out of range; allowed: a float in (0, 0.15]"),
         (["num_seeds=0"], "num_seeds=0 is out of range"),
         (["scenario=l1", "env.obs_noise=0.5"], "obs_noise=0.5 must be >= 1"),
+        (["hidden_sizes=64,,64"], "hidden_sizes='64,,64' is not a comma-separated list of ints"),
+        (["hidden_sizes=,64"], "hidden_sizes=',64' is not a comma-separated list of ints"),
+        (["hidden_sizes=64 64"], "hidden_sizes='64 64' is not a comma-separated list of ints"),
     ],
 )
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(workdir, capsys, argv, needle):
@@ -274,6 +277,22 @@ def test_several_seeds_log_per_seed_and_evaluate_by_index(workdir, capsys):
     assert not np.allclose(played["act"], np.asarray(policy_lib.load(workdir / "K", seed_index=0).act(obs)))
     assert export_cli.main(["path=K@1", "out=pol/k1"]) == 2  # never over an existing folder
     assert "already exists" in capsys.readouterr().err
+    # an eval= the card cannot stand on: one line, exit 2, no folder written
+    stacked = workdir / "both.txt"  # evaluate path=K@0,K@1's output: seed 1's line is picked for seed 1's card
+    stacked.write_text("".join(json.dumps(r) + "\n" for r in lines))
+    assert export_cli.main(["path=K@1", "out=pol/k1b", f"eval={stacked}"]) == 0
+    assert f"{summaries[1]['mean_episode_duration_s']:.2f} s" in (workdir / "pol/k1b/README.md").read_text()
+    for content, needle in (
+        ('x\n{"episodes": 16, oops\n', "line 2 is not JSON"),
+        ('{"seed": 7}\n', "line 1 has no scenario, seed_index"),
+        (json.dumps(summaries[0]) + "\n", "evaluates seed 0 at iteration 2, not this policy (seed 1 at iteration 2)"),
+    ):
+        bad = workdir / "bad.txt"
+        bad.write_text(content)
+        assert export_cli.main(["path=K@1", "out=pol/bad", f"eval={bad}"]) == 2
+        err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+        assert len(err) == 1 and needle in err[0], err
+        assert not (workdir / "pol" / "bad").exists()
     for bad, needle in (("K@0,baseline", "path=baseline is evaluated alone"), ("K@0,", "has an empty entry")):
         assert evaluate_cli.main([f"path={bad}", "episodes=8", "progress=false"]) == 2
         err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]

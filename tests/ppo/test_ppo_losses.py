@@ -119,3 +119,9 @@ def test_gradient_fraction_counts_the_samples_whose_term_follows_the_ratio():
     np.testing.assert_array_equal(np.asarray(grad) != 0.0, expected)  # the definition is the gradient's own
     np.testing.assert_allclose(diag["grad_frac"], 2 / 4)
     np.testing.assert_allclose(diag["grad_frac_mirrored"], 1 / 4)
+    # the weight: r of each gradient-carrying sample, 0 elsewhere: (0.5 + 1.1) / 4 and 2.0 / 4
+    np.testing.assert_allclose(diag["grad_weight"], (0.5 + 1.1) / 4, rtol=1e-6)
+    np.testing.assert_allclose(diag["grad_weight_mirrored"], 2.0 / 4, rtol=1e-6)
+    # a mirrored sample far below the policy (log r = -15, Ad > 0) carries gradient in name only
+    far = clipped_surrogate(jnp.array([0.0, -15.0]), jnp.zeros(2), jnp.ones(2), 0.2, num_original=1)[1]
+    assert float(far["grad_frac_mirrored"]) == 1.0 and float(far["grad_weight_mirrored"]) < 1e-6
