@@ -196,7 +196,7 @@ def test_every_setting_is_one_cli_key_away_and_in_help(capsys):
                 tuple: lambda v: v + (7,),
                 str: lambda v: [
                     c
-                    for c in ("copy", "recompute", "relu", "adaptive", "linear", "high", "l2", "x")
+                    for c in ("copy", "recompute", "relu", "adaptive", "linear", "high", "l2", "b_asym", "x")
                     if c != v and cfg_lib.RULES[key](c)
                 ][0],
             }[type(value)](value)
