@@ -109,7 +109,7 @@ def prepare(args: ml_collections.ConfigDict):
     if args.eval and not Path(args.eval).is_file():
         raise ConfigError(f"eval={args.eval!r} is not a file; allowed: a file of experiments.evaluate output")
     evaluation = _evaluation_of(args.eval, model.seed_index, model.meta.get("iteration")) if args.eval else None
-    cli.out_dir(str(out.parent) if str(out.parent) else ".", "out")  # the parent must be writable
+    cli.out_dir(args.out, "out")  # the folder to be made: it, or the nearest folder above it, must be writable
     return model, evaluation
 
 

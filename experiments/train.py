@@ -80,6 +80,8 @@ def _maybe_init_distributed(pairs: list[tuple[str, str]]) -> None:
 def parse(pairs: list[tuple[str, str]]) -> ml_collections.ConfigDict:
     """key=value pairs -> the resolved, range-checked config (a resumed run's saved one with the overrides that may
     change); raises ``ConfigError``. Writes nothing; ``jax.distributed.initialize`` runs first where asked."""
+    # the key the user typed the run directory under, for the messages (resume=<run_dir> is a shorthand)
+    dir_key = "resume" if any(k == "resume" and v.strip().lower() not in BOOL_WORDS for k, v in pairs) else "run_dir"
     pairs = _resume_shorthand(pairs)
     cfg_lib.apply_overrides(cfg_lib.default_config("cpu"), pairs)  # unknown keys and types, before the backend starts
     _maybe_init_distributed(pairs)
@@ -91,7 +93,7 @@ def parse(pairs: list[tuple[str, str]]) -> ml_collections.ConfigDict:
             raise ConfigError("resume=true needs run_dir=<an existing run directory>")
         saved_path = Path(config.run_dir) / "config.json"
         if not saved_path.is_file():
-            raise ConfigError(f"run_dir={config.run_dir!r} has no config.json to resume from")
+            raise ConfigError(f"{dir_key}={config.run_dir!r} has no config.json to resume from")
         saved = cfg_lib.from_saved(_saved_or_checkpoint_config(Path(config.run_dir), saved_path))
         saved = cfg_lib.with_policy_rate(saved, saved=True)  # a run from before the option: the rate it had
         if has_checkpoint(Path(config.run_dir)):  # a run restarted from step 0 (``claim``) keeps its own

@@ -277,6 +277,8 @@ def test_several_seeds_log_per_seed_and_evaluate_by_index(workdir, capsys):
     assert not np.allclose(played["act"], np.asarray(policy_lib.load(workdir / "K", seed_index=0).act(obs)))
     assert export_cli.main(["path=K@1", "out=pol/k1"]) == 2  # never over an existing folder
     assert "already exists" in capsys.readouterr().err
+    assert export_cli.main(["path=K@1", "out=/proc/x"]) == 2  # the message names what was typed
+    assert "out='/proc/x' cannot be written (/proc is not a writable folder)" in capsys.readouterr().err
     # an eval= the card cannot stand on: one line, exit 2, no folder written
     stacked = workdir / "both.txt"  # evaluate path=K@0,K@1's output: seed 1's line is picked for seed 1's card
     stacked.write_text("".join(json.dumps(r) + "\n" for r in lines))
@@ -310,6 +312,8 @@ def test_unwritable_run_dir_and_resume_shorthand(workdir, capsys):
     ]
     assert train_cli._resume_shorthand([("resume", "false")]) == [("resume", "false")]
     assert train_cli.main(["resume=nowhere"]) == 2
+    assert "resume='nowhere' has no config.json" in capsys.readouterr().err  # the key the user typed
+    assert train_cli.main(["resume=true", "run_dir=nowhere"]) == 2
     assert "run_dir='nowhere' has no config.json" in capsys.readouterr().err
 
 
