@@ -219,7 +219,7 @@ def defaults() -> ml_collections.ConfigDict:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    presets = "\n".join("    " + line for line in describe().splitlines())
+    presets = "\n".join(f"    {name}: {text}" for name, text in describe())
     return cli.run(
         f"{__doc__}\npresets (preset=<name>; ppo.presets, docs/ablations.md):\n{presets}\n",
         cfg_lib.SETTINGS,

@@ -88,6 +88,11 @@ def _unpack(packed: dict[str, Any], template: Any) -> Any:
     return jax.tree.unflatten(treedef, out)
 
 
+def _restored(packed: dict[str, Any], abstract: Any) -> Any:
+    """A restored item's packed leaves back in the structure of ``abstract`` (typed PRNG keys re-wrapped)."""
+    return _data_to_keys(_unpack(packed, _abstract_keys_to_data(abstract)), abstract)
+
+
 _finite = jax.jit(normalization.tree_all_finite)
 
 
@@ -143,12 +148,8 @@ class Checkpointer:
         if with_env:
             items["env_state"] = ocp.args.StandardRestore(_pack(_abstract_keys_to_data(abstract_env_state)))
         restored = self._manager.restore(step, args=ocp.args.Composite(**items))
-        train_state = _unpack(restored["train_state"], _abstract_keys_to_data(abstract_train_state))
-        train_state = _data_to_keys(train_state, abstract_train_state)
-        env_state = None
-        if with_env:
-            env_state = _unpack(restored["env_state"], _abstract_keys_to_data(abstract_env_state))
-            env_state = _data_to_keys(env_state, abstract_env_state)
+        train_state = _restored(restored["train_state"], abstract_train_state)
+        env_state = _restored(restored["env_state"], abstract_env_state) if with_env else None
         return train_state, env_state, dict(restored["meta"])
 
     def restore_clock(self, step: int, abstract_clock: Any) -> Any | None:
@@ -156,11 +157,9 @@ class Checkpointer:
         has none (a run saved before the item existed)."""
         if not (self.directory / str(step) / "env_clock").is_dir():
             return None
-        template = _abstract_keys_to_data(abstract_clock)
-        restored = self._manager.restore(
-            step, args=ocp.args.Composite(env_clock=ocp.args.StandardRestore(_pack(template)))
-        )
-        return _data_to_keys(_unpack(restored["env_clock"], template), abstract_clock)
+        template = _pack(_abstract_keys_to_data(abstract_clock))
+        restored = self._manager.restore(step, args=ocp.args.Composite(env_clock=ocp.args.StandardRestore(template)))
+        return _restored(restored["env_clock"], abstract_clock)
 
     def restore_latest_good(
         self, abstract_train_state: Any, abstract_env_state: Any, warn=lambda message: None

@@ -56,9 +56,9 @@ def preset_pairs(name: str) -> list[tuple[str, str]]:
     return [(key, str(value)) for key, value in PRESETS[name][1].items()]
 
 
-def describe() -> str:
-    """One line per preset: its name, what it is and its settings (``--help`` and docs/settings.md)."""
-    return "\n".join(
-        f"{name}: {doc} ({' '.join(f'{k}={v:g}' if isinstance(v, float) else f'{k}={v}' for k, v in arm.items())})"
+def describe() -> list[tuple[str, str]]:
+    """(name, what it is and its settings) of every preset (``--help`` and docs/settings.md)."""
+    return [
+        (name, f"{doc} ({' '.join(f'{k}={v:g}' if isinstance(v, float) else f'{k}={v}' for k, v in arm.items())})")
         for name, (doc, arm) in PRESETS.items()
-    )
+    ]

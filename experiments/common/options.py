@@ -186,7 +186,7 @@ def markdown() -> str:
             scale = ", ".join(f"`{k}={v}`" for k, v in cfg_lib.CPU_SCALE.items())
             lines += [f"Defaults on an accelerator; on a CPU: {scale}.", ""]
             lines += ["Presets (`preset=<name>`, `ppo.presets`; `key=value` beside one wins):", ""]
-            lines += [f"- `{name}`: {rest}" for name, _, rest in (ln.partition(": ") for ln in describe().splitlines())]
+            lines += [f"- `{name}`: {text}" for name, text in describe()]
             lines += [""]
         lines += ["| key | default | allowed | meaning |", "|---|---|---|---|"]
         for d in decls:
