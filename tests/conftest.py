@@ -1,7 +1,12 @@
 """Suite-wide settings.
 
-* No persistent JAX compilation cache. The commands turn it on by default (experiments.common.config); tests
-  compile fresh, as on a clean CI machine, and no two test processes share cache entries.
+* One persistent JAX compilation cache per suite run, shared by its processes: a fresh temporary folder made by the
+  run's first process (the xdist controller, or a lone ``pytest``) and removed at its end, named to the workers by
+  ``HYBRID_TEST_JAX_CACHE``. A robot program compiled by one test is loaded, not compiled again, by a later test of
+  either worker that builds the same program (the same scenario, configuration and shapes). Every run starts empty,
+  as a clean CI machine does. The commands a test runs in-process keep that folder (their own
+  ``compilation_cache`` setting, the user's folder by default, is not applied); a command run as a subprocess uses
+  its own setting.
 * Synchronous CPU execution (``jax_cpu_enable_async_dispatch=False``), set before any computation: with XLA:CPU's
   asynchronous dispatch, test processes hung now and then at the first host read of a result (every XLA thread
   idle, the completion never signalled; docs/benchmarks.md, "An intermittent XLA:CPU hang").
@@ -10,6 +15,10 @@
   stays with the rest of its file (module fixtures compiled once).
 """
 
+import os
+import shutil
+import tempfile
+
 import jax
 import pytest
 
@@ -17,9 +26,27 @@ jax.config.update("jax_cpu_enable_async_dispatch", False)
 
 from experiments.common import config as cfg_lib  # noqa: E402
 
+CACHE_VARIABLE = "HYBRID_TEST_JAX_CACHE"  # the suite run's cache folder, set by its first process
+CACHE_MIN_COMPILE_S = 0.5  # compiles at least this long are stored (the robot programs take 5-100 s)
+
+
+def pytest_configure(config):
+    if os.environ.get(CACHE_VARIABLE) is None:  # the run's first process: the workers it starts inherit the name
+        os.environ[CACHE_VARIABLE] = tempfile.mkdtemp(prefix="hybrid-test-jax-cache-")
+        config._made_jax_cache = os.environ[CACHE_VARIABLE]  # pyright: ignore[reportAttributeAccessIssue]
+    jax.config.update("jax_compilation_cache_dir", os.environ[CACHE_VARIABLE])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", CACHE_MIN_COMPILE_S)
+
+
+def pytest_unconfigure(config):
+    made = getattr(config, "_made_jax_cache", None)
+    if made is not None:
+        shutil.rmtree(made, ignore_errors=True)
+        os.environ.pop(CACHE_VARIABLE, None)
+
 
 @pytest.fixture(autouse=True, scope="session")
-def _no_persistent_compilation_cache():
+def _suite_compilation_cache():
     saved = cfg_lib.enable_compilation_cache
     cfg_lib.enable_compilation_cache = lambda path: None
     yield

@@ -85,6 +85,13 @@ def _xwd_pixels(data: bytes) -> np.ndarray:
     return rows[:, : per_pixel * width].reshape(height, width, per_pixel)[..., 2::-1]
 
 
+def _drawn(pixels: np.ndarray) -> bool:
+    """The viewer's window (the top-left 640 x 480) shows a rendered scene: varied shading (the UI alone is a few
+    flat colours on black)."""
+    window_px = pixels[:480, :640].reshape(-1, 3)
+    return bool(window_px.std() > 10 and len(np.unique(window_px[::97], axis=0)) > 50)
+
+
 @pytest.fixture
 def xserver():
     """A fresh Xvfb display (24-bit, Mesa's GLX), its DISPLAY string."""
@@ -127,8 +134,14 @@ def test_window_under_xvfb_takes_a_push_key_and_the_mouse(xserver, tmp_path):
         x = lambda *a: subprocess.run(["xdotool", *a], env=env, check=True, capture_output=True, text=True)
         window = x("search", "--sync", "--name", "MuJoCo").stdout.split()[0]
         x("windowfocus", "--sync", window)
-        time.sleep(1.0)
-        shot = subprocess.run(["xwd", "-root", "-silent"], env=env, check=True, capture_output=True).stdout
+        # the window's first frames can be the bare UI (under a loaded CPU, seconds before the scene is drawn): the
+        # screen again until the scene shows or 60 s pass
+        shot_deadline = time.monotonic() + 60
+        while True:
+            time.sleep(1.0)
+            shot = subprocess.run(["xwd", "-root", "-silent"], env=env, check=True, capture_output=True).stdout
+            if _drawn(_xwd_pixels(shot)) or time.monotonic() > shot_deadline:
+                break
         # the viewer's perturbation: double-click the robot (the tracking camera keeps it near the centre), then
         # Ctrl + right drag
         geometry = x("getwindowgeometry", "--shell", window).stdout
@@ -156,9 +169,7 @@ def test_window_under_xvfb_takes_a_push_key_and_the_mouse(xserver, tmp_path):
     assert result["key_pushes"] == 1 and result["pushes"] == 1  # the key's push reached the env's schedule
     assert result["perturbed_steps"] > 0  # the mouse's force reached the simulation
     assert result["sim_s"] > 0.5 and result["episode_length"] > 0  # the robot state advanced
-    pixels = _xwd_pixels(shot)
-    window_px = pixels[:480, :640].reshape(-1, 3)
-    assert window_px.std() > 10 and len(np.unique(window_px[::97], axis=0)) > 50  # not blank
+    assert _drawn(_xwd_pixels(shot))  # not blank, not the bare UI: the scene
 
 
 @pytest.mark.slow

@@ -443,7 +443,13 @@ def test_a_signal_in_the_first_seconds_stops_the_command_in_one_line(tmp_path, a
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
     lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert proc.returncode == 128 + signum and len(lines) == 1 and lines[0].startswith("interrupted"), err
+    assert proc.returncode == 128 + signum and lines and lines[0].startswith("interrupted"), err
+    # The command's own output is that one line. A process it did not start can share the pipe: on CI, a helper run
+    # as ``python -c`` printed a BrokenPipeError (``File "<string>"``) after the command had exited. No line after
+    # the first comes from the command: no KeyboardInterrupt, no frame of this project's code.
+    foreign = lines[1:]
+    assert not any("KeyboardInterrupt" in ln or str(REPO) in ln or "experiments" in ln for ln in foreign), err
+    assert not foreign or (foreign[0].startswith("Traceback") and 'File "<string>"' in err), err
 
 
 @pytest.mark.slow
