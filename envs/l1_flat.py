@@ -1,4 +1,7 @@
-"""L1 (paper Section IV-A): walking in place on flat ground, pushed at the torso every U(2.5, 3.0) s."""
+"""L1 (paper Section IV-A): walking in place on flat ground.
+
+The push schedule is ``envs.pushes.default_push_config``: every U(2.5, 3.0) s, U(500, 850) N for 25 ms.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""Walking forward on flat ground with a step-length command, pushed as in L1 (paper: "Applicability to Walking")."""
+"""Walking forward on flat ground with a step-length command (paper: "Applicability to Walking").
+
+Pushed as in L1.
+"""
 
 from __future__ import annotations
 

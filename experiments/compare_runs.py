@@ -4,8 +4,10 @@
                                        [labels=name1,name2,...] [x=env_steps|control_steps|iteration]
 
 Each run directory is one written by ``experiments.train`` (its ``metrics.csv`` and ``config.json``; a column
-missing from a run is left out for it); the label of a run is its scenario, sym_ratio and seed (plus the PPO keys
-that tell runs apart), or the given ``labels``. ``metrics`` are CSV columns, one panel each (default: training and
+missing from a run is left out for it). A several-seed run (``num_seeds`` > 1) gives one curve per seed: its folder
+stands for all of its ``seed_<i>`` folders, or name one ``seed_<i>`` folder (its config is the run's above it, seed
+i being the run's seed + i). The label of a curve is its scenario, sym_ratio and seed (plus the PPO keys that tell
+runs apart), or the given ``labels`` (one per curve). ``metrics`` are CSV columns, one panel each (default: training and
 evaluation episode duration, NNI, policy entropy, approximate KL); training columns are smoothed by a moving average
 over ``smooth`` rows (1: raw). Bad input (a directory without
 ``metrics.csv``, an unknown column, a bad value) prints one line and exits with code 2, writing nothing.
@@ -51,14 +53,42 @@ def _saved_config(path: Path) -> dict:
     return saved
 
 
-def _action_repeat(run: Path, config: dict) -> int:
-    """The run's ``env.action_repeat`` (1 when unset): from its config, or for ``seed_<k>`` of a multi-seed run
-    (``num_seeds``) from the run directory above it."""
-    if not config:
-        parent = _saved_config(run.parent / "config.json")
-        if any(run == log_lib.seed_dir(run.parent, i) for i in range(int(parent.get("num_seeds", 1)))):
-            config = parent
-    return cfg_lib.saved_action_repeat(config)
+def _num_seeds(config: dict) -> int:
+    try:
+        return int(config.get("num_seeds", 1))
+    except (TypeError, ValueError):
+        return 1
+
+
+def _seed_config(parent: dict, index: int) -> dict:
+    """The config of seed ``index`` of a several-seed run: the run's, with its seed (``seed + index``)."""
+    seed = parent.get("seed")
+    return {**parent, "seed": seed + index if isinstance(seed, int) else seed, "num_seeds": 1}
+
+
+def _seed_index(run: Path, parent: dict) -> int | None:
+    """``i`` where ``run`` is the ``seed_<i>`` folder of the several-seed run whose config is ``parent``."""
+    return next((i for i in range(_num_seeds(parent)) if run == log_lib.seed_dir(run.parent, i)), None)
+
+
+def _curves(run: Path) -> list[tuple[Path, dict]]:
+    """(folder with metrics.csv, its config) of each curve ``run`` stands for: itself, or each seed of a
+    several-seed run folder; a ``seed_<i>`` folder without a config of its own takes its run's."""
+    if (run / "metrics.csv").is_file():
+        config = _saved_config(run / "config.json")
+        if not config:
+            parent = _saved_config(run.parent / "config.json")
+            index = _seed_index(run, parent)
+            config = _seed_config(parent, index) if index is not None else {}
+        return [(run, config)]
+    config = _saved_config(run / "config.json")
+    seeds = [log_lib.seed_dir(run, i) for i in range(_num_seeds(config))]
+    if config and len(seeds) > 1 and all((s / "metrics.csv").is_file() for s in seeds):
+        return [(s, _seed_config(config, i)) for i, s in enumerate(seeds)]
+    raise ConfigError(
+        f"{str(run)!r} has no metrics.csv; allowed: a run directory of experiments.train, or a several-seed run "
+        "whose seed_<i> folders have one"
+    )
 
 
 def _read_log(path: Path) -> list[dict[str, str]]:
@@ -106,21 +136,27 @@ def defaults():
 def prepare(args: ml_collections.ConfigDict) -> tuple:
     if not args.runs:
         raise ConfigError("runs= is empty; allowed: comma-separated run directories, e.g. runs=runs/a,runs/b")
-    runs = [Path(r) for r in cli.split_list("runs", args.runs)]
-    for run in runs:
-        if not (run / "metrics.csv").is_file():
-            raise ConfigError(f"{str(run)!r} has no metrics.csv (not a run directory of experiments.train)")
+    curves = [c for r in cli.split_list("runs", args.runs) for c in _curves(Path(r))]
+    runs = [run for run, _ in curves]
     labels = cli.split_list("labels", args.labels) if args.labels else None
     if labels is not None and len(labels) != len(runs):
-        raise ConfigError(f"labels= has {len(labels)} names for {len(runs)} run directories")
+        raise ConfigError(
+            f"labels= has {len(labels)} names for {len(runs)} curves; allowed: one name per curve (a several-seed "
+            "run gives one per seed)"
+        )
     out = Path(args.out)
     if out.suffix.lower() != ".png":
         raise ConfigError(f"out={str(out)!r} must end in .png")
     cli.out_file(args.out, "out")  # writable before any work
     metrics = cli.split_list("metrics", args.metrics)
     tables = [_read_log(run / "metrics.csv") for run in runs]
-    configs = [_saved_config(run / "config.json") for run in runs]
-    columns = set().union(*(set(rows[0]) if rows else set() for rows in tables))
+    for run, rows in zip(runs, tables):
+        if not rows:
+            raise ConfigError(
+                f"{str(run / 'metrics.csv')!r} has no rows; allowed: the log of a run with at least one iteration"
+            )
+    configs = [config for _, config in curves]
+    columns = set().union(*(set(rows[0]) for rows in tables))
     missing = [m for m in metrics if m not in columns]
     if missing:  # a column only some runs have (e.g. *_mirrored of augmented runs) is drawn for those
         raise ConfigError(
@@ -132,7 +168,7 @@ def prepare(args: ml_collections.ConfigDict) -> tuple:
 def execute(args: ml_collections.ConfigDict, prepared) -> int:
     runs, out, metrics, smooth, labels, tables, configs = prepared
     labels = labels or _labels(configs)
-    repeats = [_action_repeat(run, c) for run, c in zip(runs, configs)]
+    repeats = [cfg_lib.saved_action_repeat(c) for c in configs]
 
     import matplotlib
 
@@ -144,7 +180,7 @@ def execute(args: ml_collections.ConfigDict, prepared) -> int:
     fig, axes = plt.subplots(rows_n, cols, figsize=(5 * cols, 3.6 * rows_n), squeeze=False)
     for ax, metric in zip(axes.flat, metrics):
         for i, (rows, label) in enumerate(zip(tables, labels)):
-            if not rows or metric not in rows[0]:
+            if metric not in rows[0]:
                 continue
             x, y = log_lib.metric_series(rows, metric, args.x, repeats[i])
             if args.x_max:
@@ -166,7 +202,7 @@ def execute(args: ml_collections.ConfigDict, prepared) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=100)
     plt.close(fig)
-    print(f"wrote {out} ({len(runs)} runs, {len(metrics)} panels)")
+    print(f"wrote {out} ({len(runs)} {'curve' if len(runs) == 1 else 'curves'}, {len(metrics)} panels)")
     return 0
 
 

@@ -103,9 +103,7 @@ def prepare(args: ml_collections.ConfigDict):
     out = Path(args.out)
     if out.exists():
         raise ConfigError(f"out={args.out!r} already exists; allowed: a path that does not exist yet")
-    model = policies.load(args.path, args.seed_index)
-    if model.is_baseline:
-        raise ConfigError("path=baseline has no policy to export; allowed: a trained run")
+    model = policies.load(args.path, args.seed_index, baseline=False)
     if args.eval and not Path(args.eval).is_file():
         raise ConfigError(f"eval={args.eval!r} is not a file; allowed: a file of experiments.evaluate output")
     evaluation = _evaluation_of(args.eval, model.seed_index, model.meta.get("iteration")) if args.eval else None
@@ -113,55 +111,152 @@ def prepare(args: ml_collections.ConfigDict):
     return model, evaluation
 
 
+def _training_command(config: dict, differs: dict[str, Any]) -> str:
+    """The ``experiments.train`` command that trains this one policy again: its scenario and seed (seed i of a
+    K-seed run is the one-seed run of seed + i), the CPU-scaled keys (so that a CPU does not scale them down), and
+    every setting that differs from the defaults."""
+    keys = {"scenario": config["scenario"], "seed": config.get("seed", 0)}
+    keys.update({k: config[k] for k in cfg_lib.CPU_SCALE if k in config})
+    keys.update(differs)
+    typed = [f"{k}={_typed(v)}" for k, v in keys.items()]
+    return "python -m experiments.train " + " ".join(typed)
+
+
+def _typed(value: Any) -> str:
+    """A config value as the command line takes it."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, (list, tuple)):
+        return "(" + ",".join(_typed(v) for v in value) + ")" if len(value) != 1 else _typed(value[0])
+    return str(value)
+
+
+def _wall_clock(model: policies.Model) -> str:
+    """The run's training wall-clock to this policy's iteration, from its metrics.csv ("" where none is found)."""
+    from ppo import logger as log_lib
+
+    p = Path(model.path).absolute()
+    run = next((q for q in (p, *p.parents) if (q / "config.json").is_file()), None)
+    if run is None:
+        return ""
+    num_seeds = int(model.meta.get("config", {}).get("num_seeds", 1) or 1)
+    log = (log_lib.seed_dir(run, model.seed_index) if num_seeds > 1 else run) / "metrics.csv"
+    try:
+        rows = [r for r in log_lib.read_rows(log) if r.get("iteration") == str(model.meta.get("iteration"))]
+        return f"{float(rows[-1]['wall_time_s']):.0f} s" if rows else ""
+    except (OSError, KeyError, ValueError):
+        return ""
+
+
 def model_card(out: str, model: policies.Model, config: dict, evaluation: dict | None, card: str) -> str:
-    """The README of an exported policy."""
+    """The README of an exported policy: what it is, what it was trained on and how (the command), its evaluation
+    and the command that repeats it, how to load and play it."""
+    from envs import registry
+
     base = cfg_lib.default_config("gpu")  # the accelerator's defaults (the CPU's differ only in scale)
     base.scenario = config["scenario"]
     base = json.loads(cfg_lib.with_policy_rate(base).to_json())
-    skip = {"run_dir", "resume", "stop_after_steps", "progress", "seed", "num_seeds"}
+    skip = {"run_dir", "resume", "stop_after_steps", "progress", "seed", "num_seeds", "scenario"}
     differs = {k: v for k, v in config.items() if k not in skip and k != "env" and base.get(k) != v}
     differs.update({f"env.{k}": v for k, v in config.get("env", {}).items() if base.get("env", {}).get(k) != v})
     repeat = cfg_lib.saved_action_repeat(config)
     steps = int(model.meta.get("env_steps", 0))
+    net = model.meta.get("network", {})
+    scenario = config["scenario"]
+    name = Path(out).name
+    hidden = "x".join(str(h) for h in net.get("hidden_sizes", ()))
+    value_hidden = "x".join(str(h) for h in net.get("value_hidden_sizes", ()))
+    if scenario == "toy":
+        what = "A policy of the toy env (`envs.toy`, a mirror-symmetric point mass, not the robot)"
+    else:
+        import kernel
+        from envs import mirror
+
+        what = (
+            "A policy for the COMAN humanoid (IIT; `xml/coman.xml`, simulated in MuJoCo MJX) that drives the "
+            'closed-loop gait kernel of Kasaei et al., "Learning Hybrid Locomotion Skills" (`kernel/`): its actions '
+            f"are {mirror.NUM_RESIDUALS} joint residuals added to the kernel's joint targets and {mirror.NUM_PARAMS} "
+            f"kernel parameters ({', '.join(f.replace('_', ' ') for f in kernel.MODULATED_FIELDS)}: "
+            "`kernel.MODULATED_FIELDS`)"
+        )
+    env_options = {k: v for k, v in config.get("env", {}).items()}
     lines = [
-        f"# {Path(out).name}",
+        f"# {name}",
         "",
-        f"One policy of `{config['scenario']}`, `sym_ratio={config.get('sym_ratio')}`, seed {config.get('seed')}: "
-        f"{steps:,} env steps at {200 // repeat} Hz = {steps * repeat:,} control steps "
+        "## What it is",
+        "",
+        f"{what}. Network: {net.get('policy_obs_size') or net.get('obs_size')} observations -> "
+        f"{net.get('action_size')} actions, an MLP of {hidden or '?'} {net.get('activation', '?')} units "
+        f"(critic {value_hidden or hidden or '?'}), a Gaussian with a learned std; observations normalised by the "
+        "statistics saved beside the weights.",
+        "",
+        f"Scenario `{scenario}`: {registry.describe(scenario, env_options)}",
+        "",
+        "## Training",
+        "",
+        f"PPO (`ppo/`) with symmetric data augmentation at `sym_ratio={config.get('sym_ratio')}`, seed "
+        f"{config.get('seed')}: {steps:,} env steps at {200 // repeat} Hz = {steps * repeat:,} control steps "
         f"(iteration {model.meta.get('iteration')}).",
         "",
         "Settings that differ from today's defaults: "
         + (", ".join(f"`{k}={json.dumps(v)}`" for k, v in sorted(differs.items())) or "none"),
         "",
+        "Train it again (on an accelerator; seed i of a K-seed run is the one-seed run of seed + i, so this trains"
+        " this seed alone):",
+        "",
+        "    " + _training_command(config, differs),
+        "",
     ]
-    if card:
-        lines += [f"Trained: {card}", ""]
+    wall = _wall_clock(model)
+    if card or wall:
+        lines += [
+            "Trained: " + "; ".join(x for x in (card, f"{wall} of wall-clock to this iteration" if wall else "") if x),
+            "",
+        ]
     episodes, cap, seed = 256, 300.0, 1000  # the GPU protocol of docs/ablations.md, or the evaluation's own
-    scenario, kind, flags = config["scenario"], "deterministic", ""
+    eval_scenario, kind, flags = scenario, "deterministic", ""
     if evaluation is not None:
         episodes, cap, seed = evaluation["episodes"], evaluation["max_seconds"], evaluation["seed"]
-        scenario, kind = evaluation["scenario"], evaluation["policy"]
+        eval_scenario, kind = evaluation["scenario"], evaluation["policy"]
         flags = " stochastic=true" if kind == "stochastic" else ""
+    # scenario= as evaluate takes it: a robot scene (the toy is the run's own scenario, evaluate's default)
+    where = f" scenario={eval_scenario}" if eval_scenario in registry.ROBOT_SCENARIOS else ""
     lines += [
-        "Evaluate it again:",
-        "",
-        f"    python -m experiments.evaluate path={out} scenario={scenario} episodes={episodes} eval_envs={episodes} "
-        f"max_seconds={cap:g} seed={seed}{flags}",
+        "## Evaluation",
         "",
     ]
     if evaluation is not None:
         ci = evaluation.get("ci95_episode_duration_s") or [float("nan")] * 2
         lines += [
-            f"Its evaluation: {evaluation.get('episodes')} {kind} episodes of `{evaluation.get('scenario')}` "
-            f"capped at {evaluation.get('episode_length_cap')} env steps: mean duration "
-            f"{evaluation.get('mean_episode_duration_s', float('nan')):.2f} s (95 % CI {ci[0]:.2f}-{ci[1]:.2f}), "
-            f"{100 * evaluation.get('truncated_fraction', 0):.0f} % at the cap, NNI {evaluation.get('nni', 0):.3f}, "
+            f"{evaluation['episodes']} {kind} episodes of `{eval_scenario}` (evaluation seed {seed}, apart from the "
+            f"training seeds) capped at {cap:g} s ({evaluation.get('episode_length_cap')} env steps): mean duration "
+            f"**{evaluation['mean_episode_duration_s']:.2f} s** (95 % CI {ci[0]:.2f}-{ci[1]:.2f}), "
+            f"{100 * evaluation['truncated_fraction']:.0f} % at the cap, NNI {evaluation['nni']:.3f}, "
             f"MSI {evaluation.get('msi_deterministic', float('nan')):.3f} (mean actions) / "
             f"{evaluation.get('msi_stochastic', float('nan')):.3f} (sampled).",
             "",
             "    " + json.dumps(evaluation),
             "",
+            "Measure it again:",
         ]
+    else:
+        lines += ["Not evaluated at export. Evaluate it (the GPU protocol of `docs/ablations.md`):"]
+    lines += [
+        "",
+        f"    python -m experiments.evaluate path={out}{where} episodes={episodes} "
+        f"eval_envs={episodes} max_seconds={cap:g} seed={seed}{flags}",
+        "",
+        "## Use it",
+        "",
+        "```python",
+        "from ppo import policy",
+        f'p = policy.load("{out}")  # weights, normaliser and network spec from this folder alone',
+        "action = p.act(obs)  # obs [..., observations] -> action [..., actions]; the env is envs.registry.make_env",
+        "```",
+        "",
+        f"Watch it: `python -m experiments.play path={out}` (a window; `headless=true` without a screen).",
+        "",
+    ]
     return "\n".join(lines)
 
 

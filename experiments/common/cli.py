@@ -54,7 +54,8 @@ def run(
         return 0
     try:
         pairs = cfg_lib.split_args(argv)
-        args = parse(pairs) if parse is not None else cfg_lib.apply_overrides(get_defaults(), pairs)
+        declared_rules = {k: r for d in declarations for k, r in opts.rules(d).items()}
+        args = parse(pairs) if parse is not None else cfg_lib.apply_overrides(get_defaults(), pairs, declared_rules)
         try:
             for declaration in declarations:
                 opts.check(declaration, args)
@@ -134,10 +135,13 @@ def out_file(path: str, key: str = "out") -> Path:
 
 
 def split_list(key: str, raw: object, allowed: Sequence[str] | None = None) -> list[str]:
-    """``a,b,c`` -> ['a', 'b', 'c'] (at least one item; each in ``allowed`` where given)."""
-    items = [p.strip() for p in str(raw).split(",") if p.strip()]
-    if not items:
+    """``a,b,c`` -> ['a', 'b', 'c'] (at least one item, none empty: ``a,,b``, ``,a`` and ``a,`` are refused; each
+    in ``allowed`` where given)."""
+    items = [p.strip() for p in str(raw).split(",")]
+    if not any(items):
         raise ConfigError(f"{key}={raw!r} is empty; allowed: a comma-separated list")
+    if not all(items):
+        raise ConfigError(f"{key}={raw!r} has an empty item; allowed: a comma-separated list, one item between commas")
     for item in items:
         if allowed is not None and item not in allowed:
             raise ConfigError(f"{key}: {item!r} is unknown; allowed: {', '.join(allowed)}")

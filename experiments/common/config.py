@@ -29,7 +29,7 @@ from envs import registry
 from envs.base import default_config as env_defaults
 from envs.base import flatten_options
 from ppo.config import DEFAULT_COMPILATION_CACHE, PPOConfig, RunOptions  # noqa: F401 (the commands' cache default)
-from ppo.settings import rules
+from ppo.settings import Rule, rules
 
 SETTINGS: tuple[type, ...] = (RunOptions, PPOConfig)  # the declarations of the command's keys
 # the CPU scale: what differs from the dataclasses' defaults when jax.default_backend() is cpu
@@ -106,9 +106,10 @@ def _type_name(default: Any) -> str:
     }[type(default)]
 
 
-def parse_value(key: str, raw: str, default: Any) -> Any:
-    """Parses ``raw`` to the type of ``default``; raises ``ConfigError`` naming the key."""
-    rule = RULES.get(key)
+def parse_value(key: str, raw: str, default: Any, rule: Rule | None = None) -> Any:
+    """Parses ``raw`` to the type of ``default``; raises ``ConfigError`` naming the key and what its rule allows
+    (``rule``, else the training setting's)."""
+    rule = rule or RULES.get(key)
     allowed = rule.allowed if rule is not None else _type_name(default)
     err = ConfigError(f"{key}={raw!r} is not {_type_name(default)}; allowed: {allowed}")
     text = raw.strip()
@@ -136,7 +137,7 @@ def parse_value(key: str, raw: str, default: Any) -> Any:
         except ValueError:
             raise err from None
         if not math.isfinite(value):
-            raise err
+            raise ConfigError(f"{key}={raw!r} is not a finite number; allowed: {allowed}")
         return value
     if isinstance(default, tuple):  # "64,64" or "[64, 64]"; an empty item ("64,,64", ",64") or "64 64" is refused
         inner = text[1:-1] if text[:1] + text[-1:] in ("[]", "()") else text
@@ -191,8 +192,11 @@ def unknown_key(key: str, known: Sequence[str]) -> ConfigError:
     return ConfigError(f"unknown key {key!r}; {hint}")
 
 
-def apply_overrides(config: ml_collections.ConfigDict, pairs: Sequence[tuple[str, str]]) -> ml_collections.ConfigDict:
-    """Returns a copy of ``config`` with the overrides parsed and applied (types checked, not ranges)."""
+def apply_overrides(
+    config: ml_collections.ConfigDict, pairs: Sequence[tuple[str, str]], rules: dict[str, Rule] | None = None
+) -> ml_collections.ConfigDict:
+    """Returns a copy of ``config`` with the overrides parsed and applied (types checked, not ranges; a value of the
+    wrong type is refused with its key's rule, from ``rules`` (a command's declaration) or the training settings')."""
     config = ml_collections.ConfigDict(config.to_dict())
     for key, raw in pairs:
         if key.startswith("env."):
@@ -209,7 +213,7 @@ def apply_overrides(config: ml_collections.ConfigDict, pairs: Sequence[tuple[str
             continue
         if key not in config or key == "env":
             raise unknown_key(key, [k for k in config.keys() if k != "env"])
-        config[key] = parse_value(key, raw, config[key])
+        config[key] = parse_value(key, raw, config[key], (rules or {}).get(key))
     return config
 
 

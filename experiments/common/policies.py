@@ -39,6 +39,11 @@ class Model:
     act_args: Any  # (policy params, normaliser) or () for the kernel alone
     meta: dict
     seed_index: int = 0  # which seed of a num_seeds run
+    typed: str = ""  # the path as the user typed it (with its ``@<i>``), for messages; "" where it is ``path``
+
+    @property
+    def given(self) -> str:
+        return self.typed or self.path
 
     @property
     def is_baseline(self) -> bool:
@@ -96,26 +101,37 @@ class Model:
         return evaluation.network_act(env, networks, ppo_cfg.obs_clip, stochastic)
 
 
-def load(path: str, seed_index: int = 0) -> Model:
-    """A run dir / checkpoints dir / step dir, or ``baseline``; ``<path>@<i>`` picks seed i of a num_seeds run
-    (over ``seed_index``)."""
+def load(path: str, seed_index: int = 0, baseline: bool = True) -> Model:
+    """A run dir / policy folder / checkpoints dir / step dir, or ``baseline`` (where ``baseline``: a command that
+    needs a trained policy refuses it); ``<path>@<i>`` picks seed i of a num_seeds run (over ``seed_index``)."""
+    allowed = "a run dir, <run>@<i>, a policy folder (experiments.export)" + (
+        ", a checkpoint or 'baseline'" if baseline else " or a checkpoint"
+    )
     if not path:
-        raise ConfigError("path=<run dir, checkpoint or 'baseline'> is required")
+        raise ConfigError(f"path= is required; allowed: {allowed}")
+    typed = path
+    if "," in path:
+        raise ConfigError(
+            f"path={typed!r} names {len(path.split(','))} policies; allowed: one ({allowed}; experiments.evaluate "
+            "takes several)"
+        )
     head, sep, tail = path.rpartition("@")
     if sep and tail.isdigit():
         path, seed_index = head, int(tail)
     if path == BASELINE:
-        return Model(path=path, label=BASELINE, train_cfg=None, act_args=(), meta={}, seed_index=seed_index)
+        if not baseline:
+            raise ConfigError(f"path=baseline has no trained policy; allowed: {allowed}")
+        return Model(path, BASELINE, None, (), {}, seed_index, typed)
     try:
         policy, normalizer, meta = ckpt_lib.load_policy(path, warn=lambda m: print(m, file=sys.stderr))
     except FileNotFoundError as e:
-        raise ConfigError(f"path={path!r}: {e}; allowed: a run dir, a checkpoint or 'baseline'") from None
+        raise ConfigError(f"path={typed!r}: {e}; allowed: {allowed}") from None
     train_cfg = meta["config"]
     num_seeds = int(train_cfg.get("num_seeds", 1))
     if not 0 <= seed_index < num_seeds:
+        named = f"path={typed!r}: seed {seed_index}" if typed != path else f"seed_index={seed_index}"
         raise ConfigError(
-            f"seed_index={seed_index} is out of range; allowed: 0..{num_seeds - 1} "
-            f"(the run trained num_seeds={num_seeds})"
+            f"{named} is out of range; allowed: 0..{num_seeds - 1} (the run trained num_seeds={num_seeds})"
         )
     if num_seeds > 1:
         policy, normalizer = jax.tree.map(lambda x: x[seed_index], (policy, normalizer))
@@ -129,6 +145,7 @@ def load(path: str, seed_index: int = 0) -> Model:
         act_args=(policy, normalizer),
         meta=meta,
         seed_index=seed_index,
+        typed=typed,
     )
 
 
@@ -198,13 +215,13 @@ def check_stackable(
     if any(m.is_baseline for m in models):
         raise ConfigError("path=baseline is evaluated alone; allowed: several trained runs, or baseline by itself")
     if not scenario and len({m.scenario for m in models}) > 1:
-        paths = ",".join(m.path for m in models)
+        paths = ",".join(m.given for m in models)
         raise ConfigError(f"path={paths!r} mixes training scenarios; allowed: pass scenario=, or one path")
     key = runner_key(models[0], scenario, overrides, 1, chunk_seconds, stochastic, "")
     for m in models[1:]:
         if runner_key(m, scenario, overrides, 1, chunk_seconds, stochastic, "") != key:
             raise ConfigError(
-                f"path={m.path!r} differs from path={models[0].path!r} in its network or env options; allowed: runs "
+                f"path={m.given!r} differs from path={models[0].given!r} in its network or env options; allowed: runs "
                 "of one architecture and env, or one path per call"
             )
 

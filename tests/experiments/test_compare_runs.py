@@ -6,6 +6,7 @@ import json
 import pytest
 
 from experiments import compare_runs
+from experiments.common import config as cfg_lib
 
 COLUMNS = ["iteration", "env_steps", "episode_duration_s", "eval_episode_duration_s", "nni", "entropy", "approx_kl"]
 
@@ -38,7 +39,7 @@ def test_writes_one_png_for_several_runs(tmp_path, capsys):
     out = tmp_path / "fig" / "cmp.png"
     assert compare_runs.main([f"runs={a},{b}", f"out={out}", "smooth=5", "labels=plain,augmented"]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
-    assert "2 runs, 5 panels" in capsys.readouterr().out
+    assert "2 curves, 5 panels" in capsys.readouterr().out
     assert compare_runs._labels(
         [
             {"scenario": "l1", "sym_ratio": 0.5, "seed": 0, "learning_rate": 1e-4},
@@ -80,7 +81,8 @@ def test_control_steps_read_each_runs_action_repeat(tmp_path, monkeypatch):
     seed = _run_dir(run / "seed_1", 0.5)
     (seed / "config.json").unlink()
     plain = _run_dir(tmp_path / "plain", 0.5)
-    assert compare_runs._action_repeat(seed, {}) == 4 and compare_runs._action_repeat(plain, {"sym_ratio": 0.5}) == 1
+    [(_, seed_config)], [(_, plain_config)] = compare_runs._curves(seed), compare_runs._curves(plain)
+    assert cfg_lib.saved_action_repeat(seed_config) == 4 and cfg_lib.saved_action_repeat(plain_config) == 1
     out = tmp_path / "ctl.png"
     assert compare_runs.main([f"runs={seed},{plain}", f"out={out}", "x=control_steps", "metrics=nni"]) == 0
     assert out.stat().st_size > 5_000
@@ -92,21 +94,65 @@ def test_control_steps_read_each_runs_action_repeat(tmp_path, monkeypatch):
     [
         (["metrics=bogus"], "'bogus' is not a column of any run"),
         (["smooth=0"], "smooth=0 is out of range"),
+        (["smooth=ten"], "smooth='ten' is not an int; allowed: an int >= 1"),  # the rule, not only the type
+        (["x_max=inf"], "x_max='inf' is not a finite number; allowed: a float >= 0"),
         (["colour=red"], "unknown key 'colour'"),
         (["out=cmp.svg"], "must end in .png"),
         (["x=wall_time"], "x='wall_time' is unknown; allowed: one of env_steps, control_steps, iteration"),
-        (["labels=one,two"], "labels= has 2 names for 1 run directories"),
-        (["MISSING"], "has no metrics.csv"),
+        (["labels=one,two"], "labels= has 2 names for 1 curves"),
+        (["MISSING"], "has no metrics.csv; allowed: a run directory of experiments.train, or a several-seed run"),
+        (["EMPTY_LOG"], "has no rows; allowed: the log of a run with at least one iteration"),
+        (["EMPTY_ITEM"], "has an empty item; allowed: a comma-separated list, one item between commas"),
         (["runs="], "runs= is empty"),
         (["a_path_without_a_key"], "is not key=value"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(tmp_path, capsys, extra, needle):
     a = _run_dir(tmp_path / "a", 0.0)
-    extra = [f"runs={a},{tmp_path / 'nope'}" if e == "MISSING" else e for e in extra]
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    (empty / "metrics.csv").write_text("")
+    named = {
+        "MISSING": f"runs={a},{tmp_path / 'nope'}",
+        "EMPTY_ITEM": f"runs={a},,{a}",
+        "EMPTY_LOG": f"runs={a},{empty}",
+    }
+    extra = [named.get(e, e) for e in extra]
     given = {e.partition("=")[0] for e in extra}
     base = [arg for arg in (f"runs={a}", f"out={tmp_path / 'x.png'}") if arg.partition("=")[0] not in given]
     rc = compare_runs.main(base + extra)
     lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert rc == 2 and len(lines) == 1 and needle in lines[0], lines
     assert not (tmp_path / "x.png").exists() and not list(tmp_path.glob("*.png"))
+
+
+def _several_seed_run(path, seeds=2, seed=3):
+    """A ``num_seeds`` run as experiments.train writes it: config.json above, metrics.csv in each seed_<i>."""
+    path.mkdir()
+    for i in range(seeds):
+        (_run_dir(path / f"seed_{i}", 0.5) / "config.json").unlink()
+    (path / "config.json").write_text(
+        json.dumps({"scenario": "l2", "sym_ratio": 0.5, "seed": seed, "num_seeds": seeds, "env": {"action_repeat": 4}})
+    )
+    return path
+
+
+def test_several_seed_runs_are_labelled_from_the_run_above(tmp_path, capsys):
+    """A seed_<i> folder takes its run's config with seed = the run's seed + i; the run folder itself stands for
+    every seed; a folder with neither a metrics.csv nor seed folders is refused naming both."""
+    run = _several_seed_run(tmp_path / "run")
+    curves = compare_runs._curves(run / "seed_1")
+    assert compare_runs._labels([c for _, c in curves]) == ["l2 sym 0.5 seed 4"]
+    both = compare_runs._curves(run)
+    assert [folder.name for folder, _ in both] == ["seed_0", "seed_1"]
+    assert compare_runs._labels([c for _, c in both]) == ["l2 sym 0.5 seed 3", "l2 sym 0.5 seed 4"]
+    assert all(cfg_lib.saved_action_repeat(c) == 4 for _, c in both)
+    out = tmp_path / "seeds.png"
+    assert compare_runs.main([f"runs={run},{run / 'seed_0'}", f"out={out}", "metrics=nni"]) == 0
+    assert "3 curves, 1 panels" in capsys.readouterr().out
+    assert compare_runs.main([f"runs={run}", f"out={out}", "labels=only_one"]) == 2
+    assert "labels= has 1 names for 2 curves" in capsys.readouterr().err
+    (run / "seed_1" / "metrics.csv").unlink()  # a seed folder without its log: the run folder is not a run
+    assert compare_runs.main([f"runs={run}", f"out={tmp_path / 'no.png'}"]) == 2
+    err = capsys.readouterr().err
+    assert "has no metrics.csv" in err and "seed_<i>" in err and not (tmp_path / "no.png").exists()

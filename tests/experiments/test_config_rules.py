@@ -65,6 +65,31 @@ def test_each_rule_refuses_its_bad_value_in_one_line(module, key, bad, capsys, t
     assert not captured.out and not any(tmp_path.iterdir())
 
 
+NUMBERS = [
+    (module, f.name, f.metadata["rule"].allowed)
+    for module in COMMANDS
+    for d in declarations(module)
+    for f in declared(d)
+    if isinstance(f.default, (int, float)) and not isinstance(f.default, bool)
+]
+
+
+@pytest.mark.parametrize("module, key, allowed", NUMBERS, ids=[f"{m.__name__}:{k}" for m, k, _ in NUMBERS])
+def test_a_word_where_a_number_goes_is_refused_with_the_whole_rule(module, key, allowed, capsys, tmp_path, monkeypatch):
+    """``smooth=ten``: one line that says what the key allows (its rule's words, e.g. "an int >= 1"), not only its
+    type; nothing written."""
+    monkeypatch.chdir(tmp_path)
+    assert module.main([f"{key}=ten"]) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip()
+    assert (
+        len(err.splitlines()) == 1
+        and err.startswith(f"error: {key}='ten' is not ")
+        and err.endswith(f"; allowed: {allowed}")
+    ), err
+    assert not captured.out and not any(tmp_path.iterdir())
+
+
 def test_rules_write_their_own_words():
     from ppo import settings
 
@@ -127,3 +152,31 @@ def test_docs_settings_md_is_the_declarations():
 
     page = Path(__file__).resolve().parents[2] / "docs" / "settings.md"
     assert page.read_text() == options.markdown(), "docs/settings.md is stale: regenerate it"
+
+
+@pytest.mark.parametrize(
+    "command, argv, want, unwanted",
+    [
+        ("play", ["path=a@0,a@1"], "path='a@0,a@1' names 2 policies; allowed: one (", None),
+        ("evaluate", ["path=nope@1"], "path='nope@1': no checkpoint found under", None),
+        (
+            "export",
+            ["path=baseline", "out=pol"],
+            "path=baseline has no trained policy; allowed: a run dir",
+            "'baseline'",
+        ),
+        ("export", ["path=nope@0", "out=pol"], "path='nope@0': no checkpoint found", "'baseline'"),
+    ],
+)
+def test_a_bad_path_is_named_as_typed_with_what_the_command_takes(
+    command, argv, want, unwanted, capsys, tmp_path, monkeypatch
+):
+    """The message quotes the path with its ``@<i>``, says that play takes one policy, and offers only what the
+    command takes (export: no ``baseline``; policy folders and ``<run>@<i>`` named)."""
+    monkeypatch.chdir(tmp_path)
+    module = importlib.import_module(f"experiments.{command}")
+    assert module.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and want in err and "a policy folder" in err, err
+    assert unwanted is None or unwanted not in err, err
+    assert not any(tmp_path.iterdir())

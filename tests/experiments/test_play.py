@@ -19,8 +19,6 @@ import pytest
 from experiments import evaluate, play
 
 REPO = Path(__file__).resolve().parents[2]
-# a trained L1 policy kept in the repo (an exported policy folder: policy and meta only)
-POLICY = REPO / "results" / "gpu_2026-12-19_h200" / "U1_seed0"
 X_TOOLS = ("Xvfb", "xdotool", "xwd")  # Debian: xvfb, xdotool, x11-apps (.ci/run installs them)
 
 
@@ -29,9 +27,10 @@ def _json(text: str) -> dict:
 
 
 @pytest.mark.slow
-def test_headless_plays_the_episode_of_evaluate(capsys):
-    """Same policy, seed and push schedule: the same episode (length, return, NNI), and a key push changes it."""
-    args = [f"path={POLICY}", "seed=3"]
+def test_headless_plays_the_episode_of_evaluate(l1_policy, capsys):
+    """Same policy, seed and push schedule: the same episode (length, return, NNI), and a key push changes it. (An
+    untrained L1 policy folder: what is compared is the two commands' episodes, not the policy's skill.)"""
+    args = [f"path={l1_policy}", "seed=3"]
     assert play.main([*args, "headless=true", "seconds=3", "compilation_cache="]) == 0
     played = _json(capsys.readouterr().out)
     assert evaluate.main([*args, "episodes=1", "eval_envs=1", "max_seconds=3", "progress=false"]) == 0

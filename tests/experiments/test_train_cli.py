@@ -235,6 +235,8 @@ def test_several_seeds_log_per_seed_and_evaluate_by_index(workdir, capsys):
     assert summaries[0]["mean_return"] != summaries[1]["mean_return"]  # two different policies
     assert evaluate_cli.main(["path=K", "seed_index=2"]) == 2
     assert "seed_index=2 is out of range" in capsys.readouterr().err
+    assert evaluate_cli.main(["path=K@3"]) == 2  # the message names the path as typed, its @3 with it
+    assert "path='K@3': seed 3 is out of range; allowed: 0..1" in capsys.readouterr().err
     # both seeds stacked in one program: each on the same episodes as alone, the same numbers (the toy is exact)
     assert evaluate_cli.main(["path=K@0,K@1", "episodes=8", "max_seconds=0.5", "progress=false"]) == 0
     lines = [json.loads(ln) for ln in capsys.readouterr().out.splitlines() if ln.startswith("{")]
@@ -253,6 +255,13 @@ def test_several_seeds_log_per_seed_and_evaluate_by_index(workdir, capsys):
     assert evaluate_cli.main(["path=pol/k1", "episodes=8", "max_seconds=0.5", "progress=false"]) == 0
     exported = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert _same_summary({**exported, "seed_index": 1}, summaries[1])
+    # the card's command, run as printed, measures the card's figure again
+    card = (workdir / "pol/k1/README.md").read_text()
+    [again] = [ln.split()[3:] for ln in card.splitlines() if ln.startswith("    python -m experiments.evaluate ")]
+    assert evaluate_cli.main([*again, "progress=false"]) == 0
+    repeated = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert repeated["mean_episode_duration_s"] == summaries[1]["mean_episode_duration_s"]
+    assert f"**{summaries[1]['mean_episode_duration_s']:.2f} s**" in card
     # the folder loads and acts from its own files alone: ppo.policy in a child process that never imports experiments
     import subprocess
     import sys
