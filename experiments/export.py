@@ -176,10 +176,15 @@ def model_card(out: str, model: policies.Model, config: dict, evaluation: dict |
             "A policy for the COMAN humanoid (IIT; `xml/coman.xml`, simulated in MuJoCo MJX) that drives the "
             'closed-loop gait kernel of Kasaei et al., "Learning Hybrid Locomotion Skills" (`kernel/`): its actions '
             f"are {mirror.NUM_RESIDUALS} joint residuals added to the kernel's joint targets and {mirror.NUM_PARAMS} "
-            f"kernel parameters ({', '.join(f.replace('_', ' ') for f in kernel.MODULATED_FIELDS)}: "
-            "`kernel.MODULATED_FIELDS`)"
+            f"kernel parameters ({', '.join(f'`{f}`' for f in kernel.MODULATED_FIELDS)} of `kernel.Params`)"
         )
     env_options = {k: v for k, v in config.get("env", {}).items()}
+    ratio = config.get("sym_ratio")
+    augmentation = (
+        f"with symmetric data augmentation at `sym_ratio={ratio}`"
+        if ratio
+        else f"without symmetric data augmentation (`sym_ratio={ratio}`)"
+    )
     lines = [
         f"# {name}",
         "",
@@ -194,9 +199,8 @@ def model_card(out: str, model: policies.Model, config: dict, evaluation: dict |
         "",
         "## Training",
         "",
-        f"PPO (`ppo/`) with symmetric data augmentation at `sym_ratio={config.get('sym_ratio')}`, seed "
-        f"{config.get('seed')}: {steps:,} env steps at {200 // repeat} Hz = {steps * repeat:,} control steps "
-        f"(iteration {model.meta.get('iteration')}).",
+        f"PPO (`ppo/`) {augmentation}, seed {config.get('seed')}: {steps:,} env steps at {200 // repeat} Hz = "
+        f"{steps * repeat:,} control steps (iteration {model.meta.get('iteration')}).",
         "",
         "Settings that differ from today's defaults: "
         + (", ".join(f"`{k}={json.dumps(v)}`" for k, v in sorted(differs.items())) or "none"),
@@ -210,7 +214,9 @@ def model_card(out: str, model: policies.Model, config: dict, evaluation: dict |
     wall = _wall_clock(model)
     if card or wall:
         lines += [
-            "Trained: " + "; ".join(x for x in (card, f"{wall} of wall-clock to this iteration" if wall else "") if x),
+            "Trained: "
+            + "; ".join(x for x in (card.rstrip("."), f"{wall} of wall-clock to this iteration" if wall else "") if x)
+            + ".",
             "",
         ]
     episodes, cap, seed = 256, 300.0, 1000  # the GPU protocol of docs/ablations.md, or the evaluation's own

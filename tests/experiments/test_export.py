@@ -60,7 +60,8 @@ def test_the_card_of_an_l1_policy_holds_every_item(l1_policy, workdir):
     assert "flat ground" in what and "U(500, 850) N" in what and "every U(2.5, 3) s" in what and "50 Hz" in what
 
     training = _section(text, "Training")  # the command that trains it again, the card, the wall-clock
-    assert "sym_ratio=0.5" in training and "Trained: a CPU test, 2026-12-22; 123 s of wall-clock" in training
+    assert "sym_ratio=0.5" in training
+    assert "Trained: a CPU test, 2026-12-22; 123 s of wall-clock to this iteration." in training
     [command] = re.findall(r"^    (python -m experiments\.train .*)$", training, re.M)
     pairs = [tuple(a.split("=", 1)) for a in command.split()[3:]]
     again = cfg_lib.to_json_dict(train_cli.parse(pairs))  # on this CPU: every CPU-scaled key is typed
