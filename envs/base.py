@@ -161,6 +161,9 @@ class ComanEnv(Env):
     # control-step index and the push schedule (its times are indices of that step); the scene, kernel and physics
     # start afresh
     clock_keys: tuple[str, ...] = ("step", "push")
+    # per-step event counts among the metrics whose per-episode totals the trainer logs too (``envs.wrappers.
+    # event_metrics``; ``ppo.rollout.episode_summary``): pushes begun and falls after a push, by direction
+    event_metrics: tuple[str, ...] = pushes.EVENT_METRICS
 
     def __init__(self, config: config_dict.ConfigDict | None = None, **overrides: Any):
         self.config = with_options(config if config is not None else default_config(), overrides)

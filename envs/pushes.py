@@ -140,8 +140,9 @@ FALL_WINDOW_S = 1.5  # [s] a fall within this long after a push onset counts as 
 FORCE_BIN_EDGES = (620.0, 740.0)  # [N] the paper's U(500, 850) N split in three: <620, 620-740, >=740
 FORCE_BINS = ("lt620N", "620to740N", "ge740N")
 DIRECTION_BINS = ("front", "back", "left", "right")  # where the force points, in the heading frame (front: +x)
-# per-step event counts of ``push_events``: summed over an env step's control steps and logged per episode
-# (``ppo.rollout.COUNT_METRICS``); the logger's fall rate per push is push_falls<bin> / pushes<bin>
+# per-step event counts of ``push_events``: summed over an env step's control steps and logged per episode (the
+# COMAN envs declare them as ``event_metrics``; ``ppo.rollout.episode_summary`` logs their totals); the logger's fall
+# rate per push is push_falls<bin> / pushes<bin>
 EVENT_METRICS = ("pushes", "push_falls") + tuple(
     f"{kind}_{b}" for b in FORCE_BINS + DIRECTION_BINS for kind in ("pushes", "push_falls")
 )

@@ -219,6 +219,12 @@ def carry_clock(fresh: State, clock: dict) -> State:
     return fresh.replace(info={**fresh.info, **clock})  # pyright: ignore[reportAttributeAccessIssue]
 
 
+def event_metrics(env: Env) -> tuple[str, ...]:
+    """The raw env's event metrics (``event_metrics``: per-step counts, e.g. pushes begun, whose per-episode totals
+    are logged beside the per-step means), through any wrappers; () for an env that declares none."""
+    return tuple(getattr(env, "event_metrics", ()))
+
+
 def episode_steps(env: Env, control_steps: int) -> int:
     """An episode cap of ``control_steps`` control steps in env steps: ``ceil(control_steps / action_repeat)`` (an env
     without ``action_repeat`` steps once per control step)."""

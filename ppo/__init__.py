@@ -45,6 +45,5 @@ the same calls. Example with two 8-GPU hosts::
 (on SLURM / Open MPI the three values are detected and may be left out).
 """
 
-from envs.quiet_mjx import import_mjx as _import_mjx  # before brax imports MJX (ppo.trainer)
-
-_import_mjx()
+# the wrappers' interface, imported first: the ``envs`` package imports MJX without its Warp lines before brax does
+from envs import wrappers as _wrappers  # noqa: F401

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 from brax.envs.base import Env, State
 from flax import struct
 
-from envs import pushes
+from envs.wrappers import event_metrics
 from ppo import networks as nets
 from ppo import normalization
 
@@ -42,16 +42,12 @@ class Transition:
     truncation: jax.Array
 
 
-# event metrics (per-step counts) whose per-episode TOTAL is logged too: ``count/<name>`` (events per finished
-# episode, summed over episodes) and ``any/<name>`` (finished episodes with at least one event)
-COUNT_METRICS: tuple[str, ...] = pushes.EVENT_METRICS
-
-
-def episode_summary(state: State) -> dict[str, jax.Array]:
+def episode_summary(state: State, count_metrics: tuple[str, ...] = ()) -> dict[str, jax.Array]:
     """Per-step episode-end sums, [B] -> scalars: ``episodes`` ended, and the sums over those episodes of
-    ``return``, ``length``, of each metric's per-episode mean (``metric/<name>``) and, for ``COUNT_METRICS``, of
-    its per-episode total (``count/<name>``) and of the indicator total > 0 (``any/<name>``); ``truncated``: those
-    ended by the length cap."""
+    ``return``, ``length``, of each metric's per-episode mean (``metric/<name>``) and, for the env's event metrics
+    (``count_metrics``: per-step counts, ``envs.wrappers.event_metrics``), of its per-episode total
+    (``count/<name>``: events per finished episode, summed over episodes) and of the indicator total > 0
+    (``any/<name>``: finished episodes with at least one event); ``truncated``: those ended by the length cap."""
     done = state.done > 0
     totals = state.info["episode_metrics"]
     length = jnp.maximum(totals["length"], 1.0)
@@ -65,7 +61,7 @@ def episode_summary(state: State) -> dict[str, jax.Array]:
     for name, value in totals.items():
         if name not in ("return", "length"):
             out[f"metric/{name}"] = at_end(value / length)
-        if name in COUNT_METRICS:
+        if name in count_metrics:
             out[f"count/{name}"] = at_end(value)
             out[f"any/{name}"] = at_end((value > 0).astype(jnp.float32))
     return out
@@ -116,7 +112,8 @@ def collect_rollout(
             termination=nstate.done * (1.0 - truncation),
             truncation=truncation,
         )
-        return nstate, (transition, episode_summary(nstate))
+        return nstate, (transition, episode_summary(nstate, counts))
 
+    counts = event_metrics(env)  # the env's own event metrics (a Python attribute, read once at trace time)
     env_state, (transitions, summaries) = jax.lax.scan(step, env_state, jnp.arange(unroll_length))
     return env_state, transitions, jax.tree.map(lambda x: jnp.sum(x, axis=0), summaries)

@@ -52,3 +52,19 @@ def test_a_fall_counts_against_the_last_push_only_within_the_window():
     assert _events(push, push, 150, fell=False) == {}
     never = _push(0, 0, (0.0, 0.0, 0.0))
     assert _events(never, never, 50, fell=True) == {}  # a fall before any push
+
+
+def test_the_trainer_learns_the_event_metrics_from_the_env_through_its_wrappers():
+    """``ppo.rollout`` logs per-episode totals of what the env declares (``event_metrics``), read through the
+    training wrappers: the COMAN scenes' push counts, nothing for an env that declares none (the toy)."""
+    from envs import registry
+    from envs.toy import MirrorPointMass
+    from envs.wrappers import event_metrics, wrap_for_training
+
+    assert all(registry._ENVS[name].event_metrics == pushes.EVENT_METRICS for name in registry.ROBOT_SCENARIOS)
+    assert event_metrics(wrap_for_training(MirrorPointMass(), episode_length=10, reset_refresh=4)) == ()
+
+    class Declares(MirrorPointMass):
+        event_metrics = ("bumps",)
+
+    assert event_metrics(wrap_for_training(Declares(), episode_length=10, reset_refresh=4)) == ("bumps",)

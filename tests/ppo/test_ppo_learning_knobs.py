@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from brax.envs.base import State
 
+from envs import pushes
 from envs.toy import MirrorPointMass
 from ppo import logger, rollout, value_norm
 from ppo.config import PPOConfig
@@ -160,7 +161,7 @@ def test_pushes_per_finished_episode_the_pushed_fraction_and_the_fall_rate_per_p
         done=jnp.array([1.0, 1.0, 0.0]),
         info={"episode_metrics": totals, "truncation": jnp.array([0.0, 1.0, 0.0])},
     )
-    out = rollout.episode_summary(state)
+    out = rollout.episode_summary(state, pushes.EVENT_METRICS)
     assert float(out["count/pushes"]) == 2.0 and float(out["any/pushes"]) == 1.0
     metrics = {f"episode/{k}": np.asarray(v)[None] for k, v in out.items()}
     metrics.update(
