@@ -26,6 +26,7 @@ import dataclasses
 import json
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 import ml_collections
 import numpy as np
@@ -134,19 +135,51 @@ def prepare(args: ml_collections.ConfigDict) -> list[policies.Model]:
 
 
 def execute(args: ml_collections.ConfigDict, models: list[policies.Model]) -> int:
-    cfg_lib.enable_compilation_cache(args.compilation_cache)
-    overrides = cfg_lib.env_overrides(args)
-    if len(models) == 1:
-        summaries = [evaluate_model(models[0], args.scenario, overrides, args)]
-    else:
-        summaries = evaluate_models(models, args.scenario or models[0].scenario, overrides, args)
-    for entry, model, result in zip(str(args.path).split(","), models, summaries):
-        report(args, entry.strip(), model, result)
+    for summary in summaries(args, models):
+        report(args, summary)
     return 0
 
 
-def report(args: ml_collections.ConfigDict, path: str, model: policies.Model, result: dict) -> None:
-    """One model's summary line and JSON line (``path`` as given)."""
+def run(*args: str, **keys: Any) -> list[dict]:
+    """Evaluates as ``python -m experiments.evaluate`` does, in this process: ``key=value`` strings and / or the
+    keys as Python values (``path=result.run_dir, episodes=8``) -> one summary per path (its JSON line). Bad input
+    raises ``ConfigError`` (its one line)."""
+    config = cli.parsed((Options,), cli.as_pairs(args, keys), defaults())
+    cli.check((Options,), config)
+    return summaries(config, prepare(config))
+
+
+def summaries(args: ml_collections.ConfigDict, models: list[policies.Model]) -> list[dict]:
+    """The prepared models played (one program for several), one summary each: what its JSON line holds."""
+    cfg_lib.enable_compilation_cache(args.compilation_cache)
+    overrides = cfg_lib.env_overrides(args)
+    if len(models) == 1:
+        results = [evaluate_model(models[0], args.scenario, overrides, args)]
+    else:
+        results = evaluate_models(models, args.scenario or models[0].scenario, overrides, args)
+    return [
+        _summary(args, entry.strip(), model, result)
+        for entry, model, result in zip(str(args.path).split(","), models, results)
+    ]
+
+
+def report(args: ml_collections.ConfigDict, summary: dict) -> None:
+    """One model's summary line and JSON line."""
+    msi = (
+        f", MSI {summary['msi_deterministic']:.3f} (mean actions) / {summary['msi_stochastic']:.3f} (sampled)"
+        if "msi_deterministic" in summary
+        else ""
+    )
+    print(
+        f"{summary['scenario']}: {summary['policy']} policy, {summary['episodes']} episodes: mean episode duration "
+        f"{summary['mean_episode_duration_s']:.3f} s ({100 * summary['truncated_fraction']:.0f}% reached the "
+        f"{args.max_seconds:g} s cap), NNI {summary['nni']:.3f}{msi}"
+    )
+    print(json.dumps(summary))
+
+
+def _summary(args: ml_collections.ConfigDict, path: str, model: policies.Model, result: dict) -> dict:
+    """One model's summary (``path`` as given)."""
     scenario = args.scenario or model.scenario
     summary = {
         "path": path,
@@ -159,17 +192,7 @@ def report(args: ml_collections.ConfigDict, path: str, model: policies.Model, re
         "max_seconds": args.max_seconds,
         **result,
     }
-    msi = (
-        f", MSI {summary['msi_deterministic']:.3f} (mean actions) / {summary['msi_stochastic']:.3f} (sampled)"
-        if "msi_deterministic" in summary
-        else ""
-    )
-    print(
-        f"{scenario}: {summary['policy']} policy, {summary['episodes']} episodes: mean episode duration "
-        f"{summary['mean_episode_duration_s']:.3f} s ({100 * summary['truncated_fraction']:.0f}% reached the "
-        f"{args.max_seconds:g} s cap), NNI {summary['nni']:.3f}{msi}"
-    )
-    print(json.dumps(summary))
+    return summary
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -118,17 +119,8 @@ def _training_command(config: dict, differs: dict[str, Any]) -> str:
     keys = {"scenario": config["scenario"], "seed": config.get("seed", 0)}
     keys.update({k: config[k] for k in cfg_lib.CPU_SCALE if k in config})
     keys.update(differs)
-    typed = [f"{k}={_typed(v)}" for k, v in keys.items()]
+    typed = [f"{k}={shlex.quote(cfg_lib.typed(v))}" for k, v in keys.items()]
     return "python -m experiments.train " + " ".join(typed)
-
-
-def _typed(value: Any) -> str:
-    """A config value as the command line takes it."""
-    if isinstance(value, bool):
-        return str(value).lower()
-    if isinstance(value, (list, tuple)):
-        return "(" + ",".join(_typed(v) for v in value) + ")" if len(value) != 1 else _typed(value[0])
-    return str(value)
 
 
 def _wall_clock(model: policies.Model) -> str:

@@ -156,7 +156,11 @@ def _sweep(args, out: Path, scenarios: list[str], ratios: list[float], extra: li
         for ratio in ratios:
             name = config_name(sc, ratio)
             print(f"== {name}: {' '.join(train_argv(out, sc, ratio, args, extra))}", file=sys.stderr)
-            rc = train_cli.main(train_argv(out, sc, ratio, args, extra))
+            try:
+                rc = train_cli.run(*train_argv(out, sc, ratio, args, extra)).code
+            except ConfigError as e:  # what only the run finds (the configurations were checked in prepare)
+                print(f"error: {e}", file=sys.stderr)
+                rc = 2
             if rc != 0:
                 print(f"error: training {name} failed (exit {rc})", file=sys.stderr)
                 return rc

@@ -54,13 +54,8 @@ def run(
         return 0
     try:
         pairs = cfg_lib.split_args(argv)
-        declared_rules = {k: r for d in declarations for k, r in opts.rules(d).items()}
-        args = parse(pairs) if parse is not None else cfg_lib.apply_overrides(get_defaults(), pairs, declared_rules)
-        try:
-            for declaration in declarations:
-                opts.check(declaration, args)
-        except ValueError as e:
-            raise ConfigError(str(e)) from None
+        args = parse(pairs) if parse is not None else parsed(declarations, pairs, get_defaults())
+        check(declarations, args)
         prepared = prepare(args)
         return execute(args, prepared)  # a check that only the work can make (e.g. a model's sizes) ends it alike
     except ConfigError as e:
@@ -69,6 +64,36 @@ def run(
     except KeyboardInterrupt:
         print(interrupted, file=sys.stderr)
         return 130
+
+
+def parsed(
+    declarations: tuple[type, ...], pairs: Sequence[tuple[str, str]], defaults: ml_collections.ConfigDict
+) -> ml_collections.ConfigDict:
+    """``defaults`` with the ``key=value`` pairs applied, each parsed by its declared rule (``ConfigError`` for a
+    value of the wrong type, naming the rule); ranges are ``check``'s."""
+    declared_rules = {k: r for d in declarations for k, r in opts.rules(d).items()}
+    return cfg_lib.apply_overrides(defaults, pairs, declared_rules)
+
+
+def check(declarations: tuple[type, ...], args: ml_collections.ConfigDict) -> None:
+    """Every declared key's rule (``ConfigError``, one line, for the first value outside its rule)."""
+    try:
+        for declaration in declarations:
+            opts.check(declaration, args)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+
+
+def as_pairs(args: Sequence[str], keys: dict[str, Any]) -> list[tuple[str, str]]:
+    """A Python call's arguments as the command line's pairs: ``key=value`` strings, then keyword values
+    (``config.typed``; ``env={"push.force": (900, 900)}`` by dotted name)."""
+    pairs = cfg_lib.split_args(list(args))
+    for key, value in keys.items():
+        if key == "env" and isinstance(value, dict):
+            pairs += [(f"env.{k}", cfg_lib.typed(v)) for k, v in value.items()]
+        else:
+            pairs.append((key, cfg_lib.typed(value)))
+    return pairs
 
 
 def help_keys(defaults: ml_collections.ConfigDict) -> list[tuple[str, str]]:

@@ -96,6 +96,15 @@ def saved_action_repeat(saved: dict[str, Any]) -> int:
     return int((saved.get("env") or {}).get("action_repeat", 1))
 
 
+def typed(value: Any) -> str:
+    """A Python value as the command line types it (``parse_value`` reads it back): ``true``/``false``, ``64,64``."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, (tuple, list)):
+        return ",".join(typed(v) for v in value)
+    return str(value)
+
+
 def _type_name(default: Any) -> str:
     return {
         bool: "a bool (true/false)",
@@ -159,6 +168,18 @@ def _parse_env_value(raw: str) -> Any:
         return ast.literal_eval(raw)
     except (ValueError, SyntaxError):
         return raw
+
+
+def make_env(config: ml_collections.ConfigDict):
+    """The env of a resolved config (its scenario with its ``env.*`` options); ``ConfigError`` naming the options
+    that ``envs.registry.make_env`` refused."""
+    try:
+        return registry.make_env(config.scenario, **env_overrides(config))
+    except (TypeError, ValueError, KeyError) as e:
+        raise ConfigError(
+            f"env overrides {env_overrides(config)} rejected by make_env({config.scenario!r}): "
+            f"{str(e).splitlines()[0] if str(e) else type(e).__name__}"
+        ) from None
 
 
 def env_overrides(config: ml_collections.ConfigDict) -> dict[str, Any]:

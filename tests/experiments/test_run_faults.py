@@ -20,6 +20,7 @@ from experiments import evaluate as evaluate_cli
 from experiments import sweep as sweep_cli
 from experiments import train as train_cli
 from experiments.common import config as cfg_lib
+from experiments.common import multihost
 from experiments.common.run_lock import FolderLock
 from ppo import checkpoint as ckpt_lib
 
@@ -177,7 +178,7 @@ def _exchange(monkeypatch, outcomes: list[tuple[object, str]]) -> list[str]:
         for index, (config, error) in enumerate(outcomes):
             monkeypatch.setattr(jax, "process_index", lambda index=index: index)
             results.append(
-                train_cli.agree_across_processes(config if stacked else config.copy_and_resolve_references(), error)
+                multihost.agree_across_processes(config if stacked else config.copy_and_resolve_references(), error)
             )
     return results
 

@@ -18,6 +18,7 @@ from experiments import evaluate as evaluate_cli
 from experiments import train as train_cli
 from experiments.common import cli
 from experiments.common import config as cfg_lib
+from experiments.common import run_dir as run_lib
 from ppo import checkpoint as ckpt_lib
 from ppo.checkpoint import Checkpointer, all_finite
 from ppo.trainer import make_train
@@ -314,12 +315,12 @@ def test_unwritable_run_dir_and_resume_shorthand(workdir, capsys):
     assert train_cli.main(["scenario=toy", "run_dir=/proc/x/run"]) == 2
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert len(err) == 1 and "run_dir='/proc/x/run' cannot be written" in err[0]
-    assert train_cli._resume_shorthand([("resume", "runs/a"), ("seed", "1")]) == [
+    assert run_lib.resume_shorthand([("resume", "runs/a"), ("seed", "1")]) == [
         ("resume", "true"),
         ("run_dir", "runs/a"),
         ("seed", "1"),
     ]
-    assert train_cli._resume_shorthand([("resume", "false")]) == [("resume", "false")]
+    assert run_lib.resume_shorthand([("resume", "false")]) == [("resume", "false")]
     assert train_cli.main(["resume=nowhere"]) == 2
     assert "resume='nowhere' has no config.json" in capsys.readouterr().err  # the key the user typed
     assert train_cli.main(["resume=true", "run_dir=nowhere"]) == 2
@@ -505,3 +506,24 @@ def test_a_preset_sets_its_arm_and_a_typed_key_wins():
         parsed = train_cli.parse([("preset", name)])
         assert {k: parsed[k] for k in ARM_KEYS} == arm, name
     assert train_cli.parse([]).preset == ""  # none unless asked
+
+
+@pytest.mark.slow
+def test_the_readmes_python_example_trains_and_evaluates_the_toy(workdir, capsys):
+    """The README's Python block, run exactly as printed: a run folder, metrics rows, a policy that acts, an
+    evaluation summary (the same numbers as the command's JSON line)."""
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    block = readme.split("<!-- python-api:", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+    assert len([ln for ln in block.splitlines() if ln.strip()]) == 5  # the five lines the README promises
+    scope: dict = {}
+    exec(compile(block, "README.md", "exec"), scope)  # the README's own example
+    result, summary = scope["result"], scope["summary"]
+    assert result.code == 0 and (workdir / "runs/api_toy/config.json").is_file() and result.policy is not None
+    assert int(result.metrics[-1]["env_steps"]) >= 4096 and summary["episodes"] == 8
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[-1] == f"{summary['mean_episode_duration_s']} {summary['ci95_episode_duration_s']}"
+    assert evaluate_cli.main([f"path={result.run_dir}", "episodes=8", "max_seconds=1", "progress=false"]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1]) == summary  # the command's own line
+    with pytest.raises(cfg_lib.ConfigError, match="total_steps=-1 is out of range"):
+        train_cli.run(scenario="toy", total_steps=-1, run_dir="runs/bad")
+    assert not (workdir / "runs/bad").exists()
