@@ -11,7 +11,7 @@
 A COMAN scenario's policy acts at the env's default rate, 50 Hz (``env.action_repeat=4``; 1 is the paper's 200 Hz).
 Bad input prints one line and exits with code 2 before anything is written. The run directory gets ``config.json``,
 ``metrics.csv``, ``tb/``, ``learning_curve.png`` and orbax checkpoints under ``checkpoints/``. Multi-host:
-``distributed=true`` on every host (``experiments.common.multihost``; docs/usage.md).
+``distributed=true`` on every host (``experiments.common.multihost``; the ``ppo`` package's docstring).
 """
 
 from __future__ import annotations

@@ -1,6 +1,13 @@
 """Several processes (multi-host training) start, refuse or go on together: ``jax.distributed.initialize`` from the
 command line before any backend use, and one all-gather of each process's start-up outcome (``agree_or_raise``), so
-that no process waits for one that has given up. With one process each is a no-op."""
+that no process waits for one that has given up. With one process each is a no-op.
+
+Start the same command on every host with ``distributed=true``; ``jax.distributed.initialize`` reads the coordinator,
+process count and id from the cluster environment (SLURM, Open MPI, TPU pods) or from ``coordinator_address=host:port
+num_processes=N process_id=i``. Envs are split over all devices of all hosts (``num_envs`` must be divisible by the
+global device count). Process 0 claims (locks) and names the run dir, and every process follows its outcome (a
+refusal in start-up is every process's one line); process 0 writes the logs, all write checkpoints.
+"""
 
 from __future__ import annotations
 
