@@ -340,8 +340,9 @@ class ComanEnv(Env):
         if USER_FORCE_KEY in info:  # a viewer's perturbation (experiments.play): every body's, the push on top
             xfrc = info[USER_FORCE_KEY].at[self.ids.torso_body, :3].add(force)
         data = data0.replace(ctrl=ctrl, xfrc_applied=xfrc)
-        for _ in range(self.n_substeps):
-            data = mjx.step(self.mjx_model, data)
+        # the physics substeps as a loop, not unrolled: one copy of the MJX step in the program (its compile time
+        # scales with the copies; MuJoCo Playground's mjx_env.step scans its substeps alike)
+        data, _ = jax.lax.scan(lambda d, _: (mjx.step(self.mjx_model, d), None), data, None, length=self.n_substeps)
 
         finite = jnp.isfinite(data.qpos).all() & jnp.isfinite(data.qvel).all()
         # a non-finite physics state never reaches the observation or the learner: keep the last finite one

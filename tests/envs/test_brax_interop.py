@@ -28,7 +28,8 @@ def test_brax_eval_wrapper_keeps_the_state_structure(scenario):
 @pytest.mark.slow
 def test_brax_ppo_trains_l1_with_its_default_evaluation():
     """brax.training.agents.ppo.train on l1 with run_evals=True (its default), tiny sizes, finishes with finite
-    evaluation metrics."""
+    evaluation metrics. One evaluation, of the trained policy (``num_evals=1``): Brax compiles its evaluation again
+    for a second one (about a minute on 2 cores), which checks nothing more of our env."""
     from brax.training.agents.ppo import train as brax_ppo
 
     from experiments.common import brax_compat
@@ -44,7 +45,7 @@ def test_brax_ppo_trains_l1_with_its_default_evaluation():
         batch_size=4,
         num_minibatches=2,
         num_updates_per_batch=1,
-        num_evals=2,
+        num_evals=1,
         num_eval_envs=8,
         run_evals=True,
         max_devices_per_host=1,
@@ -53,7 +54,7 @@ def test_brax_ppo_trains_l1_with_its_default_evaluation():
         progress_fn=lambda step, metrics: (seen.append(dict(metrics)), steps.append(step)),
     )
     evals = [m for m in seen if "eval/episode_reward" in m]
-    assert len(evals) == 2 and steps[-1] >= 2 * 8 * 8
+    assert len(evals) == 1 and steps[-1] >= 2 * 8 * 8
     assert all(np.isfinite(float(m["eval/episode_reward"])) and float(m["eval/episode_reward"]) > 0 for m in evals)
     # the trained policy acts on our 38-dim observation with a finite 35-dim action
     action, _ = make_policy(params, deterministic=True)(jnp.zeros(38), jax.random.PRNGKey(0))
