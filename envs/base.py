@@ -85,7 +85,7 @@ def default_config() -> config_dict.ConfigDict:
 
 def with_options(cfg: config_dict.ConfigDict, overrides: dict[str, Any]) -> config_dict.ConfigDict:
     """Copy ``cfg`` and set typed dotted keys (``{"push.force": (800, 800)}``); an unknown key raises ValueError
-    naming it. (The command line's strings are parsed by ``experiments.common.config``; this takes values.)"""
+    naming it. (The command line's strings are parsed by ``experiments.common.run_config``; this takes values.)"""
     cfg = config_dict.ConfigDict(cfg.to_dict())  # a copy: defaults are never mutated
     flat = flatten_options(cfg.to_dict())
     for key, value in overrides.items():

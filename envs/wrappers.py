@@ -35,7 +35,7 @@ the wrapper's step count and running totals, and the raw env's own ``clock_keys`
 index and the push schedule) -- but not its physical state. A run resumed without its env state (a portable archive,
 ``ppo.checkpoint``) carries them onto fresh reset states, so that the population keeps the spread of episode ages and
 push phases it had at the stop instead of starting every episode at once (a wave of simultaneous first pushes and
-truncations). ``ppo.runner`` reads them through the wrappers' interface only.
+truncations). ``ppo.train_loop`` reads them through the wrappers' interface only.
 """
 
 from __future__ import annotations

@@ -23,7 +23,7 @@ import ml_collections
 import numpy as np
 
 from experiments.common import cli, options
-from experiments.common.config import ConfigError
+from experiments.common.run_config import ConfigError
 from ppo.settings import choice, setting
 
 
@@ -63,9 +63,9 @@ def run_baseline(cfg: ml_collections.ConfigDict, progress: bool = True) -> np.nd
     chunk = max(1, int(round(cfg.chunk_seconds / env.dt)))
     max_steps = int(round(cfg.max_seconds / env.dt))
     # the same episode accounting as every evaluation (ppo.evaluation): the falling step counts
-    runner = evaluation.make_runner(env, evaluation.zero_act(env), cfg.episodes, chunk)
+    player = evaluation.make_player(env, evaluation.zero_act(env), cfg.episodes, chunk)
     result = evaluation.run_episodes(
-        runner, (), cfg.episodes, max_steps, cfg.seed, progress=progress, desc=f"baseline {cfg.scenario}"
+        player, (), cfg.episodes, max_steps, cfg.seed, progress=progress, desc=f"baseline {cfg.scenario}"
     )
     return np.asarray(result["length"]) * env.dt
 

@@ -26,8 +26,8 @@ import ml_collections
 import numpy as np
 
 from experiments.common import cli, options
-from experiments.common import config as cfg_lib
-from experiments.common.config import ConfigError
+from experiments.common import run_config as cfg_lib
+from experiments.common.run_config import ConfigError
 from ppo import logger as log_lib
 from ppo.settings import choice, floats, ints, setting, text
 

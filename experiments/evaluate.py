@@ -31,9 +31,9 @@ from typing import Any
 import ml_collections
 import numpy as np
 
-from experiments.common import cli, options, policies
-from experiments.common import config as cfg_lib
-from experiments.common.config import ConfigError
+from experiments.common import cli, models, options
+from experiments.common import run_config as cfg_lib
+from experiments.common.run_config import ConfigError
 from ppo import evaluation
 from ppo.settings import setting, text
 
@@ -57,28 +57,28 @@ def defaults() -> ml_collections.ConfigDict:
 
 
 def evaluate_model(
-    model: policies.Model, scenario: str, overrides: dict, args: ml_collections.ConfigDict, desc: str = "evaluate"
+    model: models.Model, scenario: str, overrides: dict, args: ml_collections.ConfigDict, desc: str = "evaluate"
 ) -> dict:
     """Plays ``args.episodes`` episodes of ``model`` in ``scenario`` with env ``overrides`` (on top of the run's own
     where it is the training scenario); returns the summary dict (``summarize_episodes``)."""
-    num_envs = args.eval_envs or min(args.episodes, policies.default_envs())
-    env, runner = policies.runner(model, scenario, overrides, num_envs, args.chunk_seconds, args.stochastic)
+    num_envs = args.eval_envs or min(args.episodes, models.default_envs())
+    env, player = models.player(model, scenario, overrides, num_envs, args.chunk_seconds, args.stochastic)
     max_steps = int(round(args.max_seconds / env.dt))
     result = evaluation.run_episodes(
-        runner, model.act_args, args.episodes, max_steps, args.seed, progress=args.progress, desc=desc
+        player, model.act_args, args.episodes, max_steps, args.seed, progress=args.progress, desc=desc
     )
     return summarize_episodes(result, max_steps, env.dt)
 
 
-def evaluate_models(models: list[policies.Model], scenario: str, overrides: dict, args) -> list[dict]:
-    """``evaluate_model`` for K models of one architecture at once (``policies.stacked_runner``); one summary each."""
-    num_envs = args.eval_envs or min(args.episodes, policies.default_envs())
-    env, runner, act_args = policies.stacked_runner(
+def evaluate_models(models: list[models.Model], scenario: str, overrides: dict, args) -> list[dict]:
+    """``evaluate_model`` for K models of one architecture at once (``models.stacked_player``); one summary each."""
+    num_envs = args.eval_envs or min(args.episodes, models.default_envs())
+    env, player, act_args = models.stacked_player(
         models, scenario, overrides, num_envs, args.chunk_seconds, args.stochastic
     )
     max_steps = int(round(args.max_seconds / env.dt))
     result = evaluation.run_episodes(
-        runner, act_args, args.episodes, max_steps, args.seed, progress=args.progress, desc="evaluate"
+        player, act_args, args.episodes, max_steps, args.seed, progress=args.progress, desc="evaluate"
     )
     return [summarize_episodes({k: v[i] for k, v in result.items()}, max_steps, env.dt) for i in range(len(models))]
 
@@ -114,27 +114,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     return cli.run(__doc__, Options, prepare, execute, argv)
 
 
-def prepare(args: ml_collections.ConfigDict) -> list[policies.Model]:
+def prepare(args: ml_collections.ConfigDict) -> list[models.Model]:
     """The models to play (one per comma-separated path), their scenario and env options checked."""
     if not args.path:
         raise ConfigError("path=<run> is required; allowed: a run, a policy folder, <run>@<i> or baseline")
     paths = [p.strip() for p in str(args.path).split(",")]
     if len(paths) > 1 and not all(paths):
         raise ConfigError(f"path={args.path!r} has an empty entry; allowed: comma-separated paths")
-    models = [policies.load(p, args.seed_index) for p in paths]
+    models = [models.load(p, args.seed_index) for p in paths]
     for model in models:
         model.env(args.scenario, cfg_lib.env_overrides(args))  # checks the scenario and env options
     if len(models) > 1:  # checks that they can share one program (before any compile)
-        policies.check_stackable(
-            models, args.scenario, cfg_lib.env_overrides(args), args.chunk_seconds, args.stochastic
-        )
+        models.check_stackable(models, args.scenario, cfg_lib.env_overrides(args), args.chunk_seconds, args.stochastic)
         scenario = args.scenario or models[0].scenario
         if any((args.scenario or m.scenario) != scenario for m in models):
             raise ConfigError(f"path={args.path!r} mixes training scenarios; allowed: pass scenario=, or one path")
     return models
 
 
-def execute(args: ml_collections.ConfigDict, models: list[policies.Model]) -> int:
+def execute(args: ml_collections.ConfigDict, models: list[models.Model]) -> int:
     for summary in summaries(args, models):
         report(args, summary)
     return 0
@@ -149,7 +147,7 @@ def run(*args: str, **keys: Any) -> list[dict]:
     return summaries(config, prepare(config))
 
 
-def summaries(args: ml_collections.ConfigDict, models: list[policies.Model]) -> list[dict]:
+def summaries(args: ml_collections.ConfigDict, models: list[models.Model]) -> list[dict]:
     """The prepared models played (one program for several), one summary each: what its JSON line holds."""
     cfg_lib.enable_compilation_cache(args.compilation_cache)
     overrides = cfg_lib.env_overrides(args)
@@ -178,7 +176,7 @@ def report(args: ml_collections.ConfigDict, summary: dict) -> None:
     print(json.dumps(summary))
 
 
-def _summary(args: ml_collections.ConfigDict, path: str, model: policies.Model, result: dict) -> dict:
+def _summary(args: ml_collections.ConfigDict, path: str, model: models.Model, result: dict) -> dict:
     """One model's summary (``path`` as given)."""
     scenario = args.scenario or model.scenario
     summary = {

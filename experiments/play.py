@@ -50,9 +50,9 @@ import kernel
 from envs import base as env_base
 from envs import pushes as push_lib
 from envs import registry
-from experiments.common import cli, options, policies
-from experiments.common import config as cfg_lib
-from experiments.common.config import ConfigError
+from experiments.common import cli, models, options
+from experiments.common import run_config as cfg_lib
+from experiments.common.run_config import ConfigError
 from ppo import evaluation
 from ppo.settings import boolean, setting, text
 
@@ -116,7 +116,7 @@ def parse_events(raw: str) -> list[tuple[float, str]]:
 
 def prepare(args: ml_collections.ConfigDict):
     events = parse_events(args.events)
-    model = policies.load(args.path, args.seed_index)
+    model = models.load(args.path, args.seed_index)
     scenario = args.scenario or model.scenario
     if scenario not in registry.ROBOT_SCENARIOS:
         raise ConfigError(f"scenario={scenario!r} cannot be played; allowed: {', '.join(registry.ROBOT_SCENARIOS)}")
@@ -128,7 +128,7 @@ def prepare(args: ml_collections.ConfigDict):
         env = model.env(scenario, overrides)
     if not args.headless:
         check_display()
-    key = policies.runner_key(model, scenario, overrides, 1, 0.0, False, "play")  # what its compile depends on
+    key = models.player_key(model, scenario, overrides, 1, 0.0, False, "play")  # what its compile depends on
     return model, env, scenario, events, schedule, key
 
 
@@ -156,10 +156,10 @@ def check_display() -> None:
         glfw.terminate()
 
 
-_RUNNERS: dict[str, Any] = {}
+_PLAYERS: dict[str, Any] = {}
 
 
-def _make_runner(model: policies.Model, env):
+def _make_player(model: models.Model, env):
     base_act = model.act(env)
 
     def act(args, obs, key):  # args = (the model's act_args, policy on: 1 or 0)
@@ -167,21 +167,21 @@ def _make_runner(model: policies.Model, env):
         a, extra = base_act(inner, obs, key)
         return jnp.where(on > 0, a, 0.0), extra
 
-    runner = evaluation.make_runner(env, act, 1, 1, record=lambda state, action: {"action": action})
-    return runner, jax.jit(env.kernel_params)
+    player = evaluation.make_player(env, act, 1, 1, record=lambda state, action: {"action": action})
+    return player, jax.jit(env.kernel_params)
 
 
 class Player:
-    """One env, stepped one policy step per call of ``tick`` (jitted for one env: ``ppo.evaluation.make_runner``
+    """One env, stepped one policy step per call of ``tick`` (jitted for one env: ``ppo.evaluation.make_player``
     with one env and one-step chunks), with the controls of the keys applied to its state between steps."""
 
-    def __init__(self, model: policies.Model, env, seed: int, schedule: bool, key: str):
+    def __init__(self, model: models.Model, env, seed: int, schedule: bool, key: str):
         self.model, self.env, self.seed = model, env, seed
         self.dt = float(env.dt)
         self.control_dt = float(env.control_dt)
-        if key not in _RUNNERS:  # one compile per process for every model of one architecture and env
-            _RUNNERS[key] = _make_runner(model, env)
-        self.runner, self.kernel_params = _RUNNERS[key]
+        if key not in _PLAYERS:  # one compile per process for every model of one architecture and env
+            _PLAYERS[key] = _make_player(model, env)
+        self.player, self.kernel_params = _PLAYERS[key]
         self.nbody = env.mj_model.nbody
         self.push_cfg = env.config.push
         self.duration_steps = int(round(float(self.push_cfg.duration) / self.control_dt))
@@ -190,7 +190,7 @@ class Player:
         self.schedule_available = schedule  # the scenario's own random pushes (T1 and rotate have none)
         self.schedule_on = schedule
         self.episode = 0
-        self.carry: Any = None  # runner.init's evaluation.EpisodeCarry from reset() on (jitted: untyped)
+        self.carry: Any = None  # player.init's evaluation.EpisodeCarry from reset() on (jitted: untyped)
         self._last_record = None  # the last step's action, read by the overlay only (no host read per step)
         self._pulling = False  # a non-zero perturbation is in the state (else a zero one is: nothing to send)
 
@@ -200,7 +200,7 @@ class Player:
             env_base.STEP_COMMAND_KEY: jnp.asarray(self.command)[None],
         }
         key = jax.random.fold_in(jax.random.PRNGKey(self.seed), self.episode)  # experiments.evaluate's round key
-        self.carry = self.runner.init(self.act_args, key, max_steps, overrides)
+        self.carry = self.player.init(self.act_args, key, max_steps, overrides)
         self._pulling = False
         if not self.schedule_on:
             self._edit_push(next_onset=NEVER)
@@ -217,7 +217,7 @@ class Player:
             force = user_force if pulling else np.zeros((self.nbody, 6), np.float32)
             self._edit_info(**{env_base.USER_FORCE_KEY: jnp.asarray(force, jnp.float32)[None]})
         self._pulling = pulling
-        self.carry, self._last_record = self.runner.advance(self.act_args, self.carry)
+        self.carry, self._last_record = self.player.advance(self.act_args, self.carry)
 
     # ---- the keys ---------------------------------------------------------------------------------------------
     def push(self, direction: str, heading_deg: float) -> None:

@@ -3,7 +3,7 @@
     python -m experiments.render path=runs/l2_sym0.5 scenario=l2 seconds=10 out=results/videos/l2_sym.mp4
     python -m experiments.render path=baseline scenario=t1 seconds=5 width=320 height=240
 
-The episode (deterministic policy, the scenario's pushes) runs through the same compiled episode runner as the
+The episode (deterministic policy, the scenario's pushes) runs through the same compiled episode player as the
 evaluations, recording the MJX ``qpos`` of every control step; frames at ``fps`` are then rendered on the host from a
 ``mujoco.MjData`` with that ``qpos``, with a camera that follows the pelvis, and written as H.264 mp4 through the
 ffmpeg of ``imageio-ffmpeg``. The episode stops when the robot falls (plus ``tail_seconds`` of the fall).
@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from experiments.common import cli, options
-from experiments.common.config import ConfigError
+from experiments.common.run_config import ConfigError
 from ppo.settings import setting
 
 if TYPE_CHECKING:
@@ -61,9 +61,9 @@ def video_path(args, model, scenario: str) -> Path:
 
 
 def prepare(args):
-    from experiments.common import policies
+    from experiments.common import models
 
-    model = policies.load(args.path, args.seed_index)
+    model = models.load(args.path, args.seed_index)
     robot = options.ROBOT
     if not args.scenario and model.scenario not in robot:  # the toy has no robot to draw
         raise ConfigError(
@@ -83,10 +83,10 @@ def play(model, scenario: str, args, overrides: dict | None = None, push=None) -
     """(env, qpos [T, nq], steps lived, cap in steps) of one deterministic episode, ``tail_seconds`` past a fall."""
     import jax
 
-    from experiments.common import policies
+    from experiments.common import models
     from ppo import evaluation
 
-    env, runner = policies.runner(
+    env, player = models.player(
         model,
         scenario,
         {**cli.cfg_lib.env_overrides(args), **(overrides or {})},
@@ -99,7 +99,7 @@ def play(model, scenario: str, args, overrides: dict | None = None, push=None) -
     max_steps = int(round(args.seconds / env.dt))
     extra = int(round(args.tail_seconds / env.dt))
     result = evaluation.run_episodes(
-        runner,
+        player,
         model.act_args,
         1,
         max_steps,

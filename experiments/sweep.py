@@ -33,8 +33,8 @@ import numpy as np
 
 from envs import registry
 from experiments.common import cli, options
-from experiments.common import config as cfg_lib
-from experiments.common.config import RESUME_MUTABLE, ConfigError
+from experiments.common import run_config as cfg_lib
+from experiments.common.run_config import RESUME_MUTABLE, ConfigError
 from experiments.common.run_lock import FolderLock
 from ppo.settings import float_list, ints, names, setting, text
 

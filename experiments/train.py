@@ -27,11 +27,11 @@ import ml_collections
 
 from envs import registry
 from experiments.common import cli, faults, multihost, startup
-from experiments.common import config as cfg_lib
+from experiments.common import run_config as cfg_lib
 from experiments.common import run_dir as run_lib
 from ppo import trainer as ppo_trainer
 from ppo.presets import PRESETS, describe, preset_pairs
-from ppo.runner import run_training
+from ppo.train_loop import run_training
 
 
 def parse(pairs: list[tuple[str, str]]) -> ml_collections.ConfigDict:

@@ -1,6 +1,6 @@
 """Hand-written PPO with symmetric partial data augmentation (Kasaei et al., Sec. III), in JAX.
 
-Modules (pure functions, except ``checkpoint``, ``runner`` and ``logger``):
+Modules (pure functions, except ``checkpoint``, ``train_loop`` and ``logger``):
 
 * ``networks``      actor (diagonal Gaussian, state-independent log-std, env-side clip to [-1, 1]) and critic MLPs.
 * ``normalization`` running observation statistics shared between mirrored pairs: normalise(f(s)) == f(normalise(s)).
@@ -10,7 +10,7 @@ Modules (pure functions, except ``checkpoint``, ``runner`` and ``logger``):
 * ``losses``        clipped surrogate (dual-clipped for negative advantages) + value loss + entropy bonus + mirror
                     loss.
 * ``rollout``       ``lax.scan`` over ``unroll_length`` steps of vmapped envs, true terminal observations.
-* ``config``        ``PPOConfig`` (every setting, its default, range and help) and the runner's ``RunOptions``.
+* ``config``        ``PPOConfig`` (every setting, its default, range and help) and the training loop's ``RunOptions``.
 * ``optimizer``     gradient clipping, Adam with its learning rate in the optimiser state, the linear schedule and the
                     adaptive-KL rule.
 * ``step``          ``TrainingState`` and the pure ``training_step`` (rollout, GAE, epochs of augmented minibatch SGD,
@@ -20,10 +20,10 @@ Modules (pure functions, except ``checkpoint``, ``runner`` and ``logger``):
                     shard_map over all devices, several iterations per jitted host call, donated buffers, seeds stacked.
 * ``checkpoint``    orbax checkpoints: full state (exact resume) and a template-free policy for evaluation.
 * ``evaluation``    deterministic- or stochastic-policy episodes, with the paper's MSI.
-* ``runner`` / ``logger``  the impure host loop (progress bar, CSV, tensorboard, PNG, checkpoints) used by
+* ``train_loop`` / ``logger``  the impure host loop (progress bar, CSV, tensorboard, PNG, checkpoints) used by
                     ``experiments.train``.
 
-The data flow from the gait kernel to the runner: docs/architecture.md.
+The data flow from the gait kernel to the training loop: docs/architecture.md.
 
 Minimal use::
 

@@ -11,7 +11,7 @@ atomic finalisation), so a crash never leaves a half-written step that looks val
   episodes; a step that lost it without the marker is damaged;
 * ``env_clock``: the env state's episode clocks (``envs.wrappers.episode_clock``: ages, running episode totals, push
   schedules; kB where ``env_state`` is MB), kept by the portable archive: a resume without the env state carries them
-  onto its fresh episodes (``ppo.runner``); a step without it (older runs) resumes with every episode at age 0;
+  onto its fresh episodes (``ppo.train_loop``); a step without it (older runs) resumes with every episode at age 0;
 * ``policy``: ``{'policy': actor params, 'normalizer': {'count', 'mean', 'm2'}}``, restorable without any template;
 * ``meta``: JSON (config, iteration, env steps, network spec).
 

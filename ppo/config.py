@@ -2,8 +2,8 @@
 
 Each field is a ``ppo.settings.setting(default, rule, doc)``: the rule is the predicate the dataclass checks on
 construction and writes what it allows; it and ``doc`` are the words the command line shows
-(``experiments.common.config`` builds its keys, ``--help`` and validation from these fields; its only edit is the CPU
-scale, a ``dataclasses.replace``). ``on_resume=True``
+(``experiments.common.run_config`` builds its keys, ``--help`` and validation from these fields; its only edit is the
+CPU scale, a ``dataclasses.replace``). ``on_resume=True``
 marks a setting that may change when a run is resumed (everything else must match the saved run, so resume is exact).
 
 The defaults are the full scale for one accelerator, for the env's default 50 Hz policy (``env.action_repeat=4``,

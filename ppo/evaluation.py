@@ -9,7 +9,7 @@ that terminates it, so an episode that falls at its k-th step lasts k steps):
 
 * ``make_evaluator`` / ``evaluate_episodes``: a whole episode of at most ``episode_length`` steps in one jitted
   ``lax.scan`` (the periodic evaluation during training);
-* ``make_runner`` / ``run_episodes``: episodes of up to any length (the paper's 1000 s) advanced by jitted chunks of
+* ``make_player`` / ``run_episodes``: episodes of up to any length (the paper's 1000 s) advanced by jitted chunks of
   ``chunk_steps`` steps, with a host check between chunks that stops as soon as every episode has ended, a progress
   bar, per-env ``overrides`` of the reset state's ``info`` (a fixed push schedule, an observation-noise level: traced
   values, so one compiled function serves every force, direction and noise level), and optional per-step records
@@ -192,8 +192,8 @@ def evaluate_episodes(
     return {k: np.concatenate([r[k] for r in results])[:num_episodes] for k in results[0]}
 
 
-class Runner(NamedTuple):
-    """Jitted pieces of ``make_runner``: ``init(act_args, key, max_steps, overrides) -> carry``,
+class EpisodePlayer(NamedTuple):
+    """Jitted pieces of ``make_player``: ``init(act_args, key, max_steps, overrides) -> carry``,
     ``advance(act_args, carry) -> (carry, records [chunk_steps, B, ...] or None)``."""
 
     init: Callable
@@ -205,14 +205,14 @@ class Runner(NamedTuple):
     policies: int = 1  # K stacked policies (``stacked_act``), each on the same num_envs episodes
 
 
-def make_runner(
+def make_player(
     env: Env,
     act: Act,
     num_envs: int,
     chunk_steps: int = 200,
     record: Callable[[Any, jax.Array], dict[str, jax.Array]] | None = None,
     policies: int = 1,
-) -> Runner:
+) -> EpisodePlayer:
     """Chunked episodes of the raw scenario env ``env`` (no length cap but the traced ``max_steps``).
 
     ``record(state, action)`` (optional) gives per-step values of the state an action was taken in, e.g. the torso
@@ -233,7 +233,7 @@ def make_runner(
             lambda c, _: _episode_step(batched.step, act, act_args, c, record), carry, None, length=chunk_steps
         )
 
-    return Runner(
+    return EpisodePlayer(
         init=jax.jit(init),
         advance=jax.jit(advance, donate_argnums=1),
         results=jax.jit(_results),
@@ -245,7 +245,7 @@ def make_runner(
 
 
 def run_episodes(
-    runner: Runner,
+    player: EpisodePlayer,
     act_args: Any,
     num_episodes: int,
     max_steps: int,
@@ -254,17 +254,17 @@ def run_episodes(
     progress: bool = False,
     desc: str = "episodes",
 ) -> dict[str, Any]:
-    """Plays ``num_episodes`` episodes of at most ``max_steps`` steps in rounds of ``runner.num_envs``; returns
+    """Plays ``num_episodes`` episodes of at most ``max_steps`` steps in rounds of ``player.num_envs``; returns
     per-episode arrays [num_episodes] (``length``, ``return``, ``metric/<name>``; with ``record``, ``records`` holds
     {name: [T, num_episodes, ...]} for the steps played, T the longest episode rounded up to whole chunks).
 
     ``overrides(round) -> {info key: [num_envs, ...] value}`` replaces entries of the reset state's ``info`` (traced).
     """
-    rounds = math.ceil(num_episodes / runner.num_envs)
+    rounds = math.ceil(num_episodes / player.num_envs)
     key_eval = jax.random.PRNGKey(seed)
     results, records = [], []
-    total = rounds * max_steps * (runner.dt or 1.0)
-    unit = "sim s" if runner.dt else "step"
+    total = rounds * max_steps * (player.dt or 1.0)
+    unit = "sim s" if player.dt else "step"
     digits = 0 if total >= 10 else 2  # short episodes: "0.50/1.00 sim s", not "0/1"
     with tqdm(
         total=total,
@@ -277,25 +277,25 @@ def run_episodes(
         "[{elapsed}<{remaining}{postfix}]",
     ) as bar:
         for r in range(rounds):
-            carry = runner.init(
+            carry = player.init(
                 act_args, jax.random.fold_in(key_eval, r), max_steps, overrides(r) if overrides is not None else None
             )
             chunks, done_steps = [], 0
             while done_steps < max_steps:
-                carry, rec = runner.advance(act_args, carry)
-                done_steps += runner.chunk_steps
+                carry, rec = player.advance(act_args, carry)
+                done_steps += player.chunk_steps
                 if rec is not None:
                     chunks.append(jax.device_get(rec))
                 alive = int(np.sum(np.asarray(jax.device_get(carry.alive)) > 0))
-                bar.n = (r * max_steps + min(done_steps, max_steps)) * (runner.dt or 1.0)
+                bar.n = (r * max_steps + min(done_steps, max_steps)) * (player.dt or 1.0)
                 bar.set_postfix(round=f"{r + 1}/{rounds}", alive=alive)
                 if alive == 0:
                     break
-            bar.n = (r + 1) * max_steps * (runner.dt or 1.0)
+            bar.n = (r + 1) * max_steps * (player.dt or 1.0)
             bar.refresh()
-            result = jax.device_get(runner.results(carry))
-            if runner.policies > 1:  # [K * B] -> [K, B]
-                result = {k: v.reshape(runner.policies, -1) for k, v in result.items()}
+            result = jax.device_get(player.results(carry))
+            if player.policies > 1:  # [K * B] -> [K, B]
+                result = {k: v.reshape(player.policies, -1) for k, v in result.items()}
             results.append(result)
             if chunks:
                 records.append({k: np.concatenate([c[k] for c in chunks]) for k in chunks[0]})

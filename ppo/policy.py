@@ -78,7 +78,7 @@ class Policy:
 def load(path: str | os.PathLike, seed_index: int = 0, warn=lambda message: None) -> Policy:
     """The policy of a checkpoint (``ppo.checkpoint.resolve_checkpoint``'s paths), seed ``seed_index`` of a
     ``num_seeds`` run. FileNotFoundError without a checkpoint; ValueError for a checkpoint saved without its network
-    spec (before it was saved; ``experiments.common.policies.load`` reads those from the run's config)."""
+    spec (before it was saved; ``experiments.common.models.load`` reads those from the run's config)."""
     params, normalizer, meta = ckpt_lib.load_policy(path, warn=warn)
     spec = meta.get("network")
     if spec is None:

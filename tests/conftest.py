@@ -24,7 +24,7 @@ import pytest
 
 jax.config.update("jax_cpu_enable_async_dispatch", False)
 
-from experiments.common import config as cfg_lib  # noqa: E402
+from experiments.common import run_config as cfg_lib  # noqa: E402
 
 CACHE_VARIABLE = "HYBRID_TEST_JAX_CACHE"  # the suite run's cache folder, set by its first process
 CACHE_MIN_COMPILE_S = 0.5  # compiles at least this long are stored (the robot programs take 5-100 s)

@@ -173,7 +173,7 @@ for part in $parts; do
                # one program, experiments.evaluate path=a@0,a@1,b@0,...), the groups side by side
                mapfile -t groups < <(python3 - "${names[@]}" <<'PY'
 import json, os, sys
-from experiments.common.policies import ARCH_KEYS  # what a stacked evaluation must share (and the env)
+from experiments.common.models import ARCH_KEYS  # what a stacked evaluation must share (and the env)
 groups = {}
 for name in sys.argv[1:]:
     ckpts = [p for p in os.listdir(f"/tmp/side/{name}/checkpoints") if p.isdigit()] if os.path.isdir(

@@ -1,4 +1,4 @@
-"""The shared frame of every command (``run``): ``key=value`` arguments parsed by ``experiments.common.config``, bad
+"""The shared frame of every command (``run``): ``key=value`` arguments parsed by ``experiments.common.run_config``, bad
 input reported in one line with exit code 2 before anything is written; and the helpers of the paper's commands
 (``experiments.paper.*``) and the benchmarks (``experiments.bench.*``): an output folder, lists, CSV / PNG / JSON.
 """
@@ -17,10 +17,10 @@ from typing import Any
 import ml_collections
 
 import experiments
-from experiments.common import config as cfg_lib
+from experiments.common import models
 from experiments.common import options as opts
-from experiments.common import policies
-from experiments.common.config import ConfigError
+from experiments.common import run_config as cfg_lib
+from experiments.common.run_config import ConfigError
 
 
 def run(
@@ -180,9 +180,9 @@ def float_list(key: str, raw: str) -> list[float]:
         raise ConfigError(f"{key}={raw!r} is not a comma-separated list of numbers") from None
 
 
-def load_models(args: ml_collections.ConfigDict, key: str = "paths") -> list[policies.Model]:
+def load_models(args: ml_collections.ConfigDict, key: str = "paths") -> list[models.Model]:
     """The comma-separated ``paths`` (runs or ``baseline``), each with ``seed_index`` where it has several seeds."""
-    return [policies.load(p, args.seed_index) for p in split_list(key, args[key])]
+    return [models.load(p, args.seed_index) for p in split_list(key, args[key])]
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:

@@ -20,8 +20,8 @@ import ml_collections
 import numpy as np
 from jax.experimental import multihost_utils
 
-from experiments.common import config as cfg_lib
-from experiments.common.config import ConfigError
+from experiments.common import run_config as cfg_lib
+from experiments.common.run_config import ConfigError
 
 T = TypeVar("T")
 AGREE_BYTES = 4096  # room for one process's outcome (JSON) in the multi-host exchange

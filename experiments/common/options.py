@@ -162,7 +162,7 @@ def markdown() -> str:
 
     import experiments
     from experiments.common import cli
-    from experiments.common import config as cfg_lib
+    from experiments.common import run_config as cfg_lib
     from ppo.presets import describe
 
     lines = [

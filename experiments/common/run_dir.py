@@ -19,8 +19,8 @@ import ml_collections
 
 from envs import registry
 from experiments.common import cli
-from experiments.common import config as cfg_lib
-from experiments.common.config import ConfigError
+from experiments.common import run_config as cfg_lib
+from experiments.common.run_config import ConfigError
 from experiments.common.run_lock import FolderLock
 from ppo import logger as log_lib
 from ppo import policy as policy_lib

@@ -14,7 +14,7 @@ import socket
 import time
 from pathlib import Path
 
-from experiments.common.config import ConfigError
+from experiments.common.run_config import ConfigError
 
 LOCK_NAME = ".lock"
 

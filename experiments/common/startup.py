@@ -8,7 +8,7 @@ from typing import cast
 import jax
 import numpy as np
 
-from experiments.common.config import ConfigError
+from experiments.common.run_config import ConfigError
 
 
 def check_memory(trainer) -> None:

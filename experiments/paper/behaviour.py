@@ -27,7 +27,7 @@ import numpy as np
 
 from experiments import render
 from experiments.common import cli, options
-from experiments.common.config import ConfigError
+from experiments.common.run_config import ConfigError
 from ppo.settings import boolean, choice, floats, ints, setting
 
 if TYPE_CHECKING:
@@ -60,9 +60,9 @@ def prepare(args):
         raise ConfigError(
             f"push_time={args.push_time:g} is not before seconds={args.seconds:g}; allowed: 0 < push_time < seconds"
         )
-    from experiments.common import policies
+    from experiments.common import models
 
-    return out, policies.load(args.path, args.seed_index), args.scenario
+    return out, models.load(args.path, args.seed_index), args.scenario
 
 
 def make_record(env):
@@ -95,12 +95,12 @@ def record_episode(model, scenario: str, args) -> tuple[dict, dict, ComanEnv]:
     import jax
 
     from envs import pushes
-    from experiments.common import policies
+    from experiments.common import models
     from ppo import evaluation
 
     overrides = {**cli.cfg_lib.env_overrides(args), "push.interval": (1e4, 1e4)}
     probe = model.env(scenario, overrides)
-    env, runner = policies.runner(
+    env, player = models.player(
         model,
         scenario,
         overrides,
@@ -115,7 +115,7 @@ def record_episode(model, scenario: str, args) -> tuple[dict, dict, ComanEnv]:
     push = pushes.scheduled_pushes(args.push_time, force, env.config.push, env.control_dt)
     max_steps = int(round(args.seconds / env.dt))
     result = evaluation.run_episodes(
-        runner,
+        player,
         model.act_args,
         1,
         max_steps,

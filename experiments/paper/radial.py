@@ -29,7 +29,7 @@ import ml_collections
 import numpy as np
 
 from experiments.common import cli, options
-from experiments.common.config import ConfigError
+from experiments.common.run_config import ConfigError
 from ppo.settings import ints, names, setting
 
 SCENE_NAMES = {"l1": "flat", "l2": "uneven"}
@@ -78,7 +78,7 @@ def radial_test(model, scenario: str, args) -> tuple[np.ndarray, np.ndarray]:
     import jax
 
     from envs import pushes
-    from experiments.common import policies
+    from experiments.common import models
     from ppo import evaluation
 
     overrides = {**cli.cfg_lib.env_overrides(args), "push.interval": (1e4, 1e4)}  # only the scheduled push
@@ -91,8 +91,8 @@ def radial_test(model, scenario: str, args) -> tuple[np.ndarray, np.ndarray]:
     rad = np.deg2rad(angles[d_idx])
     forces = (levels[l_idx])[:, None] * np.stack([np.cos(rad), np.sin(rad), np.zeros_like(rad)], axis=1)
     n = len(forces)
-    num_envs = args.eval_envs or min(n, policies.default_envs())
-    env, runner = policies.runner(model, scenario, overrides, num_envs, args.chunk_seconds)
+    num_envs = args.eval_envs or min(n, models.default_envs())
+    env, player = models.player(model, scenario, overrides, num_envs, args.chunk_seconds)
     push_cfg = env.config.push
     if not push_cfg.enabled:
         raise ConfigError(f"scenario={scenario!r} has pushes disabled; allowed: a scenario with pushes (l1, l2)")
@@ -103,7 +103,7 @@ def radial_test(model, scenario: str, args) -> tuple[np.ndarray, np.ndarray]:
 
     max_steps = int(round((args.push_time + args.survive_seconds) / env.dt))
     result = evaluation.run_episodes(
-        runner,
+        player,
         model.act_args,
         n,
         max_steps,

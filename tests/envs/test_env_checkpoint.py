@@ -68,7 +68,7 @@ def test_mjx_env_state_round_trip_and_a_missing_item(l1, tmp_path):
 @pytest.mark.slow
 def test_carried_clock_keeps_the_push_phases_of_the_population(l1):
     """The COMAN env's episode clocks (``clock_keys``: step index and push schedule) carried onto fresh reset states
-    (what a resume without the env state does, ``ppo.runner``): every env is pushed at the very control steps it
+    (what a resume without the env state does, ``ppo.train_loop``): every env is pushed at the very control steps it
     would have been, though its robot is new. Rolled 3 s from 0.5 s into the episodes, past every first onset
     (2.5-3.0 s after a reset)."""
     from envs.wrappers import carry_clock, episode_clock

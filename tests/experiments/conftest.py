@@ -21,7 +21,7 @@ def write_untrained_policy(folder, scenario: str = "l1", seed: int = 0):
     import jax
 
     from envs import registry
-    from experiments.common import config as cfg_lib
+    from experiments.common import run_config as cfg_lib
     from ppo import checkpoint as ckpt_lib
     from ppo import normalization
     from ppo import policy as policy_lib

@@ -12,7 +12,7 @@ from experiments.bench import kernel as bench_kernel
 from experiments.bench import physics as bench_physics
 from experiments.bench import train as bench_train
 from experiments.common import cli
-from experiments.common import config as cfg_lib
+from experiments.common import run_config as cfg_lib
 
 README = (Path(__file__).resolve().parents[2] / "README.md").read_text()
 COMMANDS = tuple(importlib.import_module(name) for name in experiments.COMMANDS)

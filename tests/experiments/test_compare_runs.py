@@ -6,7 +6,7 @@ import json
 import pytest
 
 from experiments import compare_runs
-from experiments.common import config as cfg_lib
+from experiments.common import run_config as cfg_lib
 
 COLUMNS = ["iteration", "env_steps", "episode_duration_s", "eval_episode_duration_s", "nni", "entropy", "approx_kl"]
 

@@ -11,7 +11,7 @@ import pytest
 import experiments
 from experiments import train as train_cli
 from experiments.common import cli, options
-from experiments.common import config as cfg_lib
+from experiments.common import run_config as cfg_lib
 from ppo.config import PPOConfig, RunOptions
 from ppo.settings import declared
 

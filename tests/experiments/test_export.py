@@ -10,7 +10,7 @@ import pytest
 
 from experiments import export as export_cli
 from experiments import train as train_cli
-from experiments.common import config as cfg_lib
+from experiments.common import run_config as cfg_lib
 
 
 def _evaluation(**changes) -> dict:

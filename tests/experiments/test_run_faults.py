@@ -19,8 +19,8 @@ from experiments import compare_runs
 from experiments import evaluate as evaluate_cli
 from experiments import sweep as sweep_cli
 from experiments import train as train_cli
-from experiments.common import config as cfg_lib
 from experiments.common import multihost
+from experiments.common import run_config as cfg_lib
 from experiments.common.run_lock import FolderLock
 from ppo import checkpoint as ckpt_lib
 

@@ -17,7 +17,7 @@ from envs.toy import MirrorPointMass
 from experiments import evaluate as evaluate_cli
 from experiments import train as train_cli
 from experiments.common import cli
-from experiments.common import config as cfg_lib
+from experiments.common import run_config as cfg_lib
 from experiments.common import run_dir as run_lib
 from ppo import checkpoint as ckpt_lib
 from ppo.checkpoint import Checkpointer, all_finite
@@ -379,7 +379,7 @@ def test_importing_the_commands_starts_no_backend():
 
 
 def test_the_policy_rate_travels_to_every_scenario_and_the_scene_options_do_not():
-    from experiments.common.policies import Model
+    from experiments.common.models import Model
 
     env = {"action_repeat": 4, "privileged_obs": True, "obs_noise": 1.2, "push": {"force": [900, 900]}}
     model = Model(path="run", label="run", train_cfg={"scenario": "l1", "env": env}, act_args=(), meta={})
@@ -461,7 +461,7 @@ def test_resume_without_env_state_carries_the_episode_ages_on(workdir, capsys):
     spread by the envs' wall hits, which is all the comparison needs."""
     import shutil
 
-    from ppo import runner
+    from ppo import train_loop
 
     args = ["num_envs=32", "total_steps=4096", "episode_length=1000", "eval_every=0"]
     assert train_cli.main(COMMON + args + ["run_dir=B"]) == 0
@@ -474,10 +474,10 @@ def test_resume_without_env_state_carries_the_episode_ages_on(workdir, capsys):
 
     config = cfg_lib.from_saved(json.loads((workdir / "C" / "config.json").read_text()))
     trainer = make_train(MirrorPointMass(), cfg_lib.ppo_config(config))
-    assert runner.clock_keys(trainer)[0] == "steps"
+    assert train_loop.clock_keys(trainer)[0] == "steps"
     checkpointer = Checkpointer(workdir / "C" / "checkpoints")
     lines = []
-    after = runner._fresh_episodes(trainer, checkpointer, 3, 16, lines.append)
+    after = train_loop._fresh_episodes(trainer, checkpointer, 3, 16, lines.append)
     checkpointer.close()
     assert "at the saved ages" in lines[0]
     ages_before, ages_after = np.asarray(before.info["steps"]), np.asarray(after.info["steps"])

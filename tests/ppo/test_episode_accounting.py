@@ -1,6 +1,6 @@
 """Episode accounting of every evaluation path against hand-made episodes that end at known steps: an episode that
 terminates at its k-th step lasts k steps (the kernel-alone baseline, ``experiments.evaluate`` and the periodic
-evaluation during training all count it so); the cap, early stop and per-env info overrides of the chunked runner."""
+evaluation during training all count it so); the cap, early stop and per-env info overrides of the chunked player."""
 
 import jax
 import jax.numpy as jnp
@@ -53,18 +53,18 @@ class FallsAtK(Env):
 
 def test_runner_counts_the_terminating_step_and_stops_early():
     env = FallsAtK()
-    runner = evaluation.make_runner(
+    player = evaluation.make_player(
         env, evaluation.zero_act(env), num_envs=4, chunk_steps=3, record=lambda s, a: {"obs": s.obs[:, 0]}
     )
     ks = jnp.asarray([1, 4, 7, 30], jnp.int32)
-    out = evaluation.run_episodes(runner, (), 4, max_steps=20, overrides=lambda r: {"k": ks})
+    out = evaluation.run_episodes(player, (), 4, max_steps=20, overrides=lambda r: {"k": ks})
     np.testing.assert_array_equal(out["length"], [1, 4, 7, 20])  # the last reaches the cap of 20
     np.testing.assert_array_equal(out["return"], [1, 4, 7, 20])
     np.testing.assert_array_equal(out["metric/one"], 1.0)  # per-step mean over the steps that counted
     assert out["records"]["obs"].shape == (21, 4)  # 7 chunks of 3: stopped once every episode had ended
     np.testing.assert_array_equal(out["records"]["obs"][:, 3], np.arange(21))
     # without overrides: k drawn at reset, rounds of 4 for 6 episodes
-    out = evaluation.run_episodes(runner, (), 6, max_steps=50, seed=1)
+    out = evaluation.run_episodes(player, (), 6, max_steps=50, seed=1)
     assert out["length"].shape == (6,) and np.all((out["length"] >= 5) & (out["length"] <= 12))
 
 
@@ -81,7 +81,7 @@ def test_scan_evaluator_counts_like_the_runner():
     from ppo import normalization
 
     out_scan = evaluation.evaluate_episodes(evaluate, {}, normalization.init(1), 8, 4, seed=2)
-    runner = evaluation.make_runner(env, evaluation.zero_act(env), num_envs=4, chunk_steps=5)
-    out_run = evaluation.run_episodes(runner, (), 8, max_steps=9, seed=2)
+    player = evaluation.make_player(env, evaluation.zero_act(env), num_envs=4, chunk_steps=5)
+    out_run = evaluation.run_episodes(player, (), 8, max_steps=9, seed=2)
     np.testing.assert_array_equal(out_scan["length"], out_run["length"])
     assert np.any(out_run["length"] == 9) and np.any(out_run["length"] < 9)

@@ -1,6 +1,6 @@
 """The paper's experiment commands on L1 with the kernel alone, 8 envs and tiny counts: real numbers, not only files.
 
-Runners are shared between commands with the same env options (``experiments.common.policies.runner``), so radial and
+Runners are shared between commands with the same env options (``experiments.common.models.player``), so radial and
 noise compile once, as do table and evaluate.
 """
 
@@ -98,7 +98,7 @@ def test_radial_and_noise_on_the_kernel_alone(tmp_path, capsys):
     assert summary["models"]["baseline"]["l1"]["best_force_N"] == max(float(r["max_force_N"]) for r in best)
     assert (out / "radial.png").stat().st_size > 10_000
 
-    # noise (same env options: the compiled runner is shared): the kernel reads the sensors, not the observations,
+    # noise (same env options: the compiled player is shared): the kernel reads the sensors, not the observations,
     # so without pushes the kernel alone stands to the cap at every noise level
     out = tmp_path / "noise"
     assert (

@@ -18,8 +18,8 @@ import jax
 
 from envs import registry
 from envs.base import flatten_options
-from experiments.common import config as cfg_lib
-from experiments.common.config import ConfigError
+from experiments.common import run_config as cfg_lib
+from experiments.common.run_config import ConfigError
 from ppo import checkpoint as ckpt_lib
 from ppo import evaluation
 from ppo import networks as nets
@@ -155,13 +155,13 @@ def default_envs() -> int:
 
 
 ARCH_KEYS = ("hidden_sizes", "activation", "obs_clip", "tie_log_std", "min_std", "init_std", "action_size")
-_RUNNERS: dict[str, Any] = {}
+_PLAYERS: dict[str, Any] = {}
 
 
-def runner_key(
+def player_key(
     model: Model, scenario: str, overrides, num_envs: int, chunk_seconds: float, stochastic: bool, record_name: str
 ) -> str:
-    """What a compiled runner depends on: the scenario, its env options, the network architecture and the sizes."""
+    """What a compiled player depends on: the scenario, its env options, the network architecture and the sizes."""
     arch = (
         "baseline"
         if model.is_baseline
@@ -187,7 +187,7 @@ def runner_key(
     )
 
 
-def runner(
+def player(
     model: Model,
     scenario: str,
     overrides: dict[str, Any] | None,
@@ -197,36 +197,36 @@ def runner(
     record: Any = None,
     record_name: str = "",
 ):
-    """(env, ``ppo.evaluation.Runner``) for ``model`` in ``scenario``; models of one architecture in the same env
-    share one runner (one compile per process: the params are traced arguments)."""
+    """(env, ``ppo.evaluation.EpisodePlayer``) for ``model`` in ``scenario``; models of one architecture in the same env
+    share one player (one compile per process: the params are traced arguments)."""
     env = model.env(scenario, overrides)
-    key = runner_key(model, scenario, overrides, num_envs, chunk_seconds, stochastic, record_name)
-    if key not in _RUNNERS:
+    key = player_key(model, scenario, overrides, num_envs, chunk_seconds, stochastic, record_name)
+    if key not in _PLAYERS:
         chunk = max(1, int(round(chunk_seconds / env.dt)))
-        _RUNNERS[key] = (env, evaluation.make_runner(env, model.act(env, stochastic), num_envs, chunk, record))
-    return _RUNNERS[key]
+        _PLAYERS[key] = (env, evaluation.make_player(env, model.act(env, stochastic), num_envs, chunk, record))
+    return _PLAYERS[key]
 
 
 def check_stackable(
     models: list[Model], scenario: str, overrides: dict[str, Any] | None, chunk_seconds: float, stochastic: bool
 ) -> None:
-    """``ConfigError`` unless the models can share one stacked program (``stacked_runner``): no baseline, one
+    """``ConfigError`` unless the models can share one stacked program (``stacked_player``): no baseline, one
     scenario (given, or the same training one), one architecture and one env; names the first that differs."""
     if any(m.is_baseline for m in models):
         raise ConfigError("path=baseline is evaluated alone; allowed: several trained runs, or baseline by itself")
     if not scenario and len({m.scenario for m in models}) > 1:
         paths = ",".join(m.given for m in models)
         raise ConfigError(f"path={paths!r} mixes training scenarios; allowed: pass scenario=, or one path")
-    key = runner_key(models[0], scenario, overrides, 1, chunk_seconds, stochastic, "")
+    key = player_key(models[0], scenario, overrides, 1, chunk_seconds, stochastic, "")
     for m in models[1:]:
-        if runner_key(m, scenario, overrides, 1, chunk_seconds, stochastic, "") != key:
+        if player_key(m, scenario, overrides, 1, chunk_seconds, stochastic, "") != key:
             raise ConfigError(
                 f"path={m.given!r} differs from path={models[0].given!r} in its network or env options; allowed: runs "
                 "of one architecture and env, or one path per call"
             )
 
 
-def stacked_runner(
+def stacked_player(
     models: list[Model],
     scenario: str,
     overrides: dict[str, Any] | None,
@@ -234,13 +234,13 @@ def stacked_runner(
     chunk_seconds: float,
     stochastic: bool = False,
 ):
-    """(env, ``Runner`` of K = len(models) stacked policies, their stacked ``act_args``): K trained models of one
+    """(env, ``EpisodePlayer`` of K = len(models) stacked policies, their stacked ``act_args``): K trained models of one
     architecture in one env, each on the same ``num_envs`` episodes, in one program (``ppo.evaluation.stacked_act``).
     Models that cannot share it raise ``ConfigError`` (``check_stackable``)."""
     check_stackable(models, scenario, overrides, chunk_seconds, stochastic)
     first = models[0]
     env = first.env(scenario, overrides)
     chunk = max(1, int(round(chunk_seconds / env.dt)))
-    runner_k = evaluation.make_runner(env, first.act(env, stochastic), num_envs, chunk, policies=len(models))
+    runner_k = evaluation.make_player(env, first.act(env, stochastic), num_envs, chunk, policies=len(models))
     args = jax.tree.map(lambda *x: jax.numpy.stack(x), *[m.act_args for m in models])
     return env, runner_k, args

@@ -3,7 +3,7 @@ at iteration 0: a mean of about 0, i.e. the kernel alone, plus Gaussian noise of
 beside the kernel alone. Training episodes cannot outlast this floor before the policy has learned anything, and the
 paper's pushes come 2.5-3.0 s after a reset (docs/ablations.md, "Exploration-noise floor").
 
-    python -m experiments.bench.noise scenario=l1 init_std=0.5,0.2,0.15 episodes=32 max_seconds=12
+    python -m experiments.bench.exploration scenario=l1 init_std=0.5,0.2,0.15 episodes=32 max_seconds=12
 
 Each ``init_std`` (with ``init_std_params`` for the kernel-parameter actions, 0: the same) builds the policy exactly
 as ``experiments.train`` does at iteration 0 (``ppo.networks.from_config``; the observation normaliser seeded from
@@ -22,8 +22,8 @@ import ml_collections
 
 from envs.base import default_config as env_defaults
 from experiments import evaluate
-from experiments.common import cli, options, policies
-from experiments.common import config as cfg_lib
+from experiments.common import cli, models, options
+from experiments.common import run_config as cfg_lib
 from ppo.config import PPOConfig
 from ppo.settings import choice, float_list, ints, like, setting
 
@@ -67,8 +67,8 @@ def prepare(args: ml_collections.ConfigDict):
     return configs
 
 
-def initial_model(config: ml_collections.ConfigDict, env, num_envs: int, seed: int) -> policies.Model:
-    """The iteration-0 policy of ``config`` (its networks, initial std, seeded normaliser) as a ``policies.Model``."""
+def initial_model(config: ml_collections.ConfigDict, env, num_envs: int, seed: int) -> models.Model:
+    """The iteration-0 policy of ``config`` (its networks, initial std, seeded normaliser) as a ``models.Model``."""
     import jax
 
     from ppo import networks as nets
@@ -89,10 +89,10 @@ def initial_model(config: ml_collections.ConfigDict, env, num_envs: int, seed: i
         symmetry.obs if (ppo_config.sym_normalization and symmetry) else None,
     )
     saved = cfg_lib.to_json_dict(config)
-    # the std lives in the params (log_std), so every setting plays through one compiled runner: the key that
-    # selects the runner (policies.ARCH_KEYS) is given one init_std for all
+    # the std lives in the params (log_std), so every setting plays through one compiled player: the key that
+    # selects the player (models.ARCH_KEYS) is given one init_std for all
     saved["init_std"] = 1.0
-    return policies.Model(
+    return models.Model(
         path=f"init_std={config.init_std:g}",
         label=f"init_std={config.init_std:g}",
         train_cfg=saved,
@@ -115,13 +115,13 @@ def execute(args: ml_collections.ConfigDict, configs) -> int:
         ],
     )
     rows = []
-    baseline = policies.load(policies.BASELINE)
+    baseline = models.load(models.BASELINE)
     summary = evaluate.evaluate_model(baseline, args.scenario, {}, eval_args, desc="kernel alone")
     rows.append({"policy": "kernel alone", **summary})
     eval_args.stochastic = True
     env = baseline.env(args.scenario)
     for config in configs:
-        model = initial_model(config, env, args.eval_envs or min(args.episodes, policies.default_envs()), args.seed)
+        model = initial_model(config, env, args.eval_envs or min(args.episodes, models.default_envs()), args.seed)
         summary = evaluate.evaluate_model(model, args.scenario, {}, eval_args, desc=model.label)
         rows.append({"policy": f"{model.label} (params {config.init_std_params or config.init_std:g})", **summary})
     print(f"{'policy at iteration 0':<36} {'duration [s] (95 % CI)':>26} {'at cap':>7} {'NNI':>6}")
