@@ -66,10 +66,11 @@ EVAL_KEYS = (
 )
 
 
-def _evaluation_of(path: str, seed_index: int, iteration: Any) -> dict:
+def _evaluation_of(path: str, seed_index: int, iteration: Any, env_steps: Any = None) -> dict:
     """The last summary line of ``path`` (experiments.evaluate output) that is of this policy: seed ``seed_index`` at
-    ``iteration`` (its other lines may be other seeds of one stacked evaluation). ``ConfigError``, one line, for a
-    line that is not JSON, one that lacks a key the card needs, or no line of this policy."""
+    ``iteration`` after ``env_steps`` (where both the line and the policy say; its other lines may be other seeds of
+    one stacked evaluation). ``ConfigError``, one line, for a line that is not JSON, one that lacks a key the card
+    needs, or no line of this policy."""
     rows = []
     for number, line in enumerate(Path(path).read_text().splitlines(), 1):
         if not line.startswith("{"):
@@ -88,12 +89,14 @@ def _evaluation_of(path: str, seed_index: int, iteration: Any) -> dict:
         rows.append(row)
     if not rows:
         raise ConfigError(f"eval={path!r} holds no JSON line; allowed: the output of experiments.evaluate")
-    mine = [r for r in rows if r["seed_index"] == seed_index and r["iteration"] == iteration]
+    steps = lambda r: f", {r['env_steps']} env steps" if r.get("env_steps") is not None else ""
+    same_steps = lambda r: env_steps is None or r.get("env_steps") is None or r["env_steps"] == env_steps
+    mine = [r for r in rows if r["seed_index"] == seed_index and r["iteration"] == iteration and same_steps(r)]
     if not mine:
-        seen = ", ".join(sorted({f"seed {r['seed_index']} at iteration {r['iteration']}" for r in rows}))
+        seen = ", ".join(sorted({f"seed {r['seed_index']} at iteration {r['iteration']}{steps(r)}" for r in rows}))
+        wanted = f"seed {seed_index} at iteration {iteration}{steps({'env_steps': env_steps})}"
         raise ConfigError(
-            f"eval={path!r} evaluates {seen}, not this policy (seed {seed_index} at iteration {iteration}); "
-            "allowed: an evaluation of the exported policy"
+            f"eval={path!r} evaluates {seen}, not this policy ({wanted}); allowed: an evaluation of the exported policy"
         )
     return mine[-1]
 
@@ -107,7 +110,11 @@ def prepare(args: ml_collections.ConfigDict):
     model = models.load(args.path, args.seed_index, baseline=False)
     if args.eval and not Path(args.eval).is_file():
         raise ConfigError(f"eval={args.eval!r} is not a file; allowed: a file of experiments.evaluate output")
-    evaluation = _evaluation_of(args.eval, model.seed_index, model.meta.get("iteration")) if args.eval else None
+    evaluation = (
+        _evaluation_of(args.eval, model.seed_index, model.meta.get("iteration"), model.meta.get("env_steps"))
+        if args.eval
+        else None
+    )
     cli.out_dir(args.out, "out")  # the folder to be made: it, or the nearest folder above it, must be writable
     return model, evaluation
 

@@ -81,6 +81,21 @@ def test_the_card_of_an_l1_policy_holds_every_item(l1_policy, workdir):
     assert 'policy.load("pol")' in use and "python -m experiments.play path=pol" in use
 
 
+def test_an_evaluation_of_the_same_seed_and_iteration_after_other_env_steps_is_another_policy(tmp_path):
+    """Another run's policy at the same seed and iteration (another num_envs: other env steps) is refused; a line
+    without env steps (older evaluate output) is judged by seed and iteration alone."""
+    path = tmp_path / "eval.txt"
+    path.write_text(json.dumps(_evaluation(env_steps=4096)) + "\n")
+    with pytest.raises(cfg_lib.ConfigError, match=r"evaluates seed 0 at iteration 0, 4096 env steps, not this policy "
+                       r"\(seed 0 at iteration 0, 0 env steps\)"):  # fmt: skip
+        export_cli._evaluation_of(str(path), 0, 0, 0)
+    assert export_cli._evaluation_of(str(path), 0, 0, 4096)["env_steps"] == 4096
+    line = _evaluation()
+    del line["env_steps"]
+    path.write_text(json.dumps(line) + "\n")
+    assert export_cli._evaluation_of(str(path), 0, 0, 0)["seed"] == 1000
+
+
 @pytest.mark.slow
 def test_a_card_without_an_evaluation_says_so_and_gives_the_protocol(l1_policy, workdir):
     assert export_cli.main([f"path={l1_policy}", "out=bare"]) == 0

@@ -297,7 +297,10 @@ def test_several_seeds_log_per_seed_and_evaluate_by_index(workdir, capsys):
     for content, needle in (
         ('x\n{"episodes": 16, oops\n', "line 2 is not JSON"),
         ('{"seed": 7}\n', "line 1 has no scenario, seed_index"),
-        (json.dumps(summaries[0]) + "\n", "evaluates seed 0 at iteration 2, not this policy (seed 1 at iteration 2)"),
+        (
+            json.dumps(summaries[0]) + "\n",
+            "evaluates seed 0 at iteration 2, 128 env steps, not this policy (seed 1 at iteration 2, 128 env steps)",
+        ),
     ):
         bad = workdir / "bad.txt"
         bad.write_text(content)
