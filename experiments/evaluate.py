@@ -31,7 +31,8 @@ from typing import Any
 import ml_collections
 import numpy as np
 
-from experiments.common import cli, models, options
+from experiments.common import cli, options
+from experiments.common import models as model_lib
 from experiments.common import run_config as cfg_lib
 from experiments.common.run_config import ConfigError
 from ppo import evaluation
@@ -57,12 +58,12 @@ def defaults() -> ml_collections.ConfigDict:
 
 
 def evaluate_model(
-    model: models.Model, scenario: str, overrides: dict, args: ml_collections.ConfigDict, desc: str = "evaluate"
+    model: model_lib.Model, scenario: str, overrides: dict, args: ml_collections.ConfigDict, desc: str = "evaluate"
 ) -> dict:
     """Plays ``args.episodes`` episodes of ``model`` in ``scenario`` with env ``overrides`` (on top of the run's own
     where it is the training scenario); returns the summary dict (``summarize_episodes``)."""
-    num_envs = args.eval_envs or min(args.episodes, models.default_envs())
-    env, player = models.player(model, scenario, overrides, num_envs, args.chunk_seconds, args.stochastic)
+    num_envs = args.eval_envs or min(args.episodes, model_lib.default_envs())
+    env, player = model_lib.player(model, scenario, overrides, num_envs, args.chunk_seconds, args.stochastic)
     max_steps = int(round(args.max_seconds / env.dt))
     result = evaluation.run_episodes(
         player, model.act_args, args.episodes, max_steps, args.seed, progress=args.progress, desc=desc
@@ -70,10 +71,10 @@ def evaluate_model(
     return summarize_episodes(result, max_steps, env.dt)
 
 
-def evaluate_models(models: list[models.Model], scenario: str, overrides: dict, args) -> list[dict]:
-    """``evaluate_model`` for K models of one architecture at once (``models.stacked_player``); one summary each."""
-    num_envs = args.eval_envs or min(args.episodes, models.default_envs())
-    env, player, act_args = models.stacked_player(
+def evaluate_models(models: list[model_lib.Model], scenario: str, overrides: dict, args) -> list[dict]:
+    """``evaluate_model`` for K models of one architecture at once (``model_lib.stacked_player``); one summary each."""
+    num_envs = args.eval_envs or min(args.episodes, model_lib.default_envs())
+    env, player, act_args = model_lib.stacked_player(
         models, scenario, overrides, num_envs, args.chunk_seconds, args.stochastic
     )
     max_steps = int(round(args.max_seconds / env.dt))
@@ -114,25 +115,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     return cli.run(__doc__, Options, prepare, execute, argv)
 
 
-def prepare(args: ml_collections.ConfigDict) -> list[models.Model]:
+def prepare(args: ml_collections.ConfigDict) -> list[model_lib.Model]:
     """The models to play (one per comma-separated path), their scenario and env options checked."""
     if not args.path:
         raise ConfigError("path=<run> is required; allowed: a run, a policy folder, <run>@<i> or baseline")
     paths = [p.strip() for p in str(args.path).split(",")]
     if len(paths) > 1 and not all(paths):
         raise ConfigError(f"path={args.path!r} has an empty entry; allowed: comma-separated paths")
-    models = [models.load(p, args.seed_index) for p in paths]
+    models = [model_lib.load(p, args.seed_index) for p in paths]
     for model in models:
         model.env(args.scenario, cfg_lib.env_overrides(args))  # checks the scenario and env options
     if len(models) > 1:  # checks that they can share one program (before any compile)
-        models.check_stackable(models, args.scenario, cfg_lib.env_overrides(args), args.chunk_seconds, args.stochastic)
+        model_lib.check_stackable(
+            models, args.scenario, cfg_lib.env_overrides(args), args.chunk_seconds, args.stochastic
+        )
         scenario = args.scenario or models[0].scenario
         if any((args.scenario or m.scenario) != scenario for m in models):
             raise ConfigError(f"path={args.path!r} mixes training scenarios; allowed: pass scenario=, or one path")
     return models
 
 
-def execute(args: ml_collections.ConfigDict, models: list[models.Model]) -> int:
+def execute(args: ml_collections.ConfigDict, models: list[model_lib.Model]) -> int:
     for summary in summaries(args, models):
         report(args, summary)
     return 0
@@ -147,7 +150,7 @@ def run(*args: str, **keys: Any) -> list[dict]:
     return summaries(config, prepare(config))
 
 
-def summaries(args: ml_collections.ConfigDict, models: list[models.Model]) -> list[dict]:
+def summaries(args: ml_collections.ConfigDict, models: list[model_lib.Model]) -> list[dict]:
     """The prepared models played (one program for several), one summary each: what its JSON line holds."""
     cfg_lib.enable_compilation_cache(args.compilation_cache)
     overrides = cfg_lib.env_overrides(args)
@@ -176,7 +179,7 @@ def report(args: ml_collections.ConfigDict, summary: dict) -> None:
     print(json.dumps(summary))
 
 
-def _summary(args: ml_collections.ConfigDict, path: str, model: models.Model, result: dict) -> dict:
+def _summary(args: ml_collections.ConfigDict, path: str, model: model_lib.Model, result: dict) -> dict:
     """One model's summary (``path`` as given)."""
     scenario = args.scenario or model.scenario
     summary = {

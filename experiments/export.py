@@ -24,7 +24,8 @@ from typing import Any
 
 import ml_collections
 
-from experiments.common import cli, models, options
+from experiments.common import cli, options
+from experiments.common import models as model_lib
 from experiments.common import run_config as cfg_lib
 from experiments.common.run_config import ConfigError
 from ppo import checkpoint as ckpt_lib
@@ -107,7 +108,7 @@ def prepare(args: ml_collections.ConfigDict):
     out = Path(args.out)
     if out.exists():
         raise ConfigError(f"out={args.out!r} already exists; allowed: a path that does not exist yet")
-    model = models.load(args.path, args.seed_index, baseline=False)
+    model = model_lib.load(args.path, args.seed_index, baseline=False)
     if args.eval and not Path(args.eval).is_file():
         raise ConfigError(f"eval={args.eval!r} is not a file; allowed: a file of experiments.evaluate output")
     evaluation = (
@@ -130,7 +131,7 @@ def _training_command(config: dict, differs: dict[str, Any]) -> str:
     return "python -m experiments.train " + " ".join(typed)
 
 
-def _wall_clock(model: models.Model) -> str:
+def _wall_clock(model: model_lib.Model) -> str:
     """The run's training wall-clock to this policy's iteration, from its metrics.csv ("" where none is found)."""
     from ppo import logger as log_lib
 
@@ -147,7 +148,7 @@ def _wall_clock(model: models.Model) -> str:
         return ""
 
 
-def model_card(out: str, model: models.Model, config: dict, evaluation: dict | None, card: str) -> str:
+def model_card(out: str, model: model_lib.Model, config: dict, evaluation: dict | None, card: str) -> str:
     """The README of an exported policy: what it is, what it was trained on and how (the command), its evaluation
     and the command that repeats it, how to load and play it."""
     from envs import registry

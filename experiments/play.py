@@ -50,7 +50,8 @@ import kernel
 from envs import base as env_base
 from envs import pushes as push_lib
 from envs import registry
-from experiments.common import cli, models, options
+from experiments.common import cli, options
+from experiments.common import models as model_lib
 from experiments.common import run_config as cfg_lib
 from experiments.common.run_config import ConfigError
 from ppo import evaluation
@@ -116,7 +117,7 @@ def parse_events(raw: str) -> list[tuple[float, str]]:
 
 def prepare(args: ml_collections.ConfigDict):
     events = parse_events(args.events)
-    model = models.load(args.path, args.seed_index)
+    model = model_lib.load(args.path, args.seed_index)
     scenario = args.scenario or model.scenario
     if scenario not in registry.ROBOT_SCENARIOS:
         raise ConfigError(f"scenario={scenario!r} cannot be played; allowed: {', '.join(registry.ROBOT_SCENARIOS)}")
@@ -128,7 +129,7 @@ def prepare(args: ml_collections.ConfigDict):
         env = model.env(scenario, overrides)
     if not args.headless:
         check_display()
-    key = models.player_key(model, scenario, overrides, 1, 0.0, False, "play")  # what its compile depends on
+    key = model_lib.player_key(model, scenario, overrides, 1, 0.0, False, "play")  # what its compile depends on
     return model, env, scenario, events, schedule, key
 
 
@@ -159,7 +160,7 @@ def check_display() -> None:
 _PLAYERS: dict[str, Any] = {}
 
 
-def _make_player(model: models.Model, env):
+def _make_player(model: model_lib.Model, env):
     base_act = model.act(env)
 
     def act(args, obs, key):  # args = (the model's act_args, policy on: 1 or 0)
@@ -175,7 +176,7 @@ class Player:
     """One env, stepped one policy step per call of ``tick`` (jitted for one env: ``ppo.evaluation.make_player``
     with one env and one-step chunks), with the controls of the keys applied to its state between steps."""
 
-    def __init__(self, model: models.Model, env, seed: int, schedule: bool, key: str):
+    def __init__(self, model: model_lib.Model, env, seed: int, schedule: bool, key: str):
         self.model, self.env, self.seed = model, env, seed
         self.dt = float(env.dt)
         self.control_dt = float(env.control_dt)

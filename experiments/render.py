@@ -61,9 +61,9 @@ def video_path(args, model, scenario: str) -> Path:
 
 
 def prepare(args):
-    from experiments.common import models
+    from experiments.common import models as model_lib
 
-    model = models.load(args.path, args.seed_index)
+    model = model_lib.load(args.path, args.seed_index)
     robot = options.ROBOT
     if not args.scenario and model.scenario not in robot:  # the toy has no robot to draw
         raise ConfigError(
@@ -83,10 +83,10 @@ def play(model, scenario: str, args, overrides: dict | None = None, push=None) -
     """(env, qpos [T, nq], steps lived, cap in steps) of one deterministic episode, ``tail_seconds`` past a fall."""
     import jax
 
-    from experiments.common import models
+    from experiments.common import models as model_lib
     from ppo import evaluation
 
-    env, player = models.player(
+    env, player = model_lib.player(
         model,
         scenario,
         {**cli.cfg_lib.env_overrides(args), **(overrides or {})},

@@ -22,7 +22,8 @@ import ml_collections
 
 from envs.base import default_config as env_defaults
 from experiments import evaluate
-from experiments.common import cli, models, options
+from experiments.common import cli, options
+from experiments.common import models as model_lib
 from experiments.common import run_config as cfg_lib
 from ppo.config import PPOConfig
 from ppo.settings import choice, float_list, ints, like, setting
@@ -67,8 +68,8 @@ def prepare(args: ml_collections.ConfigDict):
     return configs
 
 
-def initial_model(config: ml_collections.ConfigDict, env, num_envs: int, seed: int) -> models.Model:
-    """The iteration-0 policy of ``config`` (its networks, initial std, seeded normaliser) as a ``models.Model``."""
+def initial_model(config: ml_collections.ConfigDict, env, num_envs: int, seed: int) -> model_lib.Model:
+    """The iteration-0 policy of ``config`` (its networks, initial std, seeded normaliser) as a ``model_lib.Model``."""
     import jax
 
     from ppo import networks as nets
@@ -90,9 +91,9 @@ def initial_model(config: ml_collections.ConfigDict, env, num_envs: int, seed: i
     )
     saved = cfg_lib.to_json_dict(config)
     # the std lives in the params (log_std), so every setting plays through one compiled player: the key that
-    # selects the player (models.ARCH_KEYS) is given one init_std for all
+    # selects the player (model_lib.ARCH_KEYS) is given one init_std for all
     saved["init_std"] = 1.0
-    return models.Model(
+    return model_lib.Model(
         path=f"init_std={config.init_std:g}",
         label=f"init_std={config.init_std:g}",
         train_cfg=saved,
@@ -115,13 +116,13 @@ def execute(args: ml_collections.ConfigDict, configs) -> int:
         ],
     )
     rows = []
-    baseline = models.load(models.BASELINE)
+    baseline = model_lib.load(model_lib.BASELINE)
     summary = evaluate.evaluate_model(baseline, args.scenario, {}, eval_args, desc="kernel alone")
     rows.append({"policy": "kernel alone", **summary})
     eval_args.stochastic = True
     env = baseline.env(args.scenario)
     for config in configs:
-        model = initial_model(config, env, args.eval_envs or min(args.episodes, models.default_envs()), args.seed)
+        model = initial_model(config, env, args.eval_envs or min(args.episodes, model_lib.default_envs()), args.seed)
         summary = evaluate.evaluate_model(model, args.scenario, {}, eval_args, desc=model.label)
         rows.append({"policy": f"{model.label} (params {config.init_std_params or config.init_std:g})", **summary})
     print(f"{'policy at iteration 0':<36} {'duration [s] (95 % CI)':>26} {'at cap':>7} {'NNI':>6}")

@@ -17,7 +17,7 @@ from typing import Any
 import ml_collections
 
 import experiments
-from experiments.common import models
+from experiments.common import models as model_lib
 from experiments.common import options as opts
 from experiments.common import run_config as cfg_lib
 from experiments.common.run_config import ConfigError
@@ -180,9 +180,9 @@ def float_list(key: str, raw: str) -> list[float]:
         raise ConfigError(f"{key}={raw!r} is not a comma-separated list of numbers") from None
 
 
-def load_models(args: ml_collections.ConfigDict, key: str = "paths") -> list[models.Model]:
+def load_models(args: ml_collections.ConfigDict, key: str = "paths") -> list[model_lib.Model]:
     """The comma-separated ``paths`` (runs or ``baseline``), each with ``seed_index`` where it has several seeds."""
-    return [models.load(p, args.seed_index) for p in split_list(key, args[key])]
+    return [model_lib.load(p, args.seed_index) for p in split_list(key, args[key])]
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:

@@ -60,9 +60,9 @@ def prepare(args):
         raise ConfigError(
             f"push_time={args.push_time:g} is not before seconds={args.seconds:g}; allowed: 0 < push_time < seconds"
         )
-    from experiments.common import models
+    from experiments.common import models as model_lib
 
-    return out, models.load(args.path, args.seed_index), args.scenario
+    return out, model_lib.load(args.path, args.seed_index), args.scenario
 
 
 def make_record(env):
@@ -95,12 +95,12 @@ def record_episode(model, scenario: str, args) -> tuple[dict, dict, ComanEnv]:
     import jax
 
     from envs import pushes
-    from experiments.common import models
+    from experiments.common import models as model_lib
     from ppo import evaluation
 
     overrides = {**cli.cfg_lib.env_overrides(args), "push.interval": (1e4, 1e4)}
     probe = model.env(scenario, overrides)
-    env, player = models.player(
+    env, player = model_lib.player(
         model,
         scenario,
         overrides,

@@ -57,15 +57,15 @@ def prepare(args):
 def noise_test(model, scenario: str, levels: np.ndarray, args) -> list[dict]:
     import jax.numpy as jnp
 
-    from experiments.common import models
+    from experiments.common import models as model_lib
     from experiments.evaluate import summarize_episodes
     from ppo import evaluation
 
     overrides = {**cli.cfg_lib.env_overrides(args), "push.interval": (args.push_interval, args.push_interval)}
     n = len(levels) * args.episodes
     level_of = np.repeat(levels, args.episodes)
-    num_envs = args.eval_envs or min(n, models.default_envs())
-    env, player = models.player(model, scenario, overrides, num_envs, args.chunk_seconds)
+    num_envs = args.eval_envs or min(n, model_lib.default_envs())
+    env, player = model_lib.player(model, scenario, overrides, num_envs, args.chunk_seconds)
     max_steps = int(round(args.max_seconds / env.dt))
 
     def noise_round(r: int) -> dict:

@@ -78,7 +78,7 @@ def radial_test(model, scenario: str, args) -> tuple[np.ndarray, np.ndarray]:
     import jax
 
     from envs import pushes
-    from experiments.common import models
+    from experiments.common import models as model_lib
     from ppo import evaluation
 
     overrides = {**cli.cfg_lib.env_overrides(args), "push.interval": (1e4, 1e4)}  # only the scheduled push
@@ -91,8 +91,8 @@ def radial_test(model, scenario: str, args) -> tuple[np.ndarray, np.ndarray]:
     rad = np.deg2rad(angles[d_idx])
     forces = (levels[l_idx])[:, None] * np.stack([np.cos(rad), np.sin(rad), np.zeros_like(rad)], axis=1)
     n = len(forces)
-    num_envs = args.eval_envs or min(n, models.default_envs())
-    env, player = models.player(model, scenario, overrides, num_envs, args.chunk_seconds)
+    num_envs = args.eval_envs or min(n, model_lib.default_envs())
+    env, player = model_lib.player(model, scenario, overrides, num_envs, args.chunk_seconds)
     push_cfg = env.config.push
     if not push_cfg.enabled:
         raise ConfigError(f"scenario={scenario!r} has pushes disabled; allowed: a scenario with pushes (l1, l2)")

@@ -72,7 +72,7 @@ def defaults():
 
 
 def prepare(args):
-    from experiments.common import models
+    from experiments.common import models as model_lib
 
     out = cli.out_dir(args.out)
     scenarios = cli.split_list("scenarios", args.scenarios)
@@ -85,7 +85,7 @@ def prepare(args):
         for row, config in SWEEP_CONFIGS.items():
             if row not in paths and config in chosen:
                 paths[row] = chosen[config]["path"]
-    models = {row: models.load(p, args.seed_index) for row, p in paths.items()}
+    models = {row: model_lib.load(p, args.seed_index) for row, p in paths.items()}
     if not models:
         raise ConfigError(
             "no row to evaluate; allowed: baseline=baseline and/or l1_asym=, l1_sym=, l2_asym=, "

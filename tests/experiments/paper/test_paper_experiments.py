@@ -1,7 +1,7 @@
 """The paper's experiment commands on L1 with the kernel alone, 8 envs and tiny counts: real numbers, not only files.
 
-Runners are shared between commands with the same env options (``experiments.common.models.player``), so radial and
-noise compile once, as do table and evaluate.
+Episode players are shared between commands with the same env options (``experiments.common.models.player``), so
+radial and noise compile once, as do table and evaluate.
 """
 
 from __future__ import annotations
