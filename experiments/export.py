@@ -178,7 +178,6 @@ def model_card(out: str, model: model_lib.Model, config: dict, evaluation: dict 
             f"are {mirror.NUM_RESIDUALS} joint residuals added to the kernel's joint targets and {mirror.NUM_PARAMS} "
             f"kernel parameters ({', '.join(f'`{f}`' for f in kernel.MODULATED_FIELDS)} of `kernel.Params`)"
         )
-    env_options = {k: v for k, v in config.get("env", {}).items()}
     ratio = config.get("sym_ratio")
     augmentation = (
         f"with symmetric data augmentation at `sym_ratio={ratio}`"
@@ -195,7 +194,7 @@ def model_card(out: str, model: model_lib.Model, config: dict, evaluation: dict 
         f"(critic {value_hidden or hidden or '?'}), a Gaussian with a learned std; observations normalised by the "
         "statistics saved beside the weights.",
         "",
-        f"Scenario `{scenario}`: {registry.describe(scenario, env_options)}",
+        f"Scenario `{scenario}`: {registry.describe(scenario, config.get('env', {}))}",
         "",
         "## Training",
         "",
