@@ -15,7 +15,7 @@ COMMANDS = tuple(
         "train", "evaluate", "export", "baseline", "compare_runs", "play", "render", "sweep",
         "paper.behaviour", "paper.noise", "paper.radial", "paper.table", "paper.walk",
         "bench.env", "bench.hang", "bench.kernel", "bench.exploration", "bench.physics", "bench.play", "bench.train",
-        "bench.compile",
+        "bench.compile", "bench.slim_wheels",
     )
 )  # fmt: skip
 AS_COMMAND = _sys.argv[:1] == ["-m"]  # run as ``python -m experiments.<name>`` (not imported by a library or a test)

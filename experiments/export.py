@@ -255,6 +255,7 @@ def model_card(out: str, model: model_lib.Model, config: dict, evaluation: dict 
         "",
         "```python",
         "from ppo import policy",
+        "",  # as ruff format writes it (it formats the README's code blocks)
         f'p = policy.load("{out}")  # weights, normaliser and network spec from this folder alone',
         "action = p.act(obs)  # obs [..., observations] -> action [..., actions]; the env is envs.registry.make_env",
         "```",
