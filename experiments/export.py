@@ -24,7 +24,7 @@ from typing import Any
 
 import ml_collections
 
-from experiments.common import cli, options
+from experiments.common import brax_runs, cli, options
 from experiments.common import models as model_lib
 from experiments.common import run_config as cfg_lib
 from experiments.common.run_config import ConfigError
@@ -109,6 +109,11 @@ def prepare(args: ml_collections.ConfigDict):
     if out.exists():
         raise ConfigError(f"out={args.out!r} already exists; allowed: a path that does not exist yet")
     model = model_lib.load(args.path, args.seed_index, baseline=False)
+    if model.meta["network"].get("kind") == brax_runs.TRAINER:
+        raise ConfigError(
+            f"path={args.path!r} is a Brax run (experiments.brax_train); allowed: a run of experiments.train (a Brax "
+            "run is already a small folder: evaluate, play or render it as it is)"
+        )
     if args.eval and not Path(args.eval).is_file():
         raise ConfigError(f"eval={args.eval!r} is not a file; allowed: a file of experiments.evaluate output")
     evaluation = (

@@ -53,17 +53,20 @@ from ppo import symmetry as sym_lib
 Act = Callable[[Any, jax.Array, jax.Array], tuple[jax.Array, dict[str, jax.Array]]]
 
 
-def network_act(env: Env, networks: nets.Networks, obs_clip: float, stochastic: bool = False) -> Act:
-    """The trained policy; ``act_args = (policy_params, normalizer)``. Adds ``msi_deterministic`` and
-    ``msi_stochastic`` where the env has mirror maps."""
+# dist(act_args, obs [N, B, D], key) -> (mean action [N, B, A], sampled action [N, B, A]), each an independent draw
+Dist = Callable[[Any, jax.Array, jax.Array], tuple[jax.Array, jax.Array]]
+
+
+def distribution_act(env: Env, dist: Dist, stochastic: bool = False) -> Act:
+    """The policy of ``dist`` (its mean action, or a sample with ``stochastic``), clipped to the env's [-1, 1]. Adds
+    ``msi_deterministic`` and ``msi_stochastic`` where the env has mirror maps (the policy is asked at S_t and f(S_t)
+    in one call)."""
     symmetry = sym_lib.symmetry_from_env(env)
     scale = sym_lib.residual_scale_of(env)
 
     def act(act_args, obs, key):
-        policy_params, normalizer = act_args
         both = obs[None] if symmetry is None else jnp.stack([obs, symmetry.obs(obs)])
-        mean, log_std = networks.policy.apply(policy_params, normalization.normalize(normalizer, both, obs_clip))
-        sample = nets.sample_action(key, mean, log_std)
+        mean, sample = dist(act_args, both, key)
         extra = {}
         if symmetry is not None:
             for name, a in (("msi_deterministic", mean), ("msi_stochastic", sample)):
@@ -72,6 +75,17 @@ def network_act(env: Env, networks: nets.Networks, obs_clip: float, stochastic: 
         return nets.env_action(sample[0] if stochastic else mean[0]), extra
 
     return act
+
+
+def network_act(env: Env, networks: nets.Networks, obs_clip: float, stochastic: bool = False) -> Act:
+    """The trained policy; ``act_args = (policy_params, normalizer)``, with the MSI of ``distribution_act``."""
+
+    def dist(act_args, obs, key):
+        policy_params, normalizer = act_args
+        mean, log_std = networks.policy.apply(policy_params, normalization.normalize(normalizer, obs, obs_clip))
+        return mean, nets.sample_action(key, mean, log_std)
+
+    return distribution_act(env, dist, stochastic)
 
 
 def stacked_act(act: Act, k: int) -> Act:

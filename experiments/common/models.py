@@ -18,7 +18,7 @@ import jax
 
 from envs import registry
 from envs.base import flatten_options
-from experiments.common import run_config
+from experiments.common import brax_runs, run_config
 from experiments.common.run_config import ConfigError
 from ppo import checkpoint as ckpt_lib
 from ppo import evaluation
@@ -83,6 +83,8 @@ class Model:
         (``ppo.policy``; a checkpoint read in the current format has one)."""
         if self.is_baseline:
             return evaluation.zero_act(env)
+        if self.meta["network"].get("kind") == brax_runs.TRAINER:
+            return brax_runs.act(env, cast(dict, self.train_cfg), stochastic)
         spec = self.meta["network"]
         return evaluation.network_act(env, policy_lib.networks_from_spec(spec), spec["obs_clip"], stochastic)
 
@@ -108,6 +110,12 @@ def load(path: str, seed_index: int = 0, baseline: bool = True) -> Model:
         if not baseline:
             raise ConfigError(f"path=baseline has no trained policy; allowed: {allowed}")
         return Model(path, BASELINE, None, (), {}, seed_index, typed)
+    brax_run = brax_runs.run_dir_of(path)
+    if brax_run is not None:  # a run of experiments.brax_train: one seed
+        if seed_index != 0:
+            raise ConfigError(f"path={typed!r}: seed {seed_index} is out of range; allowed: 0 (a Brax run has one)")
+        act_args, meta, config = brax_runs.load(path, brax_run)
+        return Model(str(path), brax_run.name, config, act_args, meta, 0, typed)
     try:
         policy, normalizer, meta = ckpt_lib.load_policy(
             path, warn=lambda m: print(m, file=sys.stderr), make_env=run_config.saved_env
@@ -144,7 +152,8 @@ def default_envs() -> int:
     return 8 if jax.default_backend() == "cpu" else 1000
 
 
-ARCH_KEYS = ("hidden_sizes", "activation", "obs_clip", "tie_log_std", "min_std", "init_std", "action_size")
+ARCH_KEYS = ("hidden_sizes", "activation", "obs_clip", "tie_log_std", "min_std", "init_std", "action_size", "trainer")
+ARCH_KEYS += brax_runs.NETWORK_KEYS  # a Brax run's networks (experiments.brax_train)
 _PLAYERS: dict[str, Any] = {}
 
 
