@@ -22,7 +22,9 @@ line to stderr and exits with code 2.
 A long evaluation spans several calls of limited time (the paper's 1000 episodes capped at 1000 s on a GPU lent
 10 minutes at a time): ``state=<file> stop_after_seconds=<s>`` pauses at the end of the chunk in play once ``s``
 seconds have passed since the start, writes every episode's state to the file and exits with code 75; the same
-command again resumes from it, each episode where it was, and prints the summary of one uninterrupted call.
+command again resumes from it, each episode where it was, and prints the summary of one uninterrupted call. The
+file holds the physics' inputs alone (MJX's state, controls and forces; the rest is recomputed at the next step), about
+2 kB per robot episode compressed, so it can move to another machine and resume there.
 
     python -m experiments.evaluate path=runs/a@0,runs/a@1 state=a.npz stop_after_seconds=540   # until exit 0
 """

@@ -28,6 +28,7 @@ samples), as the paper's text defines it. Both are computed on the states of the
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -35,7 +36,7 @@ import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import jax
 import jax.numpy as jnp
@@ -288,24 +289,54 @@ def _fingerprint(player: EpisodePlayer, act_args: Any, num_episodes: int, max_st
     return {**sizes, "num_episodes": num_episodes, "max_steps": max_steps, "seed": seed, "act_args": digest.hexdigest()}
 
 
+# the fields of MJX's Data that its step reads (MuJoCo's inputs: mjData's state, controls and applied forces); the
+# others are what forward() computes from them at the next step. A paused evaluation keeps only these of its
+# physics: a step of a ComanEnv reads no derived field of the state it starts from (the kernel reads its own sensor
+# copy in ``info``; the tilting scene reads qpos), so the resumed episodes go on exactly as they would have.
+PHYSICS_INPUTS = (
+    "time", "qpos", "qvel", "act", "history", "qacc_warmstart", "plugin_state", "ctrl", "qfrc_applied",
+    "xfrc_applied", "eq_active", "mocap_pos", "mocap_quat", "userdata",
+)  # fmt: skip
+
+
+def _kept(carry: Any) -> list[bool]:
+    """Per leaf of ``carry`` (``jax.tree.leaves`` order): whether a pause writes it. Everything but the derived
+    fields of an MJX physics state (``PHYSICS_INPUTS``), which a resume takes from a fresh round's state instead."""
+    from mujoco import mjx
+
+    mask = jax.tree.map(lambda _: True, carry)
+    data = getattr(getattr(carry, "state", None), "pipeline_state", None)
+    if isinstance(data, mjx.Data):
+        fields = {
+            f.name: jax.tree.map(lambda _, keep=f.name in PHYSICS_INPUTS: keep, getattr(data, f.name))
+            for f in dataclasses.fields(cast(Any, data))  # (MJX's Data is a dataclass its stub does not declare)
+        }
+        mask = mask._replace(state=mask.state.replace(pipeline_state=data.replace(**fields)))
+    return jax.tree.leaves(mask)
+
+
 def _save_paused(path: Path, fingerprint: dict, next_round: int, done_steps: int, results: list, carry: Any) -> None:
-    """The evaluation's state, written whole or not at all (a temporary file renamed over ``path``)."""
+    """The evaluation's state, written whole or not at all (a temporary file renamed over ``path``): the finished
+    rounds' results and, within a round, every leaf of its carry that ``_kept`` names (compressed)."""
     keys = sorted(results[0]) if results else []
     arrays = {f"result_{r}_{i}": np.asarray(res[k]) for r, res in enumerate(results) for i, k in enumerate(keys)}
-    leaves = jax.tree.leaves(jax.device_get(carry)) if carry is not None else []
-    arrays.update({f"carry_{i}": np.asarray(x) for i, x in enumerate(leaves)})
-    state = {**fingerprint, "next_round": next_round, "done_steps": done_steps, "result_keys": keys}
+    kept: list[int] = []
+    if carry is not None:
+        leaves = jax.tree.leaves(jax.device_get(carry))
+        kept = [i for i, keep in enumerate(_kept(carry)) if keep]
+        arrays.update({f"carry_{i}": np.asarray(leaves[i]) for i in kept})
+    state = {**fingerprint, "next_round": next_round, "done_steps": done_steps, "result_keys": keys, "kept": kept}
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("wb") as f:
         # (numpy's stub lets a ``**`` dict reach ``allow_pickle``; these keys are result_*, carry_* and state)
-        np.savez(f, state=np.asarray(json.dumps(state)), **arrays)  # pyright: ignore[reportArgumentType]
+        np.savez_compressed(f, state=np.asarray(json.dumps(state)), **arrays)  # pyright: ignore[reportArgumentType]
     os.replace(tmp, path)
 
 
-def _load_paused(path: Path, fingerprint: dict) -> tuple[int, int, list, list | None]:
-    """(next round, its steps done, the finished rounds' results, the round's carry leaves or None) of a paused
-    evaluation; ``PausedStateError`` in one line when it was paused with other arguments."""
+def _load_paused(path: Path, fingerprint: dict) -> tuple[int, int, list, dict[int, np.ndarray] | None]:
+    """(next round, its steps done, the finished rounds' results, the round's saved carry leaves by index or None)
+    of a paused evaluation; ``PausedStateError`` in one line when it was paused with other arguments."""
     with np.load(path) as data:
         state = json.loads(str(data["state"]))
         other = {k: (state.get(k), v) for k, v in fingerprint.items() if state.get(k) != v}
@@ -317,8 +348,25 @@ def _load_paused(path: Path, fingerprint: dict) -> tuple[int, int, list, list | 
             )
         keys = state["result_keys"]
         results = [{k: data[f"result_{r}_{i}"] for i, k in enumerate(keys)} for r in range(state["next_round"])]
-        leaves = [data[f"carry_{i}"] for i in range(sum(n.startswith("carry_") for n in data.files))]
+        # a state written before ``kept`` holds every leaf
+        kept = state.get("kept", [int(n.split("_")[1]) for n in data.files if n.startswith("carry_")])
+        leaves = {i: data[f"carry_{i}"] for i in kept}
     return state["next_round"], state["done_steps"], results, (leaves or None)
+
+
+def _resumed(fresh: Any, saved: dict[int, np.ndarray], path: Path) -> Any:
+    """``fresh`` (a new round's carry) with the saved leaves of the paused one put back; ``PausedStateError`` where
+    the shapes say the state is another player's."""
+    leaves = jax.tree.leaves(fresh)
+    if (
+        max(saved) >= len(leaves)
+        or sorted(saved) != [i for i, keep in enumerate(_kept(fresh)) if keep]
+        or any((leaves[i].shape, leaves[i].dtype) != (x.shape, x.dtype) for i, x in saved.items())
+    ):
+        raise PausedStateError(f"{path} holds episodes of another player; allowed: the command that paused it")
+    return jax.tree.unflatten(
+        jax.tree.structure(fresh), [jnp.asarray(saved[i]) if i in saved else x for i, x in enumerate(leaves)]
+    )
 
 
 def run_episodes(
@@ -380,12 +428,8 @@ def run_episodes(
             )
             chunks, done_steps = [], 0
             if saved is not None and r == start_round:  # the paused round: its episodes as they were
-                fresh = jax.tree.leaves(carry)
-                if [(x.shape, x.dtype) for x in fresh] != [(x.shape, x.dtype) for x in saved]:
-                    raise PausedStateError(
-                        f"{path} holds episodes of another player; allowed: the command that paused it"
-                    )
-                carry = jax.tree.unflatten(jax.tree.structure(carry), [jnp.asarray(x) for x in saved])
+                assert path is not None
+                carry = _resumed(carry, saved, path)
                 done_steps = start_steps
             while done_steps < max_steps:
                 carry, rec = player.advance(act_args, carry)

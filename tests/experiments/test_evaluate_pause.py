@@ -4,6 +4,9 @@ line."""
 
 import json
 
+import numpy as np
+import pytest
+
 from experiments import evaluate as evaluate_cli
 
 
@@ -38,3 +41,25 @@ def test_pausing_refuses_a_missing_state_and_another_evaluations_state(toy_polic
     assert evaluate_cli.main(_common(toy_policy) + [f"state={state}", "seed=9"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "paused with seed=0, not 9" in err[0] and state.is_file()  # kept for its own command
+
+
+@pytest.mark.slow
+def test_a_paused_l1_evaluation_keeps_only_the_physics_inputs_and_resumes_exactly(l1_policy, tmp_path, capsys):
+    """On the robot the pause writes MJX's inputs alone (``ppo.evaluation.PHYSICS_INPUTS``; the derived fields come
+    from a fresh round's state), and the resumed episodes still end as one uninterrupted call's do. The sizes are
+    those of the play test's evaluation (one env, 3 s), so the two share one compiled player."""
+    args = [f"path={l1_policy}", "seed=3", "episodes=1", "eval_envs=1", "max_seconds=3", "progress=false"]
+    assert evaluate_cli.main(args) == 0
+    whole = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    state = tmp_path / "l1.npz"
+    code, calls, sizes = 75, 0, []
+    while code == 75 and calls < 10:
+        code, calls = evaluate_cli.main([*args, f"state={state}", "stop_after_seconds=1e-6"]), calls + 1
+        captured = capsys.readouterr()
+        if code == 75:
+            with np.load(state) as saved:
+                kept = json.loads(str(saved["state"]))["kept"]
+                sizes.append(sum(saved[f"carry_{i}"].nbytes for i in kept))
+    assert code == 0 and calls >= 2 and not state.exists(), captured.err
+    assert json.loads(captured.out.strip().splitlines()[-1]) == whole
+    assert 0 < max(sizes) < 16_000  # bytes for one env: the full physics state alone is about 38 kB
