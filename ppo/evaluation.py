@@ -360,7 +360,7 @@ def _resumed(fresh: Any, saved: dict[int, np.ndarray], path: Path) -> Any:
     leaves = jax.tree.leaves(fresh)
     if (
         max(saved) >= len(leaves)
-        or sorted(saved) != [i for i, keep in enumerate(_kept(fresh)) if keep]
+        or sorted(saved) not in ([i for i, keep in enumerate(_kept(fresh)) if keep], list(range(len(leaves))))
         or any((leaves[i].shape, leaves[i].dtype) != (x.shape, x.dtype) for i, x in saved.items())
     ):
         raise PausedStateError(f"{path} holds episodes of another player; allowed: the command that paused it")
