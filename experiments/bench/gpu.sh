@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One device call measuring GPU figures; each part runs under its own time limit so that a slow compile cannot
 # swallow the rest, and writes its log to OUTDIR (each part writes one file, plus card.txt).
-#   bash experiments/bench/gpu.sh OUTDIR [part ...]      parts: physics env kernel scenes train learn arms side
+#   bash experiments/bench/gpu.sh OUTDIR [part ...]      parts: physics env kernel scenes train learn arms side evaluate
 # physics: the flat scene at 1024-16384; scenes: the other scenes at 8192 (compiles cost about 20 s each).
 # Knobs (environment): PHYS_BATCHES PHYS_SCENES SCENE_BATCHES ENV_BATCHES KERNEL_BATCHES TRAIN_ENVS TRAIN_SYM LEARN_STEPS
 #                      LEARN_S (seconds for each learning run), LEARN_SYMS (its ratios, default "0.5 0"), LEARN_SCENARIO
@@ -201,6 +201,25 @@ PY
                (cd /tmp/side && tar czf "$out/evals.tgz" eval)
                grep '^eval ' "$out/side.txt"
              fi ;;
-    *) echo "bench/gpu.sh: unknown part '$part'; allowed: physics env kernel scenes train learn arms side" >&2; exit 2 ;;
+    evaluate) # one long evaluation over several calls: EVAL_PATHS (experiments.evaluate's path=, several stacked),
+             # EVAL_SCENARIO (default: the runs'), EVAL_EPISODES (default 1000), EVAL_MAX_S (default 1000, the paper's),
+             # EVAL_SEED, EVAL_ARGS (more key=value); EVAL_STATE=<the state file a call before returned> resumes it.
+             # The evaluation pauses 30 s before CALL_S (or after EVAL_PAUSE_S seconds: stop_after_seconds) into
+             # OUTDIR/eval_state.npz, which comes back (about 2 kB per episode in play) for the next call;
+             # OUTDIR/evaluate.log holds the output, evaluate.jsonl the summaries once it has ended (exit 0; 75: paused)
+             state="$out/eval_state.npz"
+             [ -n "${EVAL_STATE:-}" ] && cp "$EVAL_STATE" "$state"
+             left=$(( ${CALL_S:-585} - SECONDS - 30 )); [ "$left" -lt 30 ] && left=30
+             left=${EVAL_PAUSE_S:-$left}
+             python3 -m experiments.evaluate path="${EVAL_PATHS:?EVAL_PATHS=<run>@0,<run>@1,...}" \
+               ${EVAL_SCENARIO:+scenario=$EVAL_SCENARIO} episodes="${EVAL_EPISODES:-1000}" \
+               eval_envs="${EVAL_EPISODES:-1000}" seed="${EVAL_SEED:-1000}" max_seconds="${EVAL_MAX_S:-1000}" \
+               state="$state" stop_after_seconds="$left" progress=false ${EVAL_ARGS:-} > "$out/evaluate.log" 2>&1
+             rc=$?; echo "evaluate rc=$rc ($([ $rc = 75 ] && echo "paused: resume with EVAL_STATE=<eval_state.npz>" \
+               || echo done)) $(date -u +%T)" | tee -a "$out/evaluate.log"
+             grep '^{' "$out/evaluate.log" > "$out/evaluate.jsonl" || rm -f "$out/evaluate.jsonl"
+             tail -3 "$out/evaluate.log" ;;
+    *) echo "bench/gpu.sh: unknown part '$part'; allowed: physics env kernel scenes train learn arms side evaluate" >&2
+       exit 2 ;;
   esac
 done

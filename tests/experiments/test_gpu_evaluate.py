@@ -1,0 +1,57 @@
+"""``experiments/bench/gpu.sh evaluate`` on the toy on CPU: an evaluation paused into the call's output folder and
+resumed by the next call from the file it returned ends with the summary of one uninterrupted evaluation."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from experiments import evaluate as evaluate_cli
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _call(out: Path, policy: Path, **env) -> str:
+    base = {
+        "EVAL_PATHS": f"{policy},{policy}",
+        "EVAL_EPISODES": "4",
+        "EVAL_MAX_S": "1",
+        "EVAL_SEED": "7",
+        "EVAL_ARGS": "chunk_seconds=0.25",
+        "EVAL_PAUSE_S": "1e-6",  # every call pauses after its first chunk
+    }
+    proc = subprocess.run(
+        ["bash", "experiments/bench/gpu.sh", str(out), "evaluate"],
+        cwd=REPO,
+        env={**os.environ, **base, **env},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    return (out / "evaluate.log").read_text()
+
+
+@pytest.mark.slow
+def test_an_evaluation_goes_on_from_the_state_file_a_call_returned(toy_policy, tmp_path, capsys):
+    args = [f"path={toy_policy},{toy_policy}", "episodes=4", "eval_envs=4", "max_seconds=1", "seed=7"]
+    assert evaluate_cli.main([*args, "chunk_seconds=0.25", "progress=false"]) == 0
+    whole = [json.loads(ln) for ln in capsys.readouterr().out.splitlines() if ln.startswith("{")]
+
+    state, calls = "", 0
+    while True:
+        out = tmp_path / f"call{calls}"
+        log = _call(out, toy_policy, **({"EVAL_STATE": state} if state else {}))
+        calls += 1
+        if "evaluate rc=75" not in log:
+            break
+        state = str(out / "eval_state.npz")
+        assert Path(state).is_file() and not (out / "evaluate.jsonl").exists()
+        assert calls < 10
+    assert "evaluate rc=0" in log and calls >= 3 and not (out / "eval_state.npz").exists()
+    got = [json.loads(ln) for ln in (out / "evaluate.jsonl").read_text().splitlines()]
+    assert got == whole
