@@ -17,6 +17,7 @@ ARM_KEYS: tuple[str, ...] = (
     "sym_ratio",
     "mirror_logprob",
     "mirror_weight_clip",
+    "tie_log_std",
 )
 
 
@@ -28,6 +29,7 @@ def _arm(num_envs: int, desired_kl: float, mirror_loss_coef: float, **rest: Any)
         "sym_ratio": 0.5,
         "mirror_logprob": "copy",
         "mirror_weight_clip": 0.0,
+        "tie_log_std": True,
         **rest,
     }
     assert tuple(arm) == ARM_KEYS, arm  # every preset says every arm key, in one order
@@ -48,6 +50,11 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
         _arm(1024, 0.03, 0.0, mirror_logprob="recompute", mirror_weight_clip=1.0),
     ),
     "b_mirror01": ("B with the mirror loss at 0.1", _arm(1024, 0.03, 0.1)),
+    "b_literal": (
+        "B with the paper read literally: recomputed mirrored log-probs, untruncated (the dual clip bounds them), a "
+        "free std",
+        _arm(1024, 0.03, 0.0, mirror_logprob="recompute", tie_log_std=False),
+    ),
 }
 
 
