@@ -9,16 +9,27 @@ env, budget and protocol).
 The defaults are MuJoCo Playground's Brax PPO settings for its humanoids (``mujoco_playground/config/
 locomotion_params.py``: T1JoystickFlatTerrain and BerkeleyHumanoidJoystickFlatTerrain): 8192 envs x 20 steps, 32
 minibatches of 256 x 20, 4 epochs, discount 0.97, learning rate 3e-4, entropy 0.005, clip 0.2, gradient norm 1,
-observation normalisation, 512-256-128 swish networks for the policy and the value, Brax's tanh-squashed Gaussian,
-every env reset at each of the ``num_evals`` epochs (``num_resets_per_eval=1``). The budget and the episodes are
-ours: ``num_timesteps`` counts the env's policy steps (12.5M at its 50 Hz are the paper's 50M control steps; Brax
-rounds up to whole epochs), training episodes last 20 s. Brax has no symmetric augmentation: its runs are the
-paper's Asym. On a CPU the sizes shrink to a smoke run.
+observation normalisation, 512-256-128 swish networks for the policy and the value, Brax's tanh-squashed Gaussian.
+The budget and the episodes are ours: ``num_timesteps`` counts the env's policy steps (12.5M at its 50 Hz are the
+paper's 50M control steps; Brax rounds up to whole epochs: 13.1M at the defaults), training episodes last 20 s.
+Where it differs from Playground, and why:
+
+* the env runs under this project's training wrappers (``envs.wrappers.wrap_for_training``, as our trainer does):
+  Brax's own auto-reset puts back only the physics and the observation, so after a fall a COMAN env would go on with
+  the fallen episode's gait-kernel state, step count and push schedule (Playground's envs have a wrapper of their
+  own for this);
+* no env is reset at an epoch's start (``num_resets_per_eval=0``; T1's 1 resets them all): at our budget an epoch is
+  16 x 20 policy steps (6.4 s), shorter than an episode;
+* the critic sees the policy's observations (T1's sees a privileged state, which our envs do not give Brax).
+
+Brax has no symmetric augmentation: its runs are the paper's Asym. On a CPU the sizes shrink to a smoke run. A run's
+checkpoints are Brax's pickles: load only runs you trust.
 
 Writes ``run_dir/config.json`` (``trainer: brax``, the scenario and its env options, these settings),
 ``run_dir/metrics.csv`` (one row per epoch: env steps, control steps, wall-clock, steps per second, Brax's training
 metrics) and ``run_dir/checkpoints/<env steps>/brax_params.pkl`` (normaliser and policy, ``brax.io.model``) at every
-epoch; prints one JSON line (steps, wall-clock, compile, steps per second of the epochs after the first).
+epoch; prints one JSON line (steps, wall-clock; with 3 epochs or more, Brax's steady steps per second and the compile
+that its first two epochs hold beyond them).
 """
 
 from __future__ import annotations
@@ -28,6 +39,7 @@ import dataclasses
 import functools
 import json
 import math
+import shutil
 import sys
 import time
 from collections.abc import Sequence
@@ -37,9 +49,10 @@ from typing import Any
 import jax
 import ml_collections
 
-from envs import registry
+from envs import registry, wrappers
 from experiments.common import brax_compat, brax_runs, cli, options
 from experiments.common.run_config import ConfigError
+from ppo.config import PPOConfig
 from ppo.settings import boolean, choice, floats, int_list, ints, setting, text
 
 POSITIVE = floats(0.0, lo_open=True)
@@ -77,7 +90,7 @@ CPU_SCALE = {
     "num_minibatches": 2,
     "num_updates_per_batch": 1,
     "episode_length": 64,
-    "num_evals": 3,
+    "num_evals": 4,
     "policy_hidden_layer_sizes": (32, 32),
     "value_hidden_layer_sizes": (32, 32),
 }
@@ -98,17 +111,13 @@ def prepare(args: ml_collections.ConfigDict) -> Path:
             f"num_envs={args.num_envs}; allowed: a multiple (Brax's rule; Playground: 256 x 32 of 8192)"
         )
     run_dir = Path(args.run_dir or f"runs/brax_{args.scenario}_seed{args.seed}")
+    cli.out_dir(str(run_dir), "run_dir")  # a file, or a folder that cannot be made, is refused here
     if run_dir.exists() and any(run_dir.iterdir()):
         raise ConfigError(f"run_dir={str(run_dir)!r} is not empty; allowed: a new folder")
-    cli.out_dir(str(run_dir), "run_dir")
     return run_dir
 
 
 def execute(args: ml_collections.ConfigDict, run_dir: Path) -> int:
-    from brax.training.agents.ppo import networks as ppo_networks
-    from brax.training.agents.ppo import train as brax_ppo
-
-    brax_compat.install()  # brax 0.14.2 on jax >= 0.10
     env = registry.make_env(args.scenario)
     settings = {k: (list(v) if isinstance(v, tuple) else v) for k, v in args.to_dict().items()}
     config = {
@@ -120,8 +129,10 @@ def execute(args: ml_collections.ConfigDict, run_dir: Path) -> int:
         "action_size": int(env.action_size),
         "num_seeds": 1,
     }
+    made = not run_dir.exists()
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "config.json").write_text(json.dumps(config, indent=2) + "\n")
+    reset_refresh = int(PPOConfig().reset_refresh)  # our trainer's reset pool
     control_per_step = int(config["env"].get("action_repeat", 1))  # control steps per policy step
     rows: list[dict[str, Any]] = []
     start = time.perf_counter()
@@ -131,6 +142,8 @@ def execute(args: ml_collections.ConfigDict, run_dir: Path) -> int:
         brax_runs.save(run_dir / brax_runs.CHECKPOINTS / str(step), params)
 
     def progress(step: int, metrics: Any) -> None:
+        if step == 0:  # Brax's evaluation of the untrained policy (brax_evals=true): before any epoch
+            return
         wall = time.perf_counter() - start
         row = {"env_steps": int(step), "control_steps": int(step) * control_per_step, "wall_time_s": round(wall, 3)}
         row.update({k: float(v) for k, v in metrics.items() if getattr(v, "ndim", 0) == 0})
@@ -149,6 +162,30 @@ def execute(args: ml_collections.ConfigDict, run_dir: Path) -> int:
         f"compiling (minutes on a CPU)",
         flush=True,
     )
+
+    def wrap(env, episode_length, action_repeat, randomization_fn=None):  # Brax's wrap_env_fn signature
+        del action_repeat, randomization_fn  # the env repeats its own actions; no domain randomisation
+        return wrappers.wrap_for_training(env, episode_length, reset_refresh)
+
+    try:
+        train(env, args, wrap, progress, save)
+    except BaseException:
+        if made and not brax_runs.steps_of(run_dir):  # nothing trained: leave no half-made run behind
+            shutil.rmtree(run_dir, ignore_errors=True)
+        raise
+    summary = summarize(rows)
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(json.dumps({"run_dir": str(run_dir), **summary}))
+    print(f"next: python -m experiments.evaluate path={run_dir} episodes=100")
+    return 0
+
+
+def train(env, args: ml_collections.ConfigDict, wrap, progress, save) -> None:
+    """Brax's ``ppo.train`` on ``env`` with the settings of ``args``, the wrappers of ``wrap``, its two callbacks."""
+    from brax.training.agents.ppo import networks as ppo_networks
+    from brax.training.agents.ppo import train as brax_ppo
+
+    brax_compat.install()  # brax 0.14.2 on jax >= 0.10
     brax_ppo.train(
         environment=env,
         num_timesteps=args.num_timesteps,
@@ -167,7 +204,8 @@ def execute(args: ml_collections.ConfigDict, run_dir: Path) -> int:
         reward_scaling=1.0,
         action_repeat=1,  # the env's own: its step is one policy step
         num_evals=args.num_evals,
-        num_resets_per_eval=1,
+        num_resets_per_eval=0,
+        wrap_env_fn=wrap,
         run_evals=args.brax_evals,
         num_eval_envs=min(128, args.num_envs),
         max_devices_per_host=1,
@@ -180,11 +218,6 @@ def execute(args: ml_collections.ConfigDict, run_dir: Path) -> int:
         progress_fn=progress,
         policy_params_fn=save,
     )
-    summary = summarize(rows, control_per_step)
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    print(json.dumps({"run_dir": str(run_dir), **summary}))
-    print(f"next: python -m experiments.evaluate path={run_dir} episodes=100")
-    return 0
 
 
 def env_options(env) -> dict[str, Any]:
@@ -198,21 +231,17 @@ def _brief(row: dict) -> dict:
     return {k: round(row[k], 4) for k in keys if k in row and math.isfinite(row[k])}
 
 
-def summarize(rows: list[dict], control_per_step: int) -> dict[str, Any]:
-    """Steps, wall-clock, the first epoch's excess over the next (its compile) and the later epochs' steps/s."""
+def summarize(rows: list[dict]) -> dict[str, Any]:
+    """Steps and wall-clock at the end; with 3 epochs or more, Brax's own steps per second of the epochs after the
+    second (``training/sps``: training alone, no evaluation) and the compile time: the first two epochs' excess over
+    that rate (brax 0.14.2 compiles its epoch in both of its first two calls, ``experiments.bench.train``)."""
     if not rows:
         return {}
-    out: dict[str, Any] = {
-        "env_steps": rows[-1]["env_steps"],
-        "control_steps": rows[-1]["env_steps"] * control_per_step,
-        "wall_time_s": rows[-1]["wall_time_s"],
-    }
-    if len(rows) >= 2:  # rows[0]: the first epoch (with its compile); later epochs are alike
-        epoch_s = [b["wall_time_s"] - a["wall_time_s"] for a, b in zip(rows, rows[1:])]
-        epoch_steps = [b["env_steps"] - a["env_steps"] for a, b in zip(rows, rows[1:])]
-        first = rows[0]["wall_time_s"]
-        out["compile_s"] = round(max(0.0, first - epoch_s[0] * rows[0]["env_steps"] / max(epoch_steps[0], 1)), 1)
-        out["steps_per_s"] = round(sum(epoch_steps) / max(sum(epoch_s), 1e-9), 1)
+    out: dict[str, Any] = {k: rows[-1][k] for k in ("env_steps", "control_steps", "wall_time_s")}
+    if len(rows) >= 3 and all("training/sps" in r for r in rows[2:]):
+        steady = float(sum(r["training/sps"] for r in rows[2:]) / len(rows[2:]))
+        out["steps_per_s"] = round(steady, 1)
+        out["compile_s"] = round(max(0.0, rows[1]["wall_time_s"] - rows[1]["env_steps"] / steady), 1)
     return out
 
 

@@ -3,8 +3,9 @@
 A run is ``run_dir/config.json`` (``"trainer": "brax"``, the scenario, its env options, the Brax settings and the
 network's keyword arguments) and ``run_dir/checkpoints/<steps>/brax_params.pkl``: Brax's own pickle
 (``brax.io.model``) of (observation normaliser, policy params), the first two of the three params ``ppo.train``
-returns, which is what Brax's ``make_inference_fn`` reads. ``experiments.common.models.load`` reads such a run like
-one of ours, so that ``experiments.evaluate``, ``play`` and ``render`` play it on the same protocol.
+returns, which is what Brax's ``make_inference_fn`` reads (a pickle: load only runs you trust).
+``experiments.common.models.load`` reads such a run like one of ours, so that ``experiments.evaluate``, ``play`` and
+``render`` play it on the same protocol.
 """
 
 from __future__ import annotations
@@ -71,25 +72,25 @@ def steps_of(run: Path) -> list[int]:
 
 
 def load(path: str, run: Path) -> tuple[Any, dict, dict]:
-    """(act_args = (normaliser, policy params), meta, config) of ``path``: the run's last step, or the step named."""
+    """(act_args = (normaliser, policy params), meta, config) of ``path``: the run or its checkpoints folder (the last
+    step), or one step of it; any other path under the run is refused in one line."""
     from brax.io import model as brax_model
 
     config = json.loads((run / "config.json").read_text())
-    p = Path(path).absolute()
-    if p.name.isdigit() and p.parent.name == CHECKPOINTS:
+    p, saved = Path(path).absolute(), steps_of(run)
+    steps = ", ".join(map(str, saved)) or "none saved"
+    allowed = f"allowed: the run, its {CHECKPOINTS} folder or {CHECKPOINTS}/<step> (steps: {steps})"
+    if p in (run, run / CHECKPOINTS):
+        if not saved:
+            raise ConfigError(f"path={path!r} is a Brax run without a saved policy; {allowed}")
+        step = saved[-1]
+    elif p.parent == run / CHECKPOINTS and p.name.isdigit() and int(p.name) in saved:
         step = int(p.name)
     else:
-        saved = steps_of(run)
-        if not saved:
-            raise ConfigError(f"path={path!r} is a Brax run without a saved policy; allowed: a run that saved one")
-        step = saved[-1]
-    file = run / CHECKPOINTS / str(step) / PARAMS_FILE
-    if not file.is_file():
-        steps = ", ".join(map(str, steps_of(run)))
-        raise ConfigError(f"path={path!r} has no {PARAMS_FILE}; allowed: a step of {steps}")
-    params = brax_model.load_params(str(file))
+        raise ConfigError(f"path={path!r} is no saved policy of the Brax run {str(run)!r}; {allowed}")
+    params = brax_model.load_params(str(run / CHECKPOINTS / str(step) / PARAMS_FILE))
     meta = {
-        "iteration": step,  # Brax counts env steps, not iterations: the step names the checkpoint
+        "iteration": None,  # Brax counts env steps, not our iterations
         "env_steps": step,
         "obs_size": config["obs_size"],
         "action_size": config["action_size"],

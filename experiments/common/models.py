@@ -113,7 +113,8 @@ def load(path: str, seed_index: int = 0, baseline: bool = True) -> Model:
     brax_run = brax_runs.run_dir_of(path)
     if brax_run is not None:  # a run of experiments.brax_train: one seed
         if seed_index != 0:
-            raise ConfigError(f"path={typed!r}: seed {seed_index} is out of range; allowed: 0 (a Brax run has one)")
+            named = f"path={typed!r}: seed {seed_index}" if typed != path else f"seed_index={seed_index}"
+            raise ConfigError(f"{named} is out of range; allowed: 0 (a Brax run has one seed)")
         act_args, meta, config = brax_runs.load(path, brax_run)
         return Model(str(path), brax_run.name, config, act_args, meta, 0, typed)
     try:
