@@ -81,6 +81,13 @@ class Options:
     brax_evals: bool = setting(False, boolean(), "Brax's own evaluation (128 envs) after each epoch, in the CSV")
 
 
+# the settings that are Brax ppo.train's keyword arguments of the same name
+PASSED = (
+    "num_timesteps", "episode_length", "num_envs", "unroll_length", "batch_size", "num_minibatches",
+    "num_updates_per_batch", "discounting", "learning_rate", "entropy_cost", "clipping_epsilon", "max_grad_norm",
+    "num_evals", "seed",
+)  # fmt: skip
+
 # what a CPU runs instead (a smoke run: one compile, seconds of training)
 CPU_SCALE = {
     "num_timesteps": 2 * 8 * 8 * 2,
@@ -188,28 +195,15 @@ def train(env, args: ml_collections.ConfigDict, wrap, progress, save) -> None:
     brax_compat.install()  # brax 0.14.2 on jax >= 0.10
     brax_ppo.train(
         environment=env,
-        num_timesteps=args.num_timesteps,
-        episode_length=args.episode_length,
-        num_envs=args.num_envs,
-        unroll_length=args.unroll_length,
-        batch_size=args.batch_size,
-        num_minibatches=args.num_minibatches,
-        num_updates_per_batch=args.num_updates_per_batch,
-        discounting=args.discounting,
-        learning_rate=args.learning_rate,
-        entropy_cost=args.entropy_cost,
-        clipping_epsilon=args.clipping_epsilon,
-        max_grad_norm=args.max_grad_norm,
+        **{key: args[key] for key in PASSED},
         normalize_observations=True,
         reward_scaling=1.0,
         action_repeat=1,  # the env's own: its step is one policy step
-        num_evals=args.num_evals,
         num_resets_per_eval=0,
         wrap_env_fn=wrap,
         run_evals=args.brax_evals,
         num_eval_envs=min(128, args.num_envs),
         max_devices_per_host=1,
-        seed=args.seed,
         network_factory=functools.partial(
             ppo_networks.make_ppo_networks,
             policy_hidden_layer_sizes=tuple(args.policy_hidden_layer_sizes),

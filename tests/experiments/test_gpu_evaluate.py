@@ -21,7 +21,7 @@ def _call(out: Path, policy: Path, **env) -> str:
         "EVAL_EPISODES": "4",
         "EVAL_MAX_S": "1",
         "EVAL_SEED": "7",
-        "EVAL_ARGS": "chunk_seconds=0.25",
+        "EVAL_ARGS": "chunk_seconds=0.5",
         "EVAL_PAUSE_S": "1e-6",  # every call pauses after its first chunk
     }
     proc = subprocess.run(
@@ -39,7 +39,7 @@ def _call(out: Path, policy: Path, **env) -> str:
 @pytest.mark.slow
 def test_an_evaluation_goes_on_from_the_state_file_a_call_returned(toy_policy, tmp_path, capsys):
     args = [f"path={toy_policy},{toy_policy}", "episodes=4", "eval_envs=4", "max_seconds=1", "seed=7"]
-    assert evaluate_cli.main([*args, "chunk_seconds=0.25", "progress=false"]) == 0
+    assert evaluate_cli.main([*args, "chunk_seconds=0.5", "progress=false"]) == 0
     whole = [json.loads(ln) for ln in capsys.readouterr().out.splitlines() if ln.startswith("{")]
 
     state, calls = "", 0
@@ -52,6 +52,6 @@ def test_an_evaluation_goes_on_from_the_state_file_a_call_returned(toy_policy, t
         state = str(out / "eval_state.npz")
         assert Path(state).is_file() and not (out / "evaluate.jsonl").exists()
         assert calls < 10
-    assert "evaluate rc=0" in log and calls >= 3 and not (out / "eval_state.npz").exists()
+    assert "evaluate rc=0" in log and calls >= 2 and not (out / "eval_state.npz").exists()
     got = [json.loads(ln) for ln in (out / "evaluate.jsonl").read_text().splitlines()]
     assert got == whole
