@@ -112,7 +112,13 @@ def _pausing(args: ml_collections.ConfigDict) -> dict[str, Any]:
         return {}
     limit = float(args.get("stop_after_seconds", 0.0))
     stop = (lambda: time.monotonic() - _STARTED[0] >= limit) if limit > 0 else None
-    return {"state_file": args.state, "should_stop": stop}
+    # what the player was built for, beyond its sizes and the policies' digest (``ppo.evaluation._fingerprint``)
+    identity = {
+        "scenario": args.scenario,
+        "env_overrides": json.loads(json.dumps(cfg_lib.env_overrides(args), default=str)),
+        "stochastic": bool(args.stochastic),
+    }
+    return {"state_file": args.state, "should_stop": stop, "identity": identity}
 
 
 _STARTED = [time.monotonic()]  # the command's start (``summaries`` sets it; import time for a library call before)

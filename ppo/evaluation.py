@@ -289,14 +289,23 @@ def _fingerprint(player: EpisodePlayer, act_args: Any, num_episodes: int, max_st
     return {**sizes, "num_episodes": num_episodes, "max_steps": max_steps, "seed": seed, "act_args": digest.hexdigest()}
 
 
-# the fields of MJX's Data that its step reads (MuJoCo's inputs: mjData's state, controls and applied forces); the
+# the fields of MJX's Data that its step reads (MuJoCo's mjSTATE_INTEGRATION: state, controls and applied forces); the
 # others are what forward() computes from them at the next step. A paused evaluation keeps only these of its
-# physics: a step of a ComanEnv reads no derived field of the state it starts from (the kernel reads its own sensor
-# copy in ``info``; the tilting scene reads qpos), so the resumed episodes go on exactly as they would have.
+# physics: a step of a ComanEnv computes nothing from a derived field of the state it starts from (the kernel reads
+# its own sensor copy in ``info``; the tilting scene reads qpos) -- except after a non-finite step, which falls back
+# to that state whole and ends the episode (its observation is then never used) -- so the resumed episodes go on
+# exactly as they would have.
 PHYSICS_INPUTS = (
     "time", "qpos", "qvel", "act", "history", "qacc_warmstart", "plugin_state", "ctrl", "qfrc_applied",
     "xfrc_applied", "eq_active", "mocap_pos", "mocap_quat", "userdata",
 )  # fmt: skip
+
+
+def _kept_paths(carry: Any) -> list[str]:
+    """The key paths (``jax.tree_util.keystr``) of the leaves that ``_kept`` names, in leaf order: what a state file
+    records, so that a resume under another MuJoCo or JAX that orders or names the leaves otherwise is refused."""
+    paths = [jax.tree_util.keystr(path) for path, _ in jax.tree_util.tree_flatten_with_path(carry)[0]]
+    return [path for path, keep in zip(paths, _kept(carry)) if keep]
 
 
 def _kept(carry: Any) -> list[bool]:
@@ -326,6 +335,8 @@ def _save_paused(path: Path, fingerprint: dict, next_round: int, done_steps: int
         kept = [i for i, keep in enumerate(_kept(carry)) if keep]
         arrays.update({f"carry_{i}": np.asarray(leaves[i]) for i in kept})
     state = {**fingerprint, "next_round": next_round, "done_steps": done_steps, "result_keys": keys, "kept": kept}
+    if carry is not None:
+        state["kept_paths"] = _kept_paths(carry)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("wb") as f:
@@ -334,9 +345,12 @@ def _save_paused(path: Path, fingerprint: dict, next_round: int, done_steps: int
     os.replace(tmp, path)
 
 
-def _load_paused(path: Path, fingerprint: dict) -> tuple[int, int, list, dict[int, np.ndarray] | None]:
-    """(next round, its steps done, the finished rounds' results, the round's saved carry leaves by index or None)
-    of a paused evaluation; ``PausedStateError`` in one line when it was paused with other arguments."""
+def _load_paused(
+    path: Path, fingerprint: dict
+) -> tuple[int, int, list, dict[int, np.ndarray] | None, list[str] | None]:
+    """(next round, its steps done, the finished rounds' results, the round's saved carry leaves by index or None,
+    their key paths where the file has them) of a paused evaluation; ``PausedStateError`` in one line when it was
+    paused with other arguments."""
     with np.load(path) as data:
         state = json.loads(str(data["state"]))
         other = {k: (state.get(k), v) for k, v in fingerprint.items() if state.get(k) != v}
@@ -351,15 +365,16 @@ def _load_paused(path: Path, fingerprint: dict) -> tuple[int, int, list, dict[in
         # a state written before ``kept`` holds every leaf
         kept = state.get("kept", [int(n.split("_")[1]) for n in data.files if n.startswith("carry_")])
         leaves = {i: data[f"carry_{i}"] for i in kept}
-    return state["next_round"], state["done_steps"], results, (leaves or None)
+    return state["next_round"], state["done_steps"], results, (leaves or None), state.get("kept_paths")
 
 
-def _resumed(fresh: Any, saved: dict[int, np.ndarray], path: Path) -> Any:
+def _resumed(fresh: Any, saved: dict[int, np.ndarray], path: Path, paths: list[str] | None = None) -> Any:
     """``fresh`` (a new round's carry) with the saved leaves of the paused one put back; ``PausedStateError`` where
-    the shapes say the state is another player's."""
+    the shapes or the leaves' key paths say the state is another player's."""
     leaves = jax.tree.leaves(fresh)
     if (
-        max(saved) >= len(leaves)
+        (paths is not None and paths != _kept_paths(fresh))
+        or max(saved) >= len(leaves)
         or sorted(saved) not in ([i for i, keep in enumerate(_kept(fresh)) if keep], list(range(len(leaves))))
         or any((leaves[i].shape, leaves[i].dtype) != (x.shape, x.dtype) for i, x in saved.items())
     ):
@@ -380,6 +395,7 @@ def run_episodes(
     desc: str = "episodes",
     state_file: str | os.PathLike | None = None,
     should_stop: Callable[[], bool] | None = None,
+    identity: dict | None = None,
 ) -> dict[str, Any]:
     """Plays ``num_episodes`` episodes of at most ``max_steps`` steps in rounds of ``player.num_envs``; returns
     per-episode arrays [num_episodes] (``length``, ``return``, ``metric/<name>``; with ``record``, ``records`` holds
@@ -390,19 +406,22 @@ def run_episodes(
     ``state_file`` (not with ``record``): after each chunk, ``should_stop()`` may pause the evaluation; its state (the
     rounds done, the episodes in play) is written there and ``EvaluationPaused`` raised. A call with the same
     arguments and ``state_file`` resumes it, each episode continuing from the very state it had, and deletes the file
-    once every episode is done: the same results as one uninterrupted call.
+    once every episode is done: the same results as one uninterrupted call. ``identity`` (JSON values: e.g. the
+    scenario and env options the player was built for) is checked at the resume too.
     """
     rounds = math.ceil(num_episodes / player.num_envs)
     key_eval = jax.random.PRNGKey(seed)
     results, records = [], []
-    start_round, start_steps, saved = 0, 0, None
+    start_round, start_steps, saved, saved_paths = 0, 0, None, None
     path = Path(state_file) if state_file is not None else None
-    fingerprint = _fingerprint(player, act_args, num_episodes, max_steps, seed) if path is not None else {}
+    fingerprint = {}
+    if path is not None:
+        fingerprint = {**_fingerprint(player, act_args, num_episodes, max_steps, seed), **(identity or {})}
     if path is not None:
         if player.record is not None:
             raise ValueError("state_file is for episodes without records (record=None)")
         if path.is_file():
-            start_round, start_steps, results, saved = _load_paused(path, fingerprint)
+            start_round, start_steps, results, saved, saved_paths = _load_paused(path, fingerprint)
     total = rounds * max_steps * (player.dt or 1.0)
     unit = "sim s" if player.dt else "step"
     digits = 0 if total >= 10 else 2  # short episodes: "0.50/1.00 sim s", not "0/1"
@@ -429,7 +448,7 @@ def run_episodes(
             chunks, done_steps = [], 0
             if saved is not None and r == start_round:  # the paused round: its episodes as they were
                 assert path is not None
-                carry = _resumed(carry, saved, path)
+                carry = _resumed(carry, saved, path, saved_paths)
                 done_steps = start_steps
             while done_steps < max_steps:
                 carry, rec = player.advance(act_args, carry)

@@ -208,15 +208,23 @@ PY
              # OUTDIR/eval_state.npz, which comes back (about 2 kB per episode in play) for the next call;
              # OUTDIR/evaluate.log holds the output, evaluate.jsonl the summaries once it has ended (exit 0; 75: paused)
              state="$out/eval_state.npz"
-             [ -n "${EVAL_STATE:-}" ] && cp "$EVAL_STATE" "$state"
+             if [ -z "${EVAL_STATE:-}" ]; then rm -f "$state"  # a fresh evaluation: no leftover of an earlier one
+             elif ! cp "$EVAL_STATE" "$state"; then  # never start afresh in place of a resume that was asked for
+               echo "evaluate: cannot read EVAL_STATE=$EVAL_STATE; nothing evaluated" | tee "$out/evaluate.log"; continue
+             fi
              left=$(( ${CALL_S:-585} - SECONDS - 30 )); [ "$left" -lt 30 ] && left=30
              left=${EVAL_PAUSE_S:-$left}
              python3 -m experiments.evaluate path="${EVAL_PATHS:?EVAL_PATHS=<run>@0,<run>@1,...}" \
                ${EVAL_SCENARIO:+scenario=$EVAL_SCENARIO} episodes="${EVAL_EPISODES:-1000}" \
                eval_envs="${EVAL_EPISODES:-1000}" seed="${EVAL_SEED:-1000}" max_seconds="${EVAL_MAX_S:-1000}" \
                state="$state" stop_after_seconds="$left" progress=false ${EVAL_ARGS:-} > "$out/evaluate.log" 2>&1
-             rc=$?; echo "evaluate rc=$rc ($([ $rc = 75 ] && echo "paused: resume with EVAL_STATE=<eval_state.npz>" \
-               || echo done)) $(date -u +%T)" | tee -a "$out/evaluate.log"
+             rc=$?
+             case $rc in
+               0) what="done" ;;
+               75) what="paused: resume with EVAL_STATE=<eval_state.npz>" ;;
+               *) what="failed; a state given is kept in eval_state.npz" ;;
+             esac
+             echo "evaluate rc=$rc ($what) $(date -u +%T)" | tee -a "$out/evaluate.log"
              grep '^{' "$out/evaluate.log" > "$out/evaluate.jsonl" || rm -f "$out/evaluate.jsonl"
              tail -3 "$out/evaluate.log" ;;
     *) echo "bench/gpu.sh: unknown part '$part'; allowed: physics env kernel scenes train learn arms side evaluate" >&2

@@ -41,6 +41,19 @@ def test_pausing_refuses_a_missing_state_and_another_evaluations_state(toy_polic
     assert evaluate_cli.main(_common(toy_policy) + [f"state={state}", "seed=9"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "paused with seed=0, not 9" in err[0] and state.is_file()  # kept for its own command
+    assert evaluate_cli.main(_common(toy_policy) + [f"state={state}", "stochastic=true"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "paused with stochastic=False, not True" in err[0] and state.is_file()
+
+
+def test_the_kept_physics_fields_are_mujocos_own_integration_state():
+    """``PHYSICS_INPUTS`` is MuJoCo's mjSTATE_INTEGRATION as MJX names it (what mj_step reads), so a MuJoCo that adds
+    a state field fails here instead of the field being dropped from paused evaluations as a derived one."""
+    from mujoco.mjx._src import io as mjx_io
+
+    from ppo import evaluation
+
+    assert set(evaluation.PHYSICS_INPUTS) == set(mjx_io._STATE_MAP.values())
 
 
 @pytest.mark.slow

@@ -55,3 +55,8 @@ def test_an_evaluation_goes_on_from_the_state_file_a_call_returned(toy_policy, t
     assert "evaluate rc=0" in log and calls >= 2 and not (out / "eval_state.npz").exists()
     got = [json.loads(ln) for ln in (out / "evaluate.jsonl").read_text().splitlines()]
     assert got == whole
+
+
+def test_a_state_file_that_is_not_there_is_not_taken_for_a_fresh_start(tmp_path):
+    log = _call(tmp_path / "out", tmp_path / "no_policy", EVAL_STATE=str(tmp_path / "missing.npz"))
+    assert "cannot read EVAL_STATE" in log and "evaluate rc=" not in log
