@@ -34,7 +34,7 @@ def test_the_run_saves_its_config_metrics_and_a_policy_per_epoch(brax_run):
     assert all(float(r["training/sps"]) > 0 for r in rows)
     summary = json.loads((brax_run / "summary.json").read_text())
     assert summary["env_steps"] == 384 and summary["steps_per_s"] == pytest.approx(float(rows[2]["training/sps"]), 1e-3)
-    assert 0 <= summary["compile_s"] <= float(rows[1]["wall_time_s"])
+    assert 0 <= summary["compile_s"] <= float(rows[1]["wall_time_s"]) + 0.05  # (rounded to 0.1 s)
 
 
 def test_the_loaded_policy_acts_as_braxs_own_inference_function(brax_run):
