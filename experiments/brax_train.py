@@ -215,9 +215,9 @@ def train(env, args: ml_collections.ConfigDict, wrap, progress, save) -> None:
 
 
 def env_options(env) -> dict[str, Any]:
-    """The env options a player must rebuild the env with: the policy rate of a robot scenario."""
-    repeat = getattr(getattr(env, "config", None), "action_repeat", None)
-    return {} if repeat is None else {"action_repeat": int(repeat)}
+    """The env options a player must rebuild the env with: the policy rate of a robot scenario (what
+    ``experiments.common.run_config.with_policy_rate`` records for our runs)."""
+    return {"action_repeat": int(env.action_repeat)} if hasattr(env, "action_repeat") else {}
 
 
 def _brief(row: dict) -> dict:

@@ -301,16 +301,11 @@ PHYSICS_INPUTS = (
 )  # fmt: skip
 
 
-def _kept_paths(carry: Any) -> list[str]:
-    """The key paths (``jax.tree_util.keystr``) of the leaves that ``_kept`` names, in leaf order: what a state file
-    records, so that a resume under another MuJoCo or JAX that orders or names the leaves otherwise is refused."""
-    paths = [jax.tree_util.keystr(path) for path, _ in jax.tree_util.tree_flatten_with_path(carry)[0]]
-    return [path for path, keep in zip(paths, _kept(carry)) if keep]
-
-
-def _kept(carry: Any) -> list[bool]:
-    """Per leaf of ``carry`` (``jax.tree.leaves`` order): whether a pause writes it. Everything but the derived
-    fields of an MJX physics state (``PHYSICS_INPUTS``), which a resume takes from a fresh round's state instead."""
+def _kept(carry: Any) -> list[tuple[int, str]]:
+    """(leaf index in ``jax.tree.leaves`` order, key path) of every leaf of ``carry`` that a pause writes: everything
+    but the derived fields of an MJX physics state (``PHYSICS_INPUTS``), which a resume takes from a fresh round's
+    state instead. The paths go into the state file, so that a resume under a MuJoCo or JAX that orders or names the
+    leaves otherwise is refused."""
     from mujoco import mjx
 
     mask = jax.tree.map(lambda _: True, carry)
@@ -321,7 +316,8 @@ def _kept(carry: Any) -> list[bool]:
             for f in dataclasses.fields(cast(Any, data))  # (MJX's Data is a dataclass its stub does not declare)
         }
         mask = mask._replace(state=mask.state.replace(pipeline_state=data.replace(**fields)))
-    return jax.tree.leaves(mask)
+    paths = [jax.tree_util.keystr(path) for path, _ in jax.tree_util.tree_flatten_with_path(carry)[0]]
+    return [(i, path) for i, (path, keep) in enumerate(zip(paths, jax.tree.leaves(mask))) if keep]
 
 
 def _save_paused(path: Path, fingerprint: dict, next_round: int, done_steps: int, results: list, carry: Any) -> None:
@@ -329,14 +325,11 @@ def _save_paused(path: Path, fingerprint: dict, next_round: int, done_steps: int
     rounds' results and, within a round, every leaf of its carry that ``_kept`` names (compressed)."""
     keys = sorted(results[0]) if results else []
     arrays = {f"result_{r}_{i}": np.asarray(res[k]) for r, res in enumerate(results) for i, k in enumerate(keys)}
-    kept: list[int] = []
+    state = {**fingerprint, "next_round": next_round, "done_steps": done_steps, "result_keys": keys}
     if carry is not None:
-        leaves = jax.tree.leaves(jax.device_get(carry))
-        kept = [i for i, keep in enumerate(_kept(carry)) if keep]
-        arrays.update({f"carry_{i}": np.asarray(leaves[i]) for i in kept})
-    state = {**fingerprint, "next_round": next_round, "done_steps": done_steps, "result_keys": keys, "kept": kept}
-    if carry is not None:
-        state["kept_paths"] = _kept_paths(carry)
+        leaves, kept = jax.tree.leaves(jax.device_get(carry)), _kept(carry)
+        arrays.update({f"carry_{i}": np.asarray(leaves[i]) for i, _ in kept})
+        state.update(kept=[i for i, _ in kept], kept_paths=[name for _, name in kept])
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("wb") as f:
@@ -345,11 +338,9 @@ def _save_paused(path: Path, fingerprint: dict, next_round: int, done_steps: int
     os.replace(tmp, path)
 
 
-def _load_paused(
-    path: Path, fingerprint: dict
-) -> tuple[int, int, list, dict[int, np.ndarray] | None, list[str] | None]:
-    """(next round, its steps done, the finished rounds' results, the round's saved carry leaves by index or None,
-    their key paths where the file has them) of a paused evaluation; ``PausedStateError`` in one line when it was
+def _load_paused(path: Path, fingerprint: dict) -> tuple[int, int, list, dict[int, np.ndarray], list[str] | None]:
+    """(next round, its steps done, the finished rounds' results, the round's saved carry leaves by index and their
+    key paths, or {} and None between rounds) of a paused evaluation; ``PausedStateError`` in one line when it was
     paused with other arguments."""
     with np.load(path) as data:
         state = json.loads(str(data["state"]))
@@ -362,26 +353,22 @@ def _load_paused(
             )
         keys = state["result_keys"]
         results = [{k: data[f"result_{r}_{i}"] for i, k in enumerate(keys)} for r in range(state["next_round"])]
-        # a state written before ``kept`` holds every leaf
-        kept = state.get("kept", [int(n.split("_")[1]) for n in data.files if n.startswith("carry_")])
-        leaves = {i: data[f"carry_{i}"] for i in kept}
-    return state["next_round"], state["done_steps"], results, (leaves or None), state.get("kept_paths")
+        leaves = {int(n.split("_")[1]): data[n] for n in data.files if n.startswith("carry_")}
+    return state["next_round"], state["done_steps"], results, leaves, state.get("kept_paths")
 
 
-def _resumed(fresh: Any, saved: dict[int, np.ndarray], path: Path, paths: list[str] | None = None) -> Any:
+def _resumed(fresh: Any, saved: dict[int, np.ndarray], paths: list[str] | None, path: Path) -> Any:
     """``fresh`` (a new round's carry) with the saved leaves of the paused one put back; ``PausedStateError`` where
-    the shapes or the leaves' key paths say the state is another player's."""
-    leaves = jax.tree.leaves(fresh)
+    the leaves' key paths or shapes say the state is another player's."""
+    leaves, kept = jax.tree.leaves(fresh), _kept(fresh)
     if (
-        (paths is not None and paths != _kept_paths(fresh))
-        or max(saved) >= len(leaves)
-        or sorted(saved) not in ([i for i, keep in enumerate(_kept(fresh)) if keep], list(range(len(leaves))))
+        paths != [name for _, name in kept]
+        or sorted(saved) != [i for i, _ in kept]
         or any((leaves[i].shape, leaves[i].dtype) != (x.shape, x.dtype) for i, x in saved.items())
     ):
         raise PausedStateError(f"{path} holds episodes of another player; allowed: the command that paused it")
-    return jax.tree.unflatten(
-        jax.tree.structure(fresh), [jnp.asarray(saved[i]) if i in saved else x for i, x in enumerate(leaves)]
-    )
+    restored = [jnp.asarray(saved[i]) if i in saved else x for i, x in enumerate(leaves)]
+    return jax.tree.unflatten(jax.tree.structure(fresh), restored)
 
 
 def run_episodes(
@@ -412,7 +399,7 @@ def run_episodes(
     rounds = math.ceil(num_episodes / player.num_envs)
     key_eval = jax.random.PRNGKey(seed)
     results, records = [], []
-    start_round, start_steps, saved, saved_paths = 0, 0, None, None
+    start_round, start_steps, saved, saved_paths = 0, 0, {}, None
     path = Path(state_file) if state_file is not None else None
     fingerprint = {}
     if path is not None:
@@ -446,9 +433,9 @@ def run_episodes(
                 act_args, jax.random.fold_in(key_eval, r), max_steps, overrides(r) if overrides is not None else None
             )
             chunks, done_steps = [], 0
-            if saved is not None and r == start_round:  # the paused round: its episodes as they were
+            if saved and r == start_round:  # the paused round: its episodes as they were
                 assert path is not None
-                carry = _resumed(carry, saved, path, saved_paths)
+                carry = _resumed(carry, saved, saved_paths, path)
                 done_steps = start_steps
             while done_steps < max_steps:
                 carry, rec = player.advance(act_args, carry)
