@@ -46,7 +46,7 @@ from experiments.common import models as model_lib
 from experiments.common import run_config as cfg_lib
 from experiments.common.run_config import ConfigError
 from ppo import evaluation
-from ppo.settings import floats, setting, text
+from ppo.settings import setting, text
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,16 +60,8 @@ class Options(options.Playing):
     scenario: str = options.scenario_or_run()
     max_seconds: float = options.max_seconds(1000.0)
     stochastic: bool = options.stochastic()
-    state: str = setting(
-        "",
-        text("a file path (empty: none)"),
-        "where an evaluation paused by stop_after_seconds keeps its episodes; the same command resumes from it",
-    )
-    stop_after_seconds: float = setting(
-        0.0,
-        floats(0.0, special={0.0: "never"}),
-        "pause after this many seconds of wall time (a chunk's end), the episodes in state=, exit code 75",
-    )
+    state: str = options.state()
+    stop_after_seconds: float = options.stop_after_seconds()
 
 
 def defaults() -> ml_collections.ConfigDict:
@@ -104,6 +96,19 @@ def evaluate_models(models: list[model_lib.Model], scenario: str, overrides: dic
     return [summarize_episodes({k: v[i] for k, v in result.items()}, max_steps, env.dt) for i in range(len(models))]
 
 
+def play(models: list[model_lib.Model], scenario: str, overrides: dict, args: ml_collections.ConfigDict) -> list[dict]:
+    """One summary per model: one model alone (``evaluate_model``), several in one program (``evaluate_models``);
+    ``scenario`` empty: the models' training scenario."""
+    if len(models) == 1:
+        return [evaluate_model(models[0], scenario, overrides, args)]
+    return evaluate_models(models, scenario or models[0].scenario, overrides, args)
+
+
+def start_clock() -> None:
+    """Starts the clock of ``stop_after_seconds`` (a command's start: its compiles count)."""
+    _STARTED[0] = time.monotonic()
+
+
 def _pausing(args: ml_collections.ConfigDict) -> dict[str, Any]:
     """``run_episodes``' pause and resume: the state file, and a stop after ``stop_after_seconds`` of this process's
     wall time (counted from the command's start, so the compile counts); none for a command without these keys
@@ -121,7 +126,7 @@ def _pausing(args: ml_collections.ConfigDict) -> dict[str, Any]:
     return {"state_file": args.state, "should_stop": stop, "identity": identity}
 
 
-_STARTED = [time.monotonic()]  # the command's start (``summaries`` sets it; import time for a library call before)
+_STARTED = [time.monotonic()]  # the command's start (``start_clock``; import time for a library call before)
 PAUSED_EXIT = 75  # EX_TEMPFAIL: run the same command again
 
 
@@ -207,12 +212,8 @@ def run(*args: str, **keys: Any) -> list[dict]:
 def summaries(args: ml_collections.ConfigDict, models: list[model_lib.Model]) -> list[dict]:
     """The prepared models played (one program for several), one summary each: what its JSON line holds."""
     cfg_lib.enable_compilation_cache(args.compilation_cache)
-    _STARTED[0] = time.monotonic()
-    overrides = cfg_lib.env_overrides(args)
-    if len(models) == 1:
-        results = [evaluate_model(models[0], args.scenario, overrides, args)]
-    else:
-        results = evaluate_models(models, args.scenario or models[0].scenario, overrides, args)
+    start_clock()
+    results = play(models, args.scenario, cfg_lib.env_overrides(args), args)
     return [
         _summary(args, entry.strip(), model, result)
         for entry, model, result in zip(str(args.path).split(","), models, results)

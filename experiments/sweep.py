@@ -109,6 +109,27 @@ def seed_curves(run: Path, seeds: int) -> list[tuple[np.ndarray, np.ndarray]]:
     return curves
 
 
+def curve_rows(scenario: str, ratio: float, curves: list[tuple[np.ndarray, np.ndarray]], repeat: int) -> list[dict]:
+    """The rows of ``curves.csv`` of one configuration: at every env step that all its seeds logged, the mean, least
+    and largest training episode duration over seeds (``repeat``: the run's env.action_repeat)."""
+    steps = sorted(set.intersection(*(set(x.tolist()) for x, _ in curves))) if curves else []
+    rows = []
+    for s in steps:
+        ys = [y[np.flatnonzero(x == s)[0]] for x, y in curves]
+        rows.append(
+            {
+                "scenario": scenario,
+                "ratio": ratio,
+                "env_steps": s,
+                "control_steps": s * repeat,
+                "mean_duration_s": float(np.mean(ys)),
+                "min_duration_s": float(np.min(ys)),
+                "max_duration_s": float(np.max(ys)),
+            }
+        )
+    return rows
+
+
 def best_seed(curves: list[tuple[np.ndarray, np.ndarray]]) -> tuple[int, float]:
     """(seed, score): the largest mean duration over the last tenth (at least one row) of each seed's curve."""
     scores = [float(np.mean(y[-max(1, math.ceil(len(y) / 10)) :])) if len(y) else -np.inf for _, y in curves]
@@ -170,20 +191,7 @@ def _sweep(args, out: Path, scenarios: list[str], ratios: list[float], extra: li
             curves = seed_curves(out / name, seeds)
             i, score = best_seed(curves)
             best[name] = {"path": f"{out / name}@{i}", "seed": i, "score": score, "scenario": sc, "ratio": ratio}
-            steps = sorted(set.intersection(*(set(x.tolist()) for x, _ in curves))) if curves else []
-            for s in steps:
-                ys = [y[np.flatnonzero(x == s)[0]] for x, y in curves]
-                curves_rows.append(
-                    {
-                        "scenario": sc,
-                        "ratio": ratio,
-                        "env_steps": s,
-                        "control_steps": s * repeat,
-                        "mean_duration_s": float(np.mean(ys)),
-                        "min_duration_s": float(np.min(ys)),
-                        "max_duration_s": float(np.max(ys)),
-                    }
-                )
+            curves_rows += curve_rows(sc, ratio, curves, repeat)
     if len(set(rates.values())) > 1:  # e.g. a folder begun before the 50 Hz default, continued after it
         print(f"note: the configurations act at different rates (env.action_repeat {rates})", file=sys.stderr)
     (out / "best.json").write_text(json.dumps(best, indent=2) + "\n")

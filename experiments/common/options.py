@@ -71,6 +71,22 @@ def stochastic() -> Any:
     return setting(False, boolean(), "play the stochastic policy (sampled actions) instead of the mean")
 
 
+def state() -> Any:
+    return setting(
+        "",
+        text("a file path (empty: none)"),
+        "where an evaluation paused by stop_after_seconds keeps its episodes; the same command resumes from it",
+    )
+
+
+def stop_after_seconds() -> Any:
+    return setting(
+        0.0,
+        floats(0.0, special={0.0: "never"}),
+        "pause after this many seconds of wall time (a chunk's end), the episodes in state=, exit code 75",
+    )
+
+
 def out(default: str, what: str = "the folder the command writes") -> Any:
     return setting(default, text("a path you can write"), what)
 
