@@ -27,6 +27,12 @@ file holds the physics' inputs alone (MJX's state, controls and forces; the rest
 2 kB per robot episode compressed, so it can move to another machine and resume there.
 
     python -m experiments.evaluate path=runs/a@0,runs/a@1 state=a.npz stop_after_seconds=540   # until exit 0
+
+With ``compact=true`` the episodes still in play go on at a smaller batch once every policy has at most half its
+episodes left (halving again as they end; each size compiles once), so that the long tail of a 1000-s cap steps
+about as many envs as are alive (a GPU's step time falls with the batch: docs/benchmarks.md). The episodes are the same;
+the physics of another batch size may round otherwise, and sampled actions draw other noise. A compacted evaluation
+pauses and resumes like any other (a state file of either kind resumes with either setting).
 """
 
 from __future__ import annotations
@@ -62,6 +68,7 @@ class Options(options.Playing):
     stochastic: bool = options.stochastic()
     state: str = options.state()
     stop_after_seconds: float = options.stop_after_seconds()
+    compact: bool = options.compact()
 
 
 def defaults() -> ml_collections.ConfigDict:
@@ -110,11 +117,13 @@ def start_clock() -> None:
 
 
 def _pausing(args: ml_collections.ConfigDict) -> dict[str, Any]:
-    """``run_episodes``' pause and resume: the state file, and a stop after ``stop_after_seconds`` of this process's
-    wall time (counted from the command's start, so the compile counts); none for a command without these keys
-    (``experiments.paper.table`` and others that evaluate through ``evaluate_model``)."""
+    """``run_episodes``' compaction (``compact``), pause and resume: the state file, and a stop after
+    ``stop_after_seconds`` of this process's wall time (counted from the command's start, so the compile counts);
+    none for a command without these keys (``experiments.paper.table`` and others that evaluate through
+    ``evaluate_model``)."""
+    compact = {"compact": bool(args.get("compact", False))}
     if not args.get("state"):
-        return {}
+        return compact
     limit = float(args.get("stop_after_seconds", 0.0))
     stop = (lambda: time.monotonic() - _STARTED[0] >= limit) if limit > 0 else None
     # what the player was built for, beyond its sizes and the policies' digest (``ppo.evaluation._fingerprint``)
@@ -123,7 +132,7 @@ def _pausing(args: ml_collections.ConfigDict) -> dict[str, Any]:
         "env_overrides": json.loads(json.dumps(cfg_lib.env_overrides(args), default=str)),
         "stochastic": bool(args.stochastic),
     }
-    return {"state_file": args.state, "should_stop": stop, "identity": identity}
+    return {**compact, "state_file": args.state, "should_stop": stop, "identity": identity}
 
 
 _STARTED = [time.monotonic()]  # the command's start (``start_clock``; import time for a library call before)

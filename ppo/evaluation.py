@@ -29,6 +29,7 @@ samples), as the paper's text defines it. Both are computed on the states of the
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -225,6 +226,7 @@ class EpisodePlayer(NamedTuple):
     dt: float | None
     policies: int = 1  # K stacked policies (``stacked_act``), each on the same num_envs episodes
     record: Callable | None = None  # the per-step record function, if any
+    resized: Callable[[int], EpisodePlayer] | None = None  # the same player for another num_envs (compiled on use)
 
 
 def make_player(
@@ -244,6 +246,8 @@ def make_player(
     if policies > 1 and record is not None:
         raise ValueError("record is for one policy at a time (policies=1)")
     batched = VmapWrapper(env)
+    one_policy = act  # (bound now: ``act`` is the stacked one below)
+    resized = functools.lru_cache(lambda n: make_player(env, one_policy, n, chunk_steps, record, policies))
     if policies > 1:
         act = stacked_act(act, policies)
 
@@ -264,6 +268,7 @@ def make_player(
         dt=getattr(env, "dt", None),
         policies=policies,
         record=record,
+        resized=resized,
     )
 
 
@@ -320,16 +325,31 @@ def _kept(carry: Any) -> list[tuple[int, str]]:
     return [(i, path) for i, (path, keep) in enumerate(zip(paths, jax.tree.leaves(mask))) if keep]
 
 
-def _save_paused(path: Path, fingerprint: dict, next_round: int, done_steps: int, results: list, carry: Any) -> None:
+def _kept_leaves(carry: Any) -> tuple[dict[int, np.ndarray], list[str]]:
+    """The leaves of ``carry`` that a pause writes (``_kept``), on the host by leaf index, and their key paths."""
+    leaves, kept = jax.tree.leaves(carry), _kept(carry)
+    got = jax.device_get([leaves[i] for i, _ in kept])
+    return {i: np.asarray(x) for (i, _), x in zip(kept, got)}, [name for _, name in kept]
+
+
+def _save_paused(
+    path: Path,
+    fingerprint: dict,
+    next_round: int,
+    done_steps: int,
+    results: list,
+    kept: tuple[dict[int, np.ndarray], list[str]] | None,
+) -> None:
     """The evaluation's state, written whole or not at all (a temporary file renamed over ``path``): the finished
-    rounds' results and, within a round, every leaf of its carry that ``_kept`` names (compressed)."""
+    rounds' results and, within a round, the kept leaves of its carry at the round's full size (``_kept_leaves``;
+    compressed)."""
     keys = sorted(results[0]) if results else []
     arrays = {f"result_{r}_{i}": np.asarray(res[k]) for r, res in enumerate(results) for i, k in enumerate(keys)}
     state = {**fingerprint, "next_round": next_round, "done_steps": done_steps, "result_keys": keys}
-    if carry is not None:
-        leaves, kept = jax.tree.leaves(jax.device_get(carry)), _kept(carry)
-        arrays.update({f"carry_{i}": np.asarray(leaves[i]) for i, _ in kept})
-        state.update(kept=[i for i, _ in kept], kept_paths=[name for _, name in kept])
+    if kept is not None:
+        leaves, paths = kept
+        arrays.update({f"carry_{i}": x for i, x in leaves.items()})
+        state.update(kept=sorted(leaves), kept_paths=paths)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("wb") as f:
@@ -357,18 +377,92 @@ def _load_paused(path: Path, fingerprint: dict) -> tuple[int, int, list, dict[in
     return state["next_round"], state["done_steps"], results, leaves, state.get("kept_paths")
 
 
-def _resumed(fresh: Any, saved: dict[int, np.ndarray], paths: list[str] | None, path: Path) -> Any:
+def _resumed(fresh: Any, saved: dict[int, np.ndarray], paths: list[str] | None, where: object) -> Any:
     """``fresh`` (a new round's carry) with the saved leaves of the paused one put back; ``PausedStateError`` where
-    the leaves' key paths or shapes say the state is another player's."""
+    the leaves' key paths or shapes say the state is another player's (``where``: the state file, for the message)."""
     leaves, kept = jax.tree.leaves(fresh), _kept(fresh)
     if (
         paths != [name for _, name in kept]
         or sorted(saved) != [i for i, _ in kept]
         or any((leaves[i].shape, leaves[i].dtype) != (x.shape, x.dtype) for i, x in saved.items())
     ):
-        raise PausedStateError(f"{path} holds episodes of another player; allowed: the command that paused it")
+        raise PausedStateError(f"{where} holds episodes of another player; allowed: the command that paused it")
     restored = [jnp.asarray(saved[i]) if i in saved else x for i, x in enumerate(leaves)]
     return jax.tree.unflatten(jax.tree.structure(fresh), restored)
+
+
+# Compaction (``run_episodes(compact=True)``): once most episodes of a round have ended, the envs in play step at a
+# smaller batch. The rows each policy keeps follow from the round's alive episodes alone (the halving ladder of
+# ``_compacted_size``, its alive rows and then its first ended ones, in row order), so a paused and resumed round
+# compacts at the same chunks to the same rows as an uninterrupted one. A compacted carry is a fresh round's carry of
+# the smaller player with the kept leaves of the rows in play put back, as a resume does.
+
+
+def _batched(carry: EpisodeCarry) -> set[int]:
+    """Leaf indices of ``carry``'s per-env fields (the env state and the episode sums: not t, max_steps, key)."""
+    mask = jax.tree.map(lambda _: True, carry)._replace(t=False, max_steps=False, key=False)
+    return {i for i, per_env in enumerate(jax.tree.leaves(mask)) if per_env}
+
+
+def _compacted_size(num_envs: int, most_alive: int) -> int:
+    """The rows per policy for ``most_alive`` alive episodes (the most of any policy): the smallest of num_envs,
+    ceil(num_envs / 2), ceil(num_envs / 4), ... that holds them."""
+    size = num_envs
+    while size > 1 and -(-size // 2) >= most_alive:
+        size = -(-size // 2)
+    return size
+
+
+def _rows_in_play(alive: np.ndarray, policies: int, size: int) -> np.ndarray:
+    """[policies * size] full-round rows: each policy's alive episodes, then its first ended ones, in row order."""
+    blocks = alive.reshape(policies, -1) > 0
+    per = blocks.shape[1]
+    picks = [
+        np.sort(np.concatenate([np.flatnonzero(b), np.flatnonzero(~b)])[:size]) + i * per for i, b in enumerate(blocks)
+    ]
+    return np.concatenate(picks)
+
+
+def _merged(full: dict[int, np.ndarray] | None, rows: np.ndarray | None, carry: Any, batched: set[int]):
+    """The kept leaves at the round's full size, on the host: ``full`` with the rows in play taken from ``carry``
+    (``rows`` None: ``carry`` is the full round)."""
+    leaves, paths = _kept_leaves(carry)
+    if rows is None or full is None:
+        return leaves, paths
+    out = {}
+    for i, x in leaves.items():
+        if i in batched:
+            out[i] = full[i].copy()
+            out[i][rows] = x
+        else:
+            out[i] = x
+    return out, paths
+
+
+def _gathered(full: dict[int, np.ndarray], rows: np.ndarray, batched: set[int]) -> dict[int, np.ndarray]:
+    return {i: (x[rows] if i in batched else x) for i, x in full.items()}
+
+
+def _round_results(player: EpisodePlayer, carry: Any, kept: tuple[dict[int, np.ndarray], list[str]] | None) -> dict:
+    """The round's per-episode results: of ``carry`` itself, or of the full-size kept leaves of a compacted round
+    (the same jitted ``_results``, on a carry of the episode sums alone)."""
+    if kept is None:
+        return jax.device_get(player.results(carry))
+    leaves, paths = kept
+    named = dict(zip(paths, (leaves[i] for i in sorted(leaves))))
+    sums = {p[len(".sums['") : -2]: x for p, x in named.items() if p.startswith(".sums['")}
+    as_jax = lambda x: cast(jax.Array, jnp.asarray(x))
+    sums_only = EpisodeCarry(
+        state=None,
+        alive=as_jax(named[".alive"]),
+        length=as_jax(named[".length"]),
+        ret=as_jax(named[".ret"]),
+        sums={k: as_jax(x) for k, x in sums.items()},
+        t=as_jax(named[".t"]),
+        max_steps=as_jax(named[".max_steps"]),
+        key=as_jax(named[".key"]),
+    )
+    return jax.device_get(player.results(sums_only))
 
 
 def run_episodes(
@@ -383,6 +477,7 @@ def run_episodes(
     state_file: str | os.PathLike | None = None,
     should_stop: Callable[[], bool] | None = None,
     identity: dict | None = None,
+    compact: bool = False,
 ) -> dict[str, Any]:
     """Plays ``num_episodes`` episodes of at most ``max_steps`` steps in rounds of ``player.num_envs``; returns
     per-episode arrays [num_episodes] (``length``, ``return``, ``metric/<name>``; with ``record``, ``records`` holds
@@ -395,7 +490,14 @@ def run_episodes(
     arguments and ``state_file`` resumes it, each episode continuing from the very state it had, and deletes the file
     once every episode is done: the same results as one uninterrupted call. ``identity`` (JSON values: e.g. the
     scenario and env options the player was built for) is checked at the resume too.
+
+    ``compact`` (not with ``record``): at the end of a chunk where every policy has at most half its rows' episodes
+    still in play, the round goes on at a smaller batch (``player.resized``; each new size compiles once), so that
+    the long tail of a long cap costs what its alive episodes cost. The episodes are the same; a batch of another
+    size may round the physics otherwise, and sampled actions (``stochastic``, the sampled MSI) draw other noise.
     """
+    if compact and player.record is not None:
+        raise ValueError("compact is for episodes without records (record=None)")
     rounds = math.ceil(num_episodes / player.num_envs)
     key_eval = jax.random.PRNGKey(seed)
     results, records = [], []
@@ -423,35 +525,64 @@ def run_episodes(
         "[{elapsed}<{remaining}{postfix}]",
     ) as bar:
 
-        def pause(next_round: int, done_steps: int, carry: Any) -> None:
+        def pause(next_round: int, done_steps: int, kept) -> None:
             assert path is not None
-            _save_paused(path, fingerprint, next_round, done_steps, results, carry)
+            _save_paused(path, fingerprint, next_round, done_steps, results, kept)
             raise EvaluationPaused(path, bar.n, total, unit)
 
         for r in range(start_round, rounds):
-            carry = player.init(
-                act_args, jax.random.fold_in(key_eval, r), max_steps, overrides(r) if overrides is not None else None
-            )
+            key_r = jax.random.fold_in(key_eval, r)
+            over = overrides(r) if overrides is not None else None
+            cur, rows, full = player, None, None  # the player in play, its rows of the full round (None: all)
+
+            def compacted(kept: dict[int, np.ndarray], paths: list[str] | None, size: int, where: object):
+                """A carry of the rows in play at ``size`` per policy, from the round's full-size kept leaves."""
+                small = cast(Callable[[int], EpisodePlayer], player.resized)(size)
+                fresh = small.init(act_args, key_r, max_steps, jax.tree.map(lambda x: x[:size], over))
+                alive_i = next(i for i, name in zip(sorted(kept), paths or []) if name == ".alive")
+                picked = _rows_in_play(kept[alive_i], player.policies, size)
+                return small, picked, _resumed(fresh, _gathered(kept, picked, _batched(fresh)), paths, where)
+
             chunks, done_steps = [], 0
             if saved and r == start_round:  # the paused round: its episodes as they were
                 assert path is not None
-                carry = _resumed(carry, saved, saved_paths, path)
                 done_steps = start_steps
+                size = player.num_envs
+                if compact:
+                    alive_i = next(i for i, name in zip(sorted(saved), saved_paths or []) if name == ".alive")
+                    most = int((saved[alive_i].reshape(player.policies, -1) > 0).sum(axis=1).max())
+                    size = _compacted_size(player.num_envs, max(most, 1))
+                if size < player.num_envs:
+                    full = saved
+                    cur, rows, carry = compacted(saved, saved_paths, size, path)
+                else:
+                    carry = _resumed(player.init(act_args, key_r, max_steps, over), saved, saved_paths, path)
+            else:
+                carry = player.init(act_args, key_r, max_steps, over)
             while done_steps < max_steps:
-                carry, rec = player.advance(act_args, carry)
+                carry, rec = cur.advance(act_args, carry)
                 done_steps += player.chunk_steps
                 if rec is not None:
                     chunks.append(jax.device_get(rec))
-                alive = int(np.sum(np.asarray(jax.device_get(carry.alive)) > 0))
+                alive_rows = np.asarray(jax.device_get(carry.alive)) > 0
+                alive = int(np.sum(alive_rows))
                 bar.n = (r * max_steps + min(done_steps, max_steps)) * (player.dt or 1.0)
                 bar.set_postfix(round=f"{r + 1}/{rounds}", alive=alive)
                 if alive == 0:
                     break
                 if path is not None and should_stop is not None and done_steps < max_steps and should_stop():
-                    pause(r, done_steps, carry)
+                    pause(r, done_steps, _merged(full, rows, carry, _batched(carry)))
+                if compact and done_steps < max_steps:
+                    most = int(alive_rows.reshape(player.policies, -1).sum(axis=1).max())
+                    size = _compacted_size(player.num_envs, most)
+                    if size < cur.num_envs:
+                        full, paths = _merged(full, rows, carry, _batched(carry))
+                        cur, rows, carry = compacted(full, paths, size, "a compaction")
             bar.n = (r + 1) * max_steps * (player.dt or 1.0)
             bar.refresh()
-            result = jax.device_get(player.results(carry))
+            result = _round_results(
+                player, carry, None if rows is None else _merged(full, rows, carry, _batched(carry))
+            )
             if player.policies > 1:  # [K * B] -> [K, B]
                 result = {k: v.reshape(player.policies, -1) for k, v in result.items()}
             results.append(result)

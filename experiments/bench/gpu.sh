@@ -203,7 +203,8 @@ PY
              fi ;;
     evaluate) # one long evaluation over several calls: EVAL_PATHS (experiments.evaluate's path=, several stacked),
              # EVAL_SCENARIO (default: the runs'), EVAL_EPISODES (default 1000), EVAL_MAX_S (default 1000, the paper's),
-             # EVAL_SEED, EVAL_ARGS (more key=value); EVAL_STATE=<the state file a call before returned> resumes it.
+             # EVAL_SEED, EVAL_COMPACT (default true: the tail at a smaller batch), EVAL_ARGS (more key=value);
+             # EVAL_STATE=<the state file a call before returned> resumes it.
              # The evaluation pauses 30 s before CALL_S (or after EVAL_PAUSE_S seconds: stop_after_seconds) into
              # OUTDIR/eval_state.npz, which comes back (about 2 kB per episode in play) for the next call;
              # OUTDIR/evaluate.log holds the output, evaluate.jsonl the summaries once it has ended (exit 0; 75: paused)
@@ -217,7 +218,8 @@ PY
              python3 -m experiments.evaluate path="${EVAL_PATHS:?EVAL_PATHS=<run>@0,<run>@1,...}" \
                ${EVAL_SCENARIO:+scenario=$EVAL_SCENARIO} episodes="${EVAL_EPISODES:-1000}" \
                eval_envs="${EVAL_EPISODES:-1000}" seed="${EVAL_SEED:-1000}" max_seconds="${EVAL_MAX_S:-1000}" \
-               state="$state" stop_after_seconds="$left" progress=false ${EVAL_ARGS:-} > "$out/evaluate.log" 2>&1
+               state="$state" stop_after_seconds="$left" compact="${EVAL_COMPACT:-true}" progress=false ${EVAL_ARGS:-} \
+              > "$out/evaluate.log" 2>&1
              rc=$?
              case $rc in
                0) what="done" ;;

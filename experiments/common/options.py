@@ -87,6 +87,15 @@ def stop_after_seconds() -> Any:
     )
 
 
+def compact() -> Any:
+    return setting(
+        False,
+        boolean(),
+        "once every policy has at most half its episodes in play, go on at a smaller batch (long caps on a GPU: the "
+        "tail costs what its alive episodes cost; the physics of another batch size may round otherwise)",
+    )
+
+
 def out(default: str, what: str = "the folder the command writes") -> Any:
     return setting(default, text("a path you can write"), what)
 

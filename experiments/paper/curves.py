@@ -52,6 +52,7 @@ class Options(options.Playing):
     )
     state: str = options.state()
     stop_after_seconds: float = options.stop_after_seconds()
+    compact: bool = options.compact()
     out: str = options.out("results/curves")
 
 
@@ -160,6 +161,7 @@ def execute(args: ml_collections.ConfigDict, prepared: tuple[Path, list[Run]]) -
                 "progress": args.progress,
                 "state": args.state,
                 "stop_after_seconds": args.stop_after_seconds,
+                "compact": args.compact,
             }
         )
         print(

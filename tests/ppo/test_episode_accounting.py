@@ -113,3 +113,60 @@ def test_a_paused_evaluation_resumes_to_the_episodes_of_one_call(tmp_path):
     recording = evaluation.make_player(env, evaluation.zero_act(env), 4, 2, record=lambda s, a: {"obs": s.obs[:, 0]})
     with pytest.raises(ValueError, match="state_file is for episodes without records"):
         evaluation.run_episodes(recording, (), 6, 20, state_file=tmp_path / "other.npz")
+
+
+class FallsAtKOnce(FallsAtK):
+    """FallsAtK ending at step k + the action's first entry: each stacked policy (a constant action) its own ends."""
+
+    def step(self, state, action):
+        nstate = super().step(state, action)
+        done = (nstate.info["t"] >= state.info["k"] + action[0].astype(jnp.int32)).astype(jnp.float32)
+        return nstate.replace(done=done)
+
+
+def _shift_act(act_args, obs, key):  # the stacked policy's act_args as its constant action
+    del key
+    return jnp.full((obs.shape[0], 2), act_args, jnp.float32), {}
+
+
+def test_a_compacted_round_plays_the_same_episodes_at_smaller_batches(tmp_path):
+    """``compact``: once every policy has at most half its rows alive, the round goes on at a smaller batch (the
+    halving ladder, one compile per size); every episode's length, return and metrics are those of the full batch,
+    for one policy and for two stacked ones whose episodes end at other steps; a paused and resumed compacted
+    evaluation gives the same again; records refuse it."""
+    env = FallsAtK()
+    ks = jnp.asarray([1, 2, 3, 3, 4, 5, 6, 8, 9, 12, 15, 21, 26, 33, 40, 60], jnp.int32)
+    player = evaluation.make_player(env, evaluation.zero_act(env), num_envs=16, chunk_steps=2)
+    args = dict(num_episodes=16, max_steps=50, overrides=lambda r: {"k": ks})
+    whole = evaluation.run_episodes(player, (), **args)
+    compacted = evaluation.run_episodes(player, (), **args, compact=True)
+    assert player.resized is not None and player.resized.cache_info().currsize >= 3  # 8, 4, 2 (and 1) rows
+    for key in whole:
+        np.testing.assert_array_equal(compacted[key], whole[key])
+    np.testing.assert_array_equal(whole["length"], np.minimum(ks, 50))
+    # two stacked policies: the second's episodes last 10 steps longer
+    shifting = FallsAtKOnce()
+    stacked = evaluation.make_player(shifting, _shift_act, num_envs=16, chunk_steps=2, policies=2)
+    two = jnp.asarray([0.0, 10.0])
+    whole2 = evaluation.run_episodes(stacked, two, **args)
+    np.testing.assert_array_equal(whole2["length"], [np.minimum(ks, 50), np.minimum(ks + 10, 50)])
+    compacted2 = evaluation.run_episodes(stacked, two, **args, compact=True)
+    for key in whole2:
+        np.testing.assert_array_equal(compacted2[key], whole2[key])
+    # paused after every chunk, each call resuming (and compacting) where the last stopped
+    state, calls = tmp_path / "compact.npz", 0
+    while calls < 60:
+        calls += 1
+        try:
+            out = evaluation.run_episodes(
+                stacked, two, **args, compact=True, state_file=state, should_stop=lambda: True
+            )
+            break
+        except evaluation.EvaluationPaused:
+            pass
+    assert calls > 10 and not state.exists()
+    for key in whole2:
+        np.testing.assert_array_equal(out[key], whole2[key])
+    recording = evaluation.make_player(env, evaluation.zero_act(env), 4, 2, record=lambda s, a: {"obs": s.obs[:, 0]})
+    with pytest.raises(ValueError, match="compact is for episodes without records"):
+        evaluation.run_episodes(recording, (), 4, 20, compact=True)
