@@ -28,11 +28,13 @@ file holds the physics' inputs alone (MJX's state, controls and forces; the rest
 
     python -m experiments.evaluate path=runs/a@0,runs/a@1 state=a.npz stop_after_seconds=540   # until exit 0
 
-With ``compact=true`` the episodes still in play go on at a smaller batch once every policy has at most half its
-episodes left (halving again as they end; each size compiles once), so that the long tail of a 1000-s cap steps
-about as many envs as are alive (a GPU's step time falls with the batch: docs/benchmarks.md). The episodes are the same;
-the physics of another batch size may round otherwise, and sampled actions draw other noise. A compacted evaluation
-pauses and resumes like any other (a state file of either kind resumes with either setting).
+With ``compact=true`` the episodes still in play go on at a smaller batch once no policy has more of them than half
+its rows (rounded up; halving again as they end, down to 256 envs in all; each size compiles once), so that the
+long tail of a 1000-s cap steps about as many envs as are alive (a GPU's step time falls with the batch:
+docs/benchmarks.md). The episodes are the same; the physics of another batch size may round otherwise, and sampled
+actions draw other noise. A compacted evaluation pauses and resumes like any other, exactly as if uninterrupted (a
+state file of either kind resumes with either setting), and pauses before a new size's compile would run past
+``stop_after_seconds``.
 """
 
 from __future__ import annotations
@@ -125,7 +127,8 @@ def _pausing(args: ml_collections.ConfigDict) -> dict[str, Any]:
     if not args.get("state"):
         return compact
     limit = float(args.get("stop_after_seconds", 0.0))
-    stop = (lambda: time.monotonic() - _STARTED[0] >= limit) if limit > 0 else None
+    # pause rather than start what would end past the limit (``run_episodes`` says how long it expects it to take)
+    stop = (lambda ahead: time.monotonic() - _STARTED[0] + ahead >= limit) if limit > 0 else None
     # what the player was built for, beyond its sizes and the policies' digest (``ppo.evaluation._fingerprint``)
     identity = {
         "scenario": args.scenario,

@@ -35,6 +35,7 @@ import json
 import math
 import os
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NamedTuple, cast
@@ -339,10 +340,11 @@ def _save_paused(
     done_steps: int,
     results: list,
     kept: tuple[dict[int, np.ndarray], list[str]] | None,
+    rows: np.ndarray | None = None,
 ) -> None:
     """The evaluation's state, written whole or not at all (a temporary file renamed over ``path``): the finished
     rounds' results and, within a round, the kept leaves of its carry at the round's full size (``_kept_leaves``;
-    compressed)."""
+    compressed) and, in a compacted round, its rows in play."""
     keys = sorted(results[0]) if results else []
     arrays = {f"result_{r}_{i}": np.asarray(res[k]) for r, res in enumerate(results) for i, k in enumerate(keys)}
     state = {**fingerprint, "next_round": next_round, "done_steps": done_steps, "result_keys": keys}
@@ -350,6 +352,8 @@ def _save_paused(
         leaves, paths = kept
         arrays.update({f"carry_{i}": x for i, x in leaves.items()})
         state.update(kept=sorted(leaves), kept_paths=paths)
+    if rows is not None:
+        arrays["rows_in_play"] = np.asarray(rows)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("wb") as f:
@@ -358,10 +362,10 @@ def _save_paused(
     os.replace(tmp, path)
 
 
-def _load_paused(path: Path, fingerprint: dict) -> tuple[int, int, list, dict[int, np.ndarray], list[str] | None]:
+def _load_paused(path: Path, fingerprint: dict) -> tuple[int, int, list, dict[int, np.ndarray], list[str] | None, Any]:
     """(next round, its steps done, the finished rounds' results, the round's saved carry leaves by index and their
-    key paths, or {} and None between rounds) of a paused evaluation; ``PausedStateError`` in one line when it was
-    paused with other arguments."""
+    key paths, or {} and None between rounds, and a compacted round's rows in play or None) of a paused evaluation;
+    ``PausedStateError`` in one line when it was paused with other arguments."""
     with np.load(path) as data:
         state = json.loads(str(data["state"]))
         other = {k: (state.get(k), v) for k, v in fingerprint.items() if state.get(k) != v}
@@ -374,7 +378,8 @@ def _load_paused(path: Path, fingerprint: dict) -> tuple[int, int, list, dict[in
         keys = state["result_keys"]
         results = [{k: data[f"result_{r}_{i}"] for i, k in enumerate(keys)} for r in range(state["next_round"])]
         leaves = {int(n.split("_")[1]): data[n] for n in data.files if n.startswith("carry_")}
-    return state["next_round"], state["done_steps"], results, leaves, state.get("kept_paths")
+        rows = data["rows_in_play"] if "rows_in_play" in data.files else None
+    return state["next_round"], state["done_steps"], results, leaves, state.get("kept_paths"), rows
 
 
 def _resumed(fresh: Any, saved: dict[int, np.ndarray], paths: list[str] | None, where: object) -> Any:
@@ -392,10 +397,12 @@ def _resumed(fresh: Any, saved: dict[int, np.ndarray], paths: list[str] | None, 
 
 
 # Compaction (``run_episodes(compact=True)``): once most episodes of a round have ended, the envs in play step at a
-# smaller batch. The rows each policy keeps follow from the round's alive episodes alone (the halving ladder of
-# ``_compacted_size``, its alive rows and then its first ended ones, in row order), so a paused and resumed round
-# compacts at the same chunks to the same rows as an uninterrupted one. A compacted carry is a fresh round's carry of
-# the smaller player with the kept leaves of the rows in play put back, as a resume does.
+# smaller batch. Its size follows from the round's alive episodes alone (the halving ladder of ``_compacted_size``),
+# and at each new size every policy keeps its alive rows, then its first ended ones, in row order; a pause writes the
+# rows in play, so a resumed round goes on with the very rows (and batch positions: sampled actions draw their noise
+# by position) of an uninterrupted one. A compacted carry is a fresh round's carry of the smaller player with the kept
+# leaves of the rows in play put back, as a resume does.
+COMPACT_MIN_ENVS = 256  # the ladder's floor, all policies together: each size compiles once (tens of seconds)
 
 
 def _batched(carry: EpisodeCarry) -> set[int]:
@@ -404,11 +411,11 @@ def _batched(carry: EpisodeCarry) -> set[int]:
     return {i for i, per_env in enumerate(jax.tree.leaves(mask)) if per_env}
 
 
-def _compacted_size(num_envs: int, most_alive: int) -> int:
+def _compacted_size(num_envs: int, most_alive: int, policies: int, min_envs: int) -> int:
     """The rows per policy for ``most_alive`` alive episodes (the most of any policy): the smallest of num_envs,
-    ceil(num_envs / 2), ceil(num_envs / 4), ... that holds them."""
+    ceil(num_envs / 2), ceil(num_envs / 4), ... that holds them and keeps at least ``min_envs`` envs in all."""
     size = num_envs
-    while size > 1 and -(-size // 2) >= most_alive:
+    while size > 1 and -(-size // 2) >= most_alive and -(-size // 2) * policies >= min_envs:
         size = -(-size // 2)
     return size
 
@@ -475,9 +482,10 @@ def run_episodes(
     progress: bool = False,
     desc: str = "episodes",
     state_file: str | os.PathLike | None = None,
-    should_stop: Callable[[], bool] | None = None,
+    should_stop: Callable[[float], bool] | None = None,
     identity: dict | None = None,
     compact: bool = False,
+    compact_min_envs: int = COMPACT_MIN_ENVS,
 ) -> dict[str, Any]:
     """Plays ``num_episodes`` episodes of at most ``max_steps`` steps in rounds of ``player.num_envs``; returns
     per-episode arrays [num_episodes] (``length``, ``return``, ``metric/<name>``; with ``record``, ``records`` holds
@@ -485,23 +493,26 @@ def run_episodes(
 
     ``overrides(round) -> {info key: [num_envs, ...] value}`` replaces entries of the reset state's ``info`` (traced).
 
-    ``state_file`` (not with ``record``): after each chunk, ``should_stop()`` may pause the evaluation; its state (the
-    rounds done, the episodes in play) is written there and ``EvaluationPaused`` raised. A call with the same
-    arguments and ``state_file`` resumes it, each episode continuing from the very state it had, and deletes the file
-    once every episode is done: the same results as one uninterrupted call. ``identity`` (JSON values: e.g. the
-    scenario and env options the player was built for) is checked at the resume too.
+    ``state_file`` (not with ``record``): after each chunk, ``should_stop(seconds)`` (the wall time the next piece of
+    work is expected to take: the last chunk's, plus the first chunk's, compile included, before a compaction) may
+    pause the evaluation; its state (the rounds done, the episodes in play) is written there and
+    ``EvaluationPaused`` raised. A call with the same arguments and ``state_file`` resumes it, each episode continuing
+    from the very state it had, and deletes the file once every episode is done: the same results as one
+    uninterrupted call. ``identity`` (JSON values: e.g. the scenario and env options the player was built for) is
+    checked at the resume too.
 
-    ``compact`` (not with ``record``): at the end of a chunk where every policy has at most half its rows' episodes
-    still in play, the round goes on at a smaller batch (``player.resized``; each new size compiles once), so that
-    the long tail of a long cap costs what its alive episodes cost. The episodes are the same; a batch of another
-    size may round the physics otherwise, and sampled actions (``stochastic``, the sampled MSI) draw other noise.
+    ``compact`` (not with ``record``): at the end of a chunk where no policy has more alive episodes than half its
+    rows in play (rounded up), the round goes on at that smaller batch (``player.resized``; each new size compiles
+    once), down to ``compact_min_envs`` envs in all, so that the long tail of a long cap costs about what its alive
+    episodes cost. The episodes are the same; a batch of another size may round the physics otherwise, and sampled
+    actions (``stochastic``, the sampled MSI) draw other noise than in a round played whole.
     """
     if compact and player.record is not None:
         raise ValueError("compact is for episodes without records (record=None)")
     rounds = math.ceil(num_episodes / player.num_envs)
     key_eval = jax.random.PRNGKey(seed)
     results, records = [], []
-    start_round, start_steps, saved, saved_paths = 0, 0, {}, None
+    start_round, start_steps, saved, saved_paths, saved_rows = 0, 0, {}, None, None
     path = Path(state_file) if state_file is not None else None
     fingerprint = {}
     if path is not None:
@@ -510,10 +521,12 @@ def run_episodes(
         if player.record is not None:
             raise ValueError("state_file is for episodes without records (record=None)")
         if path.is_file():
-            start_round, start_steps, results, saved, saved_paths = _load_paused(path, fingerprint)
+            start_round, start_steps, results, saved, saved_paths, saved_rows = _load_paused(path, fingerprint)
     total = rounds * max_steps * (player.dt or 1.0)
     unit = "sim s" if player.dt else "step"
     digits = 0 if total >= 10 else 2  # short episodes: "0.50/1.00 sim s", not "0/1"
+    ladder = lambda most: _compacted_size(player.num_envs, max(most, 1), player.policies, compact_min_envs)
+    first_chunk_s: list[float] = []  # the first chunk's wall time (its compile included): what a new size costs
     with tqdm(
         total=total,
         unit=unit,
@@ -525,59 +538,74 @@ def run_episodes(
         "[{elapsed}<{remaining}{postfix}]",
     ) as bar:
 
-        def pause(next_round: int, done_steps: int, kept) -> None:
+        def pause(next_round: int, done_steps: int, kept, rows=None) -> None:
             assert path is not None
-            _save_paused(path, fingerprint, next_round, done_steps, results, kept)
+            _save_paused(path, fingerprint, next_round, done_steps, results, kept, rows)
             raise EvaluationPaused(path, bar.n, total, unit)
+
+        def stop(ahead: float) -> bool:
+            return path is not None and should_stop is not None and should_stop(ahead)
 
         for r in range(start_round, rounds):
             key_r = jax.random.fold_in(key_eval, r)
             over = overrides(r) if overrides is not None else None
             cur, rows, full = player, None, None  # the player in play, its rows of the full round (None: all)
 
-            def compacted(kept: dict[int, np.ndarray], paths: list[str] | None, size: int, where: object):
-                """A carry of the rows in play at ``size`` per policy, from the round's full-size kept leaves."""
+            def compacted(kept: dict[int, np.ndarray], paths: list[str] | None, rows: np.ndarray, where: object):
+                """A carry of ``rows`` (policy-major, as many per policy) from the round's full-size kept leaves."""
+                size = len(rows) // player.policies
                 small = cast(Callable[[int], EpisodePlayer], player.resized)(size)
                 fresh = small.init(act_args, key_r, max_steps, jax.tree.map(lambda x: x[:size], over))
-                alive_i = next(i for i, name in zip(sorted(kept), paths or []) if name == ".alive")
-                picked = _rows_in_play(kept[alive_i], player.policies, size)
-                return small, picked, _resumed(fresh, _gathered(kept, picked, _batched(fresh)), paths, where)
+                return small, _resumed(fresh, _gathered(kept, rows, _batched(fresh)), paths, where)
+
+            def alive_of(kept: dict[int, np.ndarray], paths: list[str] | None, where: object) -> np.ndarray:
+                named = dict(zip(paths or [], sorted(kept)))
+                if ".alive" not in named:  # a file of another layout: refused as another player's
+                    raise PausedStateError(
+                        f"{where} holds episodes of another player; allowed: the command that paused it"
+                    )
+                return kept[named[".alive"]]
 
             chunks, done_steps = [], 0
             if saved and r == start_round:  # the paused round: its episodes as they were
                 assert path is not None
                 done_steps = start_steps
-                size = player.num_envs
-                if compact:
-                    alive_i = next(i for i, name in zip(sorted(saved), saved_paths or []) if name == ".alive")
-                    most = int((saved[alive_i].reshape(player.policies, -1) > 0).sum(axis=1).max())
-                    size = _compacted_size(player.num_envs, max(most, 1))
-                if size < player.num_envs:
-                    full = saved
-                    cur, rows, carry = compacted(saved, saved_paths, size, path)
-                else:
+                alive_full = alive_of(saved, saved_paths, path) if compact or saved_rows is not None else None
+                in_play = len(saved_rows) // player.policies if saved_rows is not None else player.num_envs
+                if compact and alive_full is not None:
+                    size = ladder(int((alive_full.reshape(player.policies, -1) > 0).sum(axis=1).max()))
+                    if size < in_play:  # where the uninterrupted round compacted after this chunk
+                        saved_rows, in_play = _rows_in_play(alive_full, player.policies, size), size
+                if compact and saved_rows is not None:
+                    full, rows = saved, saved_rows
+                    cur, carry = compacted(saved, saved_paths, rows, path)
+                else:  # the whole round (a compacted pause resumed without compact: every row, as it was)
                     carry = _resumed(player.init(act_args, key_r, max_steps, over), saved, saved_paths, path)
             else:
                 carry = player.init(act_args, key_r, max_steps, over)
             while done_steps < max_steps:
+                began = time.monotonic()
                 carry, rec = cur.advance(act_args, carry)
                 done_steps += player.chunk_steps
                 if rec is not None:
                     chunks.append(jax.device_get(rec))
                 alive_rows = np.asarray(jax.device_get(carry.alive)) > 0
+                chunk_s = time.monotonic() - began
+                first_chunk_s[:] = first_chunk_s or [chunk_s]
                 alive = int(np.sum(alive_rows))
                 bar.n = (r * max_steps + min(done_steps, max_steps)) * (player.dt or 1.0)
                 bar.set_postfix(round=f"{r + 1}/{rounds}", alive=alive)
                 if alive == 0:
                     break
-                if path is not None and should_stop is not None and done_steps < max_steps and should_stop():
-                    pause(r, done_steps, _merged(full, rows, carry, _batched(carry)))
-                if compact and done_steps < max_steps:
-                    most = int(alive_rows.reshape(player.policies, -1).sum(axis=1).max())
-                    size = _compacted_size(player.num_envs, most)
-                    if size < cur.num_envs:
-                        full, paths = _merged(full, rows, carry, _batched(carry))
-                        cur, rows, carry = compacted(full, paths, size, "a compaction")
+                if done_steps >= max_steps:
+                    continue
+                size = ladder(int(alive_rows.reshape(player.policies, -1).sum(axis=1).max())) if compact else 0
+                if stop(chunk_s + (first_chunk_s[0] if 0 < size < cur.num_envs else 0.0)):
+                    pause(r, done_steps, _merged(full, rows, carry, _batched(carry)), rows)
+                if 0 < size < cur.num_envs:
+                    full, paths = _merged(full, rows, carry, _batched(carry))
+                    rows = _rows_in_play(alive_of(full, paths, "a compaction"), player.policies, size)
+                    cur, carry = compacted(full, paths, rows, "a compaction")
             bar.n = (r + 1) * max_steps * (player.dt or 1.0)
             bar.refresh()
             result = _round_results(
@@ -588,7 +616,7 @@ def run_episodes(
             results.append(result)
             if chunks:
                 records.append({k: np.concatenate([c[k] for c in chunks]) for k in chunks[0]})
-            if path is not None and should_stop is not None and r + 1 < rounds and should_stop():
+            if r + 1 < rounds and stop(0.0):
                 pause(r + 1, 0, None)
     if path is not None and path.is_file():
         path.unlink()  # done: a later call starts afresh

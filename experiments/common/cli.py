@@ -200,6 +200,20 @@ def read_csv(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
+def stored_evaluations(store: Path) -> dict[str, dict]:
+    """The evaluations a command wrote to ``store`` (one JSON line each, by key); a line cut short by a killed
+    process is left out (its evaluation is played again)."""
+    done = {}
+    for line in store.read_text().splitlines():
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(rec, dict) and "key" in rec:
+            done[rec["key"]] = rec
+    return done
+
+
 def emit(summary: dict[str, Any], out: Path | None = None, name: str = "summary.json") -> None:
     """One JSON line on stdout (and the same in ``out/name``)."""
     line = json.dumps(summary)

@@ -91,8 +91,9 @@ def compact() -> Any:
     return setting(
         False,
         boolean(),
-        "once every policy has at most half its episodes in play, go on at a smaller batch (long caps on a GPU: the "
-        "tail costs what its alive episodes cost; the physics of another batch size may round otherwise)",
+        "once no policy has more episodes in play than half its rows (rounded up), go on at that smaller batch "
+        "(long caps on a GPU: the tail costs about what its alive episodes cost; the physics of another batch size "
+        "may round otherwise, sampled actions draw other noise)",
     )
 
 

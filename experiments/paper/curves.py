@@ -6,10 +6,10 @@ with its deterministic policy, all checkpoints of one scenario in one program.
 
 ``runs`` are ``experiments.train`` run folders (several seeds each, ``num_seeds``; at most one per scenario and
 ratio), each with its checkpoints kept at intervals (``checkpoint_every``, ``keep_checkpoints``: every 10M control
-steps is the paper's granularity). Every checkpoint that holds a policy, at most ``max_control_steps``, is played
-for every seed on ``episodes`` episodes capped at ``max_seconds`` in its training scenario (evaluation seed
-``seed``, apart from the training seeds): K checkpoints x S seeds stacked in one program per scenario
-(``experiments.evaluate``'s stacking), so the time follows the longest episode, not the number of policies.
+steps is the paper's granularity). Every checkpoint that holds a policy is played for every seed on ``episodes``
+episodes capped at ``max_seconds`` in its training scenario (evaluation seed ``seed``, apart from the training
+seeds): K checkpoints x S seeds stacked in one program per scenario (``experiments.evaluate``'s stacking), so the
+time follows the longest episode, not the number of policies.
 
 Writes ``out/evaluations.jsonl`` (every summary; a later call with the same out and protocol plays only what is
 missing), ``out/curves.csv`` (one row per run, seed and checkpoint: control steps, mean duration with its 95 %
@@ -18,7 +18,8 @@ seed whose last evaluated checkpoint lasts longest, as ``<step dir>@<seed>``, re
 sweep=<out>``; the paper kept "only the evolution until 50M time steps" for its tests) and ``out/curves.png`` (a row
 per scenario: the training episodes' duration of the stochastic policy, the paper's Fig. 5, and the deterministic
 evaluations, mean over seeds with their range). ``state=<file> stop_after_seconds=<s>`` pause and resume as in
-``experiments.evaluate`` (exit code 75: run the same command again). Bad input prints one line and exits with code 2.
+``experiments.evaluate`` (exit code 75: run the same command again), and ``compact=true`` plays the tail at a
+smaller batch. Bad input prints one line and exits with code 2.
 """
 
 from __future__ import annotations
@@ -40,8 +41,7 @@ from ppo.settings import floats, setting, text
 
 
 @dataclasses.dataclass(frozen=True)
-class Options(options.Playing):
-    ENV = False  # each checkpoint in its run's own training scenario and env options
+class Options:  # each checkpoint in its run's own training scenario and env options (no env.<option>, no seed_index)
     runs: str = setting("", text("comma-separated experiments.train run folders"), "the runs whose checkpoints to play")
     episodes: int = options.episodes(128)
     max_seconds: float = options.max_seconds(120.0)
@@ -53,6 +53,11 @@ class Options(options.Playing):
     state: str = options.state()
     stop_after_seconds: float = options.stop_after_seconds()
     compact: bool = options.compact()
+    eval_envs: int = options.eval_envs()
+    chunk_seconds: float = options.chunk_seconds()
+    seed: int = options.seed(1000)
+    progress: bool = options.progress()
+    compilation_cache: str = options.compilation_cache()
     out: str = options.out("results/curves")
 
 
@@ -119,13 +124,24 @@ def prepare(args: ml_collections.ConfigDict) -> tuple[Path, list[Run]]:
         seen[run.config] = run.path
     for scenario in dict.fromkeys(r.scenario for r in runs):  # one program per scenario: checked before any compile
         models = [m for r in runs if r.scenario == scenario for m in r.models]
+        models[0].env(scenario)  # the run's saved env options
         if len(models) > 1:
             model_lib.check_stackable(models, scenario, {}, args.chunk_seconds, False)
     return out, runs
 
 
 def _protocol(args: ml_collections.ConfigDict) -> dict:
-    return {"episodes": args.episodes, "max_seconds": args.max_seconds, "seed": args.seed}
+    """What decides the episodes and their numbers (the batch decides which reset keys a round draws)."""
+    from experiments.common import models as model_lib
+
+    num_envs = args.eval_envs or min(args.episodes, model_lib.default_envs())
+    return {
+        "episodes": args.episodes,
+        "max_seconds": args.max_seconds,
+        "seed": args.seed,
+        "eval_envs": num_envs,
+        "compact": args.compact,
+    }
 
 
 def _key(model, scenario: str, protocol: dict) -> str:
@@ -140,22 +156,16 @@ def execute(args: ml_collections.ConfigDict, prepared: tuple[Path, list[Run]]) -
     cli.start(args, out)
     evaluate_lib.start_clock()
     store, protocol = out / "evaluations.jsonl", _protocol(args)
-    done = {}
-    if store.is_file():
-        for line in store.read_text().splitlines():
-            if line.strip():
-                rec = json.loads(line)
-                done[rec["key"]] = rec
+    done = cli.stored_evaluations(store) if store.is_file() else {}
     for scenario in dict.fromkeys(r.scenario for r in runs):
         todo = [m for r in runs if r.scenario == scenario for m in r.models if _key(m, scenario, protocol) not in done]
         if not todo:
             continue
         evargs = ml_collections.ConfigDict(
             {
-                **protocol,
+                **{k: v for k, v in protocol.items() if k != "compact"},
                 "scenario": scenario,
                 "env": ml_collections.ConfigDict(),
-                "eval_envs": args.eval_envs,
                 "stochastic": False,
                 "chunk_seconds": args.chunk_seconds,
                 "progress": args.progress,
@@ -209,7 +219,7 @@ def _row(run: Run, model, summary: dict) -> dict:
         "iteration": summary["iteration"],
         "env_steps": env_steps,
         "control_steps": env_steps * run.action_repeat,
-        "path": model.given,
+        "path": f"{Path(model.path).absolute()}@{model.seed_index}",  # absolute: best.json is read from elsewhere
         "mean_duration_s": summary["mean_episode_duration_s"],
         "ci95_lo_s": summary["ci95_episode_duration_s"][0],
         "ci95_hi_s": summary["ci95_episode_duration_s"][1],
@@ -227,6 +237,7 @@ def best_models(runs: list[Run], rows: list[dict], within: float) -> dict:
     for run in runs:
         mine = [r for r in rows if r["config"] == run.config and (within <= 0 or r["control_steps"] <= within)]
         if not mine:
+            print(f"note: {run.config} has no checkpoint within best_within={within:g} control steps", file=sys.stderr)
             continue
         last = max(r["control_steps"] for r in mine)
         row = max((r for r in mine if r["control_steps"] == last), key=lambda r: r["mean_duration_s"])

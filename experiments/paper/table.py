@@ -6,10 +6,14 @@
 
 Rows: the kernel alone (``baseline``) and the models ``l1_asym``, ``l1_sym``, ``l2_asym``, ``l2_sym`` (a run dir or
 checkpoint, ``<path>@<i>`` for seed i of a num_seeds run; a row left empty is reported as not run; ``sweep=<dir>``
-fills the empty ones from ``<dir>/best.json`` written by ``experiments.sweep``). Each row is evaluated with its
-deterministic policy on ``episodes`` episodes (the paper: 1000) capped at ``max_seconds`` (1000 s) in each of
-``scenarios`` (``experiments.evaluate``'s protocol, the same for every row); NNI and MSI are those on the row's
-training scenario (MSI: the sampled-action one, the paper's definition, and the mean-action one beside it).
+fills the empty ones from ``<dir>/best.json`` written by ``experiments.sweep`` or ``experiments.paper.curves``).
+Each row is evaluated with its deterministic policy on ``episodes`` episodes (the paper: 1000) capped at
+``max_seconds`` (1000 s) in each of ``scenarios`` (``experiments.evaluate``'s protocol, the same for every row); NNI
+and MSI are those on the row's training scenario (MSI: the sampled-action one, the paper's definition, and the
+mean-action one beside it). In each scenario the model rows of one network and env play in one program (the
+baseline alone), so the time follows the longest episode, not the number of rows; ``state=<file>
+stop_after_seconds=<s>`` pause and resume as in ``experiments.evaluate`` (exit code 75: run the same command
+again), and ``compact=true`` plays the tail at a smaller batch.
 
 Writes ``out/table.md`` (ours beside the paper's numbers), ``out/table.csv`` and ``out/evaluations.jsonl`` (every
 evaluation's summary; a later call with the same out, protocol and model reuses them instead of playing again) and
@@ -23,6 +27,7 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import ml_collections
 
@@ -64,6 +69,9 @@ class Options(options.Playing):
     scenarios: str = setting(",".join(COLUMNS), names(COLUMNS), "the duration columns to evaluate")
     episodes: int = options.episodes(1000)
     max_seconds: float = options.max_seconds(1000.0)
+    state: str = options.state()
+    stop_after_seconds: float = options.stop_after_seconds()
+    compact: bool = options.compact()
     out: str = options.out("results/table")
 
 
@@ -76,6 +84,11 @@ def prepare(args):
 
     out = cli.out_dir(args.out)
     scenarios = cli.split_list("scenarios", args.scenarios)
+    if args.stop_after_seconds > 0 and not args.state:
+        raise ConfigError(
+            f"stop_after_seconds={args.stop_after_seconds:g} needs state=<file> to pause into; allowed: state=<file>, "
+            "or stop_after_seconds=0"
+        )
     paths = {row: args[row] for row in ROWS if args[row]}
     if args.sweep:
         best = Path(args.sweep) / "best.json"
@@ -128,45 +141,70 @@ def markdown(results: dict, scenarios: list[str], args) -> str:
 
 
 def execute(args, prepared) -> int:
-    from experiments.evaluate import evaluate_model
+    from experiments import evaluate as evaluate_lib
+    from experiments.common import models as model_lib
+    from ppo import evaluation
 
     out, models, scenarios = prepared
     cli.start(args, out)
+    evaluate_lib.start_clock()
     store = out / "evaluations.jsonl"
     done = {}
     if store.exists():
-        for line in store.read_text().splitlines():
-            if line.strip():
-                rec = json.loads(line)
-                done[rec["key"]] = rec
-    protocol = {
-        "episodes": args.episodes,
-        "max_seconds": args.max_seconds,
-        "seed": args.seed,
-        "env": cli.cfg_lib.env_overrides(args),
-    }
+        done = cli.stored_evaluations(store)
+    overrides = cli.cfg_lib.env_overrides(args)
+    # what decides the episodes and their numbers: the batch decides which reset keys a round draws
+    num_envs = args.eval_envs or min(args.episodes, model_lib.default_envs())
+    protocol = {"episodes": args.episodes, "max_seconds": args.max_seconds, "seed": args.seed, "env": overrides}
+    protocol |= {"eval_envs": num_envs, "compact": args.compact}
+    key = lambda model, sc: json.dumps([model.path, model.label, sc, protocol], sort_keys=True, default=str)
+    for sc in scenarios:
+        # the rows still to play in this scenario, one program per network and env (the baseline alone)
+        groups: dict[str, list[tuple[str, Any]]] = {}
+        for row, model in models.items():
+            if key(model, sc) not in done and all(key(m, sc) != key(model, sc) for g in groups.values() for _, m in g):
+                program = (
+                    "baseline"
+                    if model.is_baseline
+                    else model_lib.player_key(model, sc, overrides, 1, args.chunk_seconds, False, "")
+                )
+                groups.setdefault(program, []).append((row, model))
+        evargs = ml_collections.ConfigDict(
+            {
+                "episodes": args.episodes,
+                "max_seconds": args.max_seconds,
+                "seed": args.seed,
+                "scenario": sc,
+                "env": args.env,
+                "eval_envs": num_envs,
+                "stochastic": False,
+                "chunk_seconds": args.chunk_seconds,
+                "progress": args.progress,
+                "state": args.state,
+                "stop_after_seconds": args.stop_after_seconds,
+                "compact": args.compact,
+            }
+        )
+        for group in groups.values():
+            names = ", ".join(ROW_NAMES[row] for row, _ in group)
+            print(f"{sc}: {names}" + (f" ({len(group)} in one program)" if len(group) > 1 else ""), file=sys.stderr)
+            try:
+                summaries = evaluate_lib.play([m for _, m in group], sc, overrides, evargs)
+            except evaluation.EvaluationPaused as paused:
+                print(f"{paused}: run the same command again to go on", file=sys.stderr)
+                return evaluate_lib.PAUSED_EXIT
+            except evaluation.PausedStateError as bad:
+                print(f"error: {bad}", file=sys.stderr)
+                return 2
+            with open(store, "a") as f:
+                for (row, model), summary in zip(group, summaries):
+                    done[key(model, sc)] = {"key": key(model, sc), "row": row, "scenario": sc, **summary}
+                    f.write(json.dumps(done[key(model, sc)]) + "\n")
     results, rows_csv = {}, []
     for row, model in models.items():
         got = {"model": model.label, "durations": {}, "nni": None, "msi_stochastic": None, "msi_deterministic": None}
         for sc in scenarios:
-            key = json.dumps([model.path, model.label, sc, protocol], sort_keys=True, default=str)
-            if key not in done:
-                evargs = ml_collections.ConfigDict(
-                    {
-                        **protocol,
-                        "eval_envs": args.eval_envs,
-                        "stochastic": False,
-                        "chunk_seconds": args.chunk_seconds,
-                        "progress": args.progress,
-                    }
-                )
-                summary = evaluate_model(
-                    model, sc, cli.cfg_lib.env_overrides(args), evargs, desc=f"{ROW_NAMES[row]} on {sc}"
-                )
-                done[key] = {"key": key, "row": row, "scenario": sc, **summary}
-                with open(store, "a") as f:
-                    f.write(json.dumps(done[key]) + "\n")
-            s = done[key]
+            s = done[key(model, sc)]
             got["durations"][sc] = s["mean_episode_duration_s"]
             rows_csv.append(
                 {

@@ -26,10 +26,11 @@ def test_brax_eval_wrapper_keeps_the_state_structure(scenario):
 
 
 @pytest.mark.slow
-def test_brax_ppo_trains_l1_with_its_default_evaluation():
-    """brax.training.agents.ppo.train on l1 with run_evals=True (its default), tiny sizes, finishes with finite
-    evaluation metrics. One evaluation, of the trained policy (``num_evals=1``): Brax compiles its evaluation again
-    for a second one (about a minute on 2 cores), which checks nothing more of our env."""
+def test_brax_ppo_trains_l1():
+    """brax.training.agents.ppo.train on l1, tiny sizes, finishes one training epoch with finite losses, and its
+    policy acts on our observation. Brax's evaluation is left out (``run_evals=False``): its own program compiles the
+    env a second time (about a minute on 2 cores) and checks nothing of our env that
+    ``test_brax_eval_wrapper_keeps_the_state_structure`` does not (the eval wrapper's step on every scenario)."""
     from brax.training.agents.ppo import train as brax_ppo
 
     from experiments.common import brax_compat
@@ -47,15 +48,15 @@ def test_brax_ppo_trains_l1_with_its_default_evaluation():
         num_updates_per_batch=1,
         num_evals=1,
         num_eval_envs=8,
-        run_evals=True,
+        run_evals=False,
         max_devices_per_host=1,
         normalize_observations=True,
         seed=0,
         progress_fn=lambda step, metrics: (seen.append(dict(metrics)), steps.append(step)),
     )
-    evals = [m for m in seen if "eval/episode_reward" in m]
-    assert len(evals) == 1 and steps[-1] >= 2 * 8 * 8
-    assert all(np.isfinite(float(m["eval/episode_reward"])) and float(m["eval/episode_reward"]) > 0 for m in evals)
+    assert len(seen) == 1 and steps[-1] >= 2 * 8 * 8
+    losses = {k: float(v) for k, v in seen[0].items() if k.startswith("training/") and k.endswith("loss")}
+    assert "training/policy_loss" in losses and all(np.isfinite(v) for v in losses.values()), seen[0]
     # the trained policy acts on our 38-dim observation with a finite 35-dim action
     action, _ = make_policy(params, deterministic=True)(jnp.zeros(38), jax.random.PRNGKey(0))
     assert action.shape == (35,) and np.isfinite(np.asarray(action)).all()

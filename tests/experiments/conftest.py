@@ -88,6 +88,13 @@ def l1_policy_v0(l1_policy, tmp_path_factory):
 
 
 @pytest.fixture
+def untrained_policy():
+    """``write_untrained_policy`` itself, for a test that needs a policy of another seed or scenario (test modules
+    cannot import this conftest)."""
+    return write_untrained_policy
+
+
+@pytest.fixture
 def toy_policy(tmp_path):
     """An untrained toy policy folder (``write_untrained_policy``): built in about a second, for the fast tier."""
     return write_untrained_policy(tmp_path / "toy_untrained", scenario="toy")

@@ -97,7 +97,7 @@ def test_a_paused_evaluation_resumes_to_the_episodes_of_one_call(tmp_path):
     state, pauses = tmp_path / "paused.npz", 0
     while pauses < 50:
         try:
-            out = evaluation.run_episodes(player, (), 6, 20, seed=1, state_file=state, should_stop=lambda: True)
+            out = evaluation.run_episodes(player, (), 6, 20, seed=1, state_file=state, should_stop=lambda ahead: True)
             break
         except evaluation.EvaluationPaused as paused:
             pauses += 1
@@ -107,7 +107,7 @@ def test_a_paused_evaluation_resumes_to_the_episodes_of_one_call(tmp_path):
     for key in whole:
         np.testing.assert_array_equal(out[key], whole[key])
     with pytest.raises(evaluation.EvaluationPaused):
-        evaluation.run_episodes(player, (), 6, 20, seed=1, state_file=state, should_stop=lambda: True)
+        evaluation.run_episodes(player, (), 6, 20, seed=1, state_file=state, should_stop=lambda ahead: True)
     with pytest.raises(evaluation.PausedStateError, match="paused with seed=1, not 2"):
         evaluation.run_episodes(player, (), 6, 20, seed=2, state_file=state)
     recording = evaluation.make_player(env, evaluation.zero_act(env), 4, 2, record=lambda s, a: {"obs": s.obs[:, 0]})
@@ -124,34 +124,42 @@ class FallsAtKOnce(FallsAtK):
         return nstate.replace(done=done)
 
 
-def _shift_act(act_args, obs, key):  # the stacked policy's act_args as its constant action
-    del key
-    return jnp.full((obs.shape[0], 2), act_args, jnp.float32), {}
+def _shift_act(act_args, obs, key):
+    """The stacked policy's act_args as its constant action; a metric drawn from the batch's key (as sampled actions
+    are: each row's draw depends on its position in the batch)."""
+    return jnp.full((obs.shape[0], 2), act_args, jnp.float32), {"noise": jax.random.normal(key, (obs.shape[0],))}
 
 
 def test_a_compacted_round_plays_the_same_episodes_at_smaller_batches(tmp_path):
     """``compact``: once every policy has at most half its rows alive, the round goes on at a smaller batch (the
-    halving ladder, one compile per size); every episode's length, return and metrics are those of the full batch,
-    for one policy and for two stacked ones whose episodes end at other steps; a paused and resumed compacted
-    evaluation gives the same again; records refuse it."""
+    halving ladder, one compile per size); every episode's length, return and step metrics are those of the full
+    batch, for one policy and for two stacked ones whose episodes end at other steps. Paused after every chunk and
+    resumed, a compacted evaluation gives exactly the uninterrupted compacted one, the noise drawn by batch position
+    included, also where episodes end with no change of size (the rows in play are kept in the state file); the
+    ladder stops at ``compact_min_envs``; records refuse it."""
     env = FallsAtK()
     ks = jnp.asarray([1, 2, 3, 3, 4, 5, 6, 8, 9, 12, 15, 21, 26, 33, 40, 60], jnp.int32)
     player = evaluation.make_player(env, evaluation.zero_act(env), num_envs=16, chunk_steps=2)
     args = dict(num_episodes=16, max_steps=50, overrides=lambda r: {"k": ks})
     whole = evaluation.run_episodes(player, (), **args)
-    compacted = evaluation.run_episodes(player, (), **args, compact=True)
+    compacted = evaluation.run_episodes(player, (), **args, compact=True, compact_min_envs=1)
     assert player.resized is not None and player.resized.cache_info().currsize >= 3  # 8, 4, 2 (and 1) rows
     for key in whole:
         np.testing.assert_array_equal(compacted[key], whole[key])
     np.testing.assert_array_equal(whole["length"], np.minimum(ks, 50))
-    # two stacked policies: the second's episodes last 10 steps longer
-    shifting = FallsAtKOnce()
-    stacked = evaluation.make_player(shifting, _shift_act, num_envs=16, chunk_steps=2, policies=2)
+    floor = evaluation.make_player(env, evaluation.zero_act(env), num_envs=16, chunk_steps=2)
+    evaluation.run_episodes(floor, (), **args, compact=True, compact_min_envs=8)
+    assert floor.resized is not None and floor.resized.cache_info().currsize == 1  # 8 rows, no smaller
+    # two stacked policies: the second's episodes last 10 steps longer; seven long ones among ended ones, so that
+    # rows in play end while the size stays
+    ks2 = jnp.asarray([1, 1, 40, 40, 40, 40, 40, 40, 40, 1, 1, 1, 1, 1, 1, 12], jnp.int32)
+    args2 = {**args, "overrides": lambda r: {"k": ks2}}
+    stacked = evaluation.make_player(FallsAtKOnce(), _shift_act, num_envs=16, chunk_steps=2, policies=2)
     two = jnp.asarray([0.0, 10.0])
-    whole2 = evaluation.run_episodes(stacked, two, **args)
-    np.testing.assert_array_equal(whole2["length"], [np.minimum(ks, 50), np.minimum(ks + 10, 50)])
-    compacted2 = evaluation.run_episodes(stacked, two, **args, compact=True)
-    for key in whole2:
+    whole2 = evaluation.run_episodes(stacked, two, **args2)
+    np.testing.assert_array_equal(whole2["length"], [np.minimum(ks2, 50), np.minimum(ks2 + 10, 50)])
+    compacted2 = evaluation.run_episodes(stacked, two, **args2, compact=True, compact_min_envs=1)
+    for key in ("length", "return", "metric/one"):
         np.testing.assert_array_equal(compacted2[key], whole2[key])
     # paused after every chunk, each call resuming (and compacting) where the last stopped
     state, calls = tmp_path / "compact.npz", 0
@@ -159,14 +167,14 @@ def test_a_compacted_round_plays_the_same_episodes_at_smaller_batches(tmp_path):
         calls += 1
         try:
             out = evaluation.run_episodes(
-                stacked, two, **args, compact=True, state_file=state, should_stop=lambda: True
+                stacked, two, **args2, compact=True, compact_min_envs=1, state_file=state, should_stop=lambda s: True
             )
             break
         except evaluation.EvaluationPaused:
             pass
     assert calls > 10 and not state.exists()
-    for key in whole2:
-        np.testing.assert_array_equal(out[key], whole2[key])
+    for key in compacted2:
+        np.testing.assert_array_equal(out[key], compacted2[key])
     recording = evaluation.make_player(env, evaluation.zero_act(env), 4, 2, record=lambda s, a: {"obs": s.obs[:, 0]})
     with pytest.raises(ValueError, match="compact is for episodes without records"):
         evaluation.run_episodes(recording, (), 4, 20, compact=True)

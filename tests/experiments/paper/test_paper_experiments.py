@@ -38,6 +38,7 @@ def _last_json(capsys) -> dict:
         (table, ["baseline=", "l1_sym="], "no row to evaluate"),
         (table, ["scenarios=l1,l3"], "has 'l3', which is unknown"),
         (table, ["sweep=/nonexistent"], "has no best.json"),
+        (table, ["stop_after_seconds=60"], "needs state=<file>"),
         (walk, ["scenarios=l1"], "has 'l1', which is unknown; allowed: a comma-separated list of walk, rotate"),
         (render, ["out=video.avi"], "does not end in .mp4"),
         (evaluate_cli, ["path=baseline", "max_seconds=0"], "max_seconds=0.0 is out of range"),
@@ -127,25 +128,37 @@ def test_radial_and_noise_on_the_kernel_alone(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_table_and_evaluate_agree_on_one_protocol(tmp_path, capsys):
+def test_table_and_evaluate_agree_on_one_protocol(tmp_path, capsys, l1_policy, untrained_policy):
+    """The baseline row alone, two model rows (untrained L1 policies of two seeds) in one program, each as
+    ``evaluate`` plays the same two paths in one program; a second call reads the stored evaluations instead of
+    playing again."""
+    other = untrained_policy(tmp_path / "l1_untrained_seed1", seed=1)
     out = tmp_path / "table"
     protocol = ["episodes=8", "max_seconds=4", "seed=5", *FAST]
-    assert table.main(["scenarios=l1", f"out={out}", *protocol]) == 0
-    summary = _last_json(capsys)
+    argv = ["scenarios=l1", f"out={out}", f"l1_asym={l1_policy}", f"l1_sym={other}", *protocol]
+    assert table.main(argv) == 0
+    assert "l1: L1 Asym, L1 1/2 Sym (2 in one program)" in capsys.readouterr().err
+    summary = json.loads((out / "summary.json").read_text())
     got = summary["rows"]["baseline"]["durations"]["l1"]
     md = (out / "table.md").read_text()
     assert f"| Baseline `baseline` | {got:.2f} (3.47) | not run (1.51) |" in md
-    assert md.count("not run") >= 4 * 5  # four model rows without a model
+    assert md.count("not run") >= 2 * 5  # the two L2 rows without a model
     assert evaluate_cli.main(["path=baseline", "scenario=l1", *protocol]) == 0
     ev = _last_json(capsys)
     assert ev["mean_episode_duration_s"] == got and ev["policy"] == "baseline"
     # with pushes from 2.5 s on, some episodes fall and some reach the 4 s cap; durations are whole steps
     assert 0 < ev["truncated_fraction"] < 1 and 2.5 <= got < 4.0
     assert ev["ci95_episode_duration_s"][0] < got < ev["ci95_episode_duration_s"][1]
-    # a second call with the same protocol reads the stored evaluation instead of playing again
+    assert evaluate_cli.main([f"path={l1_policy},{other}", "scenario=l1", *protocol]) == 0
+    stacked = [json.loads(line) for line in capsys.readouterr().out.splitlines() if line.startswith("{")]
+    rows = summary["rows"]
+    for row, ev in zip(("l1_asym", "l1_sym"), stacked):
+        assert rows[row]["durations"]["l1"] == ev["mean_episode_duration_s"] and rows[row]["nni"] == ev["nni"]
+        assert rows[row]["msi_stochastic"] == ev["msi_stochastic"]
     lines = (out / "evaluations.jsonl").read_text().splitlines()
-    assert table.main(["scenarios=l1", f"out={out}", *protocol]) == 0
-    assert _last_json(capsys)["rows"]["baseline"]["durations"]["l1"] == got
+    assert table.main(argv) == 0
+    assert "in one program" not in capsys.readouterr().err
+    assert json.loads((out / "summary.json").read_text())["rows"] == rows
     assert (out / "evaluations.jsonl").read_text().splitlines() == lines
 
 
