@@ -20,16 +20,17 @@ approximation) of the episode duration, the fraction of episodes that reached th
 line to stderr and exits with code 2.
 
 A long evaluation spans several calls of limited time (the paper's 1000 episodes capped at 1000 s on a GPU lent
-10 minutes at a time): ``state=<file> stop_after_seconds=<s>`` pauses at the end of the chunk in play once ``s``
-seconds have passed since the start, writes every episode's state to the file and exits with code 75; the same
-command again resumes from it, each episode where it was, and prints the summary of one uninterrupted call. The
-file holds the physics' inputs alone (MJX's state, controls and forces; the rest is recomputed at the next step), about
-2 kB per robot episode compressed, so it can move to another machine and resume there.
+10 minutes at a time): ``state=<file> stop_after_seconds=<s>`` pauses at the end of a chunk when the next one (by
+the last one's time) would end past ``s`` seconds after the start, writes every episode's state to the file and
+exits with code 75; the same command again resumes from it, each episode where it was, and prints the summary of
+one uninterrupted call. The file holds the physics' inputs alone (MJX's state, controls and forces; the rest is
+recomputed at the next step), about 2 kB per robot episode compressed, so it can move to another machine and resume
+there.
 
     python -m experiments.evaluate path=runs/a@0,runs/a@1 state=a.npz stop_after_seconds=540   # until exit 0
 
 With ``compact=true`` the episodes still in play go on at a smaller batch once no policy has more of them than half
-its rows (rounded up; halving again as they end, down to 256 envs in all; each size compiles once), so that the
+its rows (rounded up; halving again as they end, never below 256 envs in all; each size compiles once), so that the
 long tail of a 1000-s cap steps about as many envs as are alive (a GPU's step time falls with the batch:
 docs/benchmarks.md). The episodes are the same; the physics of another batch size may round otherwise, and sampled
 actions draw other noise. A compacted evaluation pauses and resumes like any other, exactly as if uninterrupted (a
@@ -121,7 +122,7 @@ def start_clock() -> None:
 def _pausing(args: ml_collections.ConfigDict) -> dict[str, Any]:
     """``run_episodes``' compaction (``compact``), pause and resume: the state file, and a stop after
     ``stop_after_seconds`` of this process's wall time (counted from the command's start, so the compile counts);
-    none for a command without these keys (``experiments.paper.table`` and others that evaluate through
+    none for a command without these keys (``experiments.paper.walk`` and others that evaluate through
     ``evaluate_model``)."""
     compact = {"compact": bool(args.get("compact", False))}
     if not args.get("state"):

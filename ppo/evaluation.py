@@ -493,8 +493,8 @@ def run_episodes(
 
     ``overrides(round) -> {info key: [num_envs, ...] value}`` replaces entries of the reset state's ``info`` (traced).
 
-    ``state_file`` (not with ``record``): after each chunk, ``should_stop(seconds)`` (the wall time the next piece of
-    work is expected to take: the last chunk's, plus the first chunk's, compile included, before a compaction) may
+    ``state_file`` (not with ``record``): after each chunk, ``should_stop(seconds)`` (an estimate of the wall time the
+    next piece of work takes: the last chunk's, plus the first chunk's, compile included, before a new size) may
     pause the evaluation; its state (the rounds done, the episodes in play) is written there and
     ``EvaluationPaused`` raised. A call with the same arguments and ``state_file`` resumes it, each episode continuing
     from the very state it had, and deletes the file once every episode is done: the same results as one
@@ -502,10 +502,10 @@ def run_episodes(
     checked at the resume too.
 
     ``compact`` (not with ``record``): at the end of a chunk where no policy has more alive episodes than half its
-    rows in play (rounded up), the round goes on at that smaller batch (``player.resized``; each new size compiles
-    once), down to ``compact_min_envs`` envs in all, so that the long tail of a long cap costs about what its alive
-    episodes cost. The episodes are the same; a batch of another size may round the physics otherwise, and sampled
-    actions (``stochastic``, the sampled MSI) draw other noise than in a round played whole.
+    rows in play (rounded up), the round goes on at the smallest halving that holds them (``player.resized``; each
+    new size compiles once), never below ``compact_min_envs`` envs in all, so that the long tail of a long cap costs
+    about what its alive episodes cost. The episodes are the same; a batch of another size may round the physics
+    otherwise, and sampled actions (``stochastic``, the sampled MSI) draw other noise than in a round played whole.
     """
     if compact and player.record is not None:
         raise ValueError("compact is for episodes without records (record=None)")
@@ -527,6 +527,7 @@ def run_episodes(
     digits = 0 if total >= 10 else 2  # short episodes: "0.50/1.00 sim s", not "0/1"
     ladder = lambda most: _compacted_size(player.num_envs, max(most, 1), player.policies, compact_min_envs)
     first_chunk_s: list[float] = []  # the first chunk's wall time (its compile included): what a new size costs
+    chunk_s = 0.0  # the last chunk's wall time
     with tqdm(
         total=total,
         unit=unit,
@@ -556,6 +557,10 @@ def run_episodes(
                 size = len(rows) // player.policies
                 small = cast(Callable[[int], EpisodePlayer], player.resized)(size)
                 fresh = small.init(act_args, key_r, max_steps, jax.tree.map(lambda x: x[:size], over))
+                if paths != [name for _, name in _kept(fresh)]:  # checked before the gather indexes the leaves
+                    raise PausedStateError(
+                        f"{where} holds episodes of another player; allowed: the command that paused it"
+                    )
                 return small, _resumed(fresh, _gathered(kept, rows, _batched(fresh)), paths, where)
 
             def alive_of(kept: dict[int, np.ndarray], paths: list[str] | None, where: object) -> np.ndarray:
@@ -616,7 +621,8 @@ def run_episodes(
             results.append(result)
             if chunks:
                 records.append({k: np.concatenate([c[k] for c in chunks]) for k in chunks[0]})
-            if r + 1 < rounds and stop(0.0):
+            # the next round's first chunk, plus a compile where this call has not run the full batch yet
+            if r + 1 < rounds and stop(chunk_s + (first_chunk_s[0] if rows is not None else 0.0)):
                 pause(r + 1, 0, None)
     if path is not None and path.is_file():
         path.unlink()  # done: a later call starts afresh

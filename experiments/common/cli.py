@@ -214,6 +214,14 @@ def stored_evaluations(store: Path) -> dict[str, dict]:
     return done
 
 
+def append_evaluations(store: Path, records: list[dict]) -> None:
+    """Appends ``records`` to ``store``, one JSON line each, on a line of their own after one a killed process cut
+    short (``stored_evaluations`` leaves that one out)."""
+    cut = store.is_file() and store.stat().st_size > 0 and not store.read_bytes().endswith(b"\n")
+    with open(store, "a") as f:
+        f.write(("\n" if cut else "") + "".join(json.dumps(r) + "\n" for r in records))
+
+
 def emit(summary: dict[str, Any], out: Path | None = None, name: str = "summary.json") -> None:
     """One JSON line on stdout (and the same in ``out/name``)."""
     line = json.dumps(summary)

@@ -83,7 +83,8 @@ def stop_after_seconds() -> Any:
     return setting(
         0.0,
         floats(0.0, special={0.0: "never"}),
-        "pause after this many seconds of wall time (a chunk's end), the episodes in state=, exit code 75",
+        "pause before the chunk that would end past this many seconds of wall time (the last chunk's time as the "
+        "estimate), the episodes in state=, exit code 75",
     )
 
 

@@ -187,18 +187,19 @@ def execute(args: ml_collections.ConfigDict, prepared: tuple[Path, list[Run]]) -
         except evaluation.PausedStateError as bad:
             print(f"error: {bad}", file=sys.stderr)
             return 2
-        with open(store, "a") as f:
-            for model, summary in zip(todo, summaries):
-                rec = {
-                    "key": _key(model, scenario, protocol),
-                    "path": model.given,
-                    "scenario": scenario,
-                    "iteration": model.meta.get("iteration"),
-                    "env_steps": model.meta.get("env_steps"),
-                    **summary,
-                }
-                done[rec["key"]] = rec
-                f.write(json.dumps(rec) + "\n")
+        recs = []
+        for model, summary in zip(todo, summaries):
+            rec = {
+                "key": _key(model, scenario, protocol),
+                "path": model.given,
+                "scenario": scenario,
+                "iteration": model.meta.get("iteration"),
+                "env_steps": model.meta.get("env_steps"),
+                **summary,
+            }
+            done[rec["key"]] = rec
+            recs.append(rec)
+        cli.append_evaluations(store, recs)
     rows = [_row(run, m, done[_key(m, run.scenario, protocol)]) for run in runs for m in run.models]
     cli.write_csv(out / "curves.csv", rows)
     best = best_models(runs, rows, args.best_within)

@@ -196,10 +196,9 @@ def execute(args, prepared) -> int:
             except evaluation.PausedStateError as bad:
                 print(f"error: {bad}", file=sys.stderr)
                 return 2
-            with open(store, "a") as f:
-                for (row, model), summary in zip(group, summaries):
-                    done[key(model, sc)] = {"key": key(model, sc), "row": row, "scenario": sc, **summary}
-                    f.write(json.dumps(done[key(model, sc)]) + "\n")
+            for (row, model), summary in zip(group, summaries):
+                done[key(model, sc)] = {"key": key(model, sc), "row": row, "scenario": sc, **summary}
+            cli.append_evaluations(store, [done[key(m, sc)] for _, m in group])
     results, rows_csv = {}, []
     for row, model in models.items():
         got = {"model": model.label, "durations": {}, "nni": None, "msi_stochastic": None, "msi_deterministic": None}

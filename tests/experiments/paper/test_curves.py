@@ -88,3 +88,11 @@ def test_bad_input_is_one_line_and_exit_2(toy_runs, tmp_path, capsys, argv, mess
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
     assert not (tmp_path / "c").exists()
+
+
+def test_a_store_line_cut_short_is_left_out_and_the_next_record_kept(tmp_path):
+    store = tmp_path / "evaluations.jsonl"
+    store.write_text('{"key": "a", "x": 1}\n{"key": "b", "x"')  # a process killed while writing b
+    assert set(cli.stored_evaluations(store)) == {"a"}
+    cli.append_evaluations(store, [{"key": "b", "x": 2}, {"key": "c", "x": 3}])
+    assert {k: r["x"] for k, r in cli.stored_evaluations(store).items()} == {"a": 1, "b": 2, "c": 3}
