@@ -171,6 +171,7 @@ def summarize_episodes(result: dict, episode_length: int, dt: float | None) -> d
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    start_clock()  # stop_after_seconds counts the checkpoints' loading and the compile too
     return cli.run(__doc__, Options, prepare, execute, argv)
 
 
@@ -217,6 +218,7 @@ def run(*args: str, **keys: Any) -> list[dict]:
     """Evaluates as ``python -m experiments.evaluate`` does, in this process: ``key=value`` strings and / or the
     keys as Python values (``path=result.run_dir, episodes=8``) -> one summary per path (its JSON line). Bad input
     raises ``ConfigError`` (its one line)."""
+    start_clock()
     config = cli.parsed((Options,), cli.as_pairs(args, keys), defaults())
     cli.check((Options,), config)
     return summaries(config, prepare(config))
@@ -225,7 +227,6 @@ def run(*args: str, **keys: Any) -> list[dict]:
 def summaries(args: ml_collections.ConfigDict, models: list[model_lib.Model]) -> list[dict]:
     """The prepared models played (one program for several), one summary each: what its JSON line holds."""
     cfg_lib.enable_compilation_cache(args.compilation_cache)
-    start_clock()
     results = play(models, args.scenario, cfg_lib.env_overrides(args), args)
     return [
         _summary(args, entry.strip(), model, result)

@@ -154,7 +154,6 @@ def execute(args: ml_collections.ConfigDict, prepared: tuple[Path, list[Run]]) -
 
     out, runs = prepared
     cli.start(args, out)
-    evaluate_lib.start_clock()
     store, protocol = out / "evaluations.jsonl", _protocol(args)
     done = cli.stored_evaluations(store) if store.is_file() else {}
     for scenario in dict.fromkeys(r.scenario for r in runs):
@@ -297,6 +296,9 @@ def plot(path: Path, runs: list[Run], rows: list[dict], args: ml_collections.Con
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from experiments import evaluate as evaluate_lib
+
+    evaluate_lib.start_clock()  # stop_after_seconds counts the checkpoints' loading and the compile too
     return cli.run(__doc__, Options, prepare, execute, argv)
 
 

@@ -147,7 +147,6 @@ def execute(args, prepared) -> int:
 
     out, models, scenarios = prepared
     cli.start(args, out)
-    evaluate_lib.start_clock()
     store = out / "evaluations.jsonl"
     done = {}
     if store.exists():
@@ -234,6 +233,9 @@ def execute(args, prepared) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from experiments import evaluate as evaluate_lib
+
+    evaluate_lib.start_clock()  # stop_after_seconds counts the checkpoints' loading and the compile too
     return cli.run(__doc__, Options, prepare, execute, argv)
 
 
