@@ -44,7 +44,7 @@ import dataclasses
 import json
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import ml_collections
@@ -84,7 +84,7 @@ def evaluate_model(
 ) -> dict:
     """Plays ``args.episodes`` episodes of ``model`` in ``scenario`` with env ``overrides`` (on top of the run's own
     where it is the training scenario); returns the summary dict (``summarize_episodes``)."""
-    num_envs = args.eval_envs or min(args.episodes, model_lib.default_envs())
+    num_envs = batch_of(args)
     env, player = model_lib.player(model, scenario, overrides, num_envs, args.chunk_seconds, args.stochastic)
     max_steps = int(round(args.max_seconds / env.dt))
     result = evaluation.run_episodes(
@@ -95,7 +95,7 @@ def evaluate_model(
 
 def evaluate_models(models: list[model_lib.Model], scenario: str, overrides: dict, args) -> list[dict]:
     """``evaluate_model`` for K models of one architecture at once (``model_lib.stacked_player``); one summary each."""
-    num_envs = args.eval_envs or min(args.episodes, model_lib.default_envs())
+    num_envs = batch_of(args)
     env, player, act_args = model_lib.stacked_player(
         models, scenario, overrides, num_envs, args.chunk_seconds, args.stochastic
     )
@@ -112,6 +112,38 @@ def play(models: list[model_lib.Model], scenario: str, overrides: dict, args: ml
     if len(models) == 1:
         return [evaluate_model(models[0], scenario, overrides, args)]
     return evaluate_models(models, scenario or models[0].scenario, overrides, args)
+
+
+def batch_of(args: ml_collections.ConfigDict) -> int:
+    """The episodes of one round (``eval_envs``, resolved): with the seed it decides which reset keys a round draws."""
+    return args.eval_envs or min(args.episodes, model_lib.default_envs())
+
+
+# another command's keys that ``evaluate_model`` / ``evaluate_models`` read (episodes, pace, pause, compaction)
+PLAYING_KEYS = ("episodes", "max_seconds", "seed", "chunk_seconds", "progress", "state", "stop_after_seconds")
+PLAYING_KEYS += ("compact",)
+
+
+def playing_args(args: ml_collections.ConfigDict, scenario: str, env: ml_collections.ConfigDict):
+    """The arguments ``play`` takes for the deterministic policy in ``scenario``, from a command that declares
+    ``PLAYING_KEYS`` and ``eval_envs`` (``experiments.paper.table``, ``.curves``)."""
+    keys = {k: args[k] for k in PLAYING_KEYS}
+    return ml_collections.ConfigDict(
+        {**keys, "scenario": scenario, "env": env, "eval_envs": batch_of(args), "stochastic": False}
+    )
+
+
+def until_paused(call: Callable[[], Any]) -> tuple[Any, int | None]:
+    """(``call()``, None), or (None, the exit code) where it paused (75, its line on stderr) or was given another
+    evaluation's state file (2, one line)."""
+    try:
+        return call(), None
+    except evaluation.EvaluationPaused as paused:
+        print(f"{paused}: run the same command again to go on", file=sys.stderr)
+        return None, PAUSED_EXIT
+    except evaluation.PausedStateError as bad:  # state= of another evaluation: refused before a step is played
+        print(f"error: {bad}", file=sys.stderr)
+        return None, 2
 
 
 def start_clock() -> None:
@@ -201,14 +233,9 @@ def prepare(args: ml_collections.ConfigDict) -> list[model_lib.Model]:
 
 
 def execute(args: ml_collections.ConfigDict, models: list[model_lib.Model]) -> int:
-    try:
-        results = summaries(args, models)
-    except evaluation.EvaluationPaused as paused:
-        print(f"{paused}: run the same command again to go on", file=sys.stderr)
-        return PAUSED_EXIT
-    except evaluation.PausedStateError as bad:  # state= of another evaluation: refused before a step is played
-        print(f"error: {bad}", file=sys.stderr)
-        return 2
+    results, code = until_paused(lambda: summaries(args, models))
+    if code is not None:
+        return code
     for summary in results:
         report(args, summary)
     return 0

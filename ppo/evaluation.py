@@ -446,6 +446,14 @@ def _merged(full: dict[int, np.ndarray] | None, rows: np.ndarray | None, carry: 
     return out, paths
 
 
+def _alive_of(kept: dict[int, np.ndarray], paths: list[str] | None, where: object) -> np.ndarray:
+    """The ``alive`` leaf among a round's kept leaves (a file of another layout: refused as another player's)."""
+    named = dict(zip(paths or [], sorted(kept)))
+    if ".alive" not in named:
+        raise PausedStateError(f"{where} holds episodes of another player; allowed: the command that paused it")
+    return kept[named[".alive"]]
+
+
 def _gathered(full: dict[int, np.ndarray], rows: np.ndarray, batched: set[int]) -> dict[int, np.ndarray]:
     return {i: (x[rows] if i in batched else x) for i, x in full.items()}
 
@@ -563,19 +571,11 @@ def run_episodes(
                     )
                 return small, _resumed(fresh, _gathered(kept, rows, _batched(fresh)), paths, where)
 
-            def alive_of(kept: dict[int, np.ndarray], paths: list[str] | None, where: object) -> np.ndarray:
-                named = dict(zip(paths or [], sorted(kept)))
-                if ".alive" not in named:  # a file of another layout: refused as another player's
-                    raise PausedStateError(
-                        f"{where} holds episodes of another player; allowed: the command that paused it"
-                    )
-                return kept[named[".alive"]]
-
             chunks, done_steps = [], 0
             if saved and r == start_round:  # the paused round: its episodes as they were
                 assert path is not None
                 done_steps = start_steps
-                alive_full = alive_of(saved, saved_paths, path) if compact or saved_rows is not None else None
+                alive_full = _alive_of(saved, saved_paths, path) if compact or saved_rows is not None else None
                 in_play = len(saved_rows) // player.policies if saved_rows is not None else player.num_envs
                 if compact and alive_full is not None:
                     size = ladder(int((alive_full.reshape(player.policies, -1) > 0).sum(axis=1).max()))
@@ -609,7 +609,7 @@ def run_episodes(
                     pause(r, done_steps, _merged(full, rows, carry, _batched(carry)), rows)
                 if 0 < size < cur.num_envs:
                     full, paths = _merged(full, rows, carry, _batched(carry))
-                    rows = _rows_in_play(alive_of(full, paths, "a compaction"), player.policies, size)
+                    rows = _rows_in_play(_alive_of(full, paths, "a compaction"), player.policies, size)
                     cur, carry = compacted(full, paths, rows, "a compaction")
             bar.n = (r + 1) * max_steps * (player.dt or 1.0)
             bar.refresh()

@@ -132,9 +132,9 @@ def prepare(args: ml_collections.ConfigDict) -> tuple[Path, list[Run]]:
 
 def _protocol(args: ml_collections.ConfigDict) -> dict:
     """What decides the episodes and their numbers (the batch decides which reset keys a round draws)."""
-    from experiments.common import models as model_lib
+    from experiments import evaluate as evaluate_lib
 
-    num_envs = args.eval_envs or min(args.episodes, model_lib.default_envs())
+    num_envs = evaluate_lib.batch_of(args)
     return {
         "episodes": args.episodes,
         "max_seconds": args.max_seconds,
@@ -150,7 +150,6 @@ def _key(model, scenario: str, protocol: dict) -> str:
 
 def execute(args: ml_collections.ConfigDict, prepared: tuple[Path, list[Run]]) -> int:
     from experiments import evaluate as evaluate_lib
-    from ppo import evaluation
 
     out, runs = prepared
     cli.start(args, out)
@@ -160,32 +159,15 @@ def execute(args: ml_collections.ConfigDict, prepared: tuple[Path, list[Run]]) -
         todo = [m for r in runs if r.scenario == scenario for m in r.models if _key(m, scenario, protocol) not in done]
         if not todo:
             continue
-        evargs = ml_collections.ConfigDict(
-            {
-                **{k: v for k, v in protocol.items() if k != "compact"},
-                "scenario": scenario,
-                "env": ml_collections.ConfigDict(),
-                "stochastic": False,
-                "chunk_seconds": args.chunk_seconds,
-                "progress": args.progress,
-                "state": args.state,
-                "stop_after_seconds": args.stop_after_seconds,
-                "compact": args.compact,
-            }
-        )
+        evargs = evaluate_lib.playing_args(args, scenario, ml_collections.ConfigDict())
         print(
             f"{scenario}: {len(todo)} policies in one program, {args.episodes} episodes of at most "
             f"{args.max_seconds:g} s each",
             file=sys.stderr,
         )
-        try:
-            summaries = evaluate_lib.play(todo, scenario, {}, evargs)
-        except evaluation.EvaluationPaused as paused:
-            print(f"{paused}: run the same command again to go on", file=sys.stderr)
-            return evaluate_lib.PAUSED_EXIT
-        except evaluation.PausedStateError as bad:
-            print(f"error: {bad}", file=sys.stderr)
-            return 2
+        summaries, code = evaluate_lib.until_paused(lambda: evaluate_lib.play(todo, scenario, {}, evargs))
+        if code is not None:
+            return code
         recs = []
         for model, summary in zip(todo, summaries):
             rec = {

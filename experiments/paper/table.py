@@ -29,8 +29,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import ml_collections
-
 from experiments.common import cli, options
 from experiments.common.run_config import ConfigError
 from ppo.settings import names, setting, text
@@ -143,7 +141,6 @@ def markdown(results: dict, scenarios: list[str], args) -> str:
 def execute(args, prepared) -> int:
     from experiments import evaluate as evaluate_lib
     from experiments.common import models as model_lib
-    from ppo import evaluation
 
     out, models, scenarios = prepared
     cli.start(args, out)
@@ -152,10 +149,8 @@ def execute(args, prepared) -> int:
     if store.exists():
         done = cli.stored_evaluations(store)
     overrides = cli.cfg_lib.env_overrides(args)
-    # what decides the episodes and their numbers: the batch decides which reset keys a round draws
-    num_envs = args.eval_envs or min(args.episodes, model_lib.default_envs())
     protocol = {"episodes": args.episodes, "max_seconds": args.max_seconds, "seed": args.seed, "env": overrides}
-    protocol |= {"eval_envs": num_envs, "compact": args.compact}
+    protocol |= {"eval_envs": evaluate_lib.batch_of(args), "compact": args.compact}  # what decides the numbers
     key = lambda model, sc: json.dumps([model.path, model.label, sc, protocol], sort_keys=True, default=str)
     for sc in scenarios:
         # the rows still to play in this scenario, one program per network and env (the baseline alone)
@@ -168,33 +163,14 @@ def execute(args, prepared) -> int:
                     else model_lib.player_key(model, sc, overrides, 1, args.chunk_seconds, False, "")
                 )
                 groups.setdefault(program, []).append((row, model))
-        evargs = ml_collections.ConfigDict(
-            {
-                "episodes": args.episodes,
-                "max_seconds": args.max_seconds,
-                "seed": args.seed,
-                "scenario": sc,
-                "env": args.env,
-                "eval_envs": num_envs,
-                "stochastic": False,
-                "chunk_seconds": args.chunk_seconds,
-                "progress": args.progress,
-                "state": args.state,
-                "stop_after_seconds": args.stop_after_seconds,
-                "compact": args.compact,
-            }
-        )
+        evargs = evaluate_lib.playing_args(args, sc, args.env)
         for group in groups.values():
             names = ", ".join(ROW_NAMES[row] for row, _ in group)
             print(f"{sc}: {names}" + (f" ({len(group)} in one program)" if len(group) > 1 else ""), file=sys.stderr)
-            try:
-                summaries = evaluate_lib.play([m for _, m in group], sc, overrides, evargs)
-            except evaluation.EvaluationPaused as paused:
-                print(f"{paused}: run the same command again to go on", file=sys.stderr)
-                return evaluate_lib.PAUSED_EXIT
-            except evaluation.PausedStateError as bad:
-                print(f"error: {bad}", file=sys.stderr)
-                return 2
+            played = [m for _, m in group]
+            summaries, code = evaluate_lib.until_paused(lambda: evaluate_lib.play(played, sc, overrides, evargs))
+            if code is not None:
+                return code
             for (row, model), summary in zip(group, summaries):
                 done[key(model, sc)] = {"key": key(model, sc), "row": row, "scenario": sc, **summary}
             cli.append_evaluations(store, [done[key(m, sc)] for _, m in group])
