@@ -575,9 +575,9 @@ def run_episodes(
             if saved and r == start_round:  # the paused round: its episodes as they were
                 assert path is not None
                 done_steps = start_steps
-                alive_full = _alive_of(saved, saved_paths, path) if compact or saved_rows is not None else None
                 in_play = len(saved_rows) // player.policies if saved_rows is not None else player.num_envs
-                if compact and alive_full is not None:
+                if compact:
+                    alive_full = _alive_of(saved, saved_paths, path)
                     size = ladder(int((alive_full.reshape(player.policies, -1) > 0).sum(axis=1).max()))
                     if size < in_play:  # where the uninterrupted round compacted after this chunk
                         saved_rows, in_play = _rows_in_play(alive_full, player.policies, size), size
