@@ -152,11 +152,11 @@ def start_clock() -> None:
 
 
 def _pausing(args: ml_collections.ConfigDict) -> dict[str, Any]:
-    """``run_episodes``' compaction (``compact``), pause and resume: the state file, and a stop after
+    """``run_episodes``' compaction (``compact``) and pace lines, pause and resume: the state file, and a stop after
     ``stop_after_seconds`` of this process's wall time (counted from the command's start, so the compile counts);
     none for a command without these keys (``experiments.paper.walk`` and others that evaluate through
     ``evaluate_model``)."""
-    compact = {"compact": bool(args.get("compact", False))}
+    compact = {"compact": bool(args.get("compact", False)), "pace_log": "compact" in args}
     if not args.get("state"):
         return compact
     limit = float(args.get("stop_after_seconds", 0.0))
@@ -270,10 +270,17 @@ def report(args: ml_collections.ConfigDict, summary: dict) -> None:
     )
     print(
         f"{summary['scenario']}: {summary['policy']} policy, {summary['episodes']} episodes: mean episode duration "
-        f"{summary['mean_episode_duration_s']:.3f} s ({100 * summary['truncated_fraction']:.0f}% reached the "
+        f"{summary['mean_episode_duration_s']:.3f} s ({percent(summary['truncated_fraction'])}% reached the "
         f"{args.max_seconds:g} s cap), NNI {summary['nni']:.3f}{msi}"
     )
     print(json.dumps(summary))
+
+
+def percent(fraction: float) -> str:
+    """``fraction`` in percent for a report: whole numbers from 10 % up, one decimal below (0.5 % is not "0"), and 0
+    only for none."""
+    value = 100 * fraction
+    return f"{value:.0f}" if value >= 10 or value == 0 else f"{value:.1f}"
 
 
 def _summary(args: ml_collections.ConfigDict, path: str, model: model_lib.Model, result: dict) -> dict:

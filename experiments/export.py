@@ -24,6 +24,7 @@ from typing import Any
 
 import ml_collections
 
+from experiments import evaluate
 from experiments.common import brax_runs, cli, options
 from experiments.common import models as model_lib
 from experiments.common import run_config as cfg_lib
@@ -241,7 +242,7 @@ def model_card(out: str, model: model_lib.Model, config: dict, evaluation: dict 
             f"{evaluation['episodes']} {kind} episodes of `{eval_scenario}` (evaluation seed {seed}, apart from the "
             f"training seeds) capped at {cap:g} s ({evaluation.get('episode_length_cap')} env steps): mean duration "
             f"**{evaluation['mean_episode_duration_s']:.2f} s** (95 % CI {ci[0]:.2f}-{ci[1]:.2f}), "
-            f"{100 * evaluation['truncated_fraction']:.0f} % at the cap, NNI {evaluation['nni']:.3f}, "
+            f"{evaluate.percent(evaluation['truncated_fraction'])} % at the cap, NNI {evaluation['nni']:.3f}, "
             f"MSI {evaluation.get('msi_deterministic', float('nan')):.3f} (mean actions) / "
             f"{evaluation.get('msi_stochastic', float('nan')):.3f} (sampled).",
             "",

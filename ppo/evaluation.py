@@ -494,6 +494,7 @@ def run_episodes(
     identity: dict | None = None,
     compact: bool = False,
     compact_min_envs: int = COMPACT_MIN_ENVS,
+    pace_log: bool = False,
 ) -> dict[str, Any]:
     """Plays ``num_episodes`` episodes of at most ``max_steps`` steps in rounds of ``player.num_envs``; returns
     per-episode arrays [num_episodes] (``length``, ``return``, ``metric/<name>``; with ``record``, ``records`` holds
@@ -514,6 +515,10 @@ def run_episodes(
     new size compiles once), never below ``compact_min_envs`` envs in all, so that the long tail of a long cap costs
     about what its alive episodes cost. The episodes are the same; a batch of another size may round the physics
     otherwise, and sampled actions (``stochastic``, the sampled MSI) draw other noise than in a round played whole.
+
+    ``pace_log``: one line on stderr for each stretch played at one batch size (at a compaction, a round's end, a
+    pause): the envs, the simulated span, the wall time, the first chunk's (its compile included) and the pace after
+    it, so that a long evaluation says what each batch size cost.
     """
     if compact and player.record is not None:
         raise ValueError("compact is for episodes without records (record=None)")
@@ -536,6 +541,23 @@ def run_episodes(
     ladder = lambda most: _compacted_size(player.num_envs, max(most, 1), player.policies, compact_min_envs)
     first_chunk_s: list[float] = []  # the first chunk's wall time (its compile included): what a new size costs
     chunk_s = 0.0  # the last chunk's wall time
+    stretch: dict[str, Any] = {}  # ``pace_log``: the stretch played at one batch size (envs, sim span, chunk times)
+
+    def log_stretch() -> None:
+        if pace_log and stretch.get("chunks"):
+            chunks, first, wall = stretch["chunks"], stretch["first_s"], stretch["wall_s"]
+            then = (
+                f", then {1000 * (wall - first) / ((chunks - 1) * player.chunk_steps):.3g} ms per step"
+                if chunks > 1
+                else ""
+            )
+            tqdm.write(
+                f"pace: round {stretch['round'] + 1}/{rounds}, {player.policies} x {stretch['envs']} envs, "
+                f"{stretch['from']:g}-{stretch['to']:g} {unit}: {chunks} chunks of {player.chunk_steps} steps in "
+                f"{wall:.1f} s (the first {first:.1f} s, its compile included{then})",
+                file=sys.stderr,
+            )
+        stretch.clear()
     with tqdm(
         total=total,
         unit=unit,
@@ -550,6 +572,7 @@ def run_episodes(
         def pause(next_round: int, done_steps: int, kept, rows=None) -> None:
             assert path is not None
             _save_paused(path, fingerprint, next_round, done_steps, results, kept, rows)
+            log_stretch()
             raise EvaluationPaused(path, bar.n, total, unit)
 
         def stop(ahead: float) -> bool:
@@ -597,6 +620,11 @@ def run_episodes(
                 alive_rows = np.asarray(jax.device_get(carry.alive)) > 0
                 chunk_s = time.monotonic() - began
                 first_chunk_s[:] = first_chunk_s or [chunk_s]
+                span = min(done_steps, max_steps) * (player.dt or 1.0)
+                if not stretch:
+                    stretch.update(round=r, envs=cur.num_envs, chunks=0, first_s=chunk_s, wall_s=0.0)
+                    stretch["from"] = round((done_steps - player.chunk_steps) * (player.dt or 1.0), 6)
+                stretch.update(chunks=stretch["chunks"] + 1, wall_s=stretch["wall_s"] + chunk_s, to=round(span, 6))
                 alive = int(np.sum(alive_rows))
                 bar.n = (r * max_steps + min(done_steps, max_steps)) * (player.dt or 1.0)
                 bar.set_postfix(round=f"{r + 1}/{rounds}", alive=alive)
@@ -608,11 +636,13 @@ def run_episodes(
                 if stop(chunk_s + (first_chunk_s[0] if 0 < size < cur.num_envs else 0.0)):
                     pause(r, done_steps, _merged(full, rows, carry, _batched(carry)), rows)
                 if 0 < size < cur.num_envs:
+                    log_stretch()
                     full, paths = _merged(full, rows, carry, _batched(carry))
                     rows = _rows_in_play(_alive_of(full, paths, "a compaction"), player.policies, size)
                     cur, carry = compacted(full, paths, rows, "a compaction")
             bar.n = (r + 1) * max_steps * (player.dt or 1.0)
             bar.refresh()
+            log_stretch()
             result = _round_results(
                 player, carry, None if rows is None else _merged(full, rows, carry, _batched(carry))
             )

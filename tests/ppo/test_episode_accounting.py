@@ -178,3 +178,36 @@ def test_a_compacted_round_plays_the_same_episodes_at_smaller_batches(tmp_path):
     recording = evaluation.make_player(env, evaluation.zero_act(env), 4, 2, record=lambda s, a: {"obs": s.obs[:, 0]})
     with pytest.raises(ValueError, match="compact is for episodes without records"):
         evaluation.run_episodes(recording, (), 4, 20, compact=True)
+
+
+def test_the_pace_log_gives_one_line_per_batch_size_with_contiguous_spans(tmp_path, capsys):
+    """``pace_log``: one stderr line per stretch at one batch size (16, 8, 4, 2, 1 rows as the episodes end), the
+    spans contiguous from 0 to the longest episode's last chunk, each with its chunk count; a pause ends a stretch and
+    the resumed call starts the next where it stopped."""
+    import re
+
+    env = FallsAtK()
+    ks = jnp.asarray([1, 2, 3, 3, 4, 5, 6, 8, 9, 12, 15, 21, 26, 33, 40, 60], jnp.int32)
+    player = evaluation.make_player(env, evaluation.zero_act(env), num_envs=16, chunk_steps=2)
+    args = dict(num_episodes=16, max_steps=50, overrides=lambda r: {"k": ks}, compact=True, compact_min_envs=1)
+
+    def stretches() -> list[tuple[int, float, float, int]]:
+        pattern = r"pace: round 1/1, 1 x (\d+) envs, ([\d.]+)-([\d.]+) sim s: (\d+) chunks of 2 steps in"
+        return [(int(e), float(a), float(b), int(c)) for e, a, b, c in re.findall(pattern, capsys.readouterr().err)]
+
+    evaluation.run_episodes(player, (), **args)
+    assert stretches() == []  # off by default
+    evaluation.run_episodes(player, (), **args, pace_log=True)
+    lines = stretches()
+    assert [e for e, *_ in lines] == [16, 8, 4, 2, 1]
+    assert lines[0][1] == 0 and lines[-1][2] == 50 * env.dt  # the last episode runs to the cap (min(60, 50))
+    for (_, _, end, chunks), (_, start, _, _) in zip(lines, lines[1:]):
+        assert end == start
+    assert all(2 * c * env.dt == pytest.approx(b - a) for _, a, b, c in lines)
+    state = tmp_path / "pace.npz"
+    with pytest.raises(evaluation.EvaluationPaused):  # paused after the first chunk
+        evaluation.run_episodes(player, (), **args, pace_log=True, state_file=state, should_stop=lambda s: True)
+    assert stretches() == [(16, 0.0, 2 * env.dt, 1)]
+    with pytest.raises(evaluation.EvaluationPaused):
+        evaluation.run_episodes(player, (), **args, pace_log=True, state_file=state, should_stop=lambda s: True)
+    assert stretches() == [(16, 2 * env.dt, 4 * env.dt, 1)]
