@@ -558,6 +558,7 @@ def run_episodes(
                 file=sys.stderr,
             )
         stretch.clear()
+
     with tqdm(
         total=total,
         unit=unit,

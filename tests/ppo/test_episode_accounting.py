@@ -201,7 +201,7 @@ def test_the_pace_log_gives_one_line_per_batch_size_with_contiguous_spans(tmp_pa
     lines = stretches()
     assert [e for e, *_ in lines] == [16, 8, 4, 2, 1]
     assert lines[0][1] == 0 and lines[-1][2] == 50 * env.dt  # the last episode runs to the cap (min(60, 50))
-    for (_, _, end, chunks), (_, start, _, _) in zip(lines, lines[1:]):
+    for (*_, end, _), (_, start, *_) in zip(lines, lines[1:]):
         assert end == start
     assert all(2 * c * env.dt == pytest.approx(b - a) for _, a, b, c in lines)
     state = tmp_path / "pace.npz"
