@@ -13,7 +13,7 @@ COMMANDS = tuple(
     f"experiments.{name}"
     for name in (
         "train", "brax_train", "evaluate", "export", "baseline", "compare_runs", "play", "render", "sweep",
-        "paper.behaviour", "paper.curves", "paper.noise", "paper.radial", "paper.table", "paper.walk",
+        "paper.behaviour", "paper.claims", "paper.curves", "paper.noise", "paper.radial", "paper.table", "paper.walk",
         "bench.env", "bench.hang", "bench.kernel", "bench.exploration", "bench.physics", "bench.play", "bench.train",
         "bench.compile", "bench.slim_wheels",
     )
