@@ -146,6 +146,22 @@ def until_paused(call: Callable[[], Any]) -> tuple[Any, int | None]:
         return None, 2
 
 
+def room_for_a_program(args: ml_collections.ConfigDict, what: str) -> int | None:
+    """None where ``stop_after_seconds`` leaves room to start another program (``PROGRAM_START_S``: its checkpoint
+    loads, compile and first chunk) or is off; else ``PAUSED_EXIT`` with its line on stderr. For a command that
+    plays several programs in one call (``experiments.paper.table``, ``.curves``): checked before each after the
+    first, so that a call near its limit stops before a compile it could not finish; what is stored stays."""
+    limit = float(args.get("stop_after_seconds", 0.0))
+    if limit <= 0 or not args.get("state") or time.monotonic() - _STARTED[0] + PROGRAM_START_S < limit:
+        return None
+    print(
+        f"paused before {what} (less than {PROGRAM_START_S:g} s of stop_after_seconds left to start it): run the same "
+        "command again to go on",
+        file=sys.stderr,
+    )
+    return PAUSED_EXIT
+
+
 def start_clock() -> None:
     """Starts the clock of ``stop_after_seconds`` (a command's start: its compiles count)."""
     _STARTED[0] = time.monotonic()
@@ -173,6 +189,8 @@ def _pausing(args: ml_collections.ConfigDict) -> dict[str, Any]:
 
 _STARTED = [time.monotonic()]  # the command's start (``start_clock``; import time for a library call before)
 PAUSED_EXIT = 75  # EX_TEMPFAIL: run the same command again
+# a program's start on a GPU: the checkpoints' load, the compile (60-120 s for stacked policies) and a first chunk
+PROGRAM_START_S = 150.0
 
 
 def summarize_episodes(result: dict, episode_length: int, dt: float | None) -> dict:

@@ -503,7 +503,8 @@ def run_episodes(
     ``overrides(round) -> {info key: [num_envs, ...] value}`` replaces entries of the reset state's ``info`` (traced).
 
     ``state_file`` (not with ``record``): after each chunk, ``should_stop(seconds)`` (an estimate of the wall time the
-    next piece of work takes: the last chunk's, plus the first chunk's, compile included, before a new size) may
+    next piece of work takes: the last chunk's, plus the first init's and first chunk's, compiles included, before a
+    new size) may
     pause the evaluation; its state (the rounds done, the episodes in play) is written there and
     ``EvaluationPaused`` raised. A call with the same arguments and ``state_file`` resumes it, each episode continuing
     from the very state it had, and deletes the file once every episode is done: the same results as one
@@ -540,6 +541,7 @@ def run_episodes(
     digits = 0 if total >= 10 else 2  # short episodes: "0.50/1.00 sim s", not "0/1"
     ladder = lambda most: _compacted_size(player.num_envs, max(most, 1), player.policies, compact_min_envs)
     first_chunk_s: list[float] = []  # the first chunk's wall time (its compile included): what a new size costs
+    init_s: list[float] = []  # the first init's wall time in this call (its compile included): a new size's too
     chunk_s = 0.0  # the last chunk's wall time
     stretch: dict[str, Any] = {}  # ``pace_log``: the stretch played at one batch size (envs, sim span, chunk times)
 
@@ -588,7 +590,9 @@ def run_episodes(
                 """A carry of ``rows`` (policy-major, as many per policy) from the round's full-size kept leaves."""
                 size = len(rows) // player.policies
                 small = cast(Callable[[int], EpisodePlayer], player.resized)(size)
+                began = time.monotonic()
                 fresh = small.init(act_args, key_r, max_steps, jax.tree.map(lambda x: x[:size], over))
+                init_s[:] = init_s or [time.monotonic() - began]
                 if paths != [name for _, name in _kept(fresh)]:  # checked before the gather indexes the leaves
                     raise PausedStateError(
                         f"{where} holds episodes of another player; allowed: the command that paused it"
@@ -609,9 +613,13 @@ def run_episodes(
                     full, rows = saved, saved_rows
                     cur, carry = compacted(saved, saved_paths, rows, path)
                 else:  # the whole round (a compacted pause resumed without compact: every row, as it was)
+                    began = time.monotonic()
                     carry = _resumed(player.init(act_args, key_r, max_steps, over), saved, saved_paths, path)
+                    init_s[:] = init_s or [time.monotonic() - began]
             else:
+                began = time.monotonic()
                 carry = player.init(act_args, key_r, max_steps, over)
+                init_s[:] = init_s or [time.monotonic() - began]
             while done_steps < max_steps:
                 began = time.monotonic()
                 carry, rec = cur.advance(act_args, carry)
@@ -634,7 +642,7 @@ def run_episodes(
                 if done_steps >= max_steps:
                     continue
                 size = ladder(int(alive_rows.reshape(player.policies, -1).sum(axis=1).max())) if compact else 0
-                if stop(chunk_s + (first_chunk_s[0] if 0 < size < cur.num_envs else 0.0)):
+                if stop(chunk_s + (first_chunk_s[0] + init_s[0] if 0 < size < cur.num_envs else 0.0)):
                     pause(r, done_steps, _merged(full, rows, carry, _batched(carry)), rows)
                 if 0 < size < cur.num_envs:
                     log_stretch()
@@ -653,7 +661,7 @@ def run_episodes(
             if chunks:
                 records.append({k: np.concatenate([c[k] for c in chunks]) for k in chunks[0]})
             # the next round's first chunk, plus a compile where this call has not run the full batch yet
-            if r + 1 < rounds and stop(chunk_s + (first_chunk_s[0] if rows is not None else 0.0)):
+            if r + 1 < rounds and stop(chunk_s + (first_chunk_s[0] + init_s[0] if rows is not None else 0.0)):
                 pause(r + 1, 0, None)
     if path is not None and path.is_file():
         path.unlink()  # done: a later call starts afresh

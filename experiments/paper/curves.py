@@ -155,10 +155,14 @@ def execute(args: ml_collections.ConfigDict, prepared: tuple[Path, list[Run]]) -
     cli.start(args, out)
     store, protocol = out / "evaluations.jsonl", _protocol(args)
     done = cli.stored_evaluations(store) if store.is_file() else {}
+    played_here = 0  # programs this call has played (before each later one: is there room to start it?)
     for scenario in dict.fromkeys(r.scenario for r in runs):
         todo = [m for r in runs if r.scenario == scenario for m in r.models if _key(m, scenario, protocol) not in done]
         if not todo:
             continue
+        if played_here and (code := evaluate_lib.room_for_a_program(args, f"{scenario}'s program")) is not None:
+            return code
+        played_here += 1
         evargs = evaluate_lib.playing_args(args, scenario, ml_collections.ConfigDict())
         print(
             f"{scenario}: {len(todo)} policies in one program, {args.episodes} episodes of at most "

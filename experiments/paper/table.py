@@ -152,6 +152,7 @@ def execute(args, prepared) -> int:
     protocol = {"episodes": args.episodes, "max_seconds": args.max_seconds, "seed": args.seed, "env": overrides}
     protocol |= {"eval_envs": evaluate_lib.batch_of(args), "compact": args.compact}  # what decides the numbers
     key = lambda model, sc: json.dumps([model.path, model.label, sc, protocol], sort_keys=True, default=str)
+    played_here = 0  # programs this call has played (before each later one: is there room to start it?)
     for sc in scenarios:
         # the rows still to play in this scenario, one program per network and env (the baseline alone)
         groups: dict[str, list[tuple[str, Any]]] = {}
@@ -166,6 +167,9 @@ def execute(args, prepared) -> int:
         evargs = evaluate_lib.playing_args(args, sc, args.env)
         for group in groups.values():
             names = ", ".join(ROW_NAMES[row] for row, _ in group)
+            if played_here and (code := evaluate_lib.room_for_a_program(args, f"{sc}: {names}")) is not None:
+                return code
+            played_here += 1
             print(f"{sc}: {names}" + (f" ({len(group)} in one program)" if len(group) > 1 else ""), file=sys.stderr)
             played = [m for _, m in group]
             summaries, code = evaluate_lib.until_paused(lambda: evaluate_lib.play(played, sc, overrides, evargs))

@@ -76,3 +76,22 @@ def test_a_paused_l1_evaluation_keeps_only_the_physics_inputs_and_resumes_exactl
     assert code == 0 and calls >= 2 and not state.exists(), captured.err
     assert json.loads(captured.out.strip().splitlines()[-1]) == whole
     assert 0 < max(sizes) < 16_000  # bytes for one env: the full physics state alone is about 38 kB
+
+
+def test_a_later_program_starts_only_with_room_for_its_start(monkeypatch, capsys):
+    """``room_for_a_program``: with ``state`` and ``stop_after_seconds``, a command of several programs starts the
+    next one only while ``PROGRAM_START_S`` is left (else exit 75, its line on stderr); off without a limit or a
+    state file."""
+    import ml_collections
+
+    args = lambda **kw: ml_collections.ConfigDict({"state": "s.npz", "stop_after_seconds": 0.0, **kw})
+    now = evaluate_cli.time.monotonic()
+    monkeypatch.setattr(evaluate_cli, "_STARTED", [now - 1000.0])  # the command began 1000 s ago
+    assert evaluate_cli.room_for_a_program(args(stop_after_seconds=2000.0), "l2's program") is None
+    assert capsys.readouterr().err == ""
+    limit = 1000.0 + evaluate_cli.PROGRAM_START_S - 1.0  # 1 s short of room
+    assert evaluate_cli.room_for_a_program(args(stop_after_seconds=limit), "l2's program") == evaluate_cli.PAUSED_EXIT
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("paused before l2's program") and err.endswith("run the same command again to go on")
+    assert evaluate_cli.room_for_a_program(args(), "x") is None  # no limit
+    assert evaluate_cli.room_for_a_program(args(stop_after_seconds=limit, state=""), "x") is None  # no state file
