@@ -147,8 +147,9 @@ def until_paused(call: Callable[[], Any]) -> tuple[Any, int | None]:
 
 
 def room_for_a_program(args: ml_collections.ConfigDict, what: str) -> int | None:
-    """None where ``stop_after_seconds`` leaves room to start another program (``PROGRAM_START_S``: its checkpoint
-    loads, compile and first chunk) or is off; else ``PAUSED_EXIT`` with its line on stderr. For a command that
+    """None where ``stop_after_seconds`` leaves room to start another program (``PROGRAM_START_S``: its player's
+    compile and first chunk; the commands load every checkpoint before the first) or is off; else ``PAUSED_EXIT``
+    with its line on stderr. For a command that
     plays several programs in one call (``experiments.paper.table``, ``.curves``): checked before each after the
     first, so that a call near its limit stops before a compile it could not finish; what is stored stays."""
     limit = float(args.get("stop_after_seconds", 0.0))
@@ -189,7 +190,7 @@ def _pausing(args: ml_collections.ConfigDict) -> dict[str, Any]:
 
 _STARTED = [time.monotonic()]  # the command's start (``start_clock``; import time for a library call before)
 PAUSED_EXIT = 75  # EX_TEMPFAIL: run the same command again
-# a program's start on a GPU: the checkpoints' load, the compile (60-120 s for stacked policies) and a first chunk
+# a program's start on a GPU: its compile (60-120 s for stacked policies) and a first chunk
 PROGRAM_START_S = 150.0
 
 

@@ -518,8 +518,8 @@ def run_episodes(
     otherwise, and sampled actions (``stochastic``, the sampled MSI) draw other noise than in a round played whole.
 
     ``pace_log``: one line on stderr for each stretch played at one batch size (at a compaction, a round's end, a
-    pause): the envs, the simulated span, the wall time, the first chunk's (its compile included) and the pace after
-    it, so that a long evaluation says what each batch size cost.
+    pause): the envs, the simulated span, the wall time, the first chunk's (with its compile where the size is new to
+    this call) and the pace after it, so that a long evaluation says what each batch size cost.
     """
     if compact and player.record is not None:
         raise ValueError("compact is for episodes without records (record=None)")
@@ -542,6 +542,8 @@ def run_episodes(
     ladder = lambda most: _compacted_size(player.num_envs, max(most, 1), player.policies, compact_min_envs)
     first_chunk_s: list[float] = []  # the first chunk's wall time (its compile included): what a new size costs
     init_s: list[float] = []  # the first init's wall time in this call (its compile included): a new size's too
+    played: set[int] = set()  # the batch sizes (per policy) this call has stepped: compiled, so no compile ahead
+    compile_s = lambda size: 0.0 if size in played else first_chunk_s[0] + init_s[0]  # a size's compile, estimated
     chunk_s = 0.0  # the last chunk's wall time
     stretch: dict[str, Any] = {}  # ``pace_log``: the stretch played at one batch size (envs, sim span, chunk times)
 
@@ -555,8 +557,9 @@ def run_episodes(
             )
             tqdm.write(
                 f"pace: round {stretch['round'] + 1}/{rounds}, {player.policies} x {stretch['envs']} envs, "
-                f"{stretch['from']:g}-{stretch['to']:g} {unit}: {chunks} chunks of {player.chunk_steps} steps in "
-                f"{wall:.1f} s (the first {first:.1f} s, its compile included{then})",
+                f"{stretch['from']:g}-{stretch['to']:g} {unit}: {chunks} chunk{'s' * (chunks != 1)} of "
+                f"{player.chunk_steps} steps in {wall:.1f} s (the first {first:.1f} s"
+                f"{', its compile included' if stretch['new'] else ''}{then})",
                 file=sys.stderr,
             )
         stretch.clear()
@@ -632,8 +635,10 @@ def run_episodes(
                 span = min(done_steps, max_steps) * (player.dt or 1.0)
                 if not stretch:
                     stretch.update(round=r, envs=cur.num_envs, chunks=0, first_s=chunk_s, wall_s=0.0)
+                    stretch["new"] = cur.num_envs not in played
                     stretch["from"] = round((done_steps - player.chunk_steps) * (player.dt or 1.0), 6)
                 stretch.update(chunks=stretch["chunks"] + 1, wall_s=stretch["wall_s"] + chunk_s, to=round(span, 6))
+                played.add(cur.num_envs)
                 alive = int(np.sum(alive_rows))
                 bar.n = (r * max_steps + min(done_steps, max_steps)) * (player.dt or 1.0)
                 bar.set_postfix(round=f"{r + 1}/{rounds}", alive=alive)
@@ -642,7 +647,7 @@ def run_episodes(
                 if done_steps >= max_steps:
                     continue
                 size = ladder(int(alive_rows.reshape(player.policies, -1).sum(axis=1).max())) if compact else 0
-                if stop(chunk_s + (first_chunk_s[0] + init_s[0] if 0 < size < cur.num_envs else 0.0)):
+                if stop(chunk_s + (compile_s(size) if 0 < size < cur.num_envs else 0.0)):
                     pause(r, done_steps, _merged(full, rows, carry, _batched(carry)), rows)
                 if 0 < size < cur.num_envs:
                     log_stretch()
@@ -661,7 +666,7 @@ def run_episodes(
             if chunks:
                 records.append({k: np.concatenate([c[k] for c in chunks]) for k in chunks[0]})
             # the next round's first chunk, plus a compile where this call has not run the full batch yet
-            if r + 1 < rounds and stop(chunk_s + (first_chunk_s[0] + init_s[0] if rows is not None else 0.0)):
+            if r + 1 < rounds and stop(chunk_s + compile_s(player.num_envs)):
                 pause(r + 1, 0, None)
     if path is not None and path.is_file():
         path.unlink()  # done: a later call starts afresh

@@ -10,32 +10,39 @@ seed's deterministic evaluation at every kept checkpoint; Fig. 5), ``table`` (a 
 Each may be left empty; a claim whose figures are missing is "not measured". Nothing is played here: this reads
 CSVs and runs in a second.
 
-The rules (the paper's wording first):
+The rules (the paper's wording first; sections by their titles in Sec. V, "Simulations"):
 
-- *faster*: "the asymmetric and 1/8 symmetry configurations needed 100M time steps to reach a plateau" (Sec. V-A):
-  per scenario, each ratio's deterministic evaluations averaged over its seeds, then over its checkpoints of at
-  most ``within`` control steps (the curve's mean height, a discrete area under it); yes where every ratio of 1/4,
-  1/2 and 1 is above both 0 and 1/8, in every scenario.
-- *best ratios*: "the best performing ratios were 1/4 and 1/2" (Sec. V-A): per scenario, each ratio's best seed by
-  its last evaluation within ``within`` (``paper.curves``' ``best.json`` rule, Table I's models); yes where 1/4 and
-  1/2 are the top two, in every scenario with at least three ratios.
+- *faster*: "the asymmetric and 1/8 symmetry configurations needed 100M time steps to reach a plateau" (Performance
+  analysis, Fig. 5): per scenario, each ratio's deterministic evaluations averaged over its seeds, then over its
+  checkpoints of at most ``within`` control steps (the curve's mean height); yes where every ratio of 1/4, 1/2 and 1
+  is above both 0 and 1/8, in every scenario.
+- *best ratios*: "for the configurations that included data augmentation, the best performing ratios were 1/4 and
+  1/2" (Performance analysis): per scenario, each augmented ratio's best seed by its last evaluation within
+  ``within`` (``paper.curves``' ``best.json`` rule, Table I's models); yes where both 1/4 and 1/2 are above every
+  other augmented ratio (1/8, 1).
 - *own scenario*: "the symmetry enhanced models were able to perform better in the scenarios where they learned"
   (Sec. VI): Table I, 1/2 Sym outlasts Asym in its training scenario, for L1 and for L2.
 - *L2 generalise*: "the last two models that learned on L2 were able to generalise successfully when tested on L1 or
-  T1 [...] the models that learned on L1 did not" (Sec. V-B): per ratio, the L2 model on L1 outlasts the L1 model
-  on L2, and the L2 model on T1 outlasts the L1 model on T1.
-- *Asym generalise*: "while testing in distinct scenarios, the asymmetrical models generalised better" (Sec. V-B):
-  per training scenario, Asym's mean duration over the two scenarios it did not train on exceeds 1/2 Sym's.
+  T1 [...] the models that learned on L1 did not" (Performance analysis): per ratio, on T1 (new to both) the L2
+  model outlasts the L1 model; and the L2 model keeps more of its own scenario's duration on L1 than the L1 model
+  keeps of its own on L2 (duration elsewhere / duration at home: L2 is the harder ground, so the two are not
+  compared head on).
+- *Asym generalise*: "while testing in distinct scenarios, the asymmetrical models generalised better" (Performance
+  analysis): per training scenario, Asym's mean duration over the two scenarios it did not train on exceeds 1/2
+  Sym's.
 - *lower MSI*: "the models which were learned using the data augmentation method obtained a lower MSI value"
-  (Sec. V-E): 1/2 Sym's MSI (sampled actions, the paper's definition) below Asym's, for L1 and for L2.
-- *NNI L2*: "L2 and L2 Sym require additional effort [...] applying larger residuals" (Sec. V-B): each L2 model's
-  NNI above the L1 model's of the same ratio.
+  (Symmetry analysis): 1/2 Sym's MSI (sampled actions, the paper's definition) below Asym's, for L1 and for L2.
+- *NNI L2*: "L2 and L2 Sym require additional effort [...] applying larger residuals" (Performance analysis): each
+  L2 model's NNI above the L1 model's of the same ratio.
 - *NNI push*: "after triggering the external push, the network's influence rises 50 % [...] After returning to a
-  normal state, the NNI is smoothly reduced" (Sec. V-C, Fig. 6): the robot stood; the peak NNI in the 0.5 s after
-  the push is at least 1.5 x its mean before; its mean over the episode's last second (at least 1 s after the push)
-  is below the midpoint of the two.
+  normal state, the NNI is smoothly reduced" (Optimised policy behaviour analysis, Fig. 6): the robot stood; the mean
+  NNI over the 0.5 s after the push is at least 1.5 x its mean before; its mean over the episode's last second (at
+  least 1 s after the push) is below the midpoint of the two. Not measured for a policy without residuals (the
+  kernel alone) or a robot that fell before the push.
 
-Duration comparisons say whether the 95 % intervals are apart. Writes ``out/claims.md`` (the table), ``out/claims.json``
+A verdict that rests on part of what the claim covers (a scenario, a ratio or a cell missing; a curve that ends
+before 0.9 x ``within``) says "partly measured" and what is missing. A comparison of two Table I cells says whether
+their 95 % intervals are apart. Writes ``out/claims.md`` (the table), ``out/claims.json``
 and one JSON line (also ``out/summary.json``). Bad input prints one line and exits with code 2, writing nothing.
 """
 
@@ -56,10 +63,17 @@ from experiments.paper import table as table_lib
 from ppo.settings import floats, setting, text
 
 RATIO_NAMES = {0.0: "0", 0.125: "1/8", 0.25: "1/4", 0.5: "1/2", 1.0: "1"}
-SLOW, FAST = (0.0, 0.125), (0.25, 0.5, 1.0)  # the ratios that needed 100M steps, and the others (Sec. V-A)
+RATIOS = tuple(RATIO_NAMES)
+SLOW, FAST = (0.0, 0.125), (0.25, 0.5, 1.0)  # the ratios that needed 100M steps, and the others (Fig. 5)
+SCENARIOS = ("l1", "l2")  # the learning scenarios (Fig. 5, Table I's rows)
 KINDS = {"asym": "Asym", "sym": "1/2 Sym"}  # Table I's rows: <training scenario>_<kind>
-PUSH_WINDOW_S, LAST_S = 0.5, 1.0  # NNI push: the peak's window after the push, the settled mean's at the end
+PUSH_WINDOW_S, LAST_S = 0.5, 1.0  # NNI push: the window after the push, the settled mean's at the end
 NOT_MEASURED = "not measured"
+FIG5 = "Sec. V, Performance analysis, Fig. 5"
+TABLE = "Sec. V, Performance analysis, Table I"
+# the section titles of Sec. V (the paper's .tex numbers its subsections A-E)
+WHERE_MSI = "Sec. V, Symmetry analysis, Table I"
+WHERE_PUSH = "Sec. V, Optimised policy behaviour analysis, Fig. 6"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,6 +116,14 @@ def prepare(args: ml_collections.ConfigDict) -> tuple[Path, list[dict], list[dic
         for folder in cli.split_list("curves", args.curves):
             got = _read(folder, "curves.csv", "curves", ("scenario", "ratio", "seed_index", "control_steps",
                         "mean_duration_s"), "experiments.paper.curves")  # fmt: skip
+            configs = {(r["scenario"], float(r["ratio"])) for r in got}
+            twice = sorted(configs & {(c["scenario"], c["ratio"]) for c in curves})
+            if twice:
+                sc, ratio = twice[0]
+                raise ConfigError(
+                    f"curves: {folder!r} has {sc} at ratio {ratio:g} again; allowed: folders of other "
+                    "configurations (a configuration's seeds are one run's)"
+                )
             curves += [
                 {
                     "scenario": r["scenario"],
@@ -142,10 +164,13 @@ def _claim(key: str, claim: str, where: str, verdict: str, ours: str, paper: str
     return {"key": key, "claim": claim, "where": where, "verdict": verdict, "ours": ours, "paper": paper}
 
 
-def _yes(holds: bool, apart: bool | None = None) -> str:
-    """yes / no, with whether every compared pair's 95 % intervals are apart (duration comparisons)."""
+def _yes(holds: bool, apart: bool | None = None, missing: Sequence[str] = ()) -> str:
+    """yes / no; with ``apart``, whether every compared pair's 95 % intervals are apart; with ``missing``, what the
+    verdict could not look at."""
     word = "yes" if holds else "no"
-    return word if apart is None else f"{word}, {'intervals apart' if apart else 'intervals overlap'}"
+    if apart is not None:
+        word += f", {'intervals apart' if apart else 'intervals overlap'}"
+    return word + (f"; partly measured (no {', '.join(missing)})" if missing else "")
 
 
 def _s(seconds: float) -> str:
@@ -158,8 +183,8 @@ def _name(ratio: float) -> str:
 
 
 def _per_ratio(curves: list[dict], within: float) -> dict[str, dict[float, dict[str, float]]]:
-    """Per scenario and ratio: the curve's mean height (seed means over checkpoints within ``within``) and the best
-    seed's last evaluation within it."""
+    """Per scenario and ratio: the curve's mean height (seed means over checkpoints within ``within``), the best
+    seed's last evaluation within it, and the last checkpoint's control steps."""
     out: dict[str, dict[float, dict[str, float]]] = {}
     for sc in dict.fromkeys(c["scenario"] for c in curves):
         for ratio in sorted({c["ratio"] for c in curves if c["scenario"] == sc}):
@@ -176,36 +201,50 @@ def _per_ratio(curves: list[dict], within: float) -> dict[str, dict[float, dict[
             for c in rows:  # each seed's last checkpoint within the budget
                 if c["seed"] not in last or c["steps"] > last[c["seed"]]["steps"]:
                     last[c["seed"]] = c
-            out.setdefault(sc, {})[ratio] = {"height": height, "best": max(c["duration"] for c in last.values())}
+            best = max(c["duration"] for c in last.values())
+            out.setdefault(sc, {})[ratio] = {"height": height, "best": best, "last": steps[-1]}
     return out
 
 
 def curve_claims(curves: list[dict], within: float) -> list[dict[str, str]]:
     ratios = _per_ratio(curves, within)
     budget = f"{within / 1e6:g}M control steps" if within else "every checkpoint"
-    faster, best = [], []
-    for sc, got in ratios.items():
-        text_of = lambda what: ", ".join(f"{_name(r)} {_s(v[what])}" for r, v in got.items())
+    faster, best, missing_f, missing_b = [], [], [], []
+    for sc in SCENARIOS:
+        got = ratios.get(sc, {})
+        # (ratio, what is missing of it): not run, or its curve ends before the budget
+        gaps = [(r, f"{sc.upper()} at {_name(r)}") for r in RATIOS if r not in got]
+        gaps += [(r, f"{sc.upper()} at {_name(r)} past {v['last'] / 1e6:g}M") for r, v in got.items()
+                 if within and v["last"] < 0.9 * within]  # fmt: skip
+        text_of = lambda what, rs: ", ".join(f"{_name(r)} {_s(got[r][what])}" for r in rs)
         if any(r in got for r in SLOW) and any(r in got for r in FAST):
             holds = min(got[r]["height"] for r in FAST if r in got) > max(got[r]["height"] for r in SLOW if r in got)
-            faster.append((holds, f"{sc.upper()}: {text_of('height')}"))
-        if len(got) >= 3 and 0.25 in got and 0.5 in got:
-            top = sorted(got, key=lambda r: -got[r]["best"])[:2]
-            best.append((set(top) == {0.25, 0.5}, f"{sc.upper()}: {text_of('best')}"))
+            faster.append((holds, f"{sc.upper()}: {text_of('height', got)}"))
+            missing_f += [g for _, g in gaps]
+        else:
+            missing_f.append(f"{sc.upper()} curves of both groups")
+        augmented = [r for r in got if r > 0]
+        if 0.25 in got and 0.5 in got and len(augmented) >= 3:
+            others = [got[r]["best"] for r in augmented if r not in (0.25, 0.5)]
+            holds = min(got[0.25]["best"], got[0.5]["best"]) > max(others)
+            best.append((holds, f"{sc.upper()}: {text_of('best', augmented)}"))
+            missing_b += [g for r, g in gaps if r > 0]
+        else:
+            missing_b.append(f"{sc.upper()} curves of 1/4, 1/2 and another augmented ratio")
     return [
         _claim(
             "faster",
             "the augmented ratios 1/4, 1/2 and 1 learn faster than 0 and 1/8",
-            "Sec. V-A, Fig. 5",
-            _yes(all(h for h, _ in faster)) if faster else NOT_MEASURED,
+            FIG5,
+            _yes(all(h for h, _ in faster), missing=missing_f) if faster else NOT_MEASURED,
             "; ".join(t for _, t in faster) + f" (each curve's mean height within {budget})" if faster else "",
-            "0 and 1/8 needed 100M steps to reach a plateau; the others 50M",
+            "0 and 1/8 needed 100M steps to reach a plateau; most optimisations ran for 50M",
         ),
         _claim(
             "best_ratios",
-            "1/4 and 1/2 are the best ratios",
-            "Sec. V-A, Fig. 5",
-            _yes(all(h for h, _ in best)) if best else NOT_MEASURED,
+            "among the augmented ratios, 1/4 and 1/2 are the best",
+            FIG5,
+            _yes(all(h for h, _ in best), missing=missing_b) if best else NOT_MEASURED,
             "; ".join(t for _, t in best) + f" (each ratio's best seed at its last checkpoint within {budget})"
             if best
             else "",
@@ -223,109 +262,139 @@ def _apart(a: dict, b: dict) -> bool:
     return a["ci"][0] > b["ci"][1] or b["ci"][0] > a["ci"][1]
 
 
-def _paper(row: str, column: str) -> float | None:
-    """Table I's figure (``experiments.paper.table.PAPER``): a scenario's duration, or ``nni`` / ``msi``."""
+def _paper(row: str, column: str) -> float:
+    """Table I's figure (``experiments.paper.table.PAPER``): a scenario's duration, or ``nni`` / ``msi`` (not of the
+    baseline row, which has none)."""
     values = table_lib.PAPER[row]
     index = {**{c: i for i, c in enumerate(table_lib.COLUMNS)}, "nni": 3, "msi": 4}[column]
-    return values[index]
+    value = values[index]
+    assert value is not None, (row, column)
+    return value
 
 
-def _duration_claim(cells: dict, key: str, claim: str, where: str, candidates: list) -> dict[str, str]:
-    """Each candidate (first cell, second cell) says the first outlasts the second; those with both cells measured
-    decide (yes where every one holds), with whether all their intervals are apart."""
-    label = lambda row, sc: f"{table_lib.ROW_NAMES[row]} on {sc.upper()}"
-    comps = [(a, b) for a, b in candidates if a in cells and b in cells]
-    holds = all(cells[a]["duration"] > cells[b]["duration"] for a, b in comps)
-    apart = all(_apart(cells[a], cells[b]) for a, b in comps)
-    ours = "; ".join(
-        f"{label(*a)} {_s(cells[a]['duration'])} against {label(*b)} {_s(cells[b]['duration'])}" for a, b in comps
-    )
-    paper = "; ".join(f"{label(*a)} {_paper(*a):g} s against {label(*b)} {_paper(*b):g} s" for a, b in candidates)
-    return _claim(key, claim, where, _yes(holds, apart) if comps else NOT_MEASURED, ours, paper)
+def _label(row: str, sc: str) -> str:
+    return f"{table_lib.ROW_NAMES[row]} on {sc.upper()}"
+
+
+def _missing(cells: dict, needed: Sequence[tuple[str, str]]) -> list[str]:
+    return [_label(*c) for c in dict.fromkeys(needed) if c not in cells]
 
 
 def table_claims(table: list[dict]) -> list[dict[str, str]]:
     cells = _cells(table)
+    d = lambda row, sc: cells[(row, sc)]["duration"]
     out = []
 
     # own scenario: 1/2 Sym > Asym where each learned
-    candidates = [((f"{sc}_sym", sc), (f"{sc}_asym", sc)) for sc in ("l1", "l2")]
+    pairs = [((f"{sc}_sym", sc), (f"{sc}_asym", sc)) for sc in SCENARIOS]
+    measured = [(a, b) for a, b in pairs if a in cells and b in cells]
     out.append(
-        _duration_claim(
-            cells,
+        _claim(
             "own_scenario",
             "the 1/2 Sym models outlast the Asym models in the scenario where they learned",
-            "Sec. V-B, VI; Table I",
-            candidates,
+            "Sec. VI; " + TABLE,
+            _yes(
+                all(d(*a) > d(*b) for a, b in measured),
+                all(_apart(cells[a], cells[b]) for a, b in measured),
+                _missing(cells, [c for p in pairs for c in p]),
+            )
+            if measured
+            else NOT_MEASURED,
+            "; ".join(f"{_label(*a)} {_s(d(*a))} against {_label(*b)} {_s(d(*b))}" for a, b in measured),
+            "; ".join(f"{_label(*a)} {_s(_paper(*a))} against {_label(*b)} {_s(_paper(*b))}" for a, b in pairs),
         )
     )
-    # L2 generalise: per kind, the L2 model on L1 against the L1 model on L2, and both on T1
-    candidates = [((f"l2_{k}", a), (f"l1_{k}", b)) for k in KINDS for a, b in (("l1", "l2"), ("t1", "t1"))]
+
+    # L2 generalise: per kind, on T1 head on; and each model's duration elsewhere over its own
+    holds, apart, ours, paper, needed = [], [], [], [], []
+    for kind, name in KINDS.items():
+        l1, l2 = f"l1_{kind}", f"l2_{kind}"
+        t1 = ((l2, "t1"), (l1, "t1"))
+        needed += list(t1)
+        paper.append(f"{name} on T1: L2 {_s(_paper(*t1[0]))} against L1 {_s(_paper(*t1[1]))}")
+        if all(c in cells for c in t1):
+            holds.append(d(*t1[0]) > d(*t1[1]))
+            apart.append(_apart(cells[t1[0]], cells[t1[1]]))
+            ours.append(f"{name} on T1: L2 {_s(d(*t1[0]))} against L1 {_s(d(*t1[1]))}")
+        cross = [(l2, "l1"), (l2, "l2"), (l1, "l2"), (l1, "l1")]
+        needed += cross
+        keep = lambda value: f"{value(l2, 'l1') / value(l2, 'l2'):.2f} against {value(l1, 'l2') / value(l1, 'l1'):.2f}"
+        paper.append(f"{name}, kept elsewhere (L2 model on L1, L1 model on L2): {keep(_paper)}")
+        if all(c in cells for c in cross):
+            holds.append(d(l2, "l1") / d(l2, "l2") > d(l1, "l2") / d(l1, "l1"))
+            ours.append(f"{name}, kept elsewhere (L2 model on L1, L1 model on L2): {keep(d)}")
     out.append(
-        _duration_claim(
-            cells,
+        _claim(
             "l2_generalise",
             "the L2 models generalise to L1 and T1 better than the L1 models to L2 and T1",
-            "Sec. V-B, Table I",
-            candidates,
+            TABLE,
+            _yes(all(holds), all(apart) if apart else None, _missing(cells, needed)) if holds else NOT_MEASURED,
+            "; ".join(ours),
+            "; ".join(paper),
         )
     )
 
     # Asym generalise: per training scenario, the mean over its two unseen scenarios
-    comps, ours, paper = [], [], []
-    for sc in ("l1", "l2"):
+    comps, ours, paper, needed = [], [], [], []
+    for sc in SCENARIOS:
         unseen = [c for c in table_lib.COLUMNS if c != sc]
         a, s = f"{sc}_asym", f"{sc}_sym"
         where = "/".join(c.upper() for c in unseen)
-        pmean = lambda row: float(np.mean([_paper(row, c) or 0.0 for c in unseen]))  # every Table I duration is given
+        pmean = lambda row: float(np.mean([_paper(row, c) for c in unseen]))
         paper.append(f"{sc.upper()} models on {where}: Asym {_s(pmean(a))} against 1/2 Sym {_s(pmean(s))}")
+        needed += [(r, c) for r in (a, s) for c in unseen]
         if all((r, c) in cells for r in (a, s) for c in unseen):
-            mean = lambda row: float(np.mean([cells[(row, c)]["duration"] for c in unseen]))
+            mean = lambda row: float(np.mean([d(row, c) for c in unseen]))
             comps.append(mean(a) > mean(s))
             ours.append(f"{sc.upper()} models on {where}: Asym {_s(mean(a))} against 1/2 Sym {_s(mean(s))}")
     out.append(
         _claim(
             "asym_generalise",
             "the Asym models generalise better than the 1/2 Sym models to the scenarios they did not learn in",
-            "Sec. V-B, Table I",
-            _yes(all(comps)) if comps else NOT_MEASURED,
+            TABLE,
+            _yes(all(comps), missing=_missing(cells, needed)) if comps else NOT_MEASURED,
             "; ".join(ours),
             "; ".join(paper),
         )
     )
 
-    # lower MSI, NNI L2: the rows' own-scenario values
+    # lower MSI, NNI L2: each row's value in its own scenario (as Table I gives them)
     def own(row: str, what: str) -> float | None:
         cell = cells.get((row, row.split("_")[0]))
         return None if cell is None else cell[what]
 
-    msi = [(sc, own(f"{sc}_sym", "msi"), own(f"{sc}_asym", "msi")) for sc in ("l1", "l2")]
-    msi = [(sc, s, a) for sc, s, a in msi if s is not None and a is not None]
+    def values_claim(key: str, claim: str, where: str, what: str, pairs: list[tuple[str, str, str]], fmt: str):
+        """Each (label, lower row, higher row): the first row's ``what`` below the second's."""
+        got = [(label, own(lo, what), own(hi, what)) for label, lo, hi in pairs]
+        measured = [(label, lo, hi) for label, lo, hi in got if lo is not None and hi is not None]
+        missing = [label for label, lo, hi in got if lo is None or hi is None]
+        return _claim(
+            key,
+            claim,
+            where,
+            _yes(all(lo < hi for _, lo, hi in measured), missing=missing) if measured else NOT_MEASURED,
+            "; ".join(fmt.format(label=label, lo=lo, hi=hi) for label, lo, hi in measured),
+            "; ".join(fmt.format(label=label, lo=_paper(lo, what), hi=_paper(hi, what)) for label, lo, hi in pairs),
+        )
+
     out.append(
-        _claim(
+        values_claim(
             "lower_msi",
             "the 1/2 Sym models have a lower MSI than the Asym models",
-            "Sec. V-E, Table I",
-            _yes(all(s < a for _, s, a in msi)) if msi else NOT_MEASURED,
-            "; ".join(f"{sc.upper()}: 1/2 Sym {s:.2f} against Asym {a:.2f}" for sc, s, a in msi),
-            "; ".join(
-                f"{sc.upper()}: 1/2 Sym {_paper(f'{sc}_sym', 'msi'):g} against Asym {_paper(f'{sc}_asym', 'msi'):g}"
-                for sc in ("l1", "l2")
-            ),
+            WHERE_MSI,
+            "msi",
+            [(sc.upper(), f"{sc}_sym", f"{sc}_asym") for sc in SCENARIOS],
+            "{label}: 1/2 Sym {lo:.2f} against Asym {hi:.2f}",
         )
     )
-    nni = [(k, own(f"l2_{k}", "nni"), own(f"l1_{k}", "nni")) for k in KINDS]
-    nni = [(k, b, a) for k, b, a in nni if b is not None and a is not None]
     out.append(
-        _claim(
+        values_claim(
             "nni_l2",
             "the L2 models have a larger NNI than the L1 models",
-            "Sec. V-B, Table I",
-            _yes(all(b > a for _, b, a in nni)) if nni else NOT_MEASURED,
-            "; ".join(f"{KINDS[k]}: L2 {b:.3f} against L1 {a:.3f}" for k, b, a in nni),
-            "; ".join(
-                f"{KINDS[k]}: L2 {_paper(f'l2_{k}', 'nni'):g} against L1 {_paper(f'l1_{k}', 'nni'):g}" for k in KINDS
-            ),
+            TABLE,
+            "nni",
+            [(name, f"l1_{k}", f"l2_{k}") for k, name in KINDS.items()],
+            "{label}: L2 {hi:.3f} against L1 {lo:.3f}",
         )
     )
     return out
@@ -333,27 +402,30 @@ def table_claims(table: list[dict]) -> list[dict[str, str]]:
 
 def behaviour_claim(behaviour: list[dict]) -> dict[str, str]:
     claim = "the network's influence rises by half after a push and falls back"
+    paper = "NNI below 0.2 before, +50 % after, then smoothly reduced"
     if not behaviour:
-        return _claim("nni_push", claim, "Sec. V-C, Fig. 6", NOT_MEASURED, "", "NNI below 0.2 before, +50 % after")
+        return _claim("nni_push", claim, WHERE_PUSH, NOT_MEASURED, "", paper)
     meta = behaviour[0]
-    t = np.asarray([r["t"] for r in behaviour])
     nni = np.asarray([r["nni"] for r in behaviour])
+    t = np.asarray([r["t"] for r in behaviour])
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.005
     k = int(meta["push_step"])
-    before = float(nni[:k].mean()) if k > 0 else float("nan")
-    after = nni[k : k + int(round(PUSH_WINDOW_S / dt))]
-    peak = float(after.max()) if len(after) else float("nan")
+    who = f"{meta.get('model')} on {str(meta.get('scenario')).upper()}"
+    before = float(nni[:k].mean()) if 0 < k < len(nni) else 0.0
+    if before <= 0:  # the kernel alone (no residuals), or a robot that fell before the push
+        why = "no NNI before the push" if k < len(nni) else "the robot fell before the push"
+        return _claim("nni_push", claim, WHERE_PUSH, NOT_MEASURED, f"{who}: {why}", paper)
+    after = float(nni[k : k + int(round(PUSH_WINDOW_S / dt))].mean())
     settled_from = max(len(nni) - int(round(LAST_S / dt)), k + int(round(LAST_S / dt)))
-    settled = float(nni[settled_from:].mean()) if settled_from < len(nni) else float("nan")
+    settled = float(nni[settled_from:].mean()) if settled_from < len(nni) else None
     stood = bool(meta.get("stood"))
-    holds = stood and peak >= 1.5 * before and settled < (before + peak) / 2
-    ours = (
-        f"{meta.get('model')} on {str(meta.get('scenario')).upper()}: NNI {before:.3f} before, peak {peak:.3f} "
-        f"({peak / before - 1:+.0%}) in the {PUSH_WINDOW_S:g} s after, {settled:.3f} over the last {LAST_S:g} s"
-        + ("" if stood else "; the robot fell")
-    )
-    verdict = _yes(holds) if np.isfinite(settled) or not stood else NOT_MEASURED
-    return _claim("nni_push", claim, "Sec. V-C, Fig. 6", verdict, ours, "NNI below 0.2 before, +50 % after")
+    ours = f"{who}: NNI {before:.3f} before, {after:.3f} ({after / before - 1:+.0%}) over the {PUSH_WINDOW_S:g} s after"
+    ours += f", {settled:.3f} over the last {LAST_S:g} s" if settled is not None else ""
+    ours += "" if stood else "; the robot fell"
+    if stood and settled is None:  # an episode too short to see the fall back
+        return _claim("nni_push", claim, WHERE_PUSH, NOT_MEASURED, ours, paper)
+    holds = stood and after >= 1.5 * before and settled is not None and settled < (before + after) / 2
+    return _claim("nni_push", claim, WHERE_PUSH, _yes(holds), ours, paper)
 
 
 def markdown(claims: list[dict[str, str]]) -> str:

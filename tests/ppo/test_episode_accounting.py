@@ -192,7 +192,7 @@ def test_the_pace_log_gives_one_line_per_batch_size_with_contiguous_spans(tmp_pa
     args = dict(num_episodes=16, max_steps=50, overrides=lambda r: {"k": ks}, compact=True, compact_min_envs=1)
 
     def stretches() -> list[tuple[int, float, float, int]]:
-        pattern = r"pace: round 1/1, 1 x (\d+) envs, ([\d.]+)-([\d.]+) sim s: (\d+) chunks of 2 steps in"
+        pattern = r"pace: round 1/1, 1 x (\d+) envs, ([\d.]+)-([\d.]+) sim s: (\d+) chunks? of 2 steps in"
         return [(int(e), float(a), float(b), int(c)) for e, a, b, c in re.findall(pattern, capsys.readouterr().err)]
 
     evaluation.run_episodes(player, (), **args)
@@ -211,3 +211,32 @@ def test_the_pace_log_gives_one_line_per_batch_size_with_contiguous_spans(tmp_pa
     with pytest.raises(evaluation.EvaluationPaused):
         evaluation.run_episodes(player, (), **args, pace_log=True, state_file=state, should_stop=lambda s: True)
     assert stretches() == [(16, 2 * env.dt, 4 * env.dt, 1)]
+
+    # two rounds in one call: the second replays the sizes the first compiled, so no line of it says "compile"
+    two = dict(args, num_episodes=32)
+    evaluation.run_episodes(player, (), **two, pace_log=True)
+    err = capsys.readouterr().err.strip().splitlines()
+    first, second = [e for e in err if "round 1/2" in e], [e for e in err if "round 2/2" in e]
+    assert len(first) == len(second) == 5 and len(err) == 10
+    assert "its compile included" in first[0] and not any("compile" in e for e in second)
+    # paused after every chunk (and between the rounds): one line per call, each of one chunk and new to its call,
+    # the spans of each round contiguous from 0
+    state.unlink(missing_ok=True)
+    spans: dict[str, list[tuple[float, float]]] = {"1/2": [], "2/2": []}
+    for _ in range(80):
+        try:
+            evaluation.run_episodes(player, (), **two, pace_log=True, state_file=state, should_stop=lambda s: True)
+            done = True
+        except evaluation.EvaluationPaused:
+            done = False
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and " 1 chunk of " in lines[0] and "its compile included" in lines[0], lines
+        got = re.search(r"round (\d/2), 1 x \d+ envs, ([\d.]+)-([\d.]+) sim s", lines[0])
+        assert got is not None
+        spans[got[1]].append((float(got[2]), float(got[3])))
+        if done:
+            break
+    assert done and not state.exists()
+    for round_spans in spans.values():
+        assert round_spans[0][0] == 0 and round_spans[-1][1] == pytest.approx(50 * env.dt)
+        assert all(a[1] == pytest.approx(b[0]) for a, b in zip(round_spans, round_spans[1:]))

@@ -62,6 +62,12 @@ def test_the_papers_table_i_bears_out_every_table_claim_and_swapped_rows_do_not(
     got = _verdicts([f"table={_table(tmp_path / 'swapped', swapped)}"], tmp_path, capsys)
     assert got["own_scenario"] == "no, intervals apart" and got["lower_msi"] == "no"
     assert got["asym_generalise"] == "no" and got["l2_generalise"].startswith("yes") and got["nni_l2"] == "yes"
+    # the L1 rows alone: every claim that needs L2 says what it could not look at
+    l1_only = {k: v for k, v in p.items() if not k.startswith("l2_")}
+    got = _verdicts([f"table={_table(tmp_path / 'l1_only', l1_only)}"], tmp_path, capsys)
+    assert got["own_scenario"] == "yes, intervals apart; partly measured (no L2 1/2 Sym on L2, L2 Asym on L2)"
+    assert got["lower_msi"] == "yes; partly measured (no L2)"
+    assert got["l2_generalise"] == got["nni_l2"] == got["asym_generalise"].split(";")[0].replace("yes", "not measured")
     # L1 1/2 Sym 1 s ahead of Asym: yes, but the intervals overlap
     close = {**p, "l1_sym": (105.5, *p["l1_sym"][1:])}
     assert _verdicts([f"table={_table(tmp_path / 'close', close)}"], tmp_path, capsys)["own_scenario"] == (
@@ -69,15 +75,16 @@ def test_the_papers_table_i_bears_out_every_table_claim_and_swapped_rows_do_not(
     )
 
 
-def _curves(folder, height: dict[float, float], best_at_60m: float = 0.0) -> str:
-    """A paper.curves folder: L1 and L2, the five ratios, 2 seeds, checkpoints at 10-50M control steps whose
-    evaluations grow with the steps to ``height[ratio]``, and one at 60M (past ``within``) at ``best_at_60m``."""
+def _curves(folder, height: dict[float, float], best_at_60m: float | None = None) -> str:
+    """A paper.curves folder: L1 and L2, the given ratios, 2 seeds, checkpoints at 10-60M control steps whose
+    evaluations grow with the steps (to ``height[ratio]`` at 50M), the one at 60M (past the default ``within``) at
+    ``best_at_60m`` where given."""
     rows = []
     for sc in ("l1", "l2"):
         for ratio, top in height.items():
             for seed in (0, 1):
                 for m in (10, 20, 30, 40, 50, 60):
-                    d = best_at_60m if m == 60 else top * m / 50 + seed
+                    d = best_at_60m if m == 60 and best_at_60m is not None else top * m / 50 + seed
                     rows.append(
                         {"config": f"{sc}_sym{ratio}", "scenario": sc, "ratio": ratio, "seed_index": seed,
                          "control_steps": int(m * 1e6), "mean_duration_s": d}
@@ -98,6 +105,21 @@ def test_the_curves_decide_faster_and_the_best_ratios_within_the_budget(tmp_path
     slow_ahead = {**paper_like, 0.125: 90.0}  # 1/8 above ratio 1's 80
     got = _verdicts([f"curves={_curves(tmp_path / 'c', slow_ahead)}"], tmp_path, capsys)
     assert got["faster"] == "no"
+    # a ratio not run, and a budget the curves do not reach: partly measured, saying what is missing
+    got = _verdicts(
+        [f"curves={_curves(tmp_path / 'e', {r: v for r, v in paper_like.items() if r != 0.125})}", "within=80e6"],
+        tmp_path,
+        capsys,
+    )
+    assert (
+        got["faster"]
+        == "yes; partly measured (no L1 at 1/8, "
+        + ", ".join(f"L1 at {n} past 60M" for n in ("0", "1/4", "1/2", "1"))
+        + ", L2 at 1/8, "
+        + ", ".join(f"L2 at {n} past 60M" for n in ("0", "1/4", "1/2", "1"))
+        + ")"
+    )
+    assert got["best_ratios"].startswith("yes; partly measured (no L1 at 1/8, L1 at 1/4 past 60M")
     # within=0: every checkpoint counts, and the 60M ones (1e4 s for every ratio) tie the best seeds
     got = _verdicts([f"curves={_curves(tmp_path / 'd', paper_like, best_at_60m=1e4)}", "within=0"], tmp_path, capsys)
     assert got["faster"] == "yes" and got["best_ratios"] == "no"
@@ -112,22 +134,28 @@ def _behaviour(folder, nni: np.ndarray, push_step: int, stood: bool) -> str:
 
 
 def test_the_push_claim_needs_a_rise_by_half_and_a_fall_back(tmp_path, capsys):
+    verdict = lambda name, nni, push=508, stood=True: _verdicts(
+        [f"behaviour={_behaviour(tmp_path / name, nni, push, stood)}"], tmp_path, capsys
+    )["nni_push"]
     nni = np.full(1000, 0.1)  # 5 s at 200 Hz, the push at 2.54 s
-    nni[508:568] = 0.16  # +60 % for 0.3 s
-    got = _verdicts([f"behaviour={_behaviour(tmp_path / 'a', nni, 508, True)}"], tmp_path, capsys)
-    assert got["nni_push"] == "yes"
+    nni[508:640] = 0.16  # +60 % for 0.66 s, then back
+    assert verdict("a", nni) == "yes"
     stays = nni.copy()
     stays[508:] = 0.16  # it never falls back
-    assert (
-        _verdicts([f"behaviour={_behaviour(tmp_path / 'b', stays, 508, True)}"], tmp_path, capsys)["nni_push"] == "no"
-    )
+    assert verdict("b", stays) == "no"
     small = np.full(1000, 0.1)
-    small[508:568] = 0.13  # +30 %
-    assert (
-        _verdicts([f"behaviour={_behaviour(tmp_path / 'c', small, 508, True)}"], tmp_path, capsys)["nni_push"] == "no"
-    )
-    fell = _behaviour(tmp_path / "d", nni[:600], 508, False)
-    assert _verdicts([f"behaviour={fell}"], tmp_path, capsys)["nni_push"] == "no"
+    small[508:640] = 0.13  # +30 %
+    assert verdict("c", small) == "no"
+    short = np.full(1000, 0.1)
+    short[508:548] = 0.3  # a 0.2 s spike of +200 %: +80 % over the 0.5 s window's mean, so yes; half as long: no
+    assert verdict("d", short) == "yes"
+    short[528:548] = 0.1
+    assert verdict("e", short) == "no"
+    noisy = 0.1 + 0.08 * np.random.default_rng(0).standard_normal(1000).clip(-1, 1)  # raw 200 Hz noise, no rise
+    assert verdict("f", noisy) == "no"
+    assert verdict("g", nni[:600], stood=False) == "no"  # fell after the push
+    assert verdict("h", nni[:400], stood=False) == claims.NOT_MEASURED  # fell before it
+    assert verdict("i", np.zeros(1000)) == claims.NOT_MEASURED  # the kernel alone: no residuals
 
 
 def test_bad_input_is_one_line_exit_2_and_nothing_written(tmp_path, capsys):
@@ -140,6 +168,10 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(tmp_path, capsys):
         ([f"behaviour={tmp_path / 'empty'}"], "has no behaviour.csv"),
         ([f"curves={tmp_path / 'no_column'}"], "has no seed_index, control_steps, mean_duration_s column"),
         (["within=-1"], "within"),
+        (
+            [f"curves={_curves(tmp_path / 'c1', {0.5: 1.0})},{_curves(tmp_path / 'c2', {0.5: 2.0})}"],
+            "at ratio 0.5 again",
+        ),
     ]:
         assert claims.main([*argv, f"out={tmp_path / 'out'}"]) == 2, argv
         err = capsys.readouterr().err.strip().splitlines()
