@@ -30,9 +30,10 @@ there.
     python -m experiments.evaluate path=runs/a@0,runs/a@1 state=a.npz stop_after_seconds=540   # until exit 0
 
 With ``compact=true`` the episodes still in play go on at a smaller batch once no policy has more of them than half
-its rows (rounded up; halving again as they end, never below 256 envs in all; each size compiles once), so that the
-long tail of a 1000-s cap steps about as many envs as are alive (a GPU's step time falls with the batch:
-docs/benchmarks.md). The episodes are the same; the physics of another batch size may round otherwise, and sampled
+its rows (rounded up; halving again as they end, never below ``compact_min_envs`` envs in all: by default 256 on an
+accelerator, 8 on a CPU; each size compiles once), so that the long tail of a 1000-s cap steps about as many envs as
+are alive (a GPU's step time falls with the batch: docs/benchmarks.md). Each stretch at one batch size prints a
+``pace:`` line on stderr. The episodes are the same; the physics of another batch size may round otherwise, and sampled
 actions draw other noise. A compacted evaluation pauses and resumes like any other, exactly as if uninterrupted (a
 state file of either kind resumes with either setting), and pauses before a new size's compile would run past
 ``stop_after_seconds``.
@@ -72,6 +73,7 @@ class Options(options.Playing):
     state: str = options.state()
     stop_after_seconds: float = options.stop_after_seconds()
     compact: bool = options.compact()
+    compact_min_envs: int = options.compact_min_envs()
 
 
 def defaults() -> ml_collections.ConfigDict:
@@ -121,7 +123,7 @@ def batch_of(args: ml_collections.ConfigDict) -> int:
 
 # another command's keys that ``evaluate_model`` / ``evaluate_models`` read (episodes, pace, pause, compaction)
 PLAYING_KEYS = ("episodes", "max_seconds", "seed", "chunk_seconds", "progress", "state", "stop_after_seconds")
-PLAYING_KEYS += ("compact",)
+PLAYING_KEYS += ("compact", "compact_min_envs")
 
 
 def playing_args(args: ml_collections.ConfigDict, scenario: str, env: ml_collections.ConfigDict):
@@ -173,7 +175,8 @@ def _pausing(args: ml_collections.ConfigDict) -> dict[str, Any]:
     ``stop_after_seconds`` of this process's wall time (counted from the command's start, so the compile counts);
     none for a command without these keys (``experiments.paper.walk`` and others that evaluate through
     ``evaluate_model``)."""
-    compact = {"compact": bool(args.get("compact", False)), "pace_log": "compact" in args}
+    compact: dict[str, Any] = {"compact": bool(args.get("compact", False)), "pace_log": "compact" in args}
+    compact["compact_min_envs"] = int(args.get("compact_min_envs", 0))  # like compact, not part of the identity
     if not args.get("state"):
         return compact
     limit = float(args.get("stop_after_seconds", 0.0))

@@ -402,7 +402,16 @@ def _resumed(fresh: Any, saved: dict[int, np.ndarray], paths: list[str] | None, 
 # rows in play, so a resumed round goes on with the very rows (and batch positions: sampled actions draw their noise
 # by position) of an uninterrupted one. A compacted carry is a fresh round's carry of the smaller player with the kept
 # leaves of the rows in play put back, as a resume does.
-COMPACT_MIN_ENVS = 256  # the ladder's floor, all policies together: each size compiles once (tens of seconds)
+COMPACT_MIN_ENVS = 256  # the ladder's floor on an accelerator, all policies together: each size compiles once
+COMPACT_MIN_ENVS_CPU = 8  # on a CPU, where a step's cost follows the batch: the tail at a few envs
+
+
+def compact_floor(min_envs: int = 0) -> int:
+    """The compaction ladder's floor: ``min_envs``, or for 0 the backend's (``COMPACT_MIN_ENVS`` on an accelerator,
+    where a smaller batch steps little faster; ``COMPACT_MIN_ENVS_CPU`` on a CPU)."""
+    if min_envs:
+        return min_envs
+    return COMPACT_MIN_ENVS_CPU if jax.default_backend() == "cpu" else COMPACT_MIN_ENVS
 
 
 def _batched(carry: EpisodeCarry) -> set[int]:
@@ -493,7 +502,7 @@ def run_episodes(
     should_stop: Callable[[float], bool] | None = None,
     identity: dict | None = None,
     compact: bool = False,
-    compact_min_envs: int = COMPACT_MIN_ENVS,
+    compact_min_envs: int = 0,
     pace_log: bool = False,
 ) -> dict[str, Any]:
     """Plays ``num_episodes`` episodes of at most ``max_steps`` steps in rounds of ``player.num_envs``; returns
@@ -513,9 +522,10 @@ def run_episodes(
 
     ``compact`` (not with ``record``): at the end of a chunk where no policy has more alive episodes than half its
     rows in play (rounded up), the round goes on at the smallest halving that holds them (``player.resized``; each
-    new size compiles once), never below ``compact_min_envs`` envs in all, so that the long tail of a long cap costs
-    about what its alive episodes cost. The episodes are the same; a batch of another size may round the physics
-    otherwise, and sampled actions (``stochastic``, the sampled MSI) draw other noise than in a round played whole.
+    new size compiles once), never below ``compact_min_envs`` envs in all (0: the backend's, ``compact_floor``), so
+    that the long tail of a long cap costs about what its alive episodes cost. The episodes are the same; a batch of
+    another size may round the physics otherwise, and sampled actions (``stochastic``, the sampled MSI) draw other
+    noise than in a round played whole.
 
     ``pace_log``: one line on stderr for each stretch played at one batch size (at a compaction, a round's end, a
     pause): the envs, the simulated span, the wall time, the first chunk's (with its compile where the size is new to
@@ -539,7 +549,8 @@ def run_episodes(
     total = rounds * max_steps * (player.dt or 1.0)
     unit = "sim s" if player.dt else "step"
     digits = 0 if total >= 10 else 2  # short episodes: "0.50/1.00 sim s", not "0/1"
-    ladder = lambda most: _compacted_size(player.num_envs, max(most, 1), player.policies, compact_min_envs)
+    floor = compact_floor(compact_min_envs)
+    ladder = lambda most: _compacted_size(player.num_envs, max(most, 1), player.policies, floor)
     first_chunk_s: list[float] = []  # the first chunk's wall time (its compile included): what a new size costs
     init_s: list[float] = []  # the first init's wall time in this call (its compile included): a new size's too
     played: set[int] = set()  # the batch sizes (per policy) this call has stepped: compiled, so no compile ahead
@@ -559,7 +570,7 @@ def run_episodes(
                 f"pace: round {stretch['round'] + 1}/{rounds}, {player.policies} x {stretch['envs']} envs, "
                 f"{stretch['from']:g}-{stretch['to']:g} {unit}: {chunks} chunk{'s' * (chunks != 1)} of "
                 f"{player.chunk_steps} steps in {wall:.1f} s (the first {first:.1f} s"
-                f"{', its compile included' if stretch['new'] else ''}{then})",
+                f"{', with any compile' if stretch['new'] else ''}{then})",
                 file=sys.stderr,
             )
         stretch.clear()

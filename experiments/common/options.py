@@ -98,6 +98,14 @@ def compact() -> Any:
     )
 
 
+def compact_min_envs() -> Any:
+    return setting(
+        0,
+        ints(1, special={0: "by backend: 256 on an accelerator (a smaller batch steps no faster), 8 on a CPU"}),
+        "compact's floor: the batch never halves below this many envs, all policies together (each size compiles once)",
+    )
+
+
 def out(default: str, what: str = "the folder the command writes") -> Any:
     return setting(default, text("a path you can write"), what)
 

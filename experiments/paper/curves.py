@@ -53,6 +53,7 @@ class Options:  # each checkpoint in its run's own training scenario and env opt
     state: str = options.state()
     stop_after_seconds: float = options.stop_after_seconds()
     compact: bool = options.compact()
+    compact_min_envs: int = options.compact_min_envs()
     eval_envs: int = options.eval_envs()
     chunk_seconds: float = options.chunk_seconds()
     seed: int = options.seed(1000)
@@ -135,13 +136,16 @@ def _protocol(args: ml_collections.ConfigDict) -> dict:
     from experiments import evaluate as evaluate_lib
 
     num_envs = evaluate_lib.batch_of(args)
-    return {
+    protocol = {
         "episodes": args.episodes,
         "max_seconds": args.max_seconds,
         "seed": args.seed,
         "eval_envs": num_envs,
         "compact": args.compact,
     }
+    if args.compact:  # the floor decides the sizes a compacted round steps at
+        protocol["compact_min_envs"] = evaluate_lib.evaluation.compact_floor(args.compact_min_envs)
+    return protocol
 
 
 def _key(model, scenario: str, protocol: dict) -> str:

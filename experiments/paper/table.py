@@ -70,6 +70,7 @@ class Options(options.Playing):
     state: str = options.state()
     stop_after_seconds: float = options.stop_after_seconds()
     compact: bool = options.compact()
+    compact_min_envs: int = options.compact_min_envs()
     out: str = options.out("results/table")
 
 
@@ -151,6 +152,8 @@ def execute(args, prepared) -> int:
     overrides = cli.cfg_lib.env_overrides(args)
     protocol = {"episodes": args.episodes, "max_seconds": args.max_seconds, "seed": args.seed, "env": overrides}
     protocol |= {"eval_envs": evaluate_lib.batch_of(args), "compact": args.compact}  # what decides the numbers
+    if args.compact:  # and the sizes a compacted round steps at
+        protocol["compact_min_envs"] = evaluate_lib.evaluation.compact_floor(args.compact_min_envs)
     key = lambda model, sc: json.dumps([model.path, model.label, sc, protocol], sort_keys=True, default=str)
     played_here = 0  # programs this call has played (before each later one: is there room to start it?)
     for sc in scenarios:

@@ -3,6 +3,7 @@
 line."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -95,3 +96,31 @@ def test_a_later_program_starts_only_with_room_for_its_start(monkeypatch, capsys
     assert err.startswith("paused before l2's program") and err.endswith("run the same command again to go on")
     assert evaluate_cli.room_for_a_program(args(), "x") is None  # no limit
     assert evaluate_cli.room_for_a_program(args(stop_after_seconds=limit, state=""), "x") is None  # no state file
+
+
+def test_a_compacted_evaluation_gives_the_full_batchs_episodes_and_says_its_sizes(toy_policy, tmp_path, capsys):
+    """``compact=true compact_min_envs=1``: the toy's episodes end at different steps, so the batch halves (8, 4, 1
+    envs, one ``pace:`` line each) and the durations, NNI and mean-action MSI are the full batch's (the sampled MSI
+    draws other noise); paused after every chunk, it resumes to the uninterrupted compacted summary."""
+    common = [f"path={toy_policy}", "episodes=8", "eval_envs=8", "max_seconds=5", "chunk_seconds=0.25"]
+    common += ["progress=false"]
+    assert evaluate_cli.main(common) == 0
+    whole = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert evaluate_cli.main([*common, "compact=true", "compact_min_envs=1"]) == 0
+    captured = capsys.readouterr()
+    compacted = json.loads(captured.out.strip().splitlines()[-1])
+    sizes = [int(s) for s in re.findall(r"^pace: round 1/1, 1 x (\d+) envs", captured.err, re.MULTILINE)]
+    assert sizes[0] == 8 and len(sizes) >= 2 and sizes == sorted(sizes, reverse=True), captured.err
+    for key in ("mean_episode_length", "mean_return", "nni", "msi_deterministic", "truncated_fraction"):
+        assert compacted[key] == whole[key], key
+    assert evaluate_cli.main([*common, "compact=true"]) == 0  # the CPU's floor, 8: no smaller size here
+    assert re.findall(r"x (\d+) envs", capsys.readouterr().err) == ["8"]
+    state, code = tmp_path / "compact.npz", 75
+    for _ in range(40):
+        code = evaluate_cli.main(
+            [*common, "compact=true", "compact_min_envs=1", f"state={state}", "stop_after_seconds=1e-6"]
+        )
+        out = capsys.readouterr().out
+        if code != 75:
+            break
+    assert code == 0 and json.loads(out.strip().splitlines()[-1]) == compacted
