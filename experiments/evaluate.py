@@ -121,6 +121,16 @@ def batch_of(args: ml_collections.ConfigDict) -> int:
     return args.eval_envs or min(args.episodes, model_lib.default_envs())
 
 
+def batch_protocol(args: ml_collections.ConfigDict) -> dict[str, Any]:
+    """What, beside the episodes, cap and seed, decides a stored evaluation's numbers (``experiments.paper.table``,
+    ``.curves``): the resolved batch (which reset keys a round draws) and, where ``compact`` is on, its floor (the
+    sizes a compacted round steps at)."""
+    out: dict[str, Any] = {"eval_envs": batch_of(args), "compact": args.compact}
+    if args.compact:
+        out["compact_min_envs"] = evaluation.compact_floor(args.compact_min_envs)
+    return out
+
+
 # another command's keys that ``evaluate_model`` / ``evaluate_models`` read (episodes, pace, pause, compaction)
 PLAYING_KEYS = ("episodes", "max_seconds", "seed", "chunk_seconds", "progress", "state", "stop_after_seconds")
 PLAYING_KEYS += ("compact", "compact_min_envs")
@@ -151,9 +161,9 @@ def until_paused(call: Callable[[], Any]) -> tuple[Any, int | None]:
 def room_for_a_program(args: ml_collections.ConfigDict, what: str) -> int | None:
     """None where ``stop_after_seconds`` leaves room to start another program (``PROGRAM_START_S``: its player's
     compile and first chunk; the commands load every checkpoint before the first) or is off; else ``PAUSED_EXIT``
-    with its line on stderr. For a command that
-    plays several programs in one call (``experiments.paper.table``, ``.curves``): checked before each after the
-    first, so that a call near its limit stops before a compile it could not finish; what is stored stays."""
+    with its line on stderr. For a command that plays several programs in one call (``experiments.paper.table``,
+    ``.curves``): checked before each after the first, so that a call near its limit stops before a compile it could
+    not finish; what is stored stays."""
     limit = float(args.get("stop_after_seconds", 0.0))
     if limit <= 0 or not args.get("state") or time.monotonic() - _STARTED[0] + PROGRAM_START_S < limit:
         return None

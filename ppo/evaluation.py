@@ -546,7 +546,8 @@ def run_episodes(
             raise ValueError("state_file is for episodes without records (record=None)")
         if path.is_file():
             start_round, start_steps, results, saved, saved_paths, saved_rows = _load_paused(path, fingerprint)
-    total = rounds * max_steps * (player.dt or 1.0)
+    dt = player.dt or 1.0  # the progress unit: simulated seconds, or steps for an env without dt
+    total = rounds * max_steps * dt
     unit = "sim s" if player.dt else "step"
     digits = 0 if total >= 10 else 2  # short episodes: "0.50/1.00 sim s", not "0/1"
     floor = compact_floor(compact_min_envs)
@@ -600,13 +601,18 @@ def run_episodes(
             over = overrides(r) if overrides is not None else None
             cur, rows, full = player, None, None  # the player in play, its rows of the full round (None: all)
 
+            def init(p: EpisodePlayer) -> EpisodeCarry:
+                """A fresh carry of ``p`` for this round (its first rows of ``over``); the call's first init is timed,
+                compile included, for the pause estimate."""
+                began = time.monotonic()
+                fresh = p.init(act_args, key_r, max_steps, jax.tree.map(lambda x: x[: p.num_envs], over))
+                init_s[:] = init_s or [time.monotonic() - began]
+                return fresh
+
             def compacted(kept: dict[int, np.ndarray], paths: list[str] | None, rows: np.ndarray, where: object):
                 """A carry of ``rows`` (policy-major, as many per policy) from the round's full-size kept leaves."""
-                size = len(rows) // player.policies
-                small = cast(Callable[[int], EpisodePlayer], player.resized)(size)
-                began = time.monotonic()
-                fresh = small.init(act_args, key_r, max_steps, jax.tree.map(lambda x: x[:size], over))
-                init_s[:] = init_s or [time.monotonic() - began]
+                small = cast(Callable[[int], EpisodePlayer], player.resized)(len(rows) // player.policies)
+                fresh = init(small)
                 if paths != [name for _, name in _kept(fresh)]:  # checked before the gather indexes the leaves
                     raise PausedStateError(
                         f"{where} holds episodes of another player; allowed: the command that paused it"
@@ -627,13 +633,9 @@ def run_episodes(
                     full, rows = saved, saved_rows
                     cur, carry = compacted(saved, saved_paths, rows, path)
                 else:  # the whole round (a compacted pause resumed without compact: every row, as it was)
-                    began = time.monotonic()
-                    carry = _resumed(player.init(act_args, key_r, max_steps, over), saved, saved_paths, path)
-                    init_s[:] = init_s or [time.monotonic() - began]
+                    carry = _resumed(init(player), saved, saved_paths, path)
             else:
-                began = time.monotonic()
-                carry = player.init(act_args, key_r, max_steps, over)
-                init_s[:] = init_s or [time.monotonic() - began]
+                carry = init(player)
             while done_steps < max_steps:
                 began = time.monotonic()
                 carry, rec = cur.advance(act_args, carry)
@@ -643,15 +645,15 @@ def run_episodes(
                 alive_rows = np.asarray(jax.device_get(carry.alive)) > 0
                 chunk_s = time.monotonic() - began
                 first_chunk_s[:] = first_chunk_s or [chunk_s]
-                span = min(done_steps, max_steps) * (player.dt or 1.0)
+                span = min(done_steps, max_steps) * dt
                 if not stretch:
                     stretch.update(round=r, envs=cur.num_envs, chunks=0, first_s=chunk_s, wall_s=0.0)
                     stretch["new"] = cur.num_envs not in played
-                    stretch["from"] = round((done_steps - player.chunk_steps) * (player.dt or 1.0), 6)
+                    stretch["from"] = round((done_steps - player.chunk_steps) * dt, 6)
                 stretch.update(chunks=stretch["chunks"] + 1, wall_s=stretch["wall_s"] + chunk_s, to=round(span, 6))
                 played.add(cur.num_envs)
                 alive = int(np.sum(alive_rows))
-                bar.n = (r * max_steps + min(done_steps, max_steps)) * (player.dt or 1.0)
+                bar.n = r * max_steps * dt + span
                 bar.set_postfix(round=f"{r + 1}/{rounds}", alive=alive)
                 if alive == 0:
                     break
@@ -665,7 +667,7 @@ def run_episodes(
                     full, paths = _merged(full, rows, carry, _batched(carry))
                     rows = _rows_in_play(_alive_of(full, paths, "a compaction"), player.policies, size)
                     cur, carry = compacted(full, paths, rows, "a compaction")
-            bar.n = (r + 1) * max_steps * (player.dt or 1.0)
+            bar.n = (r + 1) * max_steps * dt
             bar.refresh()
             log_stretch()
             result = _round_results(

@@ -57,13 +57,14 @@ from pathlib import Path
 import ml_collections
 import numpy as np
 
+from experiments import sweep as sweep_lib
 from experiments.common import cli, options
 from experiments.common.run_config import ConfigError
 from experiments.paper import table as table_lib
 from ppo.settings import floats, setting, text
 
-RATIO_NAMES = {0.0: "0", 0.125: "1/8", 0.25: "1/4", 0.5: "1/2", 1.0: "1"}
-RATIOS = tuple(RATIO_NAMES)
+RATIO_NAMES = {0.0: "0", 0.125: "1/8", 0.25: "1/4", 0.5: "1/2", 1.0: "1"}  # short labels for the claims' text
+RATIOS = tuple(sweep_lib.RATIO_NAMES)  # the paper's five ratios
 SLOW, FAST = (0.0, 0.125), (0.25, 0.5, 1.0)  # the ratios that needed 100M steps, and the others (Fig. 5)
 SCENARIOS = ("l1", "l2")  # the learning scenarios (Fig. 5, Table I's rows)
 KINDS = {"asym": "Asym", "sym": "1/2 Sym"}  # Table I's rows: <training scenario>_<kind>

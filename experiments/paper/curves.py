@@ -135,17 +135,11 @@ def _protocol(args: ml_collections.ConfigDict) -> dict:
     """What decides the episodes and their numbers (the batch decides which reset keys a round draws)."""
     from experiments import evaluate as evaluate_lib
 
-    num_envs = evaluate_lib.batch_of(args)
-    protocol = {
+    return {
         "episodes": args.episodes,
         "max_seconds": args.max_seconds,
         "seed": args.seed,
-        "eval_envs": num_envs,
-        "compact": args.compact,
-    }
-    if args.compact:  # the floor decides the sizes a compacted round steps at
-        protocol["compact_min_envs"] = evaluate_lib.evaluation.compact_floor(args.compact_min_envs)
-    return protocol
+    } | evaluate_lib.batch_protocol(args)
 
 
 def _key(model, scenario: str, protocol: dict) -> str:

@@ -151,9 +151,7 @@ def execute(args, prepared) -> int:
         done = cli.stored_evaluations(store)
     overrides = cli.cfg_lib.env_overrides(args)
     protocol = {"episodes": args.episodes, "max_seconds": args.max_seconds, "seed": args.seed, "env": overrides}
-    protocol |= {"eval_envs": evaluate_lib.batch_of(args), "compact": args.compact}  # what decides the numbers
-    if args.compact:  # and the sizes a compacted round steps at
-        protocol["compact_min_envs"] = evaluate_lib.evaluation.compact_floor(args.compact_min_envs)
+    protocol |= evaluate_lib.batch_protocol(args)  # what decides the numbers
     key = lambda model, sc: json.dumps([model.path, model.label, sc, protocol], sort_keys=True, default=str)
     played_here = 0  # programs this call has played (before each later one: is there room to start it?)
     for sc in scenarios:
