@@ -145,13 +145,15 @@ def playing_args(args: ml_collections.ConfigDict, scenario: str, env: ml_collect
     )
 
 
-def until_paused(call: Callable[[], Any]) -> tuple[Any, int | None]:
-    """(``call()``, None), or (None, the exit code) where it paused (75, its line on stderr) or was given another
-    evaluation's state file (2, one line)."""
+def until_paused(call: Callable[[], Any], names: list[str] | None = None) -> tuple[Any, int | None]:
+    """(``call()``, None), or (None, the exit code) where it paused (75, its line on stderr, and one of what the
+    episodes begun say so far of each policy, ``names`` naming them) or was given another evaluation's state file (2,
+    one line)."""
     try:
         return call(), None
     except evaluation.EvaluationPaused as paused:
         print(f"{paused}: run the same command again to go on", file=sys.stderr)
+        print(paused.so_far_line(names), file=sys.stderr)
         return None, PAUSED_EXIT
     except evaluation.PausedStateError as bad:  # state= of another evaluation: refused before a step is played
         print(f"error: {bad}", file=sys.stderr)
@@ -265,7 +267,7 @@ def prepare(args: ml_collections.ConfigDict) -> list[model_lib.Model]:
 
 
 def execute(args: ml_collections.ConfigDict, models: list[model_lib.Model]) -> int:
-    results, code = until_paused(lambda: summaries(args, models))
+    results, code = until_paused(lambda: summaries(args, models), [p.strip() for p in str(args.path).split(",")])
     if code is not None:
         return code
     for summary in results:

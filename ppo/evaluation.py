@@ -277,9 +277,48 @@ class EvaluationPaused(Exception):
     """``run_episodes`` paused by its ``should_stop``: its state is in ``state_file``, and the same call (same player,
     policy, episodes, cap, seed and overrides) with the same ``state_file`` resumes it."""
 
-    def __init__(self, state_file: Path, played_s: float, total_s: float, unit: str):
+    def __init__(
+        self, state_file: Path, played_s: float, total_s: float, unit: str, so_far: list[tuple[int, int, float]]
+    ):
         self.state_file, self.played_s, self.total_s = state_file, played_s, total_s
+        self.so_far = so_far  # per policy: (episodes still running, episodes begun, their mean length so far)
+        self.unit = unit
         super().__init__(f"paused after {played_s:.6g} of {total_s:.6g} {unit}; its state is in {state_file}")
+
+    def so_far_line(self, names: list[str] | None = None) -> str:
+        """What the pause already says of each policy: its episodes still running, and the mean length of the
+        episodes begun, the running ones counted at their length now (a lower bound of the mean the evaluation will
+        give, where every episode has begun)."""
+        names = names or [f"policy {i + 1}" for i in range(len(self.so_far))]
+        parts = [
+            f"{name}: {running} of {begun} running, mean >= {mean:.3g} {self.unit}"
+            for name, (running, begun, mean) in zip(names, self.so_far)
+        ]
+        return "so far, the episodes begun: " + "; ".join(parts)
+
+
+def _so_far(
+    results: list[dict],
+    kept: tuple[dict[int, np.ndarray], list[str]] | None,
+    policies: int,
+    num_episodes: int,
+    dt: float,
+) -> list[tuple[int, int, float]]:
+    """``EvaluationPaused.so_far``: per policy, of the finished rounds' episodes and those of the round in play
+    (``kept``: its full-size kept leaves; None between rounds), at most ``num_episodes``: (still running, begun, the
+    mean length x ``dt``)."""
+    lengths = [np.asarray(r["length"]).reshape(policies, -1) for r in results]
+    alive = [np.zeros(x.shape, bool) for x in lengths]
+    if kept is not None:
+        leaves, paths = kept
+        named = dict(zip(paths, (leaves[i] for i in sorted(leaves))))
+        lengths.append(np.asarray(named[".length"]).reshape(policies, -1))
+        alive.append(np.asarray(named[".alive"]).reshape(policies, -1) > 0)
+    if not lengths:
+        return [(0, 0, 0.0)] * policies
+    length = np.concatenate(lengths, axis=1)[:, :num_episodes]
+    running = np.concatenate(alive, axis=1)[:, :num_episodes]
+    return [(int(a.sum()), len(x), float(x.mean() * dt)) for x, a in zip(length, running)]
 
 
 class PausedStateError(ValueError):
@@ -591,7 +630,8 @@ def run_episodes(
             assert path is not None
             _save_paused(path, fingerprint, next_round, done_steps, results, kept, rows)
             log_stretch()
-            raise EvaluationPaused(path, bar.n, total, unit)
+            so_far = _so_far(results, kept, player.policies, num_episodes, dt)
+            raise EvaluationPaused(path, bar.n, total, unit, so_far)
 
         def stop(ahead: float) -> bool:
             return path is not None and should_stop is not None and should_stop(ahead)

@@ -167,7 +167,9 @@ def execute(args: ml_collections.ConfigDict, prepared: tuple[Path, list[Run]]) -
             f"{args.max_seconds:g} s each",
             file=sys.stderr,
         )
-        summaries, code = evaluate_lib.until_paused(lambda: evaluate_lib.play(todo, scenario, {}, evargs))
+        summaries, code = evaluate_lib.until_paused(
+            lambda: evaluate_lib.play(todo, scenario, {}, evargs), [m.given for m in todo]
+        )
         if code is not None:
             return code
         recs = []

@@ -173,7 +173,9 @@ def execute(args, prepared) -> int:
             played_here += 1
             print(f"{sc}: {names}" + (f" ({len(group)} in one program)" if len(group) > 1 else ""), file=sys.stderr)
             played = [m for _, m in group]
-            summaries, code = evaluate_lib.until_paused(lambda: evaluate_lib.play(played, sc, overrides, evargs))
+            summaries, code = evaluate_lib.until_paused(
+                lambda: evaluate_lib.play(played, sc, overrides, evargs), [ROW_NAMES[row] for row, _ in group]
+            )
             if code is not None:
                 return code
             for (row, model), summary in zip(group, summaries):

@@ -94,7 +94,7 @@ def test_a_paused_evaluation_resumes_to_the_episodes_of_one_call(tmp_path):
     env = FallsAtK()
     player = evaluation.make_player(env, evaluation.zero_act(env), num_envs=4, chunk_steps=2)
     whole = evaluation.run_episodes(player, (), 6, max_steps=20, seed=1)
-    state, pauses = tmp_path / "paused.npz", 0
+    state, pauses, sums = tmp_path / "paused.npz", 0, []
     while pauses < 50:
         try:
             out = evaluation.run_episodes(player, (), 6, 20, seed=1, state_file=state, should_stop=lambda ahead: True)
@@ -102,7 +102,15 @@ def test_a_paused_evaluation_resumes_to_the_episodes_of_one_call(tmp_path):
         except evaluation.EvaluationPaused as paused:
             pauses += 1
             assert paused.state_file == state and state.is_file()
+            ((running, begun, mean),) = paused.so_far
+            assert 0 <= running <= begun <= 6
+            sums.append(mean * begun)
+            if pauses == 1:  # 2 steps into the first round: its 4 episodes (of 5-12 steps) all running, 2 steps long
+                assert (running, begun, mean) == (4, 4, pytest.approx(2 * env.dt))
+                assert paused.so_far_line(["a"]) == "so far, the episodes begun: a: 4 of 4 running, mean >= 0.02 sim s"
     assert pauses >= 4  # two rounds of episodes of 5-12 steps in chunks of 2
+    # the total length so far only grows, and never passes the total the evaluation ends with
+    assert sums == sorted(sums) and sums[-1] <= whole["length"].sum() * env.dt + 1e-9
     assert set(out) == set(whole) and not state.exists()
     for key in whole:
         np.testing.assert_array_equal(out[key], whole[key])
