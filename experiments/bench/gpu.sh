@@ -2,6 +2,7 @@
 # One device call measuring GPU figures; each part runs under its own time limit so that a slow compile cannot
 # swallow the rest, and writes its log to OUTDIR (each part writes one file, plus card.txt).
 #   bash experiments/bench/gpu.sh OUTDIR [part ...]      parts: physics env kernel scenes train learn arms side evaluate
+#                                                         evaluations
 # physics: the flat scene at 1024-16384; scenes: the other scenes at 8192 (compiles cost about 20 s each).
 # Knobs (environment): PHYS_BATCHES PHYS_SCENES SCENE_BATCHES ENV_BATCHES KERNEL_BATCHES TRAIN_ENVS TRAIN_SYM LEARN_STEPS
 #                      LEARN_S (seconds for each learning run), LEARN_SYMS (its ratios, default "0.5 0"), LEARN_SCENARIO
@@ -23,6 +24,28 @@ eval_seed() {  # eval_seed RUN SEED_INDEX LIMIT_S LOG: the seed's deterministic 
 }
 report() {  # report SEED_INDEX RC LOG JSONL: the exit status, the summary and JSON lines, the JSON kept in JSONL
   echo "eval seed $1 rc=$2"; grep -v 'it/s\]$' "$3" | tail -2; grep '^{' "$3" >> "$4" || true
+}
+evaluate_one() {  # evaluate_one DIR GIVEN_STATE LIMIT_S KEY=VALUE...: experiments.evaluate (the evaluate part's defaults,
+  # then the given keys) into DIR: evaluate.log, eval_state.npz (paused: exit 75), evaluate.jsonl (ended: exit 0);
+  # GIVEN_STATE (a file a call before returned) resumes it, and one that cannot be read plays nothing
+  local dir=$1 given=$2 limit=$3 rc what; shift 3
+  mkdir -p "$dir"
+  if [ -z "$given" ]; then rm -f "$dir/eval_state.npz"  # a fresh evaluation: no leftover of an earlier one
+  elif ! cp "$given" "$dir/eval_state.npz"; then  # never start afresh in place of a resume that was asked for
+    echo "evaluate: cannot read EVAL_STATE=$given; nothing evaluated" | tee "$dir/evaluate.log"; return
+  fi
+  # shellcheck disable=SC2086  # EVAL_ARGS: key=value words
+  python3 -m experiments.evaluate episodes="${EVAL_EPISODES:-1000}" eval_envs="${EVAL_EPISODES:-1000}" \
+    seed="${EVAL_SEED:-1000}" max_seconds="${EVAL_MAX_S:-1000}" compact="${EVAL_COMPACT:-true}" progress=false \
+    ${EVAL_ARGS:-} "$@" state="$dir/eval_state.npz" stop_after_seconds="$limit" > "$dir/evaluate.log" 2>&1
+  rc=$?
+  case $rc in
+    0) what="done" ;;
+    75) what="paused: resume with EVAL_STATE=<eval_state.npz>" ;;
+    *) what="failed; a state given is kept in eval_state.npz" ;;
+  esac
+  echo "evaluate rc=$rc ($what) $(date -u +%T)" | tee -a "$dir/evaluate.log"
+  grep '^{' "$dir/evaluate.log" > "$dir/evaluate.jsonl" || rm -f "$dir/evaluate.jsonl"
 }
 out=${1:?usage: bench/gpu.sh OUTDIR [part ...]}; shift
 out=$(realpath -m "$out")  # absolute: the parts write into it from other folders
@@ -208,28 +231,36 @@ PY
              # The evaluation pauses 30 s before CALL_S (or after EVAL_PAUSE_S seconds: stop_after_seconds) into
              # OUTDIR/eval_state.npz, which comes back (about 2 kB per episode in play) for the next call;
              # OUTDIR/evaluate.log holds the output, evaluate.jsonl the summaries once it has ended (exit 0; 75: paused)
-             state="$out/eval_state.npz"
-             if [ -z "${EVAL_STATE:-}" ]; then rm -f "$state"  # a fresh evaluation: no leftover of an earlier one
-             elif ! cp "$EVAL_STATE" "$state"; then  # never start afresh in place of a resume that was asked for
-               echo "evaluate: cannot read EVAL_STATE=$EVAL_STATE; nothing evaluated" | tee "$out/evaluate.log"; continue
-             fi
              left=$(( ${CALL_S:-585} - SECONDS - 30 )); [ "$left" -lt 30 ] && left=30
-             left=${EVAL_PAUSE_S:-$left}
-             python3 -m experiments.evaluate path="${EVAL_PATHS:?EVAL_PATHS=<run>@0,<run>@1,...}" \
-               ${EVAL_SCENARIO:+scenario=$EVAL_SCENARIO} episodes="${EVAL_EPISODES:-1000}" \
-               eval_envs="${EVAL_EPISODES:-1000}" seed="${EVAL_SEED:-1000}" max_seconds="${EVAL_MAX_S:-1000}" \
-               state="$state" stop_after_seconds="$left" compact="${EVAL_COMPACT:-true}" progress=false ${EVAL_ARGS:-} \
-              > "$out/evaluate.log" 2>&1
-             rc=$?
-             case $rc in
-               0) what="done" ;;
-               75) what="paused: resume with EVAL_STATE=<eval_state.npz>" ;;
-               *) what="failed; a state given is kept in eval_state.npz" ;;
-             esac
-             echo "evaluate rc=$rc ($what) $(date -u +%T)" | tee -a "$out/evaluate.log"
-             grep '^{' "$out/evaluate.log" > "$out/evaluate.jsonl" || rm -f "$out/evaluate.jsonl"
+             evaluate_one "$out" "${EVAL_STATE:-}" "${EVAL_PAUSE_S:-$left}" \
+               path="${EVAL_PATHS:?EVAL_PATHS=<run>@0,<run>@1,...}" ${EVAL_SCENARIO:+scenario=$EVAL_SCENARIO}
              tail -3 "$out/evaluate.log" ;;
-    *) echo "bench/gpu.sh: unknown part '$part'; allowed: physics env kernel scenes train learn arms side evaluate" >&2
+    evaluations) # several long evaluations side by side on the one card (one process each, 0.9/N of its memory;
+             # with MPS=1 their kernels run at once): per "name=key=value ..." entry of EVALS (split by ';'; e.g.
+             # "l2=path=a@0,a@1 scenario=l2;t1k=path=baseline scenario=t1"), experiments.evaluate with the evaluate
+             # part's defaults and knobs (EVAL_EPISODES, EVAL_MAX_S, EVAL_SEED, EVAL_COMPACT, EVAL_ARGS; the entry's
+             # keys win), into OUTDIR/<name>/ as that part writes OUTDIR. RESUME=<the OUTDIR a call before returned>:
+             # an entry whose <name>/ there holds eval_state.npz resumes from it, one that holds evaluate.jsonl (done)
+             # is not played again, the others start afresh. Each pauses 30 s before CALL_S (or after EVAL_PAUSE_S).
+             IFS=';' read -ra specs <<< "${EVALS:?EVALS='name=path=... scenario=...;...'}"
+             n=${#specs[@]}; frac=$(python3 -c "print(round(0.9 / $n, 3))")
+             left=$(( ${CALL_S:-585} - SECONDS - 30 )); [ "$left" -lt 30 ] && left=30
+             names=()
+             for spec in "${specs[@]}"; do
+               name=${spec%%=*}; args=${spec#*=}; prev=${RESUME:+$RESUME/$name}
+               if [ -n "$prev" ] && [ -f "$prev/evaluate.jsonl" ]; then
+                 echo "evaluation $name: done in $RESUME, not played again"; continue
+               fi
+               given=""; [ -n "$prev" ] && [ -f "$prev/eval_state.npz" ] && given=$prev/eval_state.npz
+               echo "-- evaluation $name: $args${given:+ (resumes $given)} $(date -u +%T)"
+               # shellcheck disable=SC2086  # the entry's key=value words
+               XLA_PYTHON_CLIENT_MEM_FRACTION=$frac evaluate_one "$out/$name" "$given" "${EVAL_PAUSE_S:-$left}" $args &
+               names+=("$name")
+             done
+             wait
+             for name in "${names[@]}"; do echo "evaluation $name: $(grep '^evaluate rc=' "$out/$name/evaluate.log")"; done
+             ;;
+    *) echo "bench/gpu.sh: unknown part '$part'; allowed: physics env kernel scenes train learn arms side evaluate evaluations" >&2
        exit 2 ;;
   esac
 done

@@ -60,3 +60,45 @@ def test_an_evaluation_goes_on_from_the_state_file_a_call_returned(toy_policy, t
 def test_a_state_file_that_is_not_there_is_not_taken_for_a_fresh_start(tmp_path):
     log = _call(tmp_path / "out", tmp_path / "no_policy", EVAL_STATE=str(tmp_path / "missing.npz"))
     assert "cannot read EVAL_STATE" in log and "evaluate rc=" not in log
+
+
+@pytest.mark.slow
+def test_evaluations_side_by_side_resume_each_from_the_folder_a_call_returned(toy_policy, tmp_path, capsys):
+    """``gpu.sh evaluations``: two evaluations in one call, each in its own process and folder, paused and resumed by
+    the next call (``RESUME``) to the summaries of uninterrupted ones; a call after both ended plays neither again."""
+    args = ["episodes=4", "eval_envs=4", "max_seconds=1", "chunk_seconds=0.5", "progress=false"]
+    whole = {}
+    for name, extra in (
+        ("two", [f"path={toy_policy},{toy_policy}", "seed=7"]),
+        ("one", [f"path={toy_policy}", "seed=3"]),
+    ):
+        assert evaluate_cli.main([*args, *extra]) == 0
+        whole[name] = [json.loads(ln) for ln in capsys.readouterr().out.splitlines() if ln.startswith("{")]
+    evals = f"two=path={toy_policy},{toy_policy} seed=7;one=path={toy_policy} seed=3"
+    env = {"EVALS": evals, "EVAL_EPISODES": "4", "EVAL_MAX_S": "1", "EVAL_ARGS": "chunk_seconds=0.5"}
+    env["EVAL_PAUSE_S"] = "1e-6"  # each pauses after its first chunk: 2 chunks of 0.5 s, so two calls end them
+
+    def call(out: Path, **more) -> str:
+        proc = subprocess.run(
+            ["bash", "experiments/bench/gpu.sh", str(out), "evaluations"],
+            cwd=REPO,
+            env={**os.environ, **env, **more},
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+        return proc.stdout
+
+    first = call(tmp_path / "call0")
+    assert all(f"evaluation {name}: evaluate rc=75" in first for name in whole), first
+    for name in whole:
+        assert (tmp_path / "call0" / name / "eval_state.npz").is_file()
+    second = call(tmp_path / "call1", RESUME=str(tmp_path / "call0"))
+    assert second.count("(resumes ") == 2, second
+    assert all(f"evaluation {name}: evaluate rc=0" in second for name in whole), second
+    for name, lines in whole.items():
+        got = [json.loads(ln) for ln in (tmp_path / "call1" / name / "evaluate.jsonl").read_text().splitlines()]
+        assert got == lines
+    third = call(tmp_path / "call2", RESUME=str(tmp_path / "call1"))
+    assert third.count("not played again") == 2 and "evaluate rc=" not in third, third
