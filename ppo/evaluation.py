@@ -551,12 +551,11 @@ def run_episodes(
     ``overrides(round) -> {info key: [num_envs, ...] value}`` replaces entries of the reset state's ``info`` (traced).
 
     ``state_file`` (not with ``record``): after each chunk, ``should_stop(seconds)`` (an estimate of the wall time the
-    next piece of work takes: the last chunk's, plus the first init's and first chunk's, compiles included, before a
-    new size) may
-    pause the evaluation; its state (the rounds done, the episodes in play) is written there and
-    ``EvaluationPaused`` raised. A call with the same arguments and ``state_file`` resumes it, each episode continuing
-    from the very state it had, and deletes the file once every episode is done: the same results as one
-    uninterrupted call. ``identity`` (JSON values: e.g. the scenario and env options the player was built for) is
+    next piece of work takes: the last chunk's run, plus, before a new size, the first init's wall time and the
+    longest compile of a chunk so far) may pause the evaluation; its state (the rounds done, the episodes in play) is
+    written there and ``EvaluationPaused`` raised. A call with the same arguments and ``state_file`` resumes it, each
+    episode continuing from the very state it had, and deletes the file once every episode is done: the same results
+    as one uninterrupted call. ``identity`` (JSON values: e.g. the scenario and env options the player was built for) is
     checked at the resume too.
 
     ``compact`` (not with ``record``): at the end of a chunk where no policy has more alive episodes than half its
@@ -567,8 +566,8 @@ def run_episodes(
     noise than in a round played whole.
 
     ``pace_log``: one line on stderr for each stretch played at one batch size (at a compaction, a round's end, a
-    pause): the envs, the simulated span, the wall time, the first chunk's (with its compile where the size is new to
-    this call) and the pace after it, so that a long evaluation says what each batch size cost.
+    pause): the envs, the simulated span, the wall time of its steps and their pace, and the compile before them where
+    the size is new to this call, so that a long evaluation says what each batch size cost.
     """
     if compact and player.record is not None:
         raise ValueError("compact is for episodes without records (record=None)")
@@ -591,26 +590,37 @@ def run_episodes(
     digits = 0 if total >= 10 else 2  # short episodes: "0.50/1.00 sim s", not "0/1"
     floor = compact_floor(compact_min_envs)
     ladder = lambda most: _compacted_size(player.num_envs, max(most, 1), player.policies, floor)
-    first_chunk_s: list[float] = []  # the first chunk's wall time (its compile included): what a new size costs
+    # each batch size's chunk is compiled ahead of time, once per call, so that a chunk's wall time is its run alone:
+    # the pause estimate and the pace are then the steps' own, and a new size's compile is known apart
+    compiled: dict[int, Any] = {}  # batch size (per policy) -> its chunk, compiled in this call
+    compile_of: dict[int, float] = {}  # batch size -> its chunk's compile time [s]
     init_s: list[float] = []  # the first init's wall time in this call (its compile included): a new size's too
-    played: set[int] = set()  # the batch sizes (per policy) this call has stepped: compiled, so no compile ahead
-    compile_s = lambda size: 0.0 if size in played else first_chunk_s[0] + init_s[0]  # a size's compile, estimated
-    chunk_s = 0.0  # the last chunk's wall time
+    compile_s = lambda size: 0.0 if size in compiled else max(compile_of.values()) + init_s[0]  # a size's, estimated
+    chunk_s = 0.0  # the last chunk's wall time, its compile left out
     stretch: dict[str, Any] = {}  # ``pace_log``: the stretch played at one batch size (envs, sim span, chunk times)
+
+    def advance(p: EpisodePlayer, carry: EpisodeCarry) -> tuple[EpisodeCarry, Any, float]:
+        """(carry, records, the seconds spent compiling): ``p``'s chunk, compiled first where this call has not (or
+        for other input types: the compiled chunk refuses them before it runs)."""
+        fn = compiled.get(p.num_envs)
+        if fn is not None:
+            try:
+                return (*fn(act_args, carry), 0.0)
+            except TypeError:
+                pass
+        began = time.monotonic()
+        fn = compiled[p.num_envs] = p.advance.lower(act_args, carry).compile()
+        took = compile_of[p.num_envs] = time.monotonic() - began
+        return (*fn(act_args, carry), took)
 
     def log_stretch() -> None:
         if pace_log and stretch.get("chunks"):
-            chunks, first, wall = stretch["chunks"], stretch["first_s"], stretch["wall_s"]
-            then = (
-                f", then {1000 * (wall - first) / ((chunks - 1) * player.chunk_steps):.3g} ms per step"
-                if chunks > 1
-                else ""
-            )
+            chunks, wall, built = stretch["chunks"], stretch["wall_s"], stretch["compile_s"]
             tqdm.write(
                 f"pace: round {stretch['round'] + 1}/{rounds}, {player.policies} x {stretch['envs']} envs, "
                 f"{stretch['from']:g}-{stretch['to']:g} {unit}: {chunks} chunk{'s' * (chunks != 1)} of "
-                f"{player.chunk_steps} steps in {wall:.1f} s (the first {first:.1f} s"
-                f"{', with any compile' if stretch['new'] else ''}{then})",
+                f"{player.chunk_steps} steps in {wall:.1f} s ({1000 * wall / (chunks * player.chunk_steps):.3g} ms "
+                f"per step{f'; its compile before them {built:.3g} s' if built else ''})",
                 file=sys.stderr,
             )
         stretch.clear()
@@ -678,20 +688,18 @@ def run_episodes(
                 carry = init(player)
             while done_steps < max_steps:
                 began = time.monotonic()
-                carry, rec = cur.advance(act_args, carry)
+                carry, rec, built = advance(cur, carry)
                 done_steps += player.chunk_steps
                 if rec is not None:
                     chunks.append(jax.device_get(rec))
                 alive_rows = np.asarray(jax.device_get(carry.alive)) > 0
-                chunk_s = time.monotonic() - began
-                first_chunk_s[:] = first_chunk_s or [chunk_s]
+                chunk_s = time.monotonic() - began - built
                 span = min(done_steps, max_steps) * dt
                 if not stretch:
-                    stretch.update(round=r, envs=cur.num_envs, chunks=0, first_s=chunk_s, wall_s=0.0)
-                    stretch["new"] = cur.num_envs not in played
+                    stretch.update(round=r, envs=cur.num_envs, chunks=0, wall_s=0.0, compile_s=0.0)
                     stretch["from"] = round((done_steps - player.chunk_steps) * dt, 6)
                 stretch.update(chunks=stretch["chunks"] + 1, wall_s=stretch["wall_s"] + chunk_s, to=round(span, 6))
-                played.add(cur.num_envs)
+                stretch["compile_s"] += built
                 alive = int(np.sum(alive_rows))
                 bar.n = r * max_steps * dt + span
                 bar.set_postfix(round=f"{r + 1}/{rounds}", alive=alive)

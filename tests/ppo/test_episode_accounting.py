@@ -226,7 +226,7 @@ def test_the_pace_log_gives_one_line_per_batch_size_with_contiguous_spans(tmp_pa
     err = capsys.readouterr().err.strip().splitlines()
     first, second = [e for e in err if "round 1/2" in e], [e for e in err if "round 2/2" in e]
     assert len(first) == len(second) == 5 and len(err) == 10
-    assert "with any compile" in first[0] and not any("compile" in e for e in second)
+    assert "its compile before them" in first[0] and not any("compile" in e for e in second)
     # paused after every chunk (and between the rounds): one line per call, each of one chunk and new to its call,
     # the spans of each round contiguous from 0
     state.unlink(missing_ok=True)
@@ -238,7 +238,7 @@ def test_the_pace_log_gives_one_line_per_batch_size_with_contiguous_spans(tmp_pa
         except evaluation.EvaluationPaused:
             done = False
         lines = capsys.readouterr().err.strip().splitlines()
-        assert len(lines) == 1 and " 1 chunk of " in lines[0] and "with any compile" in lines[0], lines
+        assert len(lines) == 1 and " 1 chunk of " in lines[0] and "its compile before them" in lines[0], lines
         got = re.search(r"round (\d/2), 1 x \d+ envs, ([\d.]+)-([\d.]+) sim s", lines[0])
         assert got is not None
         spans[got[1]].append((float(got[2]), float(got[3])))
