@@ -113,7 +113,7 @@ class PPOConfig:
     reward_scaling: float = setting(1.0, POSITIVE, "rewards are multiplied by this")
     normalize_value: bool = setting(True, boolean(), "PopArt value-target normalisation (ppo.value_norm)")
     normalize_advantage: bool = setting(True, boolean(), "advantages normalised over the whole batch")
-    # --- symmetry (paper Sec. III-C; ppo.symmetry) ---
+    # --- symmetry (paper Sec. III-B; ppo.symmetry) ---
     sym_ratio: float = setting(
         0.5, sym_lib.SYM_RATIO, "mirrored samples per original sample of a minibatch (paper: 1/2)"
     )

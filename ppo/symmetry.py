@@ -52,7 +52,7 @@ from flax import struct
 from ppo.settings import floats
 
 MIRROR_LOGPROB = ("copy", "recompute")  # old log-prob of a mirrored sample (module docstring)
-SYM_RATIO = floats(0.0, 1.0)  # mirrored samples per original sample (paper Sec. III-C: 0, 1/8, 1/4, 1/2, 1)
+SYM_RATIO = floats(0.0, 1.0)  # mirrored samples per original sample (paper Sec. V-A: 0, 1/8, 1/4, 1/2, 1)
 
 
 class MirrorMap(NamedTuple):

@@ -1,4 +1,4 @@
-"""One pushed episode in detail (paper Sec. V-C, Fig. 6): gravity in the torso frame, NNI, foot forces, NNI per group.
+"""One pushed episode in detail (paper Sec. V-B, Fig. 6): gravity in the torso frame, NNI, foot forces, NNI per group.
 
     python -m experiments.paper.behaviour path=runs/l2_sym0 out=results/behaviour
     python -m experiments.paper.behaviour path=baseline scenario=l1 force=600 direction_deg=90

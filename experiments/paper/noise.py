@@ -1,4 +1,4 @@
-"""Observation-noise robustness (paper Sec. V-E, Fig. 8): mean episode duration against the noise level.
+"""Observation-noise robustness (paper Sec. V-D, Fig. 8): mean episode duration against the noise level.
 
     python -m experiments.paper.noise paths=runs/l2_sym0,runs/l2_sym0.5 out=results/noise
     python -m experiments.paper.noise paths=baseline levels=0,20,40 episodes=16 max_seconds=20

@@ -1,4 +1,4 @@
-"""Radial push test (paper Sec. V-D, Fig. 7): per direction, the largest push the robot survives in more than half of
+"""Radial push test (paper Sec. V-C, Fig. 7): per direction, the largest push the robot survives in more than half of
 the trials.
 
     python -m experiments.paper.radial paths=runs/l2_sym0,runs/l2_sym0.5,baseline out=results/radial

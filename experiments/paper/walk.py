@@ -1,4 +1,4 @@
-"""Other gaits (paper Sec. V-F, Fig. 9): the trained models walking forward while pushed, and walking in place on a
+"""Other gaits (paper Sec. V-E, Fig. 9): the trained models walking forward while pushed, and walking in place on a
 rotating platform, neither of which they were trained for.
 
     python -m experiments.paper.walk paths=runs/l2_sym0,runs/l2_sym0.5,baseline out=results/walk
@@ -31,7 +31,7 @@ SCENARIOS = ("walk", "rotate")
 @dataclasses.dataclass(frozen=True)
 class Options(options.Video, options.Playing):
     paths: str = options.paths()
-    scenarios: str = setting(",".join(SCENARIOS), names(SCENARIOS), "the walking scenarios (paper Sec. V-F)")
+    scenarios: str = setting(",".join(SCENARIOS), names(SCENARIOS), "the walking scenarios (paper Sec. V-E)")
     episodes: int = options.episodes(100)
     max_seconds: float = options.max_seconds(100.0)
     video: bool = setting(True, boolean(), "also a video of each model in each scenario")
