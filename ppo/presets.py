@@ -50,6 +50,10 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
         _arm(1024, 0.03, 0.0, mirror_logprob="recompute", mirror_weight_clip=1.0),
     ),
     "b_mirror01": ("B with the mirror loss at 0.1", _arm(1024, 0.03, 0.1)),
+    "b_mirror003": (
+        "B with the mirror loss at 0.03 (between b_mirror01's half-symmetric policy and b's asymmetric one)",
+        _arm(1024, 0.03, 0.03),
+    ),
     "b_literal": (
         "B with the paper read literally: recomputed mirrored log-probs, untruncated (the dual clip bounds them), a "
         "free std",
