@@ -30,7 +30,8 @@ def test_a_paused_evaluation_resumes_to_the_summary_of_one_call(toy_policy, tmp_
             *_, line, so_far = captured.err.strip().splitlines()
             assert line.endswith("run the same command again to go on"), captured.err
             # what the pause says already: the policy (named by its path) has episodes begun, some maybe running
-            pattern = rf"so far, the episodes begun: {re.escape(str(toy_policy))}: \d of [46] running, mean >= \S+ sim s"
+            name = re.escape(str(toy_policy))
+            pattern = rf"so far, the episodes begun: {name}: \d of [46] running, mean >= \S+ sim s"
             assert re.fullmatch(pattern, so_far), so_far
     assert code == 0 and calls >= 3 and not state.exists()
     assert json.loads(captured.out.strip().splitlines()[-1]) == whole
