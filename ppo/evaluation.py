@@ -278,23 +278,30 @@ class EvaluationPaused(Exception):
     policy, episodes, cap, seed and overrides) with the same ``state_file`` resumes it."""
 
     def __init__(
-        self, state_file: Path, played_s: float, total_s: float, unit: str, so_far: list[tuple[int, int, float]]
+        self,
+        state_file: Path,
+        played_s: float,
+        total_s: float,
+        unit: str,
+        so_far: list[tuple[int, int, float]],
+        num_episodes: int,
     ):
         self.state_file, self.played_s, self.total_s = state_file, played_s, total_s
         self.so_far = so_far  # per policy: (episodes still running, episodes begun, their mean length so far)
-        self.unit = unit
+        self.unit, self.num_episodes = unit, num_episodes
         super().__init__(f"paused after {played_s:.6g} of {total_s:.6g} {unit}; its state is in {state_file}")
 
     def so_far_line(self, names: list[str] | None = None) -> str:
-        """What the pause already says of each policy: its episodes still running, and the mean length of the
-        episodes begun, the running ones counted at their length now (a lower bound of the mean the evaluation will
-        give, where every episode has begun)."""
+        """What the pause already says of each policy: its episodes still running and begun, and the mean length of
+        those begun, the running ones counted at their length now: once every episode has begun, a lower bound of the
+        mean the evaluation will give (">="); before, episodes not begun may end sooner ("so far")."""
         names = names or [f"policy {i + 1}" for i in range(len(self.so_far))]
         parts = [
-            f"{name}: {running} of {begun} running, mean >= {mean:.3g} {self.unit}"
+            f"{name}: {running} running, {begun} of {self.num_episodes} begun, mean "
+            f"{'>=' if begun == self.num_episodes else 'so far'} {mean:.3g} {self.unit}"
             for name, (running, begun, mean) in zip(names, self.so_far)
         ]
-        return "so far, the episodes begun: " + "; ".join(parts)
+        return "so far: " + "; ".join(parts)
 
 
 def _so_far(
@@ -318,7 +325,7 @@ def _so_far(
         return [(0, 0, 0.0)] * policies
     length = np.concatenate(lengths, axis=1)[:, :num_episodes]
     running = np.concatenate(alive, axis=1)[:, :num_episodes]
-    return [(int(a.sum()), len(x), float(x.mean() * dt)) for x, a in zip(length, running)]
+    return [(int(a.sum()), len(x), float(x.astype(np.float64).mean() * dt)) for x, a in zip(length, running)]
 
 
 class PausedStateError(ValueError):
@@ -567,7 +574,8 @@ def run_episodes(
 
     ``pace_log``: one line on stderr for each stretch played at one batch size (at a compaction, a round's end, a
     pause): the envs, the simulated span, the wall time of its steps and their pace, and the compile before them where
-    the size is new to this call, so that a long evaluation says what each batch size cost.
+    the size is new to this call, so that a long evaluation says what each batch size cost; and a ``compiled:`` line
+    as each size's compile ends.
     """
     if compact and player.record is not None:
         raise ValueError("compact is for episodes without records (record=None)")
@@ -595,7 +603,7 @@ def run_episodes(
     compiled: dict[int, Any] = {}  # batch size (per policy) -> its chunk, compiled in this call
     compile_of: dict[int, float] = {}  # batch size -> its chunk's compile time [s]
     init_s: list[float] = []  # the first init's wall time in this call (its compile included): a new size's too
-    compile_s = lambda size: 0.0 if size in compiled else max(compile_of.values()) + init_s[0]  # a size's, estimated
+    compile_s = lambda size: 0.0 if size in compiled else max(compile_of.values(), default=0.0) + init_s[0]
     chunk_s = 0.0  # the last chunk's wall time, its compile left out
     stretch: dict[str, Any] = {}  # ``pace_log``: the stretch played at one batch size (envs, sim span, chunk times)
 
@@ -611,6 +619,8 @@ def run_episodes(
         began = time.monotonic()
         fn = compiled[p.num_envs] = p.advance.lower(act_args, carry).compile()
         took = compile_of[p.num_envs] = time.monotonic() - began
+        if pace_log:  # as soon as it is known (``gpu.sh evaluations`` starts the next evaluation on this line)
+            tqdm.write(f"compiled: {p.policies} x {p.num_envs} envs' chunk in {took:.3g} s", file=sys.stderr)
         return (*fn(act_args, carry), took)
 
     def log_stretch() -> None:
@@ -641,7 +651,7 @@ def run_episodes(
             _save_paused(path, fingerprint, next_round, done_steps, results, kept, rows)
             log_stretch()
             so_far = _so_far(results, kept, player.policies, num_episodes, dt)
-            raise EvaluationPaused(path, bar.n, total, unit, so_far)
+            raise EvaluationPaused(path, bar.n, total, unit, so_far, num_episodes)
 
         def stop(ahead: float) -> bool:
             return path is not None and should_stop is not None and should_stop(ahead)

@@ -32,7 +32,7 @@ evaluate_one() {  # evaluate_one DIR GIVEN_STATE LIMIT_S KEY=VALUE...: experimen
   mkdir -p "$dir"
   if [ -z "$given" ]; then rm -f "$dir/eval_state.npz"  # a fresh evaluation: no leftover of an earlier one
   elif ! cp "$given" "$dir/eval_state.npz"; then  # never start afresh in place of a resume that was asked for
-    echo "evaluate: cannot read EVAL_STATE=$given; nothing evaluated" | tee "$dir/evaluate.log"; return
+    echo "evaluate: cannot read the state to resume, $given; nothing evaluated" | tee "$dir/evaluate.log"; return 1
   fi
   # shellcheck disable=SC2086  # EVAL_ARGS: key=value words
   python3 -m experiments.evaluate episodes="${EVAL_EPISODES:-1000}" eval_envs="${EVAL_EPISODES:-1000}" \
@@ -232,9 +232,10 @@ PY
              # OUTDIR/eval_state.npz, which comes back (about 2 kB per episode in play) for the next call;
              # OUTDIR/evaluate.log holds the output, evaluate.jsonl the summaries once it has ended (exit 0; 75: paused)
              left=$(( ${CALL_S:-585} - SECONDS - 30 )); [ "$left" -lt 30 ] && left=30
-             evaluate_one "$out" "${EVAL_STATE:-}" "${EVAL_PAUSE_S:-$left}" \
-               path="${EVAL_PATHS:?EVAL_PATHS=<run>@0,<run>@1,...}" ${EVAL_SCENARIO:+scenario=$EVAL_SCENARIO}
-             tail -3 "$out/evaluate.log" ;;
+             if evaluate_one "$out" "${EVAL_STATE:-}" "${EVAL_PAUSE_S:-$left}" \
+               path="${EVAL_PATHS:?EVAL_PATHS=<run>@0,<run>@1,...}" ${EVAL_SCENARIO:+scenario=$EVAL_SCENARIO}; then
+               tail -3 "$out/evaluate.log"
+             fi ;;
     evaluations) # several long evaluations side by side on the one card (one process each, 0.9/N of its memory;
              # with MPS=1 their kernels run at once): per "name=key=value ..." entry of EVALS (split by ';'; e.g.
              # "l2=path=a@0,a@1 scenario=l2;t1k=path=baseline scenario=t1"), experiments.evaluate with the evaluate
@@ -242,22 +243,41 @@ PY
              # keys win), into OUTDIR/<name>/ as that part writes OUTDIR. RESUME=<the OUTDIR a call before returned>:
              # an entry whose <name>/ there holds eval_state.npz resumes from it, one that holds evaluate.jsonl (done)
              # is not played again, the others start afresh. Each pauses 30 s before CALL_S (or after EVAL_PAUSE_S).
+             # EVAL_STAGGER=1 (default): the next starts once this one has compiled its first chunk (or stopped), as
+             # the side part's arms do. A bad entry (no name, no '=', a name twice) plays nothing.
              IFS=';' read -ra specs <<< "${EVALS:?EVALS='name=path=... scenario=...;...'}"
-             n=${#specs[@]}; frac=$(python3 -c "print(round(0.9 / $n, 3))")
-             left=$(( ${CALL_S:-585} - SECONDS - 30 )); [ "$left" -lt 30 ] && left=30
-             names=()
+             todo=()
              for spec in "${specs[@]}"; do
-               name=${spec%%=*}; args=${spec#*=}; prev=${RESUME:+$RESUME/$name}
-               if [ -n "$prev" ] && [ -f "$prev/evaluate.jsonl" ]; then
+               spec=$(echo "$spec" | sed 's/^ *//; s/ *$//'); [ -z "$spec" ] && continue
+               name=${spec%%=*}
+               if [ "$name" = "$spec" ] || ! [[ "$name" =~ ^[A-Za-z0-9_.-]+$ ]] || [[ " ${todo[*]%%=*} " == *" $name "* ]]; then
+                 echo "evaluations: bad entry '$spec'; allowed: name=key=value ... (a name of letters, digits, _ . -, once)"
+                 exit 2
+               fi
+               prev=${RESUME:+$RESUME/$name}
+               if [ -n "$prev" ] && [ -f "$prev/evaluate.jsonl" ]; then  # ended: its folder comes back again as it was
+                 rm -rf "${out:?}/$name"; cp -r "$prev" "$out/$name"; rm -f "$out/$name/eval_state.npz"
                  echo "evaluation $name: done in $RESUME, not played again"; continue
                fi
+               todo+=("$spec")
+             done
+             [ "${#todo[@]}" -gt 0 ] && frac=$(python3 -c "print(round(0.9 / ${#todo[@]}, 3))")
+             names=(); pids=()
+             for spec in "${todo[@]}"; do
+               name=${spec%%=*}; args=${spec#*=}; prev=${RESUME:+$RESUME/$name}
                given=""; [ -n "$prev" ] && [ -f "$prev/eval_state.npz" ] && given=$prev/eval_state.npz
+               left=$(( ${CALL_S:-585} - SECONDS - 30 )); [ "$left" -lt 30 ] && left=30  # from its own start
                echo "-- evaluation $name: $args${given:+ (resumes $given)} $(date -u +%T)"
                # shellcheck disable=SC2086  # the entry's key=value words
                XLA_PYTHON_CLIENT_MEM_FRACTION=$frac evaluate_one "$out/$name" "$given" "${EVAL_PAUSE_S:-$left}" $args &
-               names+=("$name")
+               pids+=($!); names+=("$name")
+               if [ "${EVAL_STAGGER:-1}" = 1 ]; then
+                 while kill -0 "$!" 2>/dev/null && ! grep -q '^compiled: ' "$out/$name/evaluate.log" 2>/dev/null; do
+                   sleep 2
+                 done
+               fi
              done
-             wait
+             for p in "${pids[@]}"; do wait "$p"; done
              for name in "${names[@]}"; do echo "evaluation $name: $(grep '^evaluate rc=' "$out/$name/evaluate.log")"; done
              ;;
     *) echo "bench/gpu.sh: unknown part '$part'; allowed: physics env kernel scenes train learn arms side evaluate evaluations" >&2

@@ -31,8 +31,9 @@ def test_a_paused_evaluation_resumes_to_the_summary_of_one_call(toy_policy, tmp_
             assert line.endswith("run the same command again to go on"), captured.err
             # what the pause says already: the policy (named by its path) has episodes begun, some maybe running
             name = re.escape(str(toy_policy))
-            pattern = rf"so far, the episodes begun: {name}: \d of [46] running, mean >= \S+ sim s"
-            assert re.fullmatch(pattern, so_far), so_far
+            pattern = rf"so far: {name}: \d running, ([46]) of 6 begun, mean (so far|>=) \S+ sim s"
+            got = re.fullmatch(pattern, so_far)
+            assert got and (got[1] == "6") == (got[2] == ">="), so_far  # a bound once all 6 have begun
     assert code == 0 and calls >= 3 and not state.exists()
     assert json.loads(captured.out.strip().splitlines()[-1]) == whole
 
@@ -119,7 +120,7 @@ def test_a_compacted_evaluation_gives_the_full_batchs_episodes_and_says_its_size
     for key in ("mean_episode_length", "mean_return", "nni", "msi_deterministic", "truncated_fraction"):
         assert compacted[key] == whole[key], key
     assert evaluate_cli.main([*common, "compact=true"]) == 0  # the CPU's floor, 8: no smaller size here
-    assert re.findall(r"x (\d+) envs", capsys.readouterr().err) == ["8"]
+    assert re.findall(r"^pace: .* x (\d+) envs", capsys.readouterr().err, re.MULTILINE) == ["8"]
     state, code = tmp_path / "compact.npz", 75
     for _ in range(40):
         code = evaluate_cli.main(

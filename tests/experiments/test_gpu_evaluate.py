@@ -59,7 +59,7 @@ def test_an_evaluation_goes_on_from_the_state_file_a_call_returned(toy_policy, t
 
 def test_a_state_file_that_is_not_there_is_not_taken_for_a_fresh_start(tmp_path):
     log = _call(tmp_path / "out", tmp_path / "no_policy", EVAL_STATE=str(tmp_path / "missing.npz"))
-    assert "cannot read EVAL_STATE" in log and "evaluate rc=" not in log
+    assert "cannot read the state to resume" in log and "evaluate rc=" not in log
 
 
 @pytest.mark.slow
@@ -100,5 +100,20 @@ def test_evaluations_side_by_side_resume_each_from_the_folder_a_call_returned(to
     for name, lines in whole.items():
         got = [json.loads(ln) for ln in (tmp_path / "call1" / name / "evaluate.jsonl").read_text().splitlines()]
         assert got == lines
-    third = call(tmp_path / "call2", RESUME=str(tmp_path / "call1"))
-    assert third.count("not played again") == 2 and "evaluate rc=" not in third, third
+    # a call after both ended plays neither, and returns their folders as they were, so that the next one does not
+    # play them either
+    for prev, now in (("call1", "call2"), ("call2", "call3")):
+        again = call(tmp_path / now, RESUME=str(tmp_path / prev))
+        assert again.count("not played again") == 2 and "evaluate rc=" not in again, again
+        for name, lines in whole.items():
+            got = [json.loads(ln) for ln in (tmp_path / now / name / "evaluate.jsonl").read_text().splitlines()]
+            assert got == lines
+    bad = subprocess.run(
+        ["bash", "experiments/bench/gpu.sh", str(tmp_path / "bad"), "evaluations"],
+        cwd=REPO,
+        env={**os.environ, **env, "EVALS": f"a=path={toy_policy};a=path={toy_policy}"},
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert bad.returncode == 2 and "bad entry 'a=path=" in bad.stdout and not (tmp_path / "bad" / "a").exists()

@@ -107,10 +107,13 @@ def test_a_paused_evaluation_resumes_to_the_episodes_of_one_call(tmp_path):
             sums.append(mean * begun)
             if pauses == 1:  # 2 steps into the first round: its 4 episodes (of 5-12 steps) all running, 2 steps long
                 assert (running, begun, mean) == (4, 4, pytest.approx(2 * env.dt))
-                assert paused.so_far_line(["a"]) == "so far, the episodes begun: a: 4 of 4 running, mean >= 0.02 sim s"
+                line = "so far: a: 4 running, 4 of 6 begun, mean so far 0.02 sim s"
+                assert paused.so_far_line(["a"]) == line
+            if begun == 6:  # every episode begun: the mean so far bounds the final one from below
+                assert paused.so_far_line(["a"]).endswith(f"6 of 6 begun, mean >= {mean:.3g} sim s")
     assert pauses >= 4  # two rounds of episodes of 5-12 steps in chunks of 2
     # the total length so far only grows, and never passes the total the evaluation ends with
-    assert sums == sorted(sums) and sums[-1] <= whole["length"].sum() * env.dt + 1e-9
+    assert sums == sorted(sums) and sums[-1] <= whole["length"].sum() * env.dt * (1 + 1e-6)
     assert set(out) == set(whole) and not state.exists()
     for key in whole:
         np.testing.assert_array_equal(out[key], whole[key])
@@ -178,14 +181,25 @@ def test_a_compacted_round_plays_the_same_episodes_at_smaller_batches(tmp_path):
                 stacked, two, **args2, compact=True, compact_min_envs=1, state_file=state, should_stop=lambda s: True
             )
             break
-        except evaluation.EvaluationPaused:
-            pass
+        except evaluation.EvaluationPaused as paused:
+            # what the pause says of each stacked policy, d steps in: its episodes longer than d still running, the
+            # mean of min(length, d); the same while compacted (the rows out of play kept at the full size)
+            d = round(paused.played_s / env.dt)
+            expected = [
+                (int((x > d).sum()), 16, pytest.approx(np.minimum(x, d).mean() * env.dt)) for x in whole2["length"]
+            ]
+            assert paused.so_far == expected, (d, paused.so_far)
     assert calls > 10 and not state.exists()
     for key in compacted2:
         np.testing.assert_array_equal(out[key], compacted2[key])
     recording = evaluation.make_player(env, evaluation.zero_act(env), 4, 2, record=lambda s, a: {"obs": s.obs[:, 0]})
     with pytest.raises(ValueError, match="compact is for episodes without records"):
         evaluation.run_episodes(recording, (), 4, 20, compact=True)
+
+
+def _split(lines: list[str]) -> tuple[list[str], list[str]]:
+    """(the ``compiled:`` lines, the others) of ``pace_log``'s stderr."""
+    return [e for e in lines if e.startswith("compiled: ")], [e for e in lines if not e.startswith("compiled: ")]
 
 
 def test_the_pace_log_gives_one_line_per_batch_size_with_contiguous_spans(tmp_path, capsys):
@@ -225,8 +239,12 @@ def test_the_pace_log_gives_one_line_per_batch_size_with_contiguous_spans(tmp_pa
     evaluation.run_episodes(player, (), **two, pace_log=True)
     err = capsys.readouterr().err.strip().splitlines()
     first, second = [e for e in err if "round 1/2" in e], [e for e in err if "round 2/2" in e]
-    assert len(first) == len(second) == 5 and len(err) == 10
-    assert "its compile before them" in first[0] and not any("compile" in e for e in second)
+    compiled = [e for e in err if e.startswith("compiled: ")]
+    assert len(first) == len(second) == 5 and len(err) == 10 + len(compiled)
+    # each of the five sizes compiled once, in the first round, where its pace line gives the compile apart
+    assert [re.findall(r"1 x (\d+) envs", e) for e in compiled] == [["16"], ["8"], ["4"], ["2"], ["1"]]
+    assert err.index(compiled[-1]) < err.index(second[0])
+    assert all("its compile before them" in e for e in first) and not any("compile" in e for e in second)
     # paused after every chunk (and between the rounds): one line per call, each of one chunk and new to its call,
     # the spans of each round contiguous from 0
     state.unlink(missing_ok=True)
@@ -237,8 +255,9 @@ def test_the_pace_log_gives_one_line_per_batch_size_with_contiguous_spans(tmp_pa
             done = True
         except evaluation.EvaluationPaused:
             done = False
-        lines = capsys.readouterr().err.strip().splitlines()
-        assert len(lines) == 1 and " 1 chunk of " in lines[0] and "its compile before them" in lines[0], lines
+        compiled, lines = _split(capsys.readouterr().err.strip().splitlines())
+        assert len(compiled) == 1 and len(lines) == 1, lines  # each call compiles the one size it plays
+        assert " 1 chunk of " in lines[0] and "its compile before them" in lines[0], lines
         got = re.search(r"round (\d/2), 1 x \d+ envs, ([\d.]+)-([\d.]+) sim s", lines[0])
         assert got is not None
         spans[got[1]].append((float(got[2]), float(got[3])))
