@@ -42,8 +42,10 @@ The rules (the paper's wording first; sections by their titles in Sec. V, "Simul
 
 A verdict that rests on part of what the claim covers (a scenario, a ratio or a cell missing; a curve that ends
 before 0.9 x ``within``) says "partly measured" and what is missing. A comparison of two Table I cells says whether
-their 95 % intervals are apart. Writes ``out/claims.md`` (the table), ``out/claims.json``
-and one JSON line (also ``out/summary.json``). Bad input prints one line and exits with code 2, writing nothing.
+their 95 % intervals are apart, and names the cells it compared whose episodes reached the cap (``truncated_fraction``
+above 0: their means are lower bounds, so a cell that lost the comparison might not have lost it without the cap).
+Writes ``out/claims.md`` (the table), ``out/claims.json`` and one JSON line (also ``out/summary.json``). Bad input
+prints one line and exits with code 2, writing nothing.
 """
 
 from __future__ import annotations
@@ -147,6 +149,7 @@ def prepare(args: ml_collections.ConfigDict) -> tuple[Path, list[dict], list[dic
                 "ci": (float(r["ci95_lo_s"]), float(r["ci95_hi_s"])),
                 "nni": _number(r, "nni"),
                 "msi": _number(r, "msi_stochastic"),
+                "capped": _number(r, "truncated_fraction") or 0.0,
             }
             for r in got
         ]
@@ -165,12 +168,14 @@ def _claim(key: str, claim: str, where: str, verdict: str, ours: str, paper: str
     return {"key": key, "claim": claim, "where": where, "verdict": verdict, "ours": ours, "paper": paper}
 
 
-def _yes(holds: bool, apart: bool | None = None, missing: Sequence[str] = ()) -> str:
+def _yes(holds: bool, apart: bool | None = None, missing: Sequence[str] = (), capped: Sequence[str] = ()) -> str:
     """yes / no; with ``apart``, whether every compared pair's 95 % intervals are apart; with ``missing``, what the
-    verdict could not look at."""
+    verdict could not look at; with ``capped``, the compared cells whose means the episode cap bounds from below."""
     word = "yes" if holds else "no"
     if apart is not None:
         word += f", {'intervals apart' if apart else 'intervals overlap'}"
+    if capped:
+        word += f"; at the episode cap in part: {', '.join(capped)} (lower bounds)"
     return word + (f"; partly measured (no {', '.join(missing)})" if missing else "")
 
 
@@ -281,6 +286,11 @@ def _missing(cells: dict, needed: Sequence[tuple[str, str]]) -> list[str]:
     return [_label(*c) for c in dict.fromkeys(needed) if c not in cells]
 
 
+def _capped(cells: dict, compared: Sequence[tuple[str, str]]) -> list[str]:
+    """The compared cells (measured ones) with episodes cut at the cap: their means are lower bounds."""
+    return [_label(*c) for c in dict.fromkeys(compared) if c in cells and cells[c]["capped"] > 0]
+
+
 def table_claims(table: list[dict]) -> list[dict[str, str]]:
     cells = _cells(table)
     d = lambda row, sc: cells[(row, sc)]["duration"]
@@ -298,6 +308,7 @@ def table_claims(table: list[dict]) -> list[dict[str, str]]:
                 all(d(*a) > d(*b) for a, b in measured),
                 all(_apart(cells[a], cells[b]) for a, b in measured),
                 _missing(cells, [c for p in pairs for c in p]),
+                _capped(cells, [c for p in measured for c in p]),
             )
             if measured
             else NOT_MEASURED,
@@ -329,7 +340,9 @@ def table_claims(table: list[dict]) -> list[dict[str, str]]:
             "l2_generalise",
             "the L2 models generalise to L1 and T1 better than the L1 models to L2 and T1",
             TABLE,
-            _yes(all(holds), all(apart) if apart else None, _missing(cells, needed)) if holds else NOT_MEASURED,
+            _yes(all(holds), all(apart) if apart else None, _missing(cells, needed), _capped(cells, needed))
+            if holds
+            else NOT_MEASURED,
             "; ".join(ours),
             "; ".join(paper),
         )
@@ -353,7 +366,7 @@ def table_claims(table: list[dict]) -> list[dict[str, str]]:
             "asym_generalise",
             "the Asym models generalise better than the 1/2 Sym models to the scenarios they did not learn in",
             TABLE,
-            _yes(all(comps), missing=_missing(cells, needed)) if comps else NOT_MEASURED,
+            _yes(all(comps), missing=_missing(cells, needed), capped=_capped(cells, needed)) if comps else NOT_MEASURED,
             "; ".join(ours),
             "; ".join(paper),
         )

@@ -10,9 +10,10 @@ from experiments.paper import claims
 from experiments.paper import table as table_lib
 
 
-def _table(folder, figures: dict[str, tuple]) -> str:
+def _table(folder, figures: dict[str, tuple], capped: tuple[tuple[str, str], ...] = ()) -> str:
     """A paper.table folder whose table.csv holds ``figures`` (Table I's layout: durations on L1, L2, T1, NNI, MSI),
-    each duration with a 95 % interval of +-1 s."""
+    each duration with a 95 % interval of +-1 s; the (row, scenario) cells of ``capped`` have 10 % of their episodes
+    at the cap."""
     rows = []
     for row, (l1, l2, t1, nni, msi) in figures.items():
         for sc, d in zip(table_lib.COLUMNS, (l1, l2, t1)):
@@ -25,7 +26,7 @@ def _table(folder, figures: dict[str, tuple]) -> str:
                     "mean_duration_s": d,
                     "ci95_lo_s": d - 1,
                     "ci95_hi_s": d + 1,
-                    "truncated_fraction": 0.0,
+                    "truncated_fraction": 0.1 if (row, sc) in capped else 0.0,
                     "nni": nni if own or nni is None else nni * 2,  # the own scenario's is Table I's
                     "msi_deterministic": "",
                     "msi_stochastic": "" if msi is None else (msi if own else 9.9),
@@ -68,6 +69,13 @@ def test_the_papers_table_i_bears_out_every_table_claim_and_swapped_rows_do_not(
     assert got["own_scenario"] == "yes, intervals apart; partly measured (no L2 1/2 Sym on L2, L2 Asym on L2)"
     assert got["lower_msi"] == "yes; partly measured (no L2)"
     assert got["l2_generalise"] == got["nni_l2"] == got["asym_generalise"].split(";")[0].replace("yes", "not measured")
+    # cells at the cap: a verdict that compared them names them (their means are lower bounds); others do not
+    capped = _table(tmp_path / "capped", p, capped=(("l1_asym", "l1"), ("l1_asym", "t1")))
+    got = _verdicts([f"table={capped}"], tmp_path, capsys)
+    assert got["own_scenario"] == "yes, intervals apart; at the episode cap in part: L1 Asym on L1 (lower bounds)"
+    assert got["asym_generalise"] == "yes; at the episode cap in part: L1 Asym on T1 (lower bounds)"
+    assert got["l2_generalise"].endswith("at the episode cap in part: L1 Asym on T1, L1 Asym on L1 (lower bounds)")
+    assert got["lower_msi"] == "yes" and got["nni_l2"] == "yes"
     # L1 1/2 Sym 1 s ahead of Asym: yes, but the intervals overlap
     close = {**p, "l1_sym": (105.5, *p["l1_sym"][1:])}
     assert _verdicts([f"table={_table(tmp_path / 'close', close)}"], tmp_path, capsys)["own_scenario"] == (
