@@ -179,6 +179,9 @@ def sgd_minibatch_step(
     opt_state = jax.tree.map(lambda new, old: jnp.where(ok, new, old), new_opt_state, opt_state)
     metrics = {name: jnp.where(ok, value, 0.0) for name, value in metrics.items()}
     metrics["grad_norm"] = jnp.where(ok, optax.tree.norm(grads), 0.0)
+    # the rate this step used (the adaptive rule's, set above from this minibatch's KL): its mean over an iteration's
+    # steps is the rate the iteration learned at, where ``learning_rate`` is the last one
+    metrics["learning_rate_mean"] = jnp.where(ok, current_learning_rate(opt_state), 0.0)
     metrics["ok"] = ok.astype(jnp.float32)
     return (params, opt_state), metrics
 

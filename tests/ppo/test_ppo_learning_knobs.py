@@ -34,14 +34,17 @@ def test_adaptive_schedule_drives_the_training_learning_rate():
     """With a desired KL far above any step's KL every update but the first (KL 0 at the behaviour params) raises
     the rate by 1.5; with a tiny one every such update lowers it."""
     env = MirrorPointMass()
-    lrs = {}
+    lrs, means = {}, {}
     for desired in (1e3, 1e-12):
         cfg = PPOConfig(**SMALL, lr_schedule="adaptive", learning_rate=1e-4, desired_kl=desired)
         trainer = make_train(env, cfg)
         s, e = trainer.init(0)
         _, _, m = trainer.train(s, e, 1)
         lrs[desired] = float(np.asarray(m["learning_rate"]).reshape(-1)[0])
+        means[desired] = float(np.asarray(m["learning_rate_mean"]).reshape(-1)[0])
     updates = SMALL["num_epochs"] * SMALL["num_minibatches"]
+    # the mean of the rates the steps used lies between the first (1e-4 or a step of it) and the last
+    assert 1e-4 < means[1e3] < lrs[1e3] and lrs[1e-12] < means[1e-12] < 1e-4
     assert lrs[1e3] == pytest.approx(1e-4 * 1.5 ** (updates - 1), rel=1e-5) or lrs[1e3] == pytest.approx(
         1e-4 * 1.5**updates, rel=1e-5
     )
