@@ -27,17 +27,28 @@ report() {  # report SEED_INDEX RC LOG JSONL: the exit status, the summary and J
 }
 evaluate_one() {  # evaluate_one DIR GIVEN_STATE LIMIT_S KEY=VALUE...: experiments.evaluate (the evaluate part's defaults,
   # then the given keys) into DIR: evaluate.log, eval_state.npz (paused: exit 75), evaluate.jsonl (ended: exit 0);
-  # GIVEN_STATE (a file a call before returned) resumes it, and one that cannot be read plays nothing
-  local dir=$1 given=$2 limit=$3 rc what; shift 3
+  # GIVEN_STATE (a file a call before returned) resumes it, and one that cannot be read plays nothing. A key
+  # command=experiments.paper.table or command=experiments.paper.curves runs that command instead (the same keys
+  # pause and resume it; its own out= says where it writes)
+  local dir=$1 given=$2 limit=$3 rc what module=experiments.evaluate arg; shift 3
+  local keys=()
+  for arg in "$@"; do
+    case $arg in command=*) module=${arg#command=} ;; *) keys+=("$arg") ;; esac
+  done
   mkdir -p "$dir"
+  case $module in
+    experiments.evaluate|experiments.paper.table|experiments.paper.curves) ;;
+    *) echo "evaluate: command=$module is not one of experiments.evaluate, experiments.paper.table," \
+         "experiments.paper.curves; nothing evaluated" | tee "$dir/evaluate.log"; return 1 ;;
+  esac
   if [ -z "$given" ]; then rm -f "$dir/eval_state.npz"  # a fresh evaluation: no leftover of an earlier one
   elif ! cp "$given" "$dir/eval_state.npz"; then  # never start afresh in place of a resume that was asked for
     echo "evaluate: cannot read the state to resume, $given; nothing evaluated" | tee "$dir/evaluate.log"; return 1
   fi
   # shellcheck disable=SC2086  # EVAL_ARGS: key=value words
-  python3 -m experiments.evaluate episodes="${EVAL_EPISODES:-1000}" eval_envs="${EVAL_EPISODES:-1000}" \
+  python3 -m "$module" episodes="${EVAL_EPISODES:-1000}" eval_envs="${EVAL_EPISODES:-1000}" \
     seed="${EVAL_SEED:-1000}" max_seconds="${EVAL_MAX_S:-1000}" compact="${EVAL_COMPACT:-true}" progress=false \
-    ${EVAL_ARGS:-} "$@" state="$dir/eval_state.npz" stop_after_seconds="$limit" > "$dir/evaluate.log" 2>&1
+    ${EVAL_ARGS:-} "${keys[@]}" state="$dir/eval_state.npz" stop_after_seconds="$limit" > "$dir/evaluate.log" 2>&1
   rc=$?
   case $rc in
     0) what="done" ;;
@@ -240,7 +251,8 @@ PY
              # with MPS=1 their kernels run at once): per "name=key=value ..." entry of EVALS (split by ';'; e.g.
              # "l2=path=a@0,a@1 scenario=l2;t1k=path=baseline scenario=t1"), experiments.evaluate with the evaluate
              # part's defaults and knobs (EVAL_EPISODES, EVAL_MAX_S, EVAL_SEED, EVAL_COMPACT, EVAL_ARGS; the entry's
-             # keys win), into OUTDIR/<name>/ as that part writes OUTDIR. RESUME=<the OUTDIR a call before returned>:
+             # keys win), into OUTDIR/<name>/ as that part writes OUTDIR; command=experiments.paper.table (or
+             # .curves) in an entry runs that command (e.g. one Table I column each: scenarios=l2 out=...). RESUME=<the OUTDIR a call before returned>:
              # an entry whose <name>/ there holds eval_state.npz resumes from it, one that holds evaluate.jsonl (done)
              # is not played again, the others start afresh. Each pauses 30 s before CALL_S (or after EVAL_PAUSE_S).
              # EVAL_STAGGER=1 (default): the next starts once this one has compiled its first chunk (or stopped), as

@@ -74,7 +74,7 @@ def test_evaluations_side_by_side_resume_each_from_the_folder_a_call_returned(to
     ):
         assert evaluate_cli.main([*args, *extra]) == 0
         whole[name] = [json.loads(ln) for ln in capsys.readouterr().out.splitlines() if ln.startswith("{")]
-    evals = f"two=path={toy_policy},{toy_policy} seed=7;one=path={toy_policy} seed=3"
+    evals = f"two=path={toy_policy},{toy_policy} seed=7;one=command=experiments.evaluate path={toy_policy} seed=3"
     env = {"EVALS": evals, "EVAL_EPISODES": "4", "EVAL_MAX_S": "1", "EVAL_ARGS": "chunk_seconds=0.5"}
     env["EVAL_PAUSE_S"] = "1e-6"  # each pauses after its first chunk: 2 chunks of 0.5 s, so two calls end them
 
@@ -117,3 +117,7 @@ def test_evaluations_side_by_side_resume_each_from_the_folder_a_call_returned(to
         timeout=60,
     )
     assert bad.returncode == 2 and "bad entry 'a=path=" in bad.stdout and not (tmp_path / "bad" / "a").exists()
+    # a command other than the evaluating ones plays nothing, and says so in its folder's log
+    other = call(tmp_path / "other", EVALS=f"x=command=os path={toy_policy}")
+    log = (tmp_path / "other" / "x" / "evaluate.log").read_text()
+    assert "command=os is not one of experiments.evaluate" in log and "evaluate rc=" not in log, other
