@@ -25,8 +25,8 @@ eval_seed() {  # eval_seed RUN SEED_INDEX LIMIT_S LOG: the seed's deterministic 
 report() {  # report SEED_INDEX RC LOG JSONL: the exit status, the summary and JSON lines, the JSON kept in JSONL
   echo "eval seed $1 rc=$2"; grep -v 'it/s\]$' "$3" | tail -2; grep '^{' "$3" >> "$4" || true
 }
-evaluate_one() {  # evaluate_one DIR GIVEN_STATE LIMIT_S KEY=VALUE...: experiments.evaluate (the evaluate part's defaults,
-  # then the given keys) into DIR: evaluate.log, eval_state.npz (paused: exit 75), evaluate.jsonl (ended: exit 0);
+evaluate_one() {  # evaluate_one DIR GIVEN_STATE LIMIT_S KEY=VALUE...: experiments.evaluate (the evaluate part's
+  # defaults, then the given keys) into DIR: evaluate.log, eval_state.npz (paused: exit 75), evaluate.jsonl (ended: exit 0);
   # GIVEN_STATE (a file a call before returned) resumes it, and one that cannot be read plays nothing. A key
   # command=experiments.paper.table or command=experiments.paper.curves runs that command instead (the same keys
   # pause and resume it; its own out= says where it writes)
@@ -252,18 +252,20 @@ PY
              # "l2=path=a@0,a@1 scenario=l2;t1k=path=baseline scenario=t1"), experiments.evaluate with the evaluate
              # part's defaults and knobs (EVAL_EPISODES, EVAL_MAX_S, EVAL_SEED, EVAL_COMPACT, EVAL_ARGS; the entry's
              # keys win), into OUTDIR/<name>/ as that part writes OUTDIR; command=experiments.paper.table (or
-             # .curves) in an entry runs that command (e.g. one Table I column each: scenarios=l2 out=...). RESUME=<the OUTDIR a call before returned>:
-             # an entry whose <name>/ there holds eval_state.npz resumes from it, one that holds evaluate.jsonl (done)
-             # is not played again, the others start afresh. Each pauses 30 s before CALL_S (or after EVAL_PAUSE_S).
+             # .curves) in an entry runs that command (e.g. one Table I column each: scenarios=l2 out=...).
+             # RESUME=<the OUTDIR a call before returned>: an entry whose <name>/ there holds eval_state.npz resumes
+             # from it, one that holds evaluate.jsonl (done) is not played again, the others start afresh. Each
+             # pauses 30 s before CALL_S (or after EVAL_PAUSE_S).
              # EVAL_STAGGER=1 (default): the next starts once this one has compiled its first chunk (or stopped), as
              # the side part's arms do. A bad entry (no name, no '=', a name twice) plays nothing.
              IFS=';' read -ra specs <<< "${EVALS:?EVALS='name=path=... scenario=...;...'}"
              todo=()
              for spec in "${specs[@]}"; do
                spec=$(echo "$spec" | sed 's/^ *//; s/ *$//'); [ -z "$spec" ] && continue
-               name=${spec%%=*}
-               if [ "$name" = "$spec" ] || ! [[ "$name" =~ ^[A-Za-z0-9_.-]+$ ]] || [[ " ${todo[*]%%=*} " == *" $name "* ]]; then
-                 echo "evaluations: bad entry '$spec'; allowed: name=key=value ... (a name of letters, digits, _ . -, once)"
+               name=${spec%%=*}; seen=" ${todo[*]%%=*} "
+               if [ "$name" = "$spec" ] || ! [[ "$name" =~ ^[A-Za-z0-9_.-]+$ ]] || [[ "$seen" == *" $name "* ]]; then
+                 echo "evaluations: bad entry '$spec'; allowed: name=key=value ... (a name of letters, digits, _ . -," \
+                   "once)"
                  exit 2
                fi
                prev=${RESUME:+$RESUME/$name}
@@ -290,7 +292,9 @@ PY
                fi
              done
              for p in "${pids[@]}"; do wait "$p"; done
-             for name in "${names[@]}"; do echo "evaluation $name: $(grep '^evaluate rc=' "$out/$name/evaluate.log")"; done
+             for name in "${names[@]}"; do
+               echo "evaluation $name: $(grep '^evaluate rc=' "$out/$name/evaluate.log")"
+             done
              ;;
     *) echo "bench/gpu.sh: unknown part '$part'; allowed: physics env kernel scenes train learn arms side evaluate evaluations" >&2
        exit 2 ;;
