@@ -257,7 +257,7 @@ PY
              # from it, one that holds evaluate.jsonl (done) is not played again, the others start afresh. Each
              # pauses 30 s before CALL_S (or after EVAL_PAUSE_S).
              # EVAL_STAGGER=1 (default): the next starts once this one has compiled its first chunk (or stopped), as
-             # the side part's arms do. A bad entry (no name, no '=', a name twice) plays nothing.
+             # the side part's arms do. A bad entry (no name, no '=', a name twice): nothing plays, exit 2.
              IFS=';' read -ra specs <<< "${EVALS:?EVALS='name=path=... scenario=...;...'}"
              todo=()
              for spec in "${specs[@]}"; do
