@@ -317,8 +317,7 @@ def _so_far(
     lengths = [np.asarray(r["length"]).reshape(policies, -1) for r in results]
     alive = [np.zeros(x.shape, bool) for x in lengths]
     if kept is not None:
-        leaves, paths = kept
-        named = dict(zip(paths, (leaves[i] for i in sorted(leaves))))
+        named = _named(*kept)
         lengths.append(np.asarray(named[".length"]).reshape(policies, -1))
         alive.append(np.asarray(named[".alive"]).reshape(policies, -1) > 0)
     if not lengths:
@@ -501,12 +500,17 @@ def _merged(full: dict[int, np.ndarray] | None, rows: np.ndarray | None, carry: 
     return out, paths
 
 
+def _named(kept: dict[int, np.ndarray], paths: list[str] | None) -> dict[str, np.ndarray]:
+    """A round's kept leaves by their key path (``paths``, in the leaves' index order)."""
+    return dict(zip(paths or [], (kept[i] for i in sorted(kept))))
+
+
 def _alive_of(kept: dict[int, np.ndarray], paths: list[str] | None, where: object) -> np.ndarray:
     """The ``alive`` leaf among a round's kept leaves (a file of another layout: refused as another player's)."""
-    named = dict(zip(paths or [], sorted(kept)))
+    named = _named(kept, paths)
     if ".alive" not in named:
         raise PausedStateError(f"{where} holds episodes of another player; allowed: the command that paused it")
-    return kept[named[".alive"]]
+    return named[".alive"]
 
 
 def _gathered(full: dict[int, np.ndarray], rows: np.ndarray, batched: set[int]) -> dict[int, np.ndarray]:
@@ -518,8 +522,7 @@ def _round_results(player: EpisodePlayer, carry: Any, kept: tuple[dict[int, np.n
     (the same jitted ``_results``, on a carry of the episode sums alone)."""
     if kept is None:
         return jax.device_get(player.results(carry))
-    leaves, paths = kept
-    named = dict(zip(paths, (leaves[i] for i in sorted(leaves))))
+    named = _named(*kept)
     sums = {p[len(".sums['") : -2]: x for p, x in named.items() if p.startswith(".sums['")}
     as_jax = lambda x: cast(jax.Array, jnp.asarray(x))
     sums_only = EpisodeCarry(

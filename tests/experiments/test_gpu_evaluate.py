@@ -15,6 +15,18 @@ from experiments import evaluate as evaluate_cli
 REPO = Path(__file__).resolve().parents[2]
 
 
+def _gpu_sh(out: Path, part: str, env: dict[str, str], timeout: float = 300) -> subprocess.CompletedProcess:
+    """``bash experiments/bench/gpu.sh OUT PART`` from the repository root with ``env`` on top of this one's."""
+    return subprocess.run(
+        ["bash", "experiments/bench/gpu.sh", str(out), part],
+        cwd=REPO,
+        env={**os.environ, **env},
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
 def _call(out: Path, policy: Path, **env) -> str:
     base = {
         "EVAL_PATHS": f"{policy},{policy}",
@@ -24,14 +36,7 @@ def _call(out: Path, policy: Path, **env) -> str:
         "EVAL_ARGS": "chunk_seconds=0.5",
         "EVAL_PAUSE_S": "1e-6",  # every call pauses after its first chunk
     }
-    proc = subprocess.run(
-        ["bash", "experiments/bench/gpu.sh", str(out), "evaluate"],
-        cwd=REPO,
-        env={**os.environ, **base, **env},
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    proc = _gpu_sh(out, "evaluate", {**base, **env})
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     return (out / "evaluate.log").read_text()
 
@@ -79,14 +84,7 @@ def test_evaluations_side_by_side_resume_each_from_the_folder_a_call_returned(to
     env["EVAL_PAUSE_S"] = "1e-6"  # each pauses after its first chunk: 2 chunks of 0.5 s, so two calls end them
 
     def call(out: Path, **more) -> str:
-        proc = subprocess.run(
-            ["bash", "experiments/bench/gpu.sh", str(out), "evaluations"],
-            cwd=REPO,
-            env={**os.environ, **env, **more},
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
+        proc = _gpu_sh(out, "evaluations", {**env, **more})
         assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
         return proc.stdout
 
@@ -108,14 +106,7 @@ def test_evaluations_side_by_side_resume_each_from_the_folder_a_call_returned(to
         for name, lines in whole.items():
             got = [json.loads(ln) for ln in (tmp_path / now / name / "evaluate.jsonl").read_text().splitlines()]
             assert got == lines
-    bad = subprocess.run(
-        ["bash", "experiments/bench/gpu.sh", str(tmp_path / "bad"), "evaluations"],
-        cwd=REPO,
-        env={**os.environ, **env, "EVALS": f"a=path={toy_policy};a=path={toy_policy}"},
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    bad = _gpu_sh(tmp_path / "bad", "evaluations", {**env, "EVALS": f"a=path={toy_policy};a=path={toy_policy}"}, 60)
     assert bad.returncode == 2 and "bad entry 'a=path=" in bad.stdout and not (tmp_path / "bad" / "a").exists()
     # a command other than the evaluating ones plays nothing, and says so in its folder's log
     other = call(tmp_path / "other", EVALS=f"x=command=os path={toy_policy}")
