@@ -71,6 +71,12 @@ class PPOConfig:
         ints(0, special={0: "reset on demand"}),
         "redraw the auto-reset pool every this many steps (envs.wrappers)",
     )
+    random_initial_age: bool = setting(
+        False,
+        boolean(),
+        "a fresh run's first episodes start at ages drawn uniformly from [0, the cap) (legged_gym's "
+        "init_at_random_ep_len), so that the time limit does not end the whole population's episodes at once",
+    )
     num_seeds: int = setting(1, ints(1, 1024), "independent seeds trained together, vmapped in one program")
     # --- optimiser ---
     learning_rate: float = setting(

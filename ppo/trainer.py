@@ -29,6 +29,8 @@ from ppo.step import AXIS, CHECK_VMA, Metrics, StepContext, TrainingState, local
 if TYPE_CHECKING:
     import jax.core  # (imported by jax itself at runtime; this tells pyright)
 
+AGE_STREAM = 0xA6E  # fold_in data of the seed key for random_initial_age's draws (beside its split into 3)
+
 
 class Trainer:
     """A PPO trainer for one env and config over a set of devices (default: all, all hosts).
@@ -56,7 +58,8 @@ class Trainer:
         self.symmetry = sym_lib.symmetry_from_env(env)
         if config.sym_ratio > 0 and self.symmetry is None:
             raise ValueError("sym_ratio > 0 needs an env with obs_mirror_perm/sign and action_mirror_perm/sign")
-        self.env = wrap_for_training(env, episode_steps(env, config.episode_length), config.reset_refresh)
+        self.episode_steps = episode_steps(env, config.episode_length)  # the cap in env steps
+        self.env = wrap_for_training(env, self.episode_steps, config.reset_refresh)
         self.obs_size = int(cast(int, env.observation_size))  # brax's type allows a dict of sizes; not these envs'
         self.action_size = int(env.action_size)
         self.action_groups = nets.action_groups_of(env)
@@ -118,6 +121,11 @@ class Trainer:
         params = self.networks.init(key_params, self.obs_size)
         env_ids = local_env_ids(self.ctx.num_local_envs, self.axis_name)
         env_state = self.env.reset(jax.vmap(lambda i: jax.random.fold_in(key_env, i))(env_ids))
+        if self.config.random_initial_age:  # the wrapper's age only: the first truncations spread over one cap
+            key_age = jax.random.fold_in(key, AGE_STREAM)  # a stream of its own: the other draws stay those of age 0
+            age = lambda i: jax.random.randint(jax.random.fold_in(key_age, i), (), 0, self.episode_steps, jnp.int32)
+            ages = jax.vmap(age)(env_ids)  # per global env id, as the reset keys: the same on any number of devices
+            env_state = env_state.replace(info={**env_state.info, "steps": ages})  # pyright: ignore[reportAttributeAccessIssue]
         zero = jnp.zeros((), jnp.int32)
         normalizer = self._seed_normalizer(cast(jax.Array, env_state.obs))  # (an array: see rollout)
         state = TrainingState(

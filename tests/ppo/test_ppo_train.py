@@ -483,3 +483,32 @@ def test_rollout_only_fn_collects_the_trainers_rollouts_without_updating(full_sy
     # the toy's reward 1 - NNI / 2 lies in [0.5, 1] per step (0 on a non-finite step: none here)
     assert 0.5 * steps <= float(reward) <= steps
     assert not np.array_equal(np.asarray(env_after.obs), np.asarray(env_state.obs))
+
+
+def test_random_initial_age_spreads_the_first_truncations_and_changes_nothing_else():
+    """random_initial_age: a fresh run's envs start at ages drawn from [0, cap) (legged_gym's init_at_random_ep_len)
+    with the same physical states, weights and keys as at age 0; stepped with zero actions (the toy rests at its
+    start), age 0 truncates every env at the cap's step, the spread ages over many steps, each within one cap."""
+    small = {**SMALL, "num_envs": 32}
+    plain = make_train(MirrorPointMass(), PPOConfig(**small))
+    spread = make_train(MirrorPointMass(), PPOConfig(**small, random_initial_age=True))
+    cap = spread.episode_steps
+    s0, e0 = plain.init(0)
+    s1, e1 = spread.init(0)
+    for a, b in zip(jax.tree.leaves((s0, e0.obs, e0.pipeline_state)), jax.tree.leaves((s1, e1.obs, e1.pipeline_state))):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    ages = np.asarray(e1.info["steps"])
+    assert np.all(np.asarray(e0.info["steps"]) == 0)
+    assert ages.min() >= 0 and ages.max() < cap and np.unique(ages).size >= 10
+    step = jax.jit(spread.env.step)  # the wrappers are the same for both trainers
+    zeros = jnp.zeros((32, spread.action_size))
+    first = {}
+    for name, env_state in (("plain", e0), ("spread", e1)):
+        ends = np.full(32, -1)
+        for t in range(1, cap + 1):
+            env_state = step(env_state, zeros)
+            hit = (np.asarray(env_state.info["truncation"]) > 0) & (ends < 0)
+            ends[hit] = t
+        first[name] = ends
+    np.testing.assert_array_equal(first["plain"], cap)
+    np.testing.assert_array_equal(first["spread"], cap - ages)
