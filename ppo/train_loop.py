@@ -142,7 +142,8 @@ def _fresh_episodes(trainer: Trainer, checkpointer: ckpt_lib.Checkpointer, seed:
     keys = clock_keys(trainer)
     clock = checkpointer.restore_clock(step, episode_clock(trainer.abstract_state()[1], keys)) if keys else None
     if clock is None:
-        log(f"the checkpoint holds no env state: fresh episodes (seed {fresh_seed}), every one at age 0")
+        ages = "at random ages" if trainer.config.random_initial_age else "every one at age 0"
+        log(f"the checkpoint holds no env state: fresh episodes (seed {fresh_seed}), {ages}")
         return env_state
     log(f"the checkpoint holds no env state: fresh episodes (seed {fresh_seed}) at the saved ages and push phases")
     return carry_clock(env_state, clock)
