@@ -75,7 +75,8 @@ class PPOConfig:
         False,
         boolean(),
         "a fresh run's first episodes start at ages drawn uniformly from [0, the cap) (legged_gym's "
-        "init_at_random_ep_len), so that the time limit does not end the whole population's episodes at once",
+        "init_at_random_ep_len), so that the time limit does not end the whole population's episodes at once (the "
+        "first cap's logged episode durations are cut short by it)",
     )
     num_seeds: int = setting(1, ints(1, 1024), "independent seeds trained together, vmapped in one program")
     # --- optimiser ---
