@@ -18,7 +18,6 @@ ARM_KEYS: tuple[str, ...] = (
     "mirror_logprob",
     "mirror_weight_clip",
     "tie_log_std",
-    "random_initial_age",
 )
 
 
@@ -31,7 +30,6 @@ def _arm(num_envs: int, desired_kl: float, mirror_loss_coef: float, **rest: Any)
         "mirror_logprob": "copy",
         "mirror_weight_clip": 0.0,
         "tie_log_std": True,
-        "random_initial_age": False,
         **rest,
     }
     assert tuple(arm) == ARM_KEYS, arm  # every preset says every arm key, in one order
@@ -55,10 +53,6 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     "b_mirror003": (
         "B with the mirror loss at 0.03 (between b_mirror01's half-symmetric policy and b's asymmetric one)",
         _arm(1024, 0.03, 0.03),
-    ),
-    "b_randage": (
-        "B with the first episodes at random ages (legged_gym's init_at_random_ep_len): no population-wide truncation",
-        _arm(1024, 0.03, 0.0, random_initial_age=True),
     ),
     "b_literal": (
         "B with the paper read literally: recomputed mirrored log-probs, untruncated (the dual clip bounds them), a "
