@@ -16,7 +16,7 @@ from brax.envs.base import Env, State
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from envs.wrappers import episode_steps, wrap_for_training
+from envs.wrappers import carry_clock, episode_steps, wrap_for_training
 from ppo import networks as nets
 from ppo import normalization, value_norm
 from ppo import rollout as rollout_lib
@@ -125,7 +125,7 @@ class Trainer:
             key_age = jax.random.fold_in(key, AGE_STREAM)  # a stream of its own: the other draws stay those of age 0
             age = lambda i: jax.random.randint(jax.random.fold_in(key_age, i), (), 0, self.episode_steps, jnp.int32)
             ages = jax.vmap(age)(env_ids)  # per global env id, as the reset keys: the same on any number of devices
-            env_state = env_state.replace(info={**env_state.info, "steps": ages})  # pyright: ignore[reportAttributeAccessIssue]
+            env_state = carry_clock(env_state, {"steps": ages})
         zero = jnp.zeros((), jnp.int32)
         normalizer = self._seed_normalizer(cast(jax.Array, env_state.obs))  # (an array: see rollout)
         state = TrainingState(
