@@ -230,7 +230,7 @@ class RunOptions:
     stop_after_steps: int = setting(
         0,
         ints(0, MAX_STEPS, special={0: "run to total_steps"}),
-        "stop with a checkpoint after this many env steps (one-shot)",
+        "stop with a checkpoint once the run has this many env steps (from its start, a resume's too; one-shot)",
         on_resume=True,
     )
     iters_per_call: int = setting(10, POSITIVE_INT, "training iterations per jitted host call", on_resume=True)

@@ -332,6 +332,10 @@ def run_training(
     finally:
         stop.restore()
         watchdog.disarm(None)
+    # Nothing may still be running when the process exits: XLA:CPU destroying its client under a running batched
+    # Cholesky (the fresh episodes' reset of a resume that trains nothing) deadlocks (docs/benchmarks.md, "Known
+    # problems")
+    jax.block_until_ready((state, env_state))
     if last_saved != it:
         save(it)
     for logger in loggers:
@@ -340,4 +344,12 @@ def run_training(
     if bar is not None:
         bar.close()
     checkpointer.close()
-    return {**row, "final_iteration": it, "compile_s": compile_s, "state": state, "signal": stop.signum}
+    # env_steps first: a resume with nothing to train (stop_after_steps or total_steps reached) logs no row
+    return {
+        "env_steps": it * config.steps_per_iteration,
+        **row,
+        "final_iteration": it,
+        "compile_s": compile_s,
+        "state": state,
+        "signal": stop.signum,
+    }

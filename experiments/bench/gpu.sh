@@ -150,7 +150,8 @@ for part in $parts; do
              # process of experiments.train (SIDE_SCENARIO, default l1; the default sym 0.5 unless the arm or its preset says, 2 seeds vmapped, no evaluation inside) with 0.9/N of the card's
              # memory, stopped at its total_steps, at SIDE_STEPS policy steps per seed if set (stop_after_steps), or by
              # SIGINT SIDE_S seconds after the part began (one deadline for every arm, however late it started; a
-             # checkpoint either way); RESUME=<folder of arm_<name>.tgz> continues each arm from its archive (fresh
+             # checkpoint either way); RESUME=<folder of arm_<name>.tgz> continues each arm from its archive, or from
+             # <folder>/<name>/ (an archive unpacked, its <name>.log renamed <name>/train.log, as under results/; fresh
              # episodes at the saved ages and push phases: the archive keeps the env clock, not the env state; an arm
              # without an archive is skipped). arm_<name>.tgz (logs, CSVs, the last
              # checkpoint's training state and policy) lands in OUTDIR as soon as that arm stops; then every seed of
@@ -164,10 +165,15 @@ for part in $parts; do
                name=${spec%%=*}; args=${spec#*=}; [ "$args" = "$spec" ] && args=""
                run=/tmp/side/$name
                if [ -n "${RESUME:-}" ]; then
-                 if [ ! -f "$RESUME/arm_$name.tgz" ]; then
-                   echo "arm $name: no $RESUME/arm_$name.tgz to resume; skipped" | tee -a "$out/side.txt"; continue
+                 if [ -f "$RESUME/arm_$name.tgz" ]; then
+                   tar xzf "$RESUME/arm_$name.tgz" -C /tmp/side && mv $run.log $run.log.$(date -u +%Y%m%dT%H%M%S)
+                 elif [ -f "$RESUME/$name/config.json" ]; then  # an archive as kept under results/: its log in train.log
+                   cp -r "$RESUME/$name" /tmp/side/ && if [ -f $run/train.log ]; then
+                     mv $run/train.log $run.log.$(date -u +%Y%m%dT%H%M%S); fi
+                 else
+                   echo "arm $name: neither $RESUME/arm_$name.tgz nor $RESUME/$name/config.json to resume; skipped" \
+                     | tee -a "$out/side.txt"; continue
                  fi
-                 tar xzf "$RESUME/arm_$name.tgz" -C /tmp/side && mv $run.log $run.log.$(date -u +%Y%m%dT%H%M%S)
                  cmd="resume=$run"
                else
                  cmd="scenario=${SIDE_SCENARIO:-l1} num_seeds=2 eval_every=0 checkpoint_every=0 run_dir=$run $args"

@@ -1,5 +1,6 @@
 """``experiments/bench/gpu.sh side`` on the toy on CPU: arms side by side, one archive per arm, every seed evaluated,
-a failed arm skipped, and a later call continuing the arms from their archives."""
+a failed arm skipped, and a later call continuing the arms from their archives (a .tgz, or one unpacked as under
+results/)."""
 
 from __future__ import annotations
 
@@ -55,6 +56,11 @@ def test_arms_side_by_side_then_resumed_from_their_archives(tmp_path):
     assert all(r["iteration"] == 4 and r["episodes"] == 8 for r in evals.values())
     assert "arm bad rc=2" in summary  # refused in one line, not archived as a run, not evaluated
 
+    # b resumes from its archive unpacked as under results/ (<name>/, its log in <name>/train.log), a from its .tgz
+    with tarfile.open(first / "arm_b.tgz") as tar:
+        tar.extractall(first, filter="data")
+    (first / "arm_b.tgz").unlink()
+    (first / "b.log").rename(first / "b" / "train.log")
     second = tmp_path / "second"
     summary = _side(second, ARMS="a;b;gone", RESUME=str(first))
     assert "arm gone: no" in summary and "skipped" in summary  # no archive to resume: not started afresh
@@ -63,3 +69,8 @@ def test_arms_side_by_side_then_resumed_from_their_archives(tmp_path):
     with tarfile.open(second / "arm_a.tgz") as tar:
         log = tar.extractfile("a.log").read().decode()
     assert "resumed from iteration 4" in log and "fresh episodes" in log
+    with tarfile.open(second / "arm_b.tgz") as tar:
+        names = tar.getnames()
+        log = tar.extractfile("b.log").read().decode()
+    assert "resumed from iteration 4" in log and "b/checkpoints/8/train_state" in names
+    assert any(n.startswith("b.log.") for n in names) and "b/train.log" not in names  # the first log kept beside

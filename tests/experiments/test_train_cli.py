@@ -116,6 +116,9 @@ def test_train_checkpoint_resume_is_bit_identical(workdir, capsys):
     assert "sym_ratio cannot change on resume" in capsys.readouterr().err
     assert _files(root / "B") == b_files
     assert train_cli.main(COMMON + ["run_dir=A"]) == 2  # a run dir is never overwritten
+    # stop_after_steps counts the run's env steps from its start: a resume already there trains nothing
+    assert train_cli.main(["resume=true", "run_dir=B", "stop_after_steps=64"]) == 0
+    assert "(iteration 1, 64 env steps)" in "".join(capsys.readouterr())
     assert train_cli.main(["resume=true", "run_dir=B"]) == 0
 
     state_a, env_a, meta_a = _restore(root / "A")
