@@ -344,12 +344,6 @@ def run_training(
     if bar is not None:
         bar.close()
     checkpointer.close()
-    # env_steps first: a resume with nothing to train (stop_after_steps or total_steps reached) logs no row
-    return {
-        "env_steps": it * config.steps_per_iteration,
-        **row,
-        "final_iteration": it,
-        "compile_s": compile_s,
-        "state": state,
-        "signal": stop.signum,
-    }
+    # a resume with nothing to train (stop_after_steps or total_steps reached) logs no row: its steps are the run's
+    last = row or {"env_steps": it * config.steps_per_iteration}
+    return {**last, "final_iteration": it, "compile_s": compile_s, "state": state, "signal": stop.signum}

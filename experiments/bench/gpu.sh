@@ -151,9 +151,9 @@ for part in $parts; do
              # memory, stopped at its total_steps, at SIDE_STEPS policy steps per seed if set (stop_after_steps), or by
              # SIGINT SIDE_S seconds after the part began (one deadline for every arm, however late it started; a
              # checkpoint either way); RESUME=<folder of arm_<name>.tgz> continues each arm from its archive, or from
-             # <folder>/<name>/ (an archive unpacked, its <name>.log renamed <name>/train.log, as under results/; fresh
-             # episodes at the saved ages and push phases: the archive keeps the env clock, not the env state; an arm
-             # without an archive is skipped). arm_<name>.tgz (logs, CSVs, the last
+             # <folder>/<name>/ (an archive unpacked, its <name>.log renamed <name>/train.log, as under results/), with
+             # fresh episodes at the saved ages and push phases (the archive keeps the env clock, not the env state);
+             # an arm with neither is skipped. arm_<name>.tgz (logs, CSVs, the last
              # checkpoint's training state and policy) lands in OUTDIR as soon as that arm stops; then every seed of
              # every arm is evaluated side by side (deterministic, EVAL_EPISODES episodes capped at EVAL_MAX_S,
              # EVAL_SEED) in the time left until CALL_S, their logs and JSON in OUTDIR/evals.tgz; side.txt sums up.

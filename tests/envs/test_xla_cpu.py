@@ -34,7 +34,7 @@ print("pool", names.count("tf_XLAEigen"), os.environ.get("PJRT_NPROC"))
 
 
 def _run(**env: str) -> str:
-    base = {k: v for k, v in os.environ.items() if k not in xla_cpu.POOL_VARIABLES}
+    base = {k: v for k, v in os.environ.items() if k not in (xla_cpu.POOL_VARIABLE, "NPROC")}
     proc = subprocess.run(
         [sys.executable, "-c", PROGRAM],
         cwd=REPO,

@@ -63,7 +63,7 @@ def test_arms_side_by_side_then_resumed_from_their_archives(tmp_path):
     (first / "b.log").rename(first / "b" / "train.log")
     second = tmp_path / "second"
     summary = _side(second, ARMS="a;b;gone", RESUME=str(first))
-    assert "arm gone: no" in summary and "skipped" in summary  # no archive to resume: not started afresh
+    assert "arm gone: neither" in summary and "skipped" in summary  # no archive to resume: not started afresh
     evals = _evals(summary)
     assert set(evals) == {"a@0", "a@1", "b@0", "b@1"} and all(r["iteration"] == 8 for r in evals.values())
     with tarfile.open(second / "arm_a.tgz") as tar:
