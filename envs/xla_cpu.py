@@ -1,4 +1,4 @@
-"""XLA:CPU's intra-op thread pool, sized so that MJX's batched Cholesky factorisations cannot deadlock it.
+"""XLA:CPU's intra-op thread pool, sized against a deadlock under MJX's batched Cholesky factorisations.
 
 jaxlib's LAPACK kernels (jaxlib 0.10, ``jaxlib/cpu/lapack_kernels.cc``: ``ParallelBatchMap``) split a batch of
 factorisations over the CPU client's intra-op pool from inside one of its workers, then wait for the pieces. When
