@@ -166,14 +166,14 @@ for part in $parts; do
                run=/tmp/side/$name
                if [ -n "${RESUME:-}" ]; then
                  if [ -f "$RESUME/arm_$name.tgz" ]; then
-                   tar xzf "$RESUME/arm_$name.tgz" -C /tmp/side && mv $run.log $run.log.$(date -u +%Y%m%dT%H%M%S)
+                   tar xzf "$RESUME/arm_$name.tgz" -C /tmp/side
                  elif [ -f "$RESUME/$name/config.json" ]; then  # an archive as kept under results/: its log in train.log
-                   cp -r "$RESUME/$name" /tmp/side/ && if [ -f $run/train.log ]; then
-                     mv $run/train.log $run.log.$(date -u +%Y%m%dT%H%M%S); fi
+                   cp -r "$RESUME/$name" /tmp/side/ && { [ ! -f $run/train.log ] || mv $run/train.log $run.log; }
                  else
                    echo "arm $name: neither $RESUME/arm_$name.tgz nor $RESUME/$name/config.json to resume; skipped" \
                      | tee -a "$out/side.txt"; continue
                  fi
+                 [ ! -f $run.log ] || mv $run.log $run.log.$(date -u +%Y%m%dT%H%M%S)  # the earlier log kept beside
                  cmd="resume=$run"
                else
                  cmd="scenario=${SIDE_SCENARIO:-l1} num_seeds=2 eval_every=0 checkpoint_every=0 run_dir=$run $args"
