@@ -58,7 +58,10 @@ def test_arms_side_by_side_then_resumed_from_their_archives(tmp_path):
 
     # b resumes from its archive unpacked as under results/ (<name>/, its log in <name>/train.log), a from its .tgz
     with tarfile.open(first / "arm_b.tgz") as tar:
-        tar.extractall(first, filter="data")
+        if hasattr(tarfile, "data_filter"):  # the safe "data" filter, from Python 3.11.4 on
+            tar.extractall(first, filter="data")
+        else:  # an older 3.11: our own archive, extracted plainly
+            tar.extractall(first)
     (first / "arm_b.tgz").unlink()
     (first / "b.log").rename(first / "b" / "train.log")
     second = tmp_path / "second"
