@@ -15,7 +15,19 @@
 #                      (every seed's evaluation at once); each evaluation's log in OUTDIR/eval_sym<ratio>_seed<i>.log;
 #                      arms: ARMS, ARM_STEPS, ARM_S; side: ARMS, SIDE_STEPS, SIDE_S, RESUME (its own comment below). Steps are policy steps (12.5M at the trainer's 50 Hz = 50M control
 #                      steps, the paper's budget); a 200 Hz run or arm says env.action_repeat=1 and its own total_steps.
+#                      CARD_SHARE: the fraction of the card's memory that this script's processes divide between them
+#                      (each of N side by side gets CARD_SHARE/N; one alone all of it); unset: 0.9/N side by side and
+#                      JAX's default for one alone. Two scripts at once on one card, e.g. an evaluation beside a
+#                      training, each take a share: CARD_SHARE=0.45 ... side & CARD_SHARE=0.45 ... evaluations (other
+#                      OUTDIRs; without MPS=1: two scripts under one MPS daemon are not tried).
 set -uo pipefail
+share=${CARD_SHARE:-0.9}
+if ! python3 -c "import sys; x = float(sys.argv[1]); sys.exit(not 0 < x <= 1)" "$share" 2>/dev/null; then
+  echo "CARD_SHARE=$share: not a fraction of the card's memory; allowed: a number in (0, 1] (unset: 0.9 side by side)" >&2
+  exit 2
+fi
+share=$(python3 -c "import sys; print(float(sys.argv[1]))" "$share")  # one spelling of it (" 5e-1" -> 0.5)
+[ -n "${CARD_SHARE:-}" ] && export XLA_PYTHON_CLIENT_MEM_FRACTION=$share  # every process; side by side ones divide it
 eval_seed() {  # eval_seed RUN SEED_INDEX LIMIT_S LOG: the seed's deterministic policy on EVAL_EPISODES episodes at once
   # (with $frac set, the process gets that fraction of the card's memory; JAX's own default otherwise)
   timeout -k 10 "$3" ${frac:+env XLA_PYTHON_CLIENT_MEM_FRACTION=$frac} python3 -m experiments.evaluate path="$1" \
@@ -113,7 +125,7 @@ for part in $parts; do
                # each seed's log goes straight to OUTDIR (it comes back even when the call is cut); EVAL_CONCURRENT=1:
                # every seed's evaluation at once on the one card, its memory split between them
                frac=""
-               [ "${EVAL_CONCURRENT:-0}" = 1 ] && [ "$seeds" -gt 0 ] && frac=$(python3 -c "print(round(0.9 / $seeds, 2))")
+               [ "${EVAL_CONCURRENT:-0}" = 1 ] && [ "$seeds" -gt 0 ] && frac=$(python3 -c "print(round($share / $seeds, 2))")
                pids=()
                for i in $(seq 0 $((seeds - 1))); do
                  eval_seed $run $i "$limit" "$out/eval_sym${sym}_seed$i.log" &
@@ -147,7 +159,7 @@ for part in $parts; do
                   "$name" "$name.log")
              done ;;
     side)    # N arms side by side on the one card: per "name=key=value ..." entry of ARMS (split by ';'), its own
-             # process of experiments.train (SIDE_SCENARIO, default l1; the default sym 0.5 unless the arm or its preset says, 2 seeds vmapped, no evaluation inside) with 0.9/N of the card's
+             # process of experiments.train (SIDE_SCENARIO, default l1; the default sym 0.5 unless the arm or its preset says, 2 seeds vmapped, no evaluation inside) with CARD_SHARE/N (0.9/N) of the card's
              # memory, stopped at its total_steps, at SIDE_STEPS policy steps per seed if set (stop_after_steps), or by
              # SIGINT SIDE_S seconds after the part began (one deadline for every arm, however late it started; a
              # checkpoint either way); RESUME=<folder of arm_<name>.tgz> continues each arm from its archive, or from
@@ -159,7 +171,7 @@ for part in $parts; do
              # EVAL_SEED) in the time left until CALL_S, their logs and JSON in OUTDIR/evals.tgz; side.txt sums up.
              rm -rf /tmp/side; mkdir -p /tmp/side/eval
              IFS=';' read -ra specs <<< "${ARMS:?ARMS='U1=num_envs=1024;G1=...'}"
-             n=${#specs[@]}; frac=$(python3 -c "print(round(0.9 / $n, 3))")
+             n=${#specs[@]}; frac=$(python3 -c "print(round($share / $n, 3))")
              pids=(); names=(); side_start=$SECONDS
              for spec in "${specs[@]}"; do
                name=${spec%%=*}; args=${spec#*=}; [ "$args" = "$spec" ] && args=""
@@ -180,7 +192,7 @@ for part in $parts; do
                fi
                names+=("$name")
                left=$(( ${SIDE_S:-400} - (SECONDS - side_start) )); [ "$left" -lt 30 ] && left=30
-               echo "-- arm $name ($cmd) $(date -u +%T), ${left} s" | tee -a "$out/side.txt"
+               echo "-- arm $name ($cmd) $(date -u +%T), ${left} s, memory share $frac" | tee -a "$out/side.txt"
                ( timeout -s INT -k 90 "$left" env XLA_PYTHON_CLIENT_MEM_FRACTION=$frac python3 -m \
                    experiments.train $cmd ${SIDE_STEPS:+stop_after_steps=$SIDE_STEPS} progress=false > $run.log 2>&1
                  rc=$?
@@ -229,7 +241,7 @@ if groups:
 PY
 )
                [ "${#groups[@]}" -eq 0 ] && { echo "no arm to evaluate" | tee -a "$out/side.txt"; continue; }
-               frac=$(python3 -c "print(round(0.9 / ${#groups[@]}, 3))"); pids=()
+               frac=$(python3 -c "print(round($share / ${#groups[@]}, 3))"); pids=()
                echo "evaluating ${#groups[@]} group(s) side by side, ${limit} s: ${groups[*]}" | tee -a "$out/side.txt"
                for k in "${!groups[@]}"; do
                  eval_seed "${groups[$k]}" 0 "$limit" /tmp/side/eval/group$k.log & pids+=($!)
@@ -253,7 +265,7 @@ PY
                path="${EVAL_PATHS:?EVAL_PATHS=<run>@0,<run>@1,...}" ${EVAL_SCENARIO:+scenario=$EVAL_SCENARIO}; then
                tail -3 "$out/evaluate.log"
              fi ;;
-    evaluations) # several long evaluations side by side on the one card (one process each, 0.9/N of its memory;
+    evaluations) # several long evaluations side by side on the one card (one process each, CARD_SHARE/N of its memory;
              # with MPS=1 their kernels run at once): per "name=key=value ..." entry of EVALS (split by ';'; e.g.
              # "l2=path=a@0,a@1 scenario=l2;t1k=path=baseline scenario=t1"), experiments.evaluate with the evaluate
              # part's defaults and knobs (EVAL_EPISODES, EVAL_MAX_S, EVAL_SEED, EVAL_COMPACT, EVAL_ARGS; the entry's
@@ -281,13 +293,13 @@ PY
                fi
                todo+=("$spec")
              done
-             [ "${#todo[@]}" -gt 0 ] && frac=$(python3 -c "print(round(0.9 / ${#todo[@]}, 3))")
+             [ "${#todo[@]}" -gt 0 ] && frac=$(python3 -c "print(round($share / ${#todo[@]}, 3))")
              names=(); pids=()
              for spec in "${todo[@]}"; do
                name=${spec%%=*}; args=${spec#*=}; prev=${RESUME:+$RESUME/$name}
                given=""; [ -n "$prev" ] && [ -f "$prev/eval_state.npz" ] && given=$prev/eval_state.npz
                left=$(( ${CALL_S:-585} - SECONDS - 30 )); [ "$left" -lt 30 ] && left=30  # from its own start
-               echo "-- evaluation $name: $args${given:+ (resumes $given)} $(date -u +%T)"
+               echo "-- evaluation $name: $args${given:+ (resumes $given)} $(date -u +%T), memory share $frac"
                # shellcheck disable=SC2086  # the entry's key=value words
                XLA_PYTHON_CLIENT_MEM_FRACTION=$frac evaluate_one "$out/$name" "$given" "${EVAL_PAUSE_S:-$left}" $args &
                pids+=($!); names+=("$name")

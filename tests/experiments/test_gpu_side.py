@@ -43,6 +43,7 @@ def test_arms_side_by_side_then_resumed_from_their_archives(tmp_path):
         ARMS=f"a={ARM};bad=num_minibatches=3 num_envs=8;b={ARM} num_minibatches=4",
         SIDE_STEPS="256",
     )
+    assert summary.count("memory share 0.3") == 3  # CARD_SHARE unset: 0.9 of the card over the three arms
     assert {p.name for p in first.glob("arm_*.tgz")} >= {"arm_a.tgz", "arm_b.tgz"}
     with tarfile.open(first / "arm_a.tgz") as tar:
         names = tar.getnames()
@@ -77,3 +78,25 @@ def test_arms_side_by_side_then_resumed_from_their_archives(tmp_path):
         log = tar.extractfile("b.log").read().decode()
     assert "resumed from iteration 4" in log and "b/checkpoints/8/train_state" in names
     assert any(n.startswith("b.log.") for n in names) and "b/train.log" not in names  # the first log kept beside
+
+
+@pytest.mark.slow
+def test_card_share_divides_the_memory_between_the_arms_and_a_bad_one_is_refused(tmp_path):
+    """CARD_SHARE=0.5 with two arms gives each process 0.25 of the card (the share each arm's line reports, the value
+    its process gets as XLA_PYTHON_CLIENT_MEM_FRACTION); a share outside (0, 1] is refused in one line with exit code 2
+    before anything is written."""
+    out = tmp_path / "out"
+    summary = _side(out, ARMS="x=num_minibatches=3 num_envs=8;y=num_minibatches=3 num_envs=8", CARD_SHARE="0.5")
+    assert summary.count("memory share 0.25") == 2, summary
+    assert "arm x rc=2" in summary and "arm y rc=2" in summary  # refused by the trainer (8 envs in 3 minibatches)
+    for bad in ("1.5", "0", "half"):
+        proc = subprocess.run(
+            ["bash", "experiments/bench/gpu.sh", str(tmp_path / bad), "side"],
+            cwd=REPO,
+            env={**os.environ, "CARD_SHARE": bad, "ARMS": "x="},
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert proc.returncode == 2 and f"CARD_SHARE={bad}:" in proc.stderr and "(0, 1]" in proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1 and not (tmp_path / bad).exists()
