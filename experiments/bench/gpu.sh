@@ -21,13 +21,17 @@
 #                      training, each take a share: CARD_SHARE=0.45 ... side & CARD_SHARE=0.45 ... evaluations (other
 #                      OUTDIRs; without MPS=1: two scripts under one MPS daemon are not tried).
 set -uo pipefail
-share=${CARD_SHARE:-0.9}
-if ! python3 -c "import sys; x = float(sys.argv[1]); sys.exit(not 0 < x <= 1)" "$share" 2>/dev/null; then
-  echo "CARD_SHARE=$share: not a fraction of the card's memory; allowed: a number in (0, 1] (unset: 0.9 side by side)" >&2
+# the share, checked and in one spelling (" 5e-1" -> 0.5)
+if ! share=$(python3 -c "import sys; x = float(sys.argv[1]); print(x) if 0 < x <= 1 else sys.exit(1)" \
+    "${CARD_SHARE:-0.9}" 2>/dev/null); then
+  echo "CARD_SHARE=${CARD_SHARE:-}: not a fraction of the card's memory; allowed: a number in (0, 1] (unset: 0.9 side by" \
+    "side)" >&2
   exit 2
 fi
-share=$(python3 -c "import sys; print(float(sys.argv[1]))" "$share")  # one spelling of it (" 5e-1" -> 0.5)
 [ -n "${CARD_SHARE:-}" ] && export XLA_PYTHON_CLIENT_MEM_FRACTION=$share  # every process; side by side ones divide it
+share_of() {  # share_of N [DIGITS]: each of N processes side by side gets this fraction of the card's memory
+  python3 -c "print(round($share / $1, ${2:-3}))"
+}
 eval_seed() {  # eval_seed RUN SEED_INDEX LIMIT_S LOG: the seed's deterministic policy on EVAL_EPISODES episodes at once
   # (with $frac set, the process gets that fraction of the card's memory; JAX's own default otherwise)
   timeout -k 10 "$3" ${frac:+env XLA_PYTHON_CLIENT_MEM_FRACTION=$frac} python3 -m experiments.evaluate path="$1" \
@@ -125,7 +129,7 @@ for part in $parts; do
                # each seed's log goes straight to OUTDIR (it comes back even when the call is cut); EVAL_CONCURRENT=1:
                # every seed's evaluation at once on the one card, its memory split between them
                frac=""
-               [ "${EVAL_CONCURRENT:-0}" = 1 ] && [ "$seeds" -gt 0 ] && frac=$(python3 -c "print(round($share / $seeds, 2))")
+               [ "${EVAL_CONCURRENT:-0}" = 1 ] && [ "$seeds" -gt 0 ] && frac=$(share_of "$seeds" 2)
                pids=()
                for i in $(seq 0 $((seeds - 1))); do
                  eval_seed $run $i "$limit" "$out/eval_sym${sym}_seed$i.log" &
@@ -171,7 +175,7 @@ for part in $parts; do
              # EVAL_SEED) in the time left until CALL_S, their logs and JSON in OUTDIR/evals.tgz; side.txt sums up.
              rm -rf /tmp/side; mkdir -p /tmp/side/eval
              IFS=';' read -ra specs <<< "${ARMS:?ARMS='U1=num_envs=1024;G1=...'}"
-             n=${#specs[@]}; frac=$(python3 -c "print(round($share / $n, 3))")
+             frac=$(share_of ${#specs[@]})
              pids=(); names=(); side_start=$SECONDS
              for spec in "${specs[@]}"; do
                name=${spec%%=*}; args=${spec#*=}; [ "$args" = "$spec" ] && args=""
@@ -241,7 +245,7 @@ if groups:
 PY
 )
                [ "${#groups[@]}" -eq 0 ] && { echo "no arm to evaluate" | tee -a "$out/side.txt"; continue; }
-               frac=$(python3 -c "print(round($share / ${#groups[@]}, 3))"); pids=()
+               frac=$(share_of ${#groups[@]}); pids=()
                echo "evaluating ${#groups[@]} group(s) side by side, ${limit} s: ${groups[*]}" | tee -a "$out/side.txt"
                for k in "${!groups[@]}"; do
                  eval_seed "${groups[$k]}" 0 "$limit" /tmp/side/eval/group$k.log & pids+=($!)
@@ -293,7 +297,7 @@ PY
                fi
                todo+=("$spec")
              done
-             [ "${#todo[@]}" -gt 0 ] && frac=$(python3 -c "print(round($share / ${#todo[@]}, 3))")
+             [ "${#todo[@]}" -gt 0 ] && frac=$(share_of ${#todo[@]})
              names=(); pids=()
              for spec in "${todo[@]}"; do
                name=${spec%%=*}; args=${spec#*=}; prev=${RESUME:+$RESUME/$name}
