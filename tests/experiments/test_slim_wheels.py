@@ -14,8 +14,11 @@ FILES = {
     "mujoco/__init__.py": b"VALUE = 1\n",
     "mujoco/mjx/test_data/model.xml": b"<mujoco/>\n" * 100,
     "mujoco/experimental/studio/app.bin": b"\0" * 1000,
-    "mujoco/experimental/implot/keep.py": b"KEPT = True\n",
+    "mujoco/experimental/implot/imgui.bin": b"\1" * 100,
+    "mujoco/rendering/filament/__init__.py": b"FILAMENT = True\n",
+    "mujoco/rendering/classic/renderer.py": b"KEPT = True\n",
 }
+KEPT = "mujoco/rendering/classic/renderer.py"
 DIST = "mujoco-0.0.1.dist-info"
 
 
@@ -45,16 +48,15 @@ def test_slimmed_wheel_lacks_the_dropped_folders_and_still_installs(tmp_path):
     with zipfile.ZipFile(wheel) as z:
         names = set(z.namelist())
         record = z.read(f"{DIST}/RECORD").decode()
-    assert "mujoco/mjx/test_data/model.xml" not in names and "mujoco/experimental/studio/app.bin" not in names
-    assert {"mujoco/__init__.py", "mujoco/experimental/implot/keep.py", f"{DIST}/RECORD"} <= names
-    assert "test_data" not in record and "studio" not in record and "implot/keep.py" in record
+    assert names == {"mujoco/__init__.py", KEPT, f"{DIST}/METADATA", f"{DIST}/WHEEL", f"{DIST}/RECORD"}
+    assert not any(word in record for word in ("test_data", "experimental", "filament")) and KEPT in record
     assert slim_wheels.slim(wheel) == (after, after)  # nothing left to drop: the file is not rewritten
 
     target = tmp_path / "site"
     install = [sys.executable, "-m", "pip", "install", "-q", "--no-index", "--no-deps", "--target", str(target)]
     subprocess.run([*install, str(wheel)], check=True, capture_output=True)
-    assert (target / "mujoco/experimental/implot/keep.py").read_bytes() == FILES["mujoco/experimental/implot/keep.py"]
-    assert not (target / "mujoco/mjx/test_data").exists()
+    assert (target / KEPT).read_bytes() == FILES[KEPT]
+    assert not (target / "mujoco/mjx/test_data").exists() and not (target / "mujoco/experimental").exists()
 
 
 def test_a_folder_that_is_not_there_is_refused_in_one_line(tmp_path, capsys):
