@@ -16,6 +16,9 @@ FILES = {
     "mujoco/experimental/studio/app.bin": b"\0" * 1000,
     "mujoco/experimental/implot/imgui.bin": b"\1" * 100,
     "mujoco/rendering/filament/__init__.py": b"FILAMENT = True\n",
+    "mujoco/include/mujoco/mujoco.h": b"/* header */\n" * 50,
+    "mujoco/_render_filament.so": b"\2" * 200,
+    "mujoco/_render.so": b"\3" * 10,  # kept: the prefix "mujoco/_render_filament" must not take it
     "mujoco/rendering/classic/renderer.py": b"KEPT = True\n",
 }
 KEPT = "mujoco/rendering/classic/renderer.py"
@@ -48,8 +51,10 @@ def test_slimmed_wheel_lacks_the_dropped_folders_and_still_installs(tmp_path):
     with zipfile.ZipFile(wheel) as z:
         names = set(z.namelist())
         record = z.read(f"{DIST}/RECORD").decode()
-    assert names == {"mujoco/__init__.py", KEPT, f"{DIST}/METADATA", f"{DIST}/WHEEL", f"{DIST}/RECORD"}
-    assert not any(word in record for word in ("test_data", "experimental", "filament")) and KEPT in record
+    kept = {"mujoco/__init__.py", "mujoco/_render.so", KEPT}
+    assert names == kept | {f"{DIST}/METADATA", f"{DIST}/WHEEL", f"{DIST}/RECORD"}
+    assert not any(word in record for word in ("test_data", "experimental", "filament", "include/")), record
+    assert all(name in record for name in kept)
     assert slim_wheels.slim(wheel) == (after, after)  # nothing left to drop: the file is not rewritten
 
     target = tmp_path / "site"
