@@ -168,8 +168,9 @@ for part in $parts; do
              # SIGINT SIDE_S seconds after the part began (one deadline for every arm, however late it started; a
              # checkpoint either way); RESUME=<folder of arm_<name>.tgz> continues each arm from its archive, or from
              # <folder>/<name>/ (an archive unpacked, its <name>.log renamed <name>/train.log, as under results/), with
-             # fresh episodes at the saved ages and push phases (the archive keeps the env clock, not the env state);
-             # an arm with neither is skipped. arm_<name>.tgz (logs, CSVs, the last
+             # fresh episodes at the saved ages and push phases (the archive keeps the env clock, not the env state),
+             # the entry's key=value on top (those experiments.train lets change on resume: e.g. "l1_b=total_steps=
+             # 50000000 keep_checkpoints=20" goes on past the budget); an arm with neither is skipped. arm_<name>.tgz (logs, CSVs, the last
              # checkpoint's training state and policy) lands in OUTDIR as soon as that arm stops; then every seed of
              # every arm is evaluated side by side (deterministic, EVAL_EPISODES episodes capped at EVAL_MAX_S,
              # EVAL_SEED) in the time left until CALL_S, their logs and JSON in OUTDIR/evals.tgz; side.txt sums up.
@@ -190,7 +191,7 @@ for part in $parts; do
                      | tee -a "$out/side.txt"; continue
                  fi
                  [ ! -f $run.log ] || mv $run.log $run.log.$(date -u +%Y%m%dT%H%M%S)  # the earlier log kept beside
-                 cmd="resume=$run"
+                 cmd="resume=$run${args:+ $args}"  # the entry's keys on top: those a resume may change (total_steps...)
                else
                  cmd="scenario=${SIDE_SCENARIO:-l1} num_seeds=2 eval_every=0 checkpoint_every=0 run_dir=$run $args"
                fi

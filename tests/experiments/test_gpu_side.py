@@ -66,17 +66,19 @@ def test_arms_side_by_side_then_resumed_from_their_archives(tmp_path):
     (first / "arm_b.tgz").unlink()
     (first / "b.log").rename(first / "b" / "train.log")
     second = tmp_path / "second"
-    summary = _side(second, ARMS="a;b;gone", RESUME=str(first))
+    # b goes on past its budget: an entry's keys apply on top of the resumed config (total_steps may change)
+    summary = _side(second, ARMS="a;b=total_steps=768;gone", RESUME=str(first))
     assert "arm gone: neither" in summary and "skipped" in summary  # no archive to resume: not started afresh
     evals = _evals(summary)
-    assert set(evals) == {"a@0", "a@1", "b@0", "b@1"} and all(r["iteration"] == 8 for r in evals.values())
+    assert set(evals) == {"a@0", "a@1", "b@0", "b@1"}
+    assert [evals[k]["iteration"] for k in ("a@0", "a@1", "b@0", "b@1")] == [8, 8, 12, 12]
     with tarfile.open(second / "arm_a.tgz") as tar:
         log = tar.extractfile("a.log").read().decode()
     assert "resumed from iteration 4" in log and "fresh episodes" in log
     with tarfile.open(second / "arm_b.tgz") as tar:
         names = tar.getnames()
         log = tar.extractfile("b.log").read().decode()
-    assert "resumed from iteration 4" in log and "b/checkpoints/8/train_state" in names
+    assert "resumed from iteration 4" in log and "b/checkpoints/12/train_state" in names
     assert any(n.startswith("b.log.") for n in names) and "b/train.log" not in names  # the first log kept beside
 
 
