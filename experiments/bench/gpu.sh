@@ -170,8 +170,8 @@ for part in $parts; do
              # <folder>/<name>/ (an archive unpacked, its <name>.log renamed <name>/train.log, as under results/), with
              # fresh episodes at the saved ages and push phases (the archive keeps the env clock, not the env state),
              # the entry's key=value on top (those experiments.train lets change on resume: e.g. "l1_b=total_steps=
-             # 50000000 keep_checkpoints=20" goes on past the budget); an arm with neither is skipped. arm_<name>.tgz (logs, CSVs, the last
-             # checkpoint's training state and policy) lands in OUTDIR as soon as that arm stops; then every seed of
+             # 50000000 keep_checkpoints=20" goes on past the budget); an arm with neither is skipped.
+             # arm_<name>.tgz (logs, CSVs, the last checkpoint's training state and policy) lands in OUTDIR as soon as that arm stops; then every seed of
              # every arm is evaluated side by side (deterministic, EVAL_EPISODES episodes capped at EVAL_MAX_S,
              # EVAL_SEED) in the time left until CALL_S, their logs and JSON in OUTDIR/evals.tgz; side.txt sums up.
              rm -rf /tmp/side; mkdir -p /tmp/side/eval
