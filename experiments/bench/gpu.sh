@@ -172,8 +172,9 @@ for part in $parts; do
              # the entry's key=value on top (those experiments.train lets change on resume: e.g. "l1_b=total_steps=
              # 50000000 keep_checkpoints=20" goes on past the budget); an arm with neither is skipped.
              # arm_<name>.tgz (logs, CSVs, the last checkpoint's training state and policy) lands in OUTDIR as soon as
-             # that arm stops; then every seed of every arm is evaluated side by side (deterministic, EVAL_EPISODES episodes capped at EVAL_MAX_S,
-             # EVAL_SEED) in the time left until CALL_S, their logs and JSON in OUTDIR/evals.tgz; side.txt sums up.
+             # that arm stops; then every seed of every arm is evaluated side by side (deterministic, EVAL_EPISODES
+             # episodes capped at EVAL_MAX_S, EVAL_SEED) in the time left until CALL_S, their logs and JSON in
+             # OUTDIR/evals.tgz; side.txt sums up.
              rm -rf /tmp/side; mkdir -p /tmp/side/eval
              IFS=';' read -ra specs <<< "${ARMS:?ARMS='U1=num_envs=1024;G1=...'}"
              frac=$(share_of ${#specs[@]})
